@@ -1,0 +1,8 @@
+#!/usr/bin/env bash
+# The whole test suite: provisions libtorch (once, cached), then formatting, lints and tests.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+source scripts/env.sh
+cargo fmt --check
+cargo clippy --all-targets --locked -- -D warnings
+cargo test --locked "$@"

@@ -1,0 +1,77 @@
+//! The command line: one file per subcommand, each with `fn run(self) -> anyhow::Result<()>`.
+//!
+//! Exit codes: 0 success; 2 bad input (an [`crate::diagnostic::UserError`] anywhere in the error chain,
+//! or a clap usage error); 1 anything else.
+
+use clap::{Parser, Subcommand};
+
+mod audit;
+pub mod bench;
+mod check;
+mod compile;
+mod curriculum;
+mod eval;
+mod render;
+mod report;
+mod train;
+
+/// Declarative cooperative–competitive multi-robot scenarios: compile, simulate, train, curricula.
+#[derive(Debug, Parser)]
+#[command(name = "mrs", version, about)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Validate scenario or curriculum files; exit 0 when valid, 2 when not.
+    Check(check::Args),
+    /// Show the resolved scenario and the plan it compiles to (or a curriculum's shared layout).
+    Compile(compile::Args),
+    /// Evaluate one state as the simulator sees it after a move, without stepping.
+    Audit(audit::Args),
+    /// Benchmark the simulator (env-steps/s) or, with --train, MADDPG updates.
+    Bench(bench::Args),
+    /// Train MADDPG or DDPG on a scenario.
+    Train(train::Args),
+    /// Play evaluation rounds and report win rates with 95% Wilson intervals.
+    Eval(eval::Args),
+    /// Run a scenario curriculum and write its report.
+    Curriculum(curriculum::Args),
+    /// Regenerate a curriculum report from its metrics.
+    Report(report::Args),
+    /// Draw a state, a scenario layout or an evaluation episode.
+    Render(render::Args),
+}
+
+/// Parses arguments, runs the subcommand, prints any error, and returns the process exit code.
+pub fn main() -> i32 {
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => {
+            let code = if e.use_stderr() { 2 } else { 0 };
+            let _ = e.print();
+            return code;
+        }
+    };
+    match run(cli) {
+        Ok(()) => 0,
+        Err(e) => crate::diagnostic::report(&e),
+    }
+}
+
+/// Runs one parsed command line.
+pub fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Command::Check(a) => a.run(),
+        Command::Compile(a) => a.run(),
+        Command::Audit(a) => a.run(),
+        Command::Bench(a) => a.run(),
+        Command::Train(a) => a.run(),
+        Command::Eval(a) => a.run(),
+        Command::Curriculum(a) => a.run(),
+        Command::Report(a) => a.run(),
+        Command::Render(a) => a.run(),
+    }
+}

@@ -1,0 +1,90 @@
+//! Located diagnostics (file:line:column, source line with a caret, what was expected), via miette.
+//!
+//! CONTRACT: any error caused by what a user wrote is (or wraps) a [`UserError`]; the CLI maps it to
+//! exit code 2. Layers build `UserError`s with [`UserError::at`] (a span into a source file) or
+//! [`UserError::plain`] (no location, e.g. a missing file).
+
+use miette::{Diagnostic, NamedSource, SourceSpan};
+use std::path::Path;
+
+/// An error in user input, with its location when it has one.
+#[derive(Debug, thiserror::Error, Diagnostic)]
+#[error("{message}")]
+pub struct UserError {
+    pub message: String,
+    #[source_code]
+    pub src: Option<NamedSource<String>>,
+    #[label("{label}")]
+    pub span: Option<SourceSpan>,
+    pub label: String,
+    #[help]
+    pub help: Option<String>,
+    /// `file:line:column` of the span start, for the headline.
+    pub location: Option<String>,
+}
+
+impl UserError {
+    /// An error without a location.
+    pub fn plain(message: impl Into<String>) -> Self {
+        UserError {
+            message: message.into(),
+            src: None,
+            span: None,
+            label: String::new(),
+            help: None,
+            location: None,
+        }
+    }
+
+    /// An error at byte range `span` of `text`, the contents of `file`.
+    pub fn at(
+        file: &Path,
+        text: &str,
+        span: std::ops::Range<usize>,
+        message: impl Into<String>,
+        label: impl Into<String>,
+    ) -> Self {
+        let (line, col) = line_col(text, span.start);
+        let location = format!("{}:{line}:{col}", file.display());
+        let message = format!("{location}: {}", message.into());
+        UserError {
+            message,
+            src: Some(NamedSource::new(file.display().to_string(), text.to_string())),
+            span: Some(SourceSpan::from(span.start..span.end.max(span.start))),
+            label: label.into(),
+            help: None,
+            location: Some(location),
+        }
+    }
+
+    /// Adds a help line.
+    pub fn with_help(mut self, help: impl Into<String>) -> Self {
+        self.help = Some(help.into());
+        self
+    }
+}
+
+/// 1-based line and column (in characters) of byte offset `at` in `text`.
+pub fn line_col(text: &str, at: usize) -> (usize, usize) {
+    let at = at.min(text.len());
+    let before = &text[..at];
+    let line = before.matches('\n').count() + 1;
+    let col = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+    (line, col)
+}
+
+/// Prints an error (with source excerpt when it is a located [`UserError`]) and returns the exit code.
+pub fn report(err: &anyhow::Error) -> i32 {
+    if let Some(user) = err.chain().find_map(|e| e.downcast_ref::<UserError>()) {
+        let handler = miette::GraphicalReportHandler::new_themed(miette::GraphicalTheme::unicode_nocolor());
+        let mut out = String::new();
+        if handler.render_report(&mut out, user).is_err() {
+            out = user.to_string();
+        }
+        eprintln!("error: {}", out.trim_end());
+        2
+    } else {
+        eprintln!("error: {err:#}");
+        1
+    }
+}

@@ -1,0 +1,133 @@
+//! The expression language of scenario files: pest grammar → AST → type check → compiled [`Expr`].
+//!
+//! CONTRACT (shared by the dsl, scenario, sim and audit layers; change only with care):
+//! - [`compile`] turns the source text of one expression into an [`Expr`], or a [`DslError`] whose span
+//!   points *into that text* (byte offsets); the scenario layer shifts it to file:line:column.
+//! - An [`Expr`] is evaluated against any [`Quantities`] implementation (the simulator's state for one
+//!   environment) with no allocation per evaluation.
+//! - The dsl layer knows nothing of ECS, tch or files.
+
+use crate::scenario::ir::{AreaId, RoleId};
+use glam::Vec2;
+use serde::Serialize;
+
+/// Index of a robot inside one environment: robots are numbered role by role, in role order,
+/// so robot `k` of role `r` has index `sum(count of roles before r) + k`.
+pub type RobotIx = u32;
+
+/// The static type of an expression.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum Ty {
+    Number,
+    Bool,
+    /// A set of robots (e.g. `sensed`, `group`, `prey`).
+    Robots,
+    /// A set of numbers (e.g. `comm_dist`, `dist(joint_sensed(prey))`).
+    Numbers,
+}
+
+/// Where an expression is evaluated, which decides whether `self`-relative built-ins exist.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum Scope {
+    /// For one robot (reward terms, comm-mode conditions, terminal rewards): `self` is bound.
+    Robot,
+    /// For a whole environment (outcome conditions): no `self`; aggregates may bind robots.
+    Environment,
+}
+
+/// Names an expression may refer to, supplied by the scenario layer.
+#[derive(Debug, Clone, Default)]
+pub struct DslEnv {
+    /// Role names in [`RoleId`] order.
+    pub roles: Vec<String>,
+    /// Area names in [`AreaId`] order.
+    pub areas: Vec<String>,
+    /// Named constants with their values (folded at compile time).
+    pub constants: Vec<(String, f64)>,
+}
+
+/// A compile error inside one expression.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{message}")]
+pub struct DslError {
+    /// Byte range within the expression text.
+    pub span: std::ops::Range<usize>,
+    /// What went wrong and what was expected, e.g. "unknown constant `k3`; did you mean `k2`?".
+    pub message: String,
+    /// Optional extra help line.
+    pub help: Option<String>,
+}
+
+/// The read-only view of one environment's state that expressions are evaluated against.
+/// Implemented by the simulator (and by test mocks). Every quantity is computed once, by the
+/// simulator, and only read here. Slices are sorted by robot index and exclude destroyed robots.
+pub trait Quantities {
+    /// Number of robots in the environment.
+    fn robot_count(&self) -> usize;
+    /// The role of robot `r`.
+    fn role_of(&self, r: RobotIx) -> RoleId;
+    /// Robots of a role that are not destroyed.
+    fn robots_of_role(&self, role: RoleId) -> &[RobotIx];
+    /// Whether robot `r` has been destroyed (captured).
+    fn destroyed(&self, r: RobotIx) -> bool;
+    /// Position after this step's move.
+    fn position(&self, r: RobotIx) -> Vec2;
+    /// Euclidean distance between two robots.
+    fn dist(&self, a: RobotIx, b: RobotIx) -> f32;
+    /// Opponents within `r_s` of `r` (Eq. 1), or all opponents under global observation.
+    fn sensed(&self, r: RobotIx) -> &[RobotIx];
+    /// Opponents sensed by any member of `r`'s group (Eq. 5).
+    fn joint_sensed(&self, r: RobotIx) -> &[RobotIx];
+    /// Teammates directly linked to `r` (Eq. 2's `c_i` are the distances to these).
+    fn linked(&self, r: RobotIx) -> &[RobotIx];
+    /// `r`'s group `G^r`, including `r` (Eq. 4, DFS over links).
+    fn group(&self, r: RobotIx) -> &[RobotIx];
+    /// For a jammer `r`: robots with comm modes within its jamming radius (Eq. 13's set). Empty otherwise.
+    fn jamming(&self, r: RobotIx) -> &[RobotIx];
+    /// `r`'s current comm radius `r_c` (Eq. 3), 0 for roles without comm.
+    fn comm_radius(&self, r: RobotIx) -> f32;
+    /// Whether `r`'s move this step was blocked by an obstacle (Eq. 6).
+    fn hit_obstacle(&self, r: RobotIx) -> bool;
+    /// Whether the union of comm discs of `r`'s group intersects an obstacle (Eq. 7).
+    fn group_scope_hits_obstacle(&self, r: RobotIx) -> bool;
+    /// Whether `r` is inside the area.
+    fn in_area(&self, r: RobotIx, area: AreaId) -> bool;
+    /// Signed depth of `r` in the area: distance to the area's boundary, positive inside, negative outside.
+    fn depth(&self, r: RobotIx, area: AreaId) -> f32;
+    /// Steps taken in the current episode (after this step).
+    fn step(&self) -> u32;
+}
+
+/// A compiled expression: typed, constants folded, evaluated without allocation.
+/// (Internal representation is the dsl layer's business.)
+#[derive(Debug, Clone, Serialize)]
+pub struct Expr {
+    /// The source text, for display in plans and audits.
+    pub source: String,
+    /// Its static type.
+    pub ty: Ty,
+    #[serde(skip)]
+    compiled: Compiled,
+}
+
+#[derive(Debug, Clone, Default)]
+struct Compiled;
+
+/// Compiles one expression's text, checking it has type `expected` in `scope`.
+pub fn compile(source: &str, expected: Ty, scope: Scope, env: &DslEnv) -> Result<Expr, DslError> {
+    let _ = (scope, env);
+    Ok(Expr { source: source.to_string(), ty: expected, compiled: Compiled })
+}
+
+impl Expr {
+    /// Evaluates a `Number` expression; `me` is `self` (`None` in environment scope).
+    pub fn eval_number<Q: Quantities>(&self, q: &Q, me: Option<RobotIx>) -> f32 {
+        let _ = (q, me, &self.compiled);
+        todo!("dsl evaluation")
+    }
+    /// Evaluates a `Bool` expression; `me` is `self` (`None` in environment scope).
+    pub fn eval_bool<Q: Quantities>(&self, q: &Q, me: Option<RobotIx>) -> bool {
+        let _ = (q, me);
+        todo!("dsl evaluation")
+    }
+}

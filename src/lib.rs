@@ -1,0 +1,18 @@
+//! `mrs`: declarative cooperative–competitive multi-robot scenarios — compile, simulate, train, curricula.
+//!
+//! Data flows one way (see ARCHITECTURE in the README): `dsl` → `scenario` → `compile` → `sim` → `env`
+//! → `rl` → `curriculum` → `run`/`report`/`render` → `cli`. `diagnostic` sits at the bottom.
+
+pub mod audit;
+pub mod cli;
+pub mod compile;
+pub mod curriculum;
+pub mod diagnostic;
+pub mod dsl;
+pub mod env;
+pub mod render;
+pub mod report;
+pub mod rl;
+pub mod run;
+pub mod scenario;
+pub mod sim;

@@ -1,0 +1,1 @@
+//! Curriculum reports: indicator tables and plots (plotters) from metrics alone.

@@ -1,0 +1,3 @@
+//! MADDPG / DDPG on tch: config, networks, replay, update, evaluation. Knows `env`, never sim internals.
+
+pub mod bench;

@@ -1,0 +1,177 @@
+//! The resolved scenario: the one intermediate representation every later layer reads.
+//!
+//! Produced by `scenario::load` after `extends` and validation; nothing here refers to file syntax.
+//! Indices (`RoleId`, `AreaId`) are positions in the `Scenario`'s vectors.
+
+use crate::dsl::Expr;
+use glam::Vec2;
+use serde::Serialize;
+use std::path::PathBuf;
+
+/// Index of a role in [`Scenario::roles`].
+pub type RoleId = usize;
+/// Index of an area in [`Scenario::areas`].
+pub type AreaId = usize;
+
+/// A fully resolved, validated scenario.
+#[derive(Debug, Clone, Serialize)]
+pub struct Scenario {
+    /// Scenario name (file stem unless the file sets `name`).
+    pub name: String,
+    /// The file it was loaded from (after `extends`, the most derived file).
+    #[serde(skip)]
+    pub source: PathBuf,
+    pub world: World,
+    /// Named areas (the paper's protected, sensitive and intruding bands, or any other).
+    pub areas: Vec<Area>,
+    pub obstacles: Obstacles,
+    /// Named constants (a, b, k1, k2, ρ1, ...), already folded into expressions; kept for display.
+    pub constants: Vec<(String, f64)>,
+    /// Roles in declaration order; robots are numbered role by role (`role#index`).
+    pub roles: Vec<Role>,
+    /// Outcomes in priority order: the first whose condition holds ends the episode.
+    pub outcomes: Vec<Outcome>,
+}
+
+/// The world rectangle `[0, size.x] × [0, size.y]` and its clock.
+#[derive(Debug, Clone, Serialize)]
+pub struct World {
+    /// Width and height in metres (paper: 200 × 200).
+    pub size: Vec2,
+    /// Step length in seconds.
+    pub dt: f32,
+    /// Episode horizon `T` in steps; reaching it truncates the episode.
+    pub horizon: u32,
+}
+
+/// A 2-D shape in world coordinates (metres).
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+pub enum Shape {
+    Circle { center: Vec2, radius: f32 },
+    Rect { min: Vec2, max: Vec2 },
+    Polygon { points: Vec<Vec2> },
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Area {
+    pub name: String,
+    pub shape: Shape,
+}
+
+/// Fixed obstacles plus generators of obstacles placed at random (seeded per environment).
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct Obstacles {
+    pub fixed: Vec<Shape>,
+    pub random: Vec<RandomObstacles>,
+    /// Links between robots need line of sight: the segment i–k must not cross an obstacle (scenario 4).
+    pub block_links: bool,
+}
+
+/// `count` obstacles of one kind, placed uniformly at random under constraints.
+#[derive(Debug, Clone, Serialize)]
+pub struct RandomObstacles {
+    pub count: u32,
+    pub kind: RandomShape,
+    /// Areas (by id) the obstacle must not overlap.
+    pub avoid_areas: Vec<AreaId>,
+    /// Do not overlap any role's spawn region.
+    pub avoid_spawns: bool,
+    /// Minimum gap in metres between this obstacle and every other obstacle.
+    pub min_gap: f32,
+}
+
+/// The shape family of a random obstacle; sizes are drawn uniformly in the ranges.
+#[derive(Debug, Clone, Serialize)]
+pub enum RandomShape {
+    Circle { radius: (f32, f32) },
+    Rect { width: (f32, f32), height: (f32, f32) },
+}
+
+/// How a role perceives the world (Eq. 1 vs. global observation).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum ObservationKind {
+    /// Every robot is sensed (scenario 1, IRAS, and the prey everywhere).
+    Global,
+    /// Only opponents within `sensing_radius` of a member of the robot's group (Eqs. 1, 5).
+    Local,
+}
+
+/// One robot role (predator, prey, jammer, ...).
+#[derive(Debug, Clone, Serialize)]
+pub struct Role {
+    pub name: String,
+    /// Team name; robots of the same team are teammates, of other teams opponents.
+    pub team: String,
+    /// Number of robots of this role (≥ 1).
+    pub count: u32,
+    /// Speed range `[v_min, v_max]` in m/s; policy output −1..1 maps linearly onto it.
+    pub speed: (f32, f32),
+    /// Perception radius `r_s` (Eq. 1); `None` when the role has none (global observation).
+    pub sensing_radius: Option<f32>,
+    /// Destruction radius: robots of `captures` roles within it are destroyed (Sect. 3.1 (3)).
+    pub capture_radius: Option<f32>,
+    /// Roles this role destroys within `capture_radius`.
+    pub captures: Vec<RoleId>,
+    /// Jamming radius `r_o` (Eq. 13); `Some` makes the robot a jammer for comm-mode rules.
+    pub jamming_radius: Option<f32>,
+    /// Communication modes (Eq. 3), tried in order; the first whose condition holds is the mode.
+    /// Empty: the role does not communicate (no links, group = itself).
+    pub comm_modes: Vec<CommMode>,
+    pub observation: ObservationKind,
+    /// Region robots of this role spawn in (uniformly, seeded).
+    pub spawn: Shape,
+    /// Patrol area (Eq. 10), if any.
+    pub patrol_area: Option<AreaId>,
+    /// Reward terms summed into the robot's per-step reward (Eqs. 6–13).
+    pub rewards: Vec<RewardTerm>,
+}
+
+/// A communication mode: name, radius, and the condition selecting it (Eq. 3).
+#[derive(Debug, Clone, Serialize)]
+pub struct CommMode {
+    /// e.g. `conventional`, `strong`, `jammed`.
+    pub name: String,
+    /// Communication radius `r_c` in this mode (`r_l`, `r_h`, or 0 when jammed).
+    pub radius: f32,
+    /// Boolean DSL condition evaluated for the robot (may use `nearest_jammer_dist`, ...).
+    pub when: Expr,
+}
+
+/// A named reward term with its equation label.
+#[derive(Debug, Clone, Serialize)]
+pub struct RewardTerm {
+    pub name: String,
+    /// Equation label from the paper, e.g. `"8"`.
+    pub eq: Option<String>,
+    /// Numeric DSL expression evaluated per robot per step.
+    pub expr: Expr,
+}
+
+/// An episode outcome (capture, intrusion, timeout, ...).
+#[derive(Debug, Clone, Serialize)]
+pub struct Outcome {
+    pub name: String,
+    /// Boolean DSL condition over the environment (no robot in scope; aggregates bind robots).
+    pub when: Expr,
+    /// The team that wins, or `None` for a draw.
+    pub winner: Option<String>,
+    /// True when this outcome is a time limit (truncation, bootstrapped in TD targets), not a terminal state.
+    pub truncation: bool,
+    /// Terminal rewards per role, added to each robot of the role on the step the outcome fires.
+    pub rewards: Vec<(RoleId, Expr)>,
+}
+
+impl Scenario {
+    /// The role with this name.
+    pub fn role_id(&self, name: &str) -> Option<RoleId> {
+        self.roles.iter().position(|r| r.name == name)
+    }
+    /// The area with this name.
+    pub fn area_id(&self, name: &str) -> Option<AreaId> {
+        self.areas.iter().position(|a| a.name == name)
+    }
+    /// Total robots per environment.
+    pub fn robot_count(&self) -> usize {
+        self.roles.iter().map(|r| r.count as usize).sum()
+    }
+}
