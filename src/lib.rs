@@ -3,6 +3,9 @@
 //! Data flows one way (see ARCHITECTURE in the README): `dsl` → `scenario` → `compile` → `sim` → `env`
 //! → `rl` → `curriculum` → `run`/`report`/`render` → `cli`. `diagnostic` sits at the bottom.
 
+// User errors carry their source text for located diagnostics; they are cold paths, so their size is fine.
+#![allow(clippy::result_large_err)]
+
 pub mod audit;
 pub mod cli;
 pub mod compile;
