@@ -1,1 +1,364 @@
 //! Scenario curricula (S-SCL, A-SCL): stages, one layout for all stages, weight transfer (Eq. 20).
+//!
+//! A curriculum file ([`file`]) lists stages (scenario, budget, replay buffer size, trainer overrides,
+//! an optional rule to move on early), the baseline (straight training on the target scenario), seeds
+//! and evaluation rounds. [`resolve`] loads every stage's scenario and computes the [`SlotLayout`] they
+//! share and, per stage, where each agent's weights come from ([`transfer`]).
+
+pub mod file;
+pub mod locate;
+pub mod transfer;
+
+use crate::compile::SlotLayout;
+use crate::diagnostic::UserError;
+use crate::run::EpisodeRecord;
+use serde::{Deserialize, Serialize};
+use std::fmt::Write as _;
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+use transfer::{SlotTransfer, Source, StageRole};
+
+pub use file::{parse, parse_str};
+
+/// A validated curriculum file.
+#[derive(Debug, Clone)]
+pub struct Curriculum {
+    pub name: String,
+    /// The curriculum file.
+    pub source: PathBuf,
+    /// Its text, for located diagnostics found later (scenario layouts, trainer overrides).
+    pub text: String,
+    /// Ordered stages; the last is the target scenario.
+    pub stages: Vec<Stage>,
+    /// Straight training on the target scenario (MODEL.md: same total budget unless set).
+    pub baseline: Stage,
+    pub seeds: Vec<u64>,
+    /// Evaluation rounds of the final policies for the win rate.
+    pub eval_rounds: u32,
+    /// Per-stage budget under `--budget paper`.
+    pub paper_budget: Budget,
+    pub report: ReportSettings,
+}
+
+/// One training stage (or the baseline).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Stage {
+    /// Directory name inside a curriculum run: `1-scenario1`, ..., `baseline`.
+    pub name: String,
+    /// The scenario file (resolved against the curriculum's directory).
+    pub scenario: PathBuf,
+    /// Where the curriculum file names it.
+    pub scenario_span: Range<usize>,
+    pub budget: Budget,
+    /// Replay buffer size in transitions (per stage, not carried over).
+    pub replay: u64,
+    /// Trainer overrides as RON text (a partial trainer config), if any.
+    pub trainer: Option<String>,
+    pub trainer_span: Option<Range<usize>>,
+    /// Move on to the next stage early when this holds.
+    pub until: Option<Criterion>,
+}
+
+/// A training budget.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Budget {
+    /// Finished episodes (the paper's "training iterations").
+    Episodes(u64),
+    /// Environment steps, summed over environments.
+    Steps(u64),
+}
+
+impl Budget {
+    pub fn amount(&self) -> u64 {
+        match self {
+            Budget::Episodes(n) | Budget::Steps(n) => *n,
+        }
+    }
+    pub fn unit(&self) -> &'static str {
+        match self {
+            Budget::Episodes(_) => "episode",
+            Budget::Steps(_) => "step",
+        }
+    }
+    /// The budget scaled by `factor`, rounded up, never below 1.
+    pub fn scaled(&self, factor: f64) -> Budget {
+        let f = |n: u64| ((n as f64 * factor).ceil() as u64).max(1);
+        match self {
+            Budget::Episodes(n) => Budget::Episodes(f(*n)),
+            Budget::Steps(n) => Budget::Steps(f(*n)),
+        }
+    }
+}
+
+impl std::fmt::Display for Budget {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{} {}s", self.amount(), self.unit())
+    }
+}
+
+/// What an early-advance rule measures.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Metric {
+    /// Episode return of the report role (mean over its agents).
+    Return,
+    /// Fraction of episodes the report role's team won.
+    WinRate,
+}
+
+/// Move on once the metric, averaged over the last `smoothing` episodes, reaches `threshold`
+/// and at least `min_episodes` episodes were played.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Criterion {
+    pub metric: Metric,
+    pub threshold: f64,
+    pub min_episodes: u64,
+    pub smoothing: usize,
+}
+
+impl Criterion {
+    /// Whether the stage is complete after `records` (its episodes so far, in order), for the report
+    /// role `role` on team `team`.
+    pub fn met(&self, records: &[EpisodeRecord], role: &str, team: &str) -> bool {
+        if (records.len() as u64) < self.min_episodes.max(1) || records.len() < self.smoothing {
+            return false;
+        }
+        let window = &records[records.len() - self.smoothing..];
+        let value = match self.metric {
+            Metric::Return => {
+                window.iter().map(|r| r.returns.get(role).copied().unwrap_or(0.0)).sum::<f64>()
+                    / window.len() as f64
+            }
+            Metric::WinRate => {
+                window.iter().filter(|r| r.winner.as_deref() == Some(team)).count() as f64
+                    / window.len() as f64
+            }
+        };
+        value >= self.threshold
+    }
+}
+
+/// How the report computes its indicators.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ReportSettings {
+    /// The role whose return the indicators measure (the paper's: predators).
+    pub role: String,
+    /// Episodes averaged for jumpstart (first `window`), asymptotic performance (last `window`) and
+    /// the smoothed curve used for learning speed.
+    pub window: usize,
+    /// Learning-speed threshold on the smoothed return; `None`: 90% of the way from the baseline's
+    /// jumpstart value to its asymptotic value.
+    pub threshold: Option<f64>,
+    #[serde(skip)]
+    pub role_span: Option<Range<usize>>,
+}
+
+impl Default for ReportSettings {
+    fn default() -> Self {
+        ReportSettings { role: "predator".into(), window: 50, threshold: None, role_span: None }
+    }
+}
+
+/// How `--budget` changes a curriculum's budgets.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum BudgetChoice {
+    /// Every stage (and the baseline) times this factor.
+    Scale(f64),
+    /// The paper's budget for every stage; the baseline gets their sum.
+    Paper,
+}
+
+impl std::str::FromStr for BudgetChoice {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        if s == "paper" {
+            return Ok(BudgetChoice::Paper);
+        }
+        match s.parse::<f64>() {
+            Ok(f) if f.is_finite() && f > 0.0 => Ok(BudgetChoice::Scale(f)),
+            _ => Err(format!("expected `paper` or a positive factor such as 0.5, found `{s}`")),
+        }
+    }
+}
+
+impl Curriculum {
+    /// Applies `--budget`.
+    pub fn with_budget(mut self, choice: BudgetChoice) -> Curriculum {
+        match choice {
+            BudgetChoice::Scale(f) => {
+                for s in &mut self.stages {
+                    s.budget = s.budget.scaled(f);
+                }
+                self.baseline.budget = self.baseline.budget.scaled(f);
+            }
+            BudgetChoice::Paper => {
+                for s in &mut self.stages {
+                    s.budget = self.paper_budget;
+                }
+                self.baseline.budget = file::total_budget(&vec![self.paper_budget; self.stages.len()])
+                    .unwrap_or(self.paper_budget);
+            }
+        }
+        self
+    }
+
+    fn err_at(&self, span: Range<usize>, message: impl Into<String>, label: impl Into<String>) -> UserError {
+        UserError::at(&self.source, &self.text, span, message, label)
+    }
+}
+
+/// A curriculum with its scenarios loaded: the shared layout and the transfer plan.
+#[derive(Debug, Clone)]
+pub struct Resolved {
+    pub curriculum: Curriculum,
+    /// Per stage, its scenario (loaded and validated).
+    pub scenarios: Vec<crate::scenario::ir::Scenario>,
+    pub baseline_scenario: crate::scenario::ir::Scenario,
+    /// One layout fitting every stage and the baseline.
+    pub layout: SlotLayout,
+    /// Per stage, each agent slot's starting weights.
+    pub transfer: Vec<Vec<SlotTransfer>>,
+    /// The report role's team (for win rates).
+    pub team: String,
+}
+
+fn stage_roles(s: &crate::scenario::ir::Scenario) -> Vec<StageRole> {
+    s.roles.iter().map(|r| StageRole { role: r.name.clone(), team: r.team.clone(), count: r.count }).collect()
+}
+
+/// Loads every stage's scenario, computes the shared layout and the transfer plan.
+pub fn resolve(curriculum: Curriculum) -> Result<Resolved, UserError> {
+    let mut scenarios = Vec::with_capacity(curriculum.stages.len());
+    for s in &curriculum.stages {
+        scenarios.push(crate::scenario::load(&s.scenario)?);
+    }
+    let baseline_scenario = crate::scenario::load(&curriculum.baseline.scenario)?;
+    let mut roles: Vec<Vec<StageRole>> = scenarios.iter().map(stage_roles).collect();
+    roles.push(stage_roles(&baseline_scenario));
+    let layout = transfer::shared_layout(&roles).map_err(|c| {
+        let (span, what) = match curriculum.stages.get(c.stage) {
+            Some(s) => (s.scenario_span.clone(), format!("stage {}", c.stage + 1)),
+            None => (curriculum.baseline.scenario_span.clone(), "the baseline".to_string()),
+        };
+        curriculum
+            .err_at(
+                span,
+                format!(
+                    "stages cannot share a layout: role `{}` is on team `{}` in {what} but on team `{}` in stage {}",
+                    c.role,
+                    c.team,
+                    c.first_team,
+                    c.first_stage + 1
+                ),
+                format!("`{}` changes team here", c.role),
+            )
+            .with_help("a role keeps its team across a curriculum; give the role another name if it is another robot")
+    })?;
+    roles.pop();
+    let last = scenarios.last().ok_or_else(|| UserError::plain("no stages"))?;
+    let team = match last.roles.iter().find(|r| r.name == curriculum.report.role) {
+        Some(r) => r.team.clone(),
+        None => {
+            let names: Vec<_> = last.roles.iter().map(|r| format!("`{}`", r.name)).collect();
+            let span =
+                curriculum.report.role_span.clone().unwrap_or_else(|| {
+                    curriculum.stages.last().map(|s| s.scenario_span.clone()).unwrap_or(0..0)
+                });
+            return Err(curriculum
+                .err_at(
+                    span,
+                    format!("report role `{}` is not a role of the target scenario", curriculum.report.role),
+                    "unknown role",
+                )
+                .with_help(format!("roles there: {}", names.join(", "))));
+        }
+    };
+    let transfer = transfer::plan(&layout, &roles);
+    Ok(Resolved { curriculum, scenarios, baseline_scenario, layout, transfer, team })
+}
+
+/// Whether `path` is a curriculum file (its first item is `Curriculum(` or it lies in a `curricula` folder).
+pub fn is_curriculum_file(path: &Path) -> bool {
+    if path.parent().and_then(|p| p.file_name()).is_some_and(|n| n == "curricula") {
+        return true;
+    }
+    std::fs::read_to_string(path).is_ok_and(|t| {
+        let mut rest = t.as_str();
+        loop {
+            rest = rest.trim_start();
+            if let Some(r) = rest.strip_prefix("//") {
+                rest = r.split_once('\n').map_or("", |(_, r)| r);
+            } else if rest.starts_with("#![") {
+                rest = rest.split_once('\n').map_or("", |(_, r)| r);
+            } else {
+                return rest.starts_with("Curriculum");
+            }
+        }
+    })
+}
+
+impl Resolved {
+    /// `mrs compile CURRICULUM`: the shared layout and, per stage, where each agent's weights come from.
+    pub fn describe(&self) -> String {
+        let c = &self.curriculum;
+        let mut out = String::new();
+        let _ = writeln!(
+            out,
+            "curriculum {} ({} stages, baseline {})",
+            c.name,
+            c.stages.len(),
+            c.baseline.budget
+        );
+        let _ = writeln!(out, "shared layout (slots = largest count of each role across stages):");
+        let mut first = 0;
+        for r in &self.layout.roles {
+            let _ = writeln!(
+                out,
+                "  {:<10} team {:<10} {} slot(s), agents {}..{}",
+                r.role,
+                r.team,
+                r.slots,
+                first,
+                first + r.slots as usize - 1
+            );
+            first += r.slots as usize;
+        }
+        let ids = transfer::agent_ids(&self.layout);
+        for (i, (stage, plan)) in c.stages.iter().zip(&self.transfer).enumerate() {
+            let _ = writeln!(
+                out,
+                "stage {} {} ({}, {}, replay {}{})",
+                i + 1,
+                stage.name,
+                self.scenarios[i].name,
+                stage.budget,
+                stage.replay,
+                stage.until.map_or(String::new(), |u| format!(
+                    ", until {} ≥ {} over {} episodes after {}",
+                    match u.metric {
+                        Metric::Return => "return",
+                        Metric::WinRate => "win_rate",
+                    },
+                    u.threshold,
+                    u.smoothing,
+                    u.min_episodes
+                ))
+            );
+            for t in plan {
+                let what = match &t.source {
+                    Source::Previous(j) => format!("<- stage {} {}", i, ids[*j]),
+                    Source::Fresh if i == 0 => "fresh".to_string(),
+                    Source::Fresh => "fresh (role new in this stage)".to_string(),
+                    Source::Masked => "masked (no such robot in this stage)".to_string(),
+                };
+                let _ = writeln!(out, "  {:<12} {what}", t.id);
+            }
+        }
+        let _ = writeln!(
+            out,
+            "baseline ({}, {}, replay {}): straight training, every agent fresh",
+            self.baseline_scenario.name, c.baseline.budget, c.baseline.replay
+        );
+        let _ = writeln!(out, "seeds {:?}, {} evaluation rounds", c.seeds, c.eval_rounds);
+        out
+    }
+}
