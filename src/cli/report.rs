@@ -1,11 +1,18 @@
-//! `mrs report`.
+//! `mrs report`: regenerates a curriculum run's `report.md` and plots from its metrics alone.
+
+use std::path::PathBuf;
 
 /// Arguments of `mrs report`.
 #[derive(Debug, clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// A curriculum run directory (holding `curriculum.json`).
+    pub run_dir: PathBuf,
+}
 
 impl Args {
     pub fn run(self) -> anyhow::Result<()> {
-        anyhow::bail!("`mrs report` is not implemented yet")
+        let path = crate::report::write(&self.run_dir)?;
+        println!("{}", path.display());
+        Ok(())
     }
 }

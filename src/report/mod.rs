@@ -1,1 +1,375 @@
 //! Curriculum reports: indicator tables and plots (plotters) from metrics alone.
+//!
+//! A curriculum run directory holds `curriculum.json` (the [`Manifest`]: stages, seeds, report settings)
+//! and, per seed, one normal run directory per stage and one for the baseline (see [`stage_dir`]), each
+//! with `metrics.jsonl` (training episodes, [`EpisodeRecord`]) and, for the target stage and the
+//! baseline, `eval.jsonl` (evaluation rounds, same record format). [`write`] turns these into
+//! `report.md` and `plots/*.{svg,png}`; `mrs report RUN_DIR` calls it again at any time.
+//!
+//! The five indicators of Sect. 6.2, per seed, for the report role (the predators):
+//! - jumpstart: mean return over the first `window` episodes in the target scenario;
+//! - asymptotic performance: mean return over the last `window` episodes;
+//! - learning speed: target-scenario episodes until the `window`-episode mean return reaches the threshold;
+//! - computation time: wall seconds of all stages against the baseline, and the reduction in %;
+//! - win rate: the team's wins over the evaluation rounds, with a 95% Wilson interval.
+
+pub mod plots;
+pub mod stats;
+
+use crate::curriculum::Budget;
+use crate::run::EpisodeRecord;
+use anyhow::{Context, Result};
+use serde::{Deserialize, Serialize};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// File name of the manifest in a curriculum run directory.
+pub const MANIFEST: &str = "curriculum.json";
+/// Training metrics of a run directory (the run module's contract).
+pub const METRICS: &str = "metrics.jsonl";
+/// Evaluation rounds of a run directory's final policy.
+pub const EVAL: &str = "eval.jsonl";
+
+/// What a curriculum run is: written when it starts, read by the report.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Manifest {
+    pub name: String,
+    /// The curriculum file it was started from.
+    pub source: String,
+    pub stages: Vec<ManifestStage>,
+    pub baseline: ManifestStage,
+    pub seeds: Vec<u64>,
+    pub eval_rounds: u32,
+    /// The role whose returns the indicators measure, and its team (for win rates).
+    pub role: String,
+    pub team: String,
+    pub window: usize,
+    pub threshold: Option<f64>,
+}
+
+/// One stage of a [`Manifest`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ManifestStage {
+    /// Directory name (`1-scenario1`, ..., `baseline`).
+    pub name: String,
+    /// Scenario name.
+    pub scenario: String,
+    pub budget: Budget,
+    pub replay: u64,
+}
+
+/// The run directory of one stage (or `baseline`) for one seed.
+pub fn stage_dir(run: &Path, seed: u64, stage: &str) -> PathBuf {
+    run.join(format!("seed-{seed}")).join(stage)
+}
+
+impl Manifest {
+    pub fn read(run: &Path) -> Result<Manifest> {
+        let path = run.join(MANIFEST);
+        let text = std::fs::read_to_string(&path)
+            .with_context(|| format!("{}: not a curriculum run directory (cannot read it)", path.display()))?;
+        serde_json::from_str(&text).with_context(|| format!("{}: malformed manifest", path.display()))
+    }
+
+    /// Writes the manifest atomically (temp file + rename).
+    pub fn write(&self, run: &Path) -> Result<()> {
+        std::fs::create_dir_all(run)?;
+        write_atomic(&run.join(MANIFEST), serde_json::to_string_pretty(self)?.as_bytes())
+    }
+}
+
+/// Writes `bytes` to `path` through a temporary file and a rename.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let tmp = path.with_extension("tmp");
+    std::fs::write(&tmp, bytes).with_context(|| format!("cannot write {}", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("cannot rename to {}", path.display()))
+}
+
+/// Reads a JSON-lines file of [`EpisodeRecord`]s; a missing file is no records. A torn last line
+/// (a run killed mid-write) is ignored; any other malformed line is an error naming file and line.
+pub fn read_records(path: &Path) -> Result<Vec<EpisodeRecord>> {
+    let text = match std::fs::read_to_string(path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+        Err(e) => return Err(e).with_context(|| format!("cannot read {}", path.display())),
+    };
+    let lines: Vec<&str> = text.lines().collect();
+    let mut out = Vec::with_capacity(lines.len());
+    for (i, line) in lines.iter().enumerate() {
+        if line.trim().is_empty() {
+            continue;
+        }
+        match serde_json::from_str(line) {
+            Ok(r) => out.push(r),
+            Err(_) if i + 1 == lines.len() && !text.ends_with('\n') => {}
+            Err(e) => anyhow::bail!("{}:{}: malformed episode record: {e}", path.display(), i + 1),
+        }
+    }
+    Ok(out)
+}
+
+/// Everything recorded for one seed.
+#[derive(Debug, Clone, Default)]
+pub struct SeedRuns {
+    pub seed: u64,
+    /// Training episodes per stage, in stage order.
+    pub stages: Vec<Vec<EpisodeRecord>>,
+    pub baseline: Vec<EpisodeRecord>,
+    /// Evaluation rounds of the target stage's and the baseline's final policies.
+    pub eval_scl: Vec<EpisodeRecord>,
+    pub eval_baseline: Vec<EpisodeRecord>,
+}
+
+/// Reads every seed's records of a curriculum run.
+pub fn read_runs(run: &Path, manifest: &Manifest) -> Result<Vec<SeedRuns>> {
+    let mut out = Vec::new();
+    for &seed in &manifest.seeds {
+        let mut s = SeedRuns { seed, ..SeedRuns::default() };
+        for stage in &manifest.stages {
+            s.stages.push(read_records(&stage_dir(run, seed, &stage.name).join(METRICS))?);
+        }
+        let last = manifest.stages.last().map(|s| s.name.as_str()).unwrap_or("");
+        s.eval_scl = read_records(&stage_dir(run, seed, last).join(EVAL))?;
+        let base = stage_dir(run, seed, &manifest.baseline.name);
+        s.baseline = read_records(&base.join(METRICS))?;
+        s.eval_baseline = read_records(&base.join(EVAL))?;
+        out.push(s);
+    }
+    Ok(out)
+}
+
+/// The report role's return per episode.
+pub fn returns(records: &[EpisodeRecord], role: &str) -> Vec<f64> {
+    records.iter().map(|r| r.returns.get(role).copied().unwrap_or(f64::NAN)).collect()
+}
+
+/// Wins of `team` and rounds played.
+pub fn wins(records: &[EpisodeRecord], team: &str) -> (u64, u64) {
+    (records.iter().filter(|r| r.winner.as_deref() == Some(team)).count() as u64, records.len() as u64)
+}
+
+/// Wall seconds of a run: its last record's accumulated `wall_s`.
+pub fn wall_seconds(records: &[EpisodeRecord]) -> f64 {
+    records.last().map_or(0.0, |r| r.wall_s)
+}
+
+fn mean_of(xs: &[f64]) -> f64 {
+    stats::mean(xs).unwrap_or(f64::NAN)
+}
+
+/// The five indicators for one seed (SCL = the curriculum, base = straight training).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SeedIndicators {
+    pub seed: u64,
+    pub jumpstart_scl: f64,
+    pub jumpstart_base: f64,
+    pub asymptotic_scl: f64,
+    pub asymptotic_base: f64,
+    /// The learning-speed threshold used for this seed.
+    pub threshold: f64,
+    pub speed_scl: Option<usize>,
+    pub speed_base: Option<usize>,
+    pub wall_scl: f64,
+    pub wall_base: f64,
+    pub wins_scl: (u64, u64),
+    pub wins_base: (u64, u64),
+}
+
+impl SeedIndicators {
+    /// Computation-time reduction of SCL against straight training, in % of the straight time.
+    pub fn time_reduction_pct(&self) -> f64 {
+        100.0 * (self.wall_base - self.wall_scl) / self.wall_base
+    }
+}
+
+/// Computes one seed's indicators. `threshold`: the learning-speed threshold, or `None` for 90% of the
+/// way from the baseline's jumpstart value to its asymptotic value.
+pub fn indicators(runs: &SeedRuns, role: &str, team: &str, window: usize, threshold: Option<f64>) -> SeedIndicators {
+    let target = runs.stages.last().map(Vec::as_slice).unwrap_or(&[]);
+    let scl = returns(target, role);
+    let base = returns(&runs.baseline, role);
+    let first = |xs: &[f64]| mean_of(&xs[..window.min(xs.len())]);
+    let last = |xs: &[f64]| mean_of(&xs[xs.len().saturating_sub(window)..]);
+    let (jumpstart_scl, jumpstart_base) = (first(&scl), first(&base));
+    let (asymptotic_scl, asymptotic_base) = (last(&scl), last(&base));
+    let threshold = threshold.unwrap_or(jumpstart_base + 0.9 * (asymptotic_base - jumpstart_base));
+    SeedIndicators {
+        seed: runs.seed,
+        jumpstart_scl,
+        jumpstart_base,
+        asymptotic_scl,
+        asymptotic_base,
+        threshold,
+        speed_scl: stats::episodes_to_threshold(&scl, window, threshold),
+        speed_base: stats::episodes_to_threshold(&base, window, threshold),
+        wall_scl: runs.stages.iter().map(|s| wall_seconds(s)).sum(),
+        wall_base: wall_seconds(&runs.baseline),
+        wins_scl: wins(&runs.eval_scl, team),
+        wins_base: wins(&runs.eval_baseline, team),
+    }
+}
+
+/// `mean ± sd` (sd left out for one value), or `–` when there is nothing.
+fn mean_sd(xs: &[f64], digits: usize) -> String {
+    let xs: Vec<f64> = xs.iter().copied().filter(|x| x.is_finite()).collect();
+    match (stats::mean(&xs), stats::sample_sd(&xs)) {
+        (Some(m), Some(sd)) => format!("{m:.digits$} ± {sd:.digits$}"),
+        (Some(m), None) => format!("{m:.digits$}"),
+        _ => "–".to_string(),
+    }
+}
+
+fn speed_cell(xs: &[Option<usize>]) -> String {
+    let reached: Vec<f64> = xs.iter().flatten().map(|&n| n as f64).collect();
+    if reached.is_empty() {
+        return format!("not reached (0/{})", xs.len());
+    }
+    format!("{} ({}/{} seeds reached)", mean_sd(&reached, 1), reached.len(), xs.len())
+}
+
+fn win_cell(seeds: &[(u64, u64)]) -> String {
+    let (w, n) = seeds.iter().fold((0, 0), |(w, n), (a, b)| (w + a, n + b));
+    if n == 0 {
+        return "– (no evaluation rounds)".to_string();
+    }
+    let (lo, hi) = stats::wilson_interval(w, n);
+    format!("{:.1}% [{:.1}, {:.1}] ({w}/{n})", 100.0 * w as f64 / n as f64, 100.0 * lo, 100.0 * hi)
+}
+
+/// The report's markdown (indicator tables; plot links when `plots` lists written plot files).
+pub fn markdown(manifest: &Manifest, seeds: &[SeedIndicators], plots: &[String], notes: &[String]) -> String {
+    let m = manifest;
+    let mut out = String::new();
+    let _ = writeln!(out, "# Curriculum report: {}\n", m.name);
+    let _ = writeln!(
+        out,
+        "Curriculum `{}`; seeds {}; indicators measure role `{}` (team `{}`), window {} episodes.\n",
+        m.source,
+        m.seeds.iter().map(|s| s.to_string()).collect::<Vec<_>>().join(", "),
+        m.role,
+        m.team,
+        m.window
+    );
+    let _ = writeln!(out, "| run | scenario | budget | replay buffer |\n|---|---|---|---|");
+    for s in m.stages.iter().chain(std::iter::once(&m.baseline)) {
+        let _ = writeln!(out, "| {} | {} | {} | {} |", s.name, s.scenario, s.budget, s.replay);
+    }
+    let col = |f: &dyn Fn(&SeedIndicators) -> f64| seeds.iter().map(f).collect::<Vec<_>>();
+    let w = m.window;
+    let _ = writeln!(out, "\n## Indicators (mean ± sd over {} seed(s))\n", seeds.len());
+    let _ = writeln!(out, "| indicator | SCL | straight | SCL − straight |\n|---|---|---|---|");
+    let _ = writeln!(
+        out,
+        "| jumpstart: mean return, first {w} target-scenario episodes | {} | {} | {} |",
+        mean_sd(&col(&|s| s.jumpstart_scl), 2),
+        mean_sd(&col(&|s| s.jumpstart_base), 2),
+        mean_sd(&col(&|s| s.jumpstart_scl - s.jumpstart_base), 2)
+    );
+    let _ = writeln!(
+        out,
+        "| asymptotic performance: mean return, last {w} episodes | {} | {} | {} |",
+        mean_sd(&col(&|s| s.asymptotic_scl), 2),
+        mean_sd(&col(&|s| s.asymptotic_base), 2),
+        mean_sd(&col(&|s| s.asymptotic_scl - s.asymptotic_base), 2)
+    );
+    let speed_diff: Vec<f64> = seeds
+        .iter()
+        .filter_map(|s| Some(s.speed_scl? as f64 - s.speed_base? as f64))
+        .collect();
+    let _ = writeln!(
+        out,
+        "| learning speed: target-scenario episodes until the {w}-episode mean return ≥ threshold ({}) | {} | {} | {} |",
+        mean_sd(&col(&|s| s.threshold), 2),
+        speed_cell(&seeds.iter().map(|s| s.speed_scl).collect::<Vec<_>>()),
+        speed_cell(&seeds.iter().map(|s| s.speed_base).collect::<Vec<_>>()),
+        mean_sd(&speed_diff, 1)
+    );
+    let _ = writeln!(
+        out,
+        "| computation time: wall seconds (all stages vs straight) | {} | {} | reduction {} % |",
+        mean_sd(&col(&|s| s.wall_scl), 1),
+        mean_sd(&col(&|s| s.wall_base), 1),
+        mean_sd(&col(&|s| s.time_reduction_pct()), 1)
+    );
+    let _ = writeln!(
+        out,
+        "| win rate over evaluation rounds, pooled over seeds [95% Wilson] | {} | {} | {} pp |",
+        win_cell(&seeds.iter().map(|s| s.wins_scl).collect::<Vec<_>>()),
+        win_cell(&seeds.iter().map(|s| s.wins_base).collect::<Vec<_>>()),
+        mean_sd(&seeds.iter().filter(|s| s.wins_scl.1 > 0 && s.wins_base.1 > 0).map(|s| {
+            100.0 * (s.wins_scl.0 as f64 / s.wins_scl.1 as f64 - s.wins_base.0 as f64 / s.wins_base.1 as f64)
+        }).collect::<Vec<_>>(), 1)
+    );
+    let _ = writeln!(out, "\n### Per seed\n");
+    let _ = writeln!(
+        out,
+        "| seed | jumpstart SCL / straight | asymptotic SCL / straight | episodes to threshold SCL / straight | wall s SCL / straight | wins SCL / straight |\n|---|---|---|---|---|---|"
+    );
+    let opt = |x: Option<usize>| x.map_or("–".to_string(), |n| n.to_string());
+    for s in seeds {
+        let _ = writeln!(
+            out,
+            "| {} | {:.2} / {:.2} | {:.2} / {:.2} | {} / {} | {:.1} / {:.1} | {}/{} / {}/{} |",
+            s.seed,
+            s.jumpstart_scl,
+            s.jumpstart_base,
+            s.asymptotic_scl,
+            s.asymptotic_base,
+            opt(s.speed_scl),
+            opt(s.speed_base),
+            s.wall_scl,
+            s.wall_base,
+            s.wins_scl.0,
+            s.wins_scl.1,
+            s.wins_base.0,
+            s.wins_base.1
+        );
+    }
+    let _ = writeln!(
+        out,
+        "\nJumpstart and asymptotic performance average the role's undiscounted episode return (mean over its \
+         agents). Learning speed counts episodes in the target scenario only; computation time counts every stage. \
+         Win rates come from evaluation rounds without exploration noise."
+    );
+    if !plots.is_empty() {
+        let _ = writeln!(out, "\n## Plots\n");
+        for p in plots {
+            let _ = writeln!(out, "![{p}]({p})\n");
+        }
+    }
+    for n in notes {
+        let _ = writeln!(out, "> {n}\n");
+    }
+    out
+}
+
+/// Regenerates `report.md` and the plots of a curriculum run directory from its records alone;
+/// returns the report's path.
+pub fn write(run: &Path) -> Result<PathBuf> {
+    let manifest = Manifest::read(run)?;
+    let runs = read_runs(run, &manifest)?;
+    let seeds: Vec<SeedIndicators> = runs
+        .iter()
+        .map(|r| indicators(r, &manifest.role, &manifest.team, manifest.window, manifest.threshold))
+        .collect();
+    let mut notes = Vec::new();
+    let plots = match plots::write_all(run, &manifest, &runs) {
+        Ok(p) => p,
+        Err(e) => {
+            notes.push(format!("plots not drawn: {e:#}"));
+            Vec::new()
+        }
+    };
+    let incomplete: Vec<String> = runs
+        .iter()
+        .filter(|r| r.stages.iter().any(Vec::is_empty) || r.baseline.is_empty())
+        .map(|r| r.seed.to_string())
+        .collect();
+    if !incomplete.is_empty() {
+        notes.push(format!("incomplete: seed(s) {} lack some stage's or the baseline's episodes", incomplete.join(", ")));
+    }
+    let md = markdown(&manifest, &seeds, &plots, &notes);
+    let path = run.join("report.md");
+    write_atomic(&path, md.as_bytes())?;
+    Ok(path)
+}

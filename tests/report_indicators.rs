@@ -1,0 +1,139 @@
+//! The curriculum report from synthetic metrics files: indicator values against hand computation,
+//! and `report::write` producing report.md and the plots from the files alone.
+
+use mrs::curriculum::Budget;
+use mrs::report::{self, Manifest, ManifestStage, SeedIndicators};
+use mrs::run::EpisodeRecord;
+use std::collections::BTreeMap;
+use std::path::Path;
+
+fn record(episode: u64, predator_return: f64, wall_s: f64, winner: Option<&str>) -> EpisodeRecord {
+    EpisodeRecord {
+        episode,
+        env_steps: episode * 25,
+        wall_s,
+        returns: BTreeMap::from([("predator".to_string(), predator_return), ("prey".to_string(), -predator_return)]),
+        term_returns: BTreeMap::new(),
+        outcome: if winner.is_some() { "capture".into() } else { "timeout".into() },
+        winner: winner.map(String::from),
+    }
+}
+
+/// Training records with these returns; wall seconds rise evenly to `wall`.
+fn training(returns: &[f64], wall: f64) -> Vec<EpisodeRecord> {
+    let n = returns.len() as f64;
+    returns.iter().enumerate().map(|(i, &r)| record(i as u64 + 1, r, wall * (i + 1) as f64 / n, None)).collect()
+}
+
+/// Evaluation rounds: `wins` won by the predators out of `rounds`, the rest won by the opponents.
+fn evaluation(wins: u64, rounds: u64) -> Vec<EpisodeRecord> {
+    (0..rounds).map(|i| record(i + 1, 0.0, 0.0, Some(if i < wins { "predators" } else { "opponents" }))).collect()
+}
+
+fn write_jsonl(path: &Path, records: &[EpisodeRecord]) {
+    std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+    let text: String = records.iter().map(|r| serde_json::to_string(r).unwrap() + "\n").collect();
+    std::fs::write(path, text).unwrap();
+}
+
+fn manifest() -> Manifest {
+    let stage = |name: &str, scenario: &str, n| ManifestStage {
+        name: name.into(),
+        scenario: scenario.into(),
+        budget: Budget::Episodes(n),
+        replay: 100,
+    };
+    Manifest {
+        name: "synthetic".into(),
+        source: "curricula/synthetic.ron".into(),
+        stages: vec![stage("1-scenario1", "scenario1", 4), stage("2-scenario2", "scenario2", 4)],
+        baseline: stage("baseline", "scenario2", 8),
+        seeds: vec![1, 2],
+        eval_rounds: 10,
+        role: "predator".into(),
+        team: "predators".into(),
+        window: 2,
+        threshold: None,
+    }
+}
+
+/// Seed 1 and 2 of a two-stage run; the baseline is the same for both.
+fn write_run(dir: &Path) {
+    let m = manifest();
+    m.write(dir).unwrap();
+    let baseline = training(&[1.0, 3.0, 4.0, 6.0, 7.0, 8.0, 8.0, 9.0], 20.0);
+    let seeds = [
+        (1, training(&[0.0; 4], 4.0), training(&[5.0, 7.0, 8.0, 9.0], 6.0), (8, 10), (5, 10)),
+        (2, training(&[0.0; 4], 6.0), training(&[3.0, 5.0, 8.0, 9.0], 6.0), (9, 10), (6, 10)),
+    ];
+    for (seed, s1, s2, scl_wins, base_wins) in seeds {
+        write_jsonl(&report::stage_dir(dir, seed, "1-scenario1").join(report::METRICS), &s1);
+        write_jsonl(&report::stage_dir(dir, seed, "2-scenario2").join(report::METRICS), &s2);
+        write_jsonl(&report::stage_dir(dir, seed, "2-scenario2").join(report::EVAL), &evaluation(scl_wins.0, scl_wins.1));
+        write_jsonl(&report::stage_dir(dir, seed, "baseline").join(report::METRICS), &baseline);
+        write_jsonl(&report::stage_dir(dir, seed, "baseline").join(report::EVAL), &evaluation(base_wins.0, base_wins.1));
+    }
+}
+
+#[test]
+fn indicators_match_hand_computation() {
+    let dir = tempfile::tempdir().unwrap();
+    write_run(dir.path());
+    let m = Manifest::read(dir.path()).unwrap();
+    let runs = report::read_runs(dir.path(), &m).unwrap();
+    let got: Vec<SeedIndicators> = runs.iter().map(|r| report::indicators(r, "predator", "predators", 2, None)).collect();
+    // Seed 1. Jumpstart: mean(5, 7) = 6 vs mean(1, 3) = 2. Asymptotic: mean(8, 9) = 8.5 both.
+    // Threshold: 2 + 0.9 · (8.5 − 2) = 7.85. 2-episode means: SCL 6, 7.5, 8.5 → episode 4;
+    // straight 2, 3.5, 5, 6.5, 7.5, 8, 8.5 → episode 7. Wall: 4 + 6 = 10 s vs 20 s (−50%).
+    let s1 = &got[0];
+    assert_eq!((s1.jumpstart_scl, s1.jumpstart_base), (6.0, 2.0));
+    assert_eq!((s1.asymptotic_scl, s1.asymptotic_base), (8.5, 8.5));
+    assert!((s1.threshold - 7.85).abs() < 1e-12);
+    assert_eq!((s1.speed_scl, s1.speed_base), (Some(4), Some(7)));
+    assert_eq!((s1.wall_scl, s1.wall_base), (10.0, 20.0));
+    assert!((s1.time_reduction_pct() - 50.0).abs() < 1e-9);
+    assert_eq!((s1.wins_scl, s1.wins_base), ((8, 10), (5, 10)));
+    // Seed 2. Jumpstart mean(3, 5) = 4; 2-episode means 4, 6.5, 8.5 → episode 4; wall 6 + 6 = 12 s (−40%).
+    let s2 = &got[1];
+    assert_eq!(s2.jumpstart_scl, 4.0);
+    assert_eq!(s2.speed_scl, Some(4));
+    assert_eq!(s2.wall_scl, 12.0);
+    assert!((s2.time_reduction_pct() - 40.0).abs() < 1e-9);
+    assert_eq!(s2.wins_scl, (9, 10));
+
+    // Over seeds: jumpstart SCL 5 ± √2; reduction 45 ± √50 = 7.07; pooled wins 17/20 = 85%,
+    // Wilson [63.96, 94.76]; straight 11/20 = 55%.
+    let md = report::markdown(&m, &got, &[], &[]);
+    assert!(md.contains("| 5.00 ± 1.41 | 2.00 ± 0.00 | 3.00 ± 1.41 |"), "{md}");
+    assert!(md.contains("reduction 45.0 ± 7.1 %"), "{md}");
+    assert!(md.contains("85.0% [64.0, 94.8] (17/20)"), "{md}");
+    assert!(md.contains("55.0% ["), "{md}");
+    assert!(md.contains("4.0 ± 0.0 (2/2 seeds reached)"), "{md}");
+}
+
+#[test]
+fn report_is_regenerated_from_the_files_alone() {
+    let dir = tempfile::tempdir().unwrap();
+    write_run(dir.path());
+    let path = report::write(dir.path()).unwrap();
+    let md = std::fs::read_to_string(&path).unwrap();
+    insta::with_settings!({snapshot_path => "../snapshots"}, {
+        insta::assert_snapshot!("report_synthetic", md);
+    });
+    for name in ["returns-per-stage", "scl-vs-straight", "win-rate"] {
+        let svg = std::fs::read_to_string(dir.path().join(format!("plots/{name}.svg"))).unwrap();
+        assert!(svg.starts_with("<svg") && (svg.contains("<polyline") || svg.contains("<rect")), "{name}.svg");
+        let png = std::fs::read(dir.path().join(format!("plots/{name}.png"))).unwrap();
+        assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n", "{name}.png");
+        assert!(md.contains(&format!("plots/{name}.svg")));
+    }
+    // A torn last line (a killed run) is skipped; a malformed line in the middle is an error.
+    let metrics = report::stage_dir(dir.path(), 1, "baseline").join(report::METRICS);
+    let mut text = std::fs::read_to_string(&metrics).unwrap();
+    text.push_str("{\"episode\": 9, \"env_st");
+    std::fs::write(&metrics, &text).unwrap();
+    assert_eq!(report::read_records(&metrics).unwrap().len(), 8);
+    std::fs::write(&metrics, text.replacen("{", "{oops", 1) + "\n").unwrap();
+    let err = report::read_records(&metrics).unwrap_err().to_string();
+    assert!(err.contains("metrics.jsonl:1: malformed episode record"), "{err}");
+}
