@@ -29,8 +29,8 @@ struct CurriculumFile {
     name: Option<String>,
     /// Ordered stages; the last one is the target scenario.
     stages: Vec<StageFile>,
-    /// Straight training on the target scenario; defaults fill in what is absent.
-    #[serde(default)]
+    /// Straight training on the target scenario; defaults fill in what is absent; `None`: no baseline.
+    #[serde(default = "default_baseline")]
     baseline: Option<BaselineFile>,
     /// One full curriculum and one baseline per seed.
     seeds: Vec<u64>,
@@ -84,6 +84,10 @@ struct CriterionFile {
     smoothing: u64,
 }
 
+fn default_baseline() -> Option<BaselineFile> {
+    Some(BaselineFile { scenario: None, budget: None, replay: None, trainer: None })
+}
+
 fn default_smoothing() -> u64 {
     50
 }
@@ -119,7 +123,7 @@ pub fn parse_str(path: &Path, text: &str) -> Result<Curriculum, UserError> {
         UserError::at(path, text, start..end, e.code.to_string(), "here")
             .with_help("see curricula/a-scl.ron for a complete curriculum file")
     })?;
-    let ctx = Ctx { path, text };
+    let ctx = Ctx { path, text, trainer: file.trainer.as_deref() };
     let dir = path.parent().unwrap_or(Path::new("."));
 
     if file.stages.is_empty() {
@@ -155,52 +159,9 @@ pub fn parse_str(path: &Path, text: &str) -> Result<Curriculum, UserError> {
         });
     }
 
-    let last = stages.last().cloned().ok_or_else(|| UserError::plain("no stages"))?;
-    let base = file.baseline.as_ref();
-    let bat = |f: &'static str| [Seg::Field("baseline"), Seg::Field(f)];
-    let scenario = match base.and_then(|b| b.scenario.as_ref()) {
-        Some(s) => ctx.scenario_path(dir, s, &bat("scenario"))?,
-        None => last.scenario.clone(),
-    };
-    let budget = match base.and_then(|b| b.budget) {
-        Some(b) => {
-            ctx.check_budget(&b, &bat("budget"))?;
-            b
-        }
-        None => total_budget(&stages.iter().map(|s| s.budget).collect::<Vec<_>>()).ok_or_else(|| {
-            ctx.err(
-                &[Seg::Field("stages")],
-                "stages mix episode and step budgets, so the baseline's \"same total budget\" is undefined",
-                "mixed budget units",
-            )
-            .with_help("give the baseline a budget: `baseline: (budget: Episodes(N))`")
-        })?,
-    };
-    let replay = match base.and_then(|b| b.replay) {
-        Some(0) => {
-            return Err(ctx.err(&bat("replay"), "the replay buffer size must be at least 1", "expected ≥ 1"));
-        }
-        Some(r) => r,
-        None => last.replay,
-    };
-    let (trainer, trainer_span) = match (base.and_then(|b| b.trainer.as_ref()), &file.trainer) {
-        (Some(r), _) => (Some(r.get_ron().trim().to_string()), Some(ctx.span(&bat("trainer")))),
-        (None, Some(r)) => (Some(r.get_ron().trim().to_string()), Some(ctx.span(&[Seg::Field("trainer")]))),
-        (None, None) => (None, None),
-    };
-    let baseline = Stage {
-        name: "baseline".to_string(),
-        scenario_span: if base.and_then(|b| b.scenario.as_ref()).is_some() {
-            ctx.span(&bat("scenario"))
-        } else {
-            last.scenario_span.clone()
-        },
-        scenario,
-        budget,
-        replay,
-        trainer,
-        trainer_span,
-        until: None,
+    let baseline = match &file.baseline {
+        None => None,
+        Some(base) => Some(ctx.baseline(base, dir, &stages)?),
     };
 
     if file.seeds.is_empty() {
@@ -310,11 +271,68 @@ fn offset_of(text: &str, line: usize, col: usize) -> usize {
 struct Ctx<'a> {
     path: &'a Path,
     text: &'a str,
+    /// The file's common trainer overrides.
+    trainer: Option<&'a RawValue>,
 }
 
 impl Ctx<'_> {
     fn span(&self, at: &[Seg<'_>]) -> Range<usize> {
         locate::span_of(self.text, at)
+    }
+
+    fn baseline(&self, base: &BaselineFile, dir: &Path, stages: &[Stage]) -> Result<Stage, UserError> {
+        let last = stages.last().ok_or_else(|| UserError::plain("no stages"))?;
+        let bat = |f: &'static str| [Seg::Field("baseline"), Seg::Field(f)];
+        let scenario = match base.scenario.as_ref() {
+            Some(s) => self.scenario_path(dir, s, &bat("scenario"))?,
+            None => last.scenario.clone(),
+        };
+        let budget = match base.budget {
+            Some(b) => {
+                self.check_budget(&b, &bat("budget"))?;
+                b
+            }
+            None => total_budget(&stages.iter().map(|s| s.budget).collect::<Vec<_>>()).ok_or_else(|| {
+                self.err(
+                &[Seg::Field("stages")],
+                "stages mix episode and step budgets, so the baseline's \"same total budget\" is undefined",
+                "mixed budget units",
+            )
+            .with_help("give the baseline a budget: `baseline: (budget: Episodes(N))`")
+            })?,
+        };
+        let replay = match base.replay {
+            Some(0) => {
+                return Err(self.err(
+                    &bat("replay"),
+                    "the replay buffer size must be at least 1",
+                    "expected ≥ 1",
+                ));
+            }
+            Some(r) => r,
+            None => last.replay,
+        };
+        let (trainer, trainer_span) = match (base.trainer.as_ref(), &self.trainer) {
+            (Some(r), _) => (Some(r.get_ron().trim().to_string()), Some(self.span(&bat("trainer")))),
+            (None, Some(r)) => {
+                (Some(r.get_ron().trim().to_string()), Some(self.span(&[Seg::Field("trainer")])))
+            }
+            (None, None) => (None, None),
+        };
+        Ok(Stage {
+            name: "baseline".to_string(),
+            scenario_span: if base.scenario.as_ref().is_some() {
+                self.span(&bat("scenario"))
+            } else {
+                last.scenario_span.clone()
+            },
+            scenario,
+            budget,
+            replay,
+            trainer,
+            trainer_span,
+            until: None,
+        })
     }
 
     fn err(&self, at: &[Seg<'_>], message: impl Into<String>, label: impl Into<String>) -> UserError {

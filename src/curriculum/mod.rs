@@ -30,8 +30,9 @@ pub struct Curriculum {
     pub text: String,
     /// Ordered stages; the last is the target scenario.
     pub stages: Vec<Stage>,
-    /// Straight training on the target scenario (MODEL.md: same total budget unless set).
-    pub baseline: Stage,
+    /// Straight training on the target scenario (MODEL.md: same total budget unless set);
+    /// `None` when the file says `baseline: None`.
+    pub baseline: Option<Stage>,
     pub seeds: Vec<u64>,
     /// Evaluation rounds of the final policies for the win rate.
     pub eval_rounds: u32,
@@ -188,14 +189,18 @@ impl Curriculum {
                 for s in &mut self.stages {
                     s.budget = s.budget.scaled(f);
                 }
-                self.baseline.budget = self.baseline.budget.scaled(f);
+                if let Some(b) = &mut self.baseline {
+                    b.budget = b.budget.scaled(f);
+                }
             }
             BudgetChoice::Paper => {
                 for s in &mut self.stages {
                     s.budget = self.paper_budget;
                 }
-                self.baseline.budget = file::total_budget(&vec![self.paper_budget; self.stages.len()])
-                    .unwrap_or(self.paper_budget);
+                let total = file::total_budget(&vec![self.paper_budget; self.stages.len()]);
+                if let Some(b) = &mut self.baseline {
+                    b.budget = total.unwrap_or(self.paper_budget);
+                }
             }
         }
         self
@@ -212,7 +217,7 @@ pub struct Resolved {
     pub curriculum: Curriculum,
     /// Per stage, its scenario (loaded and validated).
     pub scenarios: Vec<crate::scenario::ir::Scenario>,
-    pub baseline_scenario: crate::scenario::ir::Scenario,
+    pub baseline_scenario: Option<crate::scenario::ir::Scenario>,
     /// One layout fitting every stage and the baseline.
     pub layout: SlotLayout,
     /// Per stage, each agent slot's starting weights.
@@ -231,13 +236,19 @@ pub fn resolve(curriculum: Curriculum) -> Result<Resolved, UserError> {
     for s in &curriculum.stages {
         scenarios.push(crate::scenario::load(&s.scenario)?);
     }
-    let baseline_scenario = crate::scenario::load(&curriculum.baseline.scenario)?;
+    let baseline_scenario = match &curriculum.baseline {
+        Some(b) => Some(crate::scenario::load(&b.scenario)?),
+        None => None,
+    };
     let mut roles: Vec<Vec<StageRole>> = scenarios.iter().map(stage_roles).collect();
-    roles.push(stage_roles(&baseline_scenario));
+    roles.extend(baseline_scenario.iter().map(stage_roles));
     let layout = transfer::shared_layout(&roles).map_err(|c| {
         let (span, what) = match curriculum.stages.get(c.stage) {
             Some(s) => (s.scenario_span.clone(), format!("stage {}", c.stage + 1)),
-            None => (curriculum.baseline.scenario_span.clone(), "the baseline".to_string()),
+            None => (
+                curriculum.baseline.as_ref().map_or(0..0, |b| b.scenario_span.clone()),
+                "the baseline".to_string(),
+            ),
         };
         curriculum
             .err_at(
@@ -253,7 +264,7 @@ pub fn resolve(curriculum: Curriculum) -> Result<Resolved, UserError> {
             )
             .with_help("a role keeps its team across a curriculum; give the role another name if it is another robot")
     })?;
-    roles.pop();
+    roles.truncate(curriculum.stages.len());
     let last = scenarios.last().ok_or_else(|| UserError::plain("no stages"))?;
     let team = match last.roles.iter().find(|r| r.name == curriculum.report.role) {
         Some(r) => r.team.clone(),
@@ -301,13 +312,8 @@ impl Resolved {
     pub fn describe(&self) -> String {
         let c = &self.curriculum;
         let mut out = String::new();
-        let _ = writeln!(
-            out,
-            "curriculum {} ({} stages, baseline {})",
-            c.name,
-            c.stages.len(),
-            c.baseline.budget
-        );
+        let baseline = c.baseline.as_ref().map_or("none".to_string(), |b| b.budget.to_string());
+        let _ = writeln!(out, "curriculum {} ({} stages, baseline {baseline})", c.name, c.stages.len());
         let _ = writeln!(out, "shared layout (slots = largest count of each role across stages):");
         let mut first = 0;
         for r in &self.layout.roles {
@@ -353,11 +359,13 @@ impl Resolved {
                 let _ = writeln!(out, "  {:<12} {what}", t.id);
             }
         }
-        let _ = writeln!(
-            out,
-            "baseline ({}, {}, replay {}): straight training, every agent fresh",
-            self.baseline_scenario.name, c.baseline.budget, c.baseline.replay
-        );
+        if let (Some(b), Some(s)) = (&c.baseline, &self.baseline_scenario) {
+            let _ = writeln!(
+                out,
+                "baseline ({}, {}, replay {}): straight training, every agent fresh",
+                s.name, b.budget, b.replay
+            );
+        }
         let _ = writeln!(out, "seeds {:?}, {} evaluation rounds", c.seeds, c.eval_rounds);
         out
     }

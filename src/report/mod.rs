@@ -37,7 +37,8 @@ pub struct Manifest {
     /// The curriculum file it was started from.
     pub source: String,
     pub stages: Vec<ManifestStage>,
-    pub baseline: ManifestStage,
+    /// Straight training, when the curriculum has one.
+    pub baseline: Option<ManifestStage>,
     pub seeds: Vec<u64>,
     pub eval_rounds: u32,
     /// The role whose returns the indicators measure, and its team (for win rates).
@@ -66,8 +67,9 @@ pub fn stage_dir(run: &Path, seed: u64, stage: &str) -> PathBuf {
 impl Manifest {
     pub fn read(run: &Path) -> Result<Manifest> {
         let path = run.join(MANIFEST);
-        let text = std::fs::read_to_string(&path)
-            .with_context(|| format!("{}: not a curriculum run directory (cannot read it)", path.display()))?;
+        let text = std::fs::read_to_string(&path).with_context(|| {
+            format!("{}: not a curriculum run directory (cannot read it)", path.display())
+        })?;
         serde_json::from_str(&text).with_context(|| format!("{}: malformed manifest", path.display()))
     }
 
@@ -130,9 +132,11 @@ pub fn read_runs(run: &Path, manifest: &Manifest) -> Result<Vec<SeedRuns>> {
         }
         let last = manifest.stages.last().map(|s| s.name.as_str()).unwrap_or("");
         s.eval_scl = read_records(&stage_dir(run, seed, last).join(EVAL))?;
-        let base = stage_dir(run, seed, &manifest.baseline.name);
-        s.baseline = read_records(&base.join(METRICS))?;
-        s.eval_baseline = read_records(&base.join(EVAL))?;
+        if let Some(b) = &manifest.baseline {
+            let base = stage_dir(run, seed, &b.name);
+            s.baseline = read_records(&base.join(METRICS))?;
+            s.eval_baseline = read_records(&base.join(EVAL))?;
+        }
         out.push(s);
     }
     Ok(out)
@@ -184,7 +188,13 @@ impl SeedIndicators {
 
 /// Computes one seed's indicators. `threshold`: the learning-speed threshold, or `None` for 90% of the
 /// way from the baseline's jumpstart value to its asymptotic value.
-pub fn indicators(runs: &SeedRuns, role: &str, team: &str, window: usize, threshold: Option<f64>) -> SeedIndicators {
+pub fn indicators(
+    runs: &SeedRuns,
+    role: &str,
+    team: &str,
+    window: usize,
+    threshold: Option<f64>,
+) -> SeedIndicators {
     let target = runs.stages.last().map(Vec::as_slice).unwrap_or(&[]);
     let scl = returns(target, role);
     let base = returns(&runs.baseline, role);
@@ -251,8 +261,14 @@ pub fn markdown(manifest: &Manifest, seeds: &[SeedIndicators], plots: &[String],
         m.window
     );
     let _ = writeln!(out, "| run | scenario | budget | replay buffer |\n|---|---|---|---|");
-    for s in m.stages.iter().chain(std::iter::once(&m.baseline)) {
+    for s in m.stages.iter().chain(m.baseline.iter()) {
         let _ = writeln!(out, "| {} | {} | {} | {} |", s.name, s.scenario, s.budget, s.replay);
+    }
+    if m.baseline.is_none() {
+        let _ = writeln!(
+            out,
+            "\nThis curriculum has no baseline (`baseline: None`): the straight-training column is empty."
+        );
     }
     let col = |f: &dyn Fn(&SeedIndicators) -> f64| seeds.iter().map(f).collect::<Vec<_>>();
     let w = m.window;
@@ -272,10 +288,8 @@ pub fn markdown(manifest: &Manifest, seeds: &[SeedIndicators], plots: &[String],
         mean_sd(&col(&|s| s.asymptotic_base), 2),
         mean_sd(&col(&|s| s.asymptotic_scl - s.asymptotic_base), 2)
     );
-    let speed_diff: Vec<f64> = seeds
-        .iter()
-        .filter_map(|s| Some(s.speed_scl? as f64 - s.speed_base? as f64))
-        .collect();
+    let speed_diff: Vec<f64> =
+        seeds.iter().filter_map(|s| Some(s.speed_scl? as f64 - s.speed_base? as f64)).collect();
     let _ = writeln!(
         out,
         "| learning speed: target-scenario episodes until the {w}-episode mean return ≥ threshold ({}) | {} | {} | {} |",
@@ -296,9 +310,18 @@ pub fn markdown(manifest: &Manifest, seeds: &[SeedIndicators], plots: &[String],
         "| win rate over evaluation rounds, pooled over seeds [95% Wilson] | {} | {} | {} pp |",
         win_cell(&seeds.iter().map(|s| s.wins_scl).collect::<Vec<_>>()),
         win_cell(&seeds.iter().map(|s| s.wins_base).collect::<Vec<_>>()),
-        mean_sd(&seeds.iter().filter(|s| s.wins_scl.1 > 0 && s.wins_base.1 > 0).map(|s| {
-            100.0 * (s.wins_scl.0 as f64 / s.wins_scl.1 as f64 - s.wins_base.0 as f64 / s.wins_base.1 as f64)
-        }).collect::<Vec<_>>(), 1)
+        mean_sd(
+            &seeds
+                .iter()
+                .filter(|s| s.wins_scl.1 > 0 && s.wins_base.1 > 0)
+                .map(|s| {
+                    100.0
+                        * (s.wins_scl.0 as f64 / s.wins_scl.1 as f64
+                            - s.wins_base.0 as f64 / s.wins_base.1 as f64)
+                })
+                .collect::<Vec<_>>(),
+            1
+        )
     );
     let _ = writeln!(out, "\n### Per seed\n");
     let _ = writeln!(
@@ -362,11 +385,16 @@ pub fn write(run: &Path) -> Result<PathBuf> {
     };
     let incomplete: Vec<String> = runs
         .iter()
-        .filter(|r| r.stages.iter().any(Vec::is_empty) || r.baseline.is_empty())
+        .filter(|r| {
+            r.stages.iter().any(Vec::is_empty) || (manifest.baseline.is_some() && r.baseline.is_empty())
+        })
         .map(|r| r.seed.to_string())
         .collect();
     if !incomplete.is_empty() {
-        notes.push(format!("incomplete: seed(s) {} lack some stage's or the baseline's episodes", incomplete.join(", ")));
+        notes.push(format!(
+            "incomplete: seed(s) {} lack some stage's or the baseline's episodes",
+            incomplete.join(", ")
+        ));
     }
     let md = markdown(&manifest, &seeds, &plots, &notes);
     let path = run.join("report.md");

@@ -1,0 +1,260 @@
+//! Running a curriculum: per seed, every stage (each a normal run directory, initialised from the
+//! previous stage by the transfer plan, Eq. 20), the baseline, evaluation rounds, then the report.
+//!
+//! Resume: a stage with `stage.json` is finished and skipped; a stage with a checkpoint but no
+//! `stage.json` is resumed by the trainer (`TrainJob::resume`); anything else starts afresh.
+
+use super::{Budget, Resolved, Stage, transfer};
+use crate::diagnostic::UserError;
+use crate::report::{self, Manifest, ManifestStage};
+use crate::rl::{self, Algo, Config, InitFrom, TrainJob};
+use crate::scenario::ir::Scenario;
+use anyhow::{Context, Result};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+/// Marker written atomically into a stage's run directory once it (and its evaluation) finished.
+pub const STAGE_DONE: &str = "stage.json";
+
+/// How to run a curriculum.
+#[derive(Debug, Clone)]
+pub struct Options {
+    /// The curriculum run directory.
+    pub run_dir: PathBuf,
+    pub algo: Algo,
+    pub device: tch::Device,
+    /// Draw the indicatif progress bar.
+    pub progress: bool,
+    /// Base trainer config; stage overrides apply on top, then the stage's replay size.
+    pub config: Config,
+}
+
+/// What a finished stage recorded.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct StageDone {
+    pub episodes: u64,
+    pub env_steps: u64,
+    pub wall_s: f64,
+    /// Agent map it started from (`None`: fresh).
+    pub agent_map: Option<Vec<Option<usize>>>,
+}
+
+impl From<Budget> for rl::Budget {
+    fn from(b: Budget) -> rl::Budget {
+        match b {
+            Budget::Episodes(n) => rl::Budget::Episodes(n),
+            Budget::Steps(n) => rl::Budget::Steps(n),
+        }
+    }
+}
+
+/// The manifest of a resolved curriculum.
+pub fn manifest(r: &Resolved) -> Manifest {
+    let c = &r.curriculum;
+    let stage = |s: &Stage, scenario: &Scenario| ManifestStage {
+        name: s.name.clone(),
+        scenario: scenario.name.clone(),
+        budget: s.budget,
+        replay: s.replay,
+    };
+    Manifest {
+        name: c.name.clone(),
+        source: c.source.display().to_string(),
+        stages: c.stages.iter().zip(&r.scenarios).map(|(s, sc)| stage(s, sc)).collect(),
+        baseline: c.baseline.as_ref().zip(r.baseline_scenario.as_ref()).map(|(b, sc)| stage(b, sc)),
+        seeds: c.seeds.clone(),
+        eval_rounds: c.eval_rounds,
+        role: c.report.role.clone(),
+        team: r.team.clone(),
+        window: c.report.window,
+        threshold: c.report.threshold,
+    }
+}
+
+/// The trainer config of a stage: `base`, then the stage's overrides (a partial config in RON), then
+/// its replay buffer size. Errors point into the curriculum file.
+pub fn stage_config(r: &Resolved, stage: &Stage, base: &Config) -> Result<Config, UserError> {
+    let c = &r.curriculum;
+    let mut config = base.clone();
+    if let (Some(text), Some(span)) = (&stage.trainer, &stage.trainer_span) {
+        config = ron::from_str(text).map_err(|e| {
+            let at = span.start + offset_in(text, e.span.start.line, e.span.start.col);
+            UserError::at(&c.source, &c.text, at..at + 1, format!("invalid trainer override: {}", e.code), "here")
+                .with_help("fields are those of `mrs::rl::Config` (see `mrs train --help`); missing ones keep defaults")
+        })?;
+    }
+    config.buffer_size = stage.replay as usize;
+    config.validate().map_err(|m| {
+        let span = if m.contains("buffer_size") {
+            super::locate::span_of(&c.text, &[super::locate::Seg::Field("stages")])
+        } else {
+            stage.trainer_span.clone().unwrap_or(stage.scenario_span.clone())
+        };
+        UserError::at(&c.source, &c.text, span, format!("stage `{}`: {m}", stage.name), "for this stage")
+            .with_help("the replay buffer size is the stage's `replay`; lower `batch_size` in `trainer` to fit it")
+    })?;
+    Ok(config)
+}
+
+fn offset_in(text: &str, line: usize, col: usize) -> usize {
+    let mut offset = 0;
+    for (i, l) in text.split_inclusive('\n').enumerate() {
+        if i + 1 == line {
+            return offset + l.char_indices().nth(col.saturating_sub(1)).map_or(l.len(), |(b, _)| b);
+        }
+        offset += l.len();
+    }
+    text.len().saturating_sub(1)
+}
+
+/// Runs (or resumes) the whole curriculum and writes the report; returns the report's path.
+pub fn run(r: &Resolved, opts: &Options) -> Result<PathBuf> {
+    let c = &r.curriculum;
+    let m = manifest(r);
+    match Manifest::read(&opts.run_dir) {
+        Ok(old) if old != m => anyhow::bail!(
+            "{} holds another curriculum run (its curriculum.json differs); choose another --out",
+            opts.run_dir.display()
+        ),
+        Ok(_) => {}
+        Err(_) => m.write(&opts.run_dir)?,
+    }
+    // Configs first, so that a bad override fails before hours of training.
+    let configs: Vec<Config> = c.stages.iter().map(|s| stage_config(r, s, &opts.config)).collect::<Result<_, _>>()?;
+    let base_config = c.baseline.as_ref().map(|b| stage_config(r, b, &opts.config)).transpose()?;
+
+    let total: u64 = c.seeds.len() as u64
+        * (c.stages.iter().chain(c.baseline.iter()).map(|s| s.budget.amount()).sum::<u64>());
+    let bar = Progress::new(opts.progress, total);
+    let mut done_before = 0u64;
+    for &seed in &c.seeds {
+        let mut previous: Option<PathBuf> = None;
+        for (i, stage) in c.stages.iter().enumerate() {
+            let dir = report::stage_dir(&opts.run_dir, seed, &stage.name);
+            let init = previous.as_ref().map(|p| InitFrom {
+                checkpoint: p.clone(),
+                agent_map: Some(transfer::agent_map(&r.transfer[i])),
+            });
+            let label = format!("seed {seed} · stage {}/{} {}", i + 1, c.stages.len(), stage.name);
+            let eval = i + 1 == c.stages.len();
+            run_stage(r, opts, &configs[i], &r.scenarios[i], stage, seed, &dir, init, eval, &bar, &label, done_before)?;
+            done_before += stage.budget.amount();
+            previous = Some(dir);
+        }
+        if let (Some(b), Some(sc), Some(cfg)) = (&c.baseline, &r.baseline_scenario, &base_config) {
+            let dir = report::stage_dir(&opts.run_dir, seed, &b.name);
+            let label = format!("seed {seed} · baseline (straight training)");
+            run_stage(r, opts, cfg, sc, b, seed, &dir, None, true, &bar, &label, done_before)?;
+            done_before += b.budget.amount();
+        }
+    }
+    bar.finish();
+    report::write(&opts.run_dir)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn run_stage(
+    r: &Resolved,
+    opts: &Options,
+    config: &Config,
+    scenario: &Scenario,
+    stage: &Stage,
+    seed: u64,
+    dir: &Path,
+    init: Option<InitFrom>,
+    evaluate: bool,
+    bar: &Progress,
+    label: &str,
+    done_before: u64,
+) -> Result<()> {
+    if dir.join(STAGE_DONE).exists() {
+        return Ok(());
+    }
+    let resume = dir.join(crate::run::CHECKPOINT).exists();
+    let mut job = TrainJob::new(Some(scenario.clone()), opts.algo, stage.budget.into(), seed, dir.to_path_buf());
+    job.config = config.clone();
+    job.slots = Some(r.layout.clone());
+    job.init = if resume { None } else { init.clone() };
+    job.resume = resume;
+    job.device = opts.device;
+    let watch = bar.watch(dir, label, stage.budget, done_before);
+    let summary = rl::train(&job).with_context(|| format!("{label}: training failed"));
+    watch.stop();
+    let summary = summary?;
+    if evaluate {
+        let rounds = r.curriculum.eval_rounds as u64;
+        let records = rl::eval::evaluate_records(scenario, Some(&r.layout), dir, rounds, seed, opts.device)
+            .with_context(|| format!("{label}: evaluation failed"))?;
+        let text: String = records.iter().map(|e| serde_json::to_string(e).map(|s| s + "\n")).collect::<Result<_, _>>()?;
+        crate::run::write_atomic(&dir.join(report::EVAL), text.as_bytes())?;
+    }
+    let done = StageDone {
+        episodes: summary.episodes,
+        env_steps: summary.env_steps,
+        wall_s: summary.wall_s,
+        agent_map: init.and_then(|i| i.agent_map),
+    };
+    crate::run::write_atomic(&dir.join(STAGE_DONE), serde_json::to_string_pretty(&done)?.as_bytes())
+}
+
+/// The curriculum's progress bar: one bar over every stage of every seed, its position the finished
+/// episodes (or steps) so far, read from the running stage's `metrics.jsonl`.
+struct Progress {
+    bar: indicatif::ProgressBar,
+}
+
+/// Polls one stage's metrics while it trains; stops on [`Watch::stop`].
+struct Watch {
+    stop: Arc<AtomicBool>,
+    handle: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Watch {
+    fn stop(mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(h) = self.handle.take() {
+            let _ = h.join();
+        }
+    }
+}
+
+impl Progress {
+    fn new(show: bool, total: u64) -> Progress {
+        let bar = if show { indicatif::ProgressBar::new(total) } else { indicatif::ProgressBar::hidden() };
+        bar.set_style(
+            indicatif::ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} ({elapsed} elapsed, ETA {eta})")
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+                .progress_chars("=> "),
+        );
+        Progress { bar }
+    }
+
+    fn watch(&self, dir: &Path, label: &str, budget: Budget, done_before: u64) -> Watch {
+        let stop = Arc::new(AtomicBool::new(false));
+        let (bar, dir, label, flag) = (self.bar.clone(), dir.to_path_buf(), label.to_string(), stop.clone());
+        let handle = std::thread::spawn(move || {
+            loop {
+                let last = crate::report::read_records(&dir.join(report::METRICS)).ok().and_then(|r| r.last().cloned());
+                let (episode, steps) = last.map_or((0, 0), |r| (r.episode, r.env_steps));
+                let at = match budget {
+                    Budget::Episodes(n) => episode.min(n),
+                    Budget::Steps(n) => steps.min(n),
+                };
+                bar.set_position(done_before + at);
+                bar.set_message(format!("{label} · episode {episode}"));
+                if flag.load(Ordering::Relaxed) {
+                    break;
+                }
+                std::thread::sleep(Duration::from_millis(500));
+            }
+        });
+        Watch { stop, handle: Some(handle) }
+    }
+
+    fn finish(&self) {
+        self.bar.finish_with_message("curriculum finished");
+    }
+}
