@@ -370,3 +370,9 @@ impl Resolved {
         out
     }
 }
+
+/// Everything `mrs check` verifies for a curriculum file: syntax and numbers, every stage's scenario,
+/// the shared layout and the report role.
+pub fn check(path: &Path) -> Result<Resolved, UserError> {
+    resolve(parse(path)?)
+}

@@ -1,0 +1,50 @@
+//! Every file under tests/invalid_curricula/ is rejected with its pinned, located diagnostic
+//! (file:line:column, the source line with a caret, what was expected).
+
+use std::path::{Path, PathBuf};
+
+/// Renders a user error the way `mrs` prints it (miette, no colours).
+fn render(e: &mrs::diagnostic::UserError) -> String {
+    let handler =
+        miette::GraphicalReportHandler::new_themed(miette::GraphicalTheme::unicode_nocolor()).with_width(110);
+    let mut out = String::new();
+    handler.render_report(&mut out, e).unwrap();
+    out
+}
+
+fn cases() -> Vec<PathBuf> {
+    let mut files: Vec<PathBuf> = std::fs::read_dir("tests/invalid_curricula")
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "ron"))
+        .collect();
+    files.sort();
+    files
+}
+
+#[test]
+fn every_invalid_curriculum_has_its_pinned_diagnostic() {
+    let files = cases();
+    assert!(files.len() >= 15, "only {} cases", files.len());
+    for path in files {
+        let err = match mrs::curriculum::check(Path::new(&path)) {
+            Ok(_) => panic!("{} was accepted", path.display()),
+            Err(e) => e,
+        };
+        assert!(err.location.is_some(), "{}: error has no location: {}", path.display(), err.message);
+        let name = path.file_stem().unwrap().to_string_lossy().into_owned();
+        let cwd = regex_lite_escape(&std::env::current_dir().unwrap().display().to_string());
+        insta::with_settings!({
+            snapshot_path => "../snapshots",
+            prepend_module_to_snapshot => false,
+            filters => vec![(cwd.as_str(), "[ROOT]")],
+        }, {
+            insta::assert_snapshot!(format!("invalid_curriculum__{name}"), render(&err));
+        });
+    }
+}
+
+/// A literal string as a regex.
+fn regex_lite_escape(s: &str) -> String {
+    s.chars().flat_map(|c| if "\\.+*?()|[]{}^$".contains(c) { vec!['\\', c] } else { vec![c] }).collect()
+}
