@@ -7,9 +7,16 @@
 //!   environment) with no allocation per evaluation.
 //! - The dsl layer knows nothing of ECS, tch or files.
 
+mod ast;
+mod check;
+mod eval;
+mod parse;
+
 use crate::scenario::ir::{AreaId, RoleId};
 use glam::Vec2;
 use serde::Serialize;
+
+pub use check::{reserved_names, suggest};
 
 /// Index of a robot inside one environment: robots are numbered role by role, in role order,
 /// so robot `k` of role `r` has index `sum(count of roles before r) + k`.
@@ -44,6 +51,9 @@ pub struct DslEnv {
     pub areas: Vec<String>,
     /// Named constants with their values (folded at compile time).
     pub constants: Vec<(String, f64)>,
+    /// The team of each role, in [`RoleId`] order (roles with the same team name are teammates).
+    /// Needed only by `teammates`, `opponents` and `nearest_teammate_dist`; may be left empty otherwise.
+    pub teams: Vec<String>,
 }
 
 /// A compile error inside one expression.
@@ -56,6 +66,19 @@ pub struct DslError {
     pub message: String,
     /// Optional extra help line.
     pub help: Option<String>,
+}
+
+impl DslError {
+    /// An error at byte range `span` of the expression text.
+    pub fn new(span: std::ops::Range<usize>, message: impl Into<String>) -> Self {
+        DslError { span, message: message.into(), help: None }
+    }
+
+    /// Adds a help line.
+    pub fn with_help(mut self, help: impl Into<String>) -> Self {
+        self.help = Some(help.into());
+        self
+    }
 }
 
 /// The read-only view of one environment's state that expressions are evaluated against.
@@ -110,24 +133,109 @@ pub struct Expr {
     compiled: Compiled,
 }
 
-#[derive(Debug, Clone, Default)]
-struct Compiled;
+/// The checked tree, by type.
+#[derive(Debug, Clone)]
+enum Root {
+    Number(eval::NumE),
+    Bool(eval::BoolE),
+    Robots(eval::SetE),
+    Numbers(eval::NumSrc),
+}
+
+#[derive(Debug, Clone)]
+struct Compiled {
+    root: Root,
+    tables: eval::Tables,
+    /// Whether evaluation needs `me` (the expression refers to `self`).
+    uses_self: bool,
+}
 
 /// Compiles one expression's text, checking it has type `expected` in `scope`.
 pub fn compile(source: &str, expected: Ty, scope: Scope, env: &DslEnv) -> Result<Expr, DslError> {
-    let _ = (scope, env);
-    Ok(Expr { source: source.to_string(), ty: expected, compiled: Compiled })
+    if env.roles.len() > 64 {
+        return Err(DslError::new(0..0, format!("at most 64 roles are supported, found {}", env.roles.len())));
+    }
+    let tree = parse::parse(source)?;
+    let mut checker = check::Checker::new(env, scope);
+    let root = match expected {
+        Ty::Number => Root::Number(checker.number(&tree)?),
+        Ty::Bool => Root::Bool(checker.condition(&tree)?),
+        Ty::Robots => Root::Robots(checker.robots(&tree)?),
+        Ty::Numbers => Root::Numbers(checker.numbers(&tree)?),
+    };
+    let team_mask = if env.teams.len() == env.roles.len() {
+        env.teams
+            .iter()
+            .map(|t| env.teams.iter().enumerate().filter(|(_, u)| *u == t).fold(0u64, |m, (i, _)| m | (1 << i)))
+            .collect()
+    } else {
+        Vec::new()
+    };
+    let tables = eval::Tables { roles: env.roles.len(), team_mask };
+    Ok(Expr {
+        source: source.to_string(),
+        ty: expected,
+        compiled: Compiled { root, tables, uses_self: checker.uses_self },
+    })
 }
 
 impl Expr {
-    /// Evaluates a `Number` expression; `me` is `self` (`None` in environment scope).
-    pub fn eval_number<Q: Quantities>(&self, q: &Q, me: Option<RobotIx>) -> f32 {
-        let _ = (q, me, &self.compiled);
-        todo!("dsl evaluation")
+    fn vars(&self, me: Option<RobotIx>) -> eval::Vars {
+        let me = match me {
+            Some(me) => me,
+            None if self.compiled.uses_self => {
+                panic!("`{}` refers to `self` but was evaluated without a robot", self.source)
+            }
+            None => 0,
+        };
+        eval::Vars { me, slots: [0; eval::MAX_VARS] }
     }
+
+    /// Evaluates a `Number` expression; `me` is `self` (`None` in environment scope).
+    ///
+    /// Panics if the expression is not a `Number`, or refers to `self` and `me` is `None` (both are
+    /// bugs of the caller: check [`Expr::ty`] and the [`Scope`] it was compiled for).
+    pub fn eval_number<Q: Quantities>(&self, q: &Q, me: Option<RobotIx>) -> f32 {
+        let mut v = self.vars(me);
+        match &self.compiled.root {
+            Root::Number(e) => eval::num(e, &self.compiled.tables, q, &mut v) as f32,
+            _ => panic!("`{}` is a {:?}, not a number", self.source, self.ty),
+        }
+    }
+
     /// Evaluates a `Bool` expression; `me` is `self` (`None` in environment scope).
+    ///
+    /// Panics if the expression is not a `Bool`, or refers to `self` and `me` is `None`.
     pub fn eval_bool<Q: Quantities>(&self, q: &Q, me: Option<RobotIx>) -> bool {
-        let _ = (q, me);
-        todo!("dsl evaluation")
+        let mut v = self.vars(me);
+        match &self.compiled.root {
+            Root::Bool(e) => eval::boolean(e, &self.compiled.tables, q, &mut v),
+            _ => panic!("`{}` is a {:?}, not a condition", self.source, self.ty),
+        }
+    }
+
+    /// Calls `f` on each member of a `Robots` expression, in the order the sets list them.
+    ///
+    /// Panics if the expression is not `Robots`, or refers to `self` and `me` is `None`.
+    pub fn eval_robots<Q: Quantities>(&self, q: &Q, me: Option<RobotIx>, mut f: impl FnMut(RobotIx)) {
+        let mut v = self.vars(me);
+        match &self.compiled.root {
+            Root::Robots(set) => eval::for_each(set, &self.compiled.tables, q, &mut v, |r, _| {
+                f(r);
+                true
+            }),
+            _ => panic!("`{}` is a {:?}, not a set of robots", self.source, self.ty),
+        }
+    }
+
+    /// Calls `f` on each member of a `Numbers` expression.
+    ///
+    /// Panics if the expression is not `Numbers`, or refers to `self` and `me` is `None`.
+    pub fn eval_numbers<Q: Quantities>(&self, q: &Q, me: Option<RobotIx>, mut f: impl FnMut(f32)) {
+        let mut v = self.vars(me);
+        match &self.compiled.root {
+            Root::Numbers(src) => eval::each_number(src, &self.compiled.tables, q, &mut v, |x| f(x as f32)),
+            _ => panic!("`{}` is a {:?}, not a set of numbers", self.source, self.ty),
+        }
     }
 }
