@@ -209,7 +209,13 @@ fn number_aggregates() {
     assert!(!env_cond("all(p in predator: group_scope_hits_obstacle(p))", &Mock::new()));
     assert!(env_cond("all(p in jammer: count(jamming(p)) == 2)", &Mock::new()));
     // Nested binders: pairs of predators closer than 6 m (0–1 both ways).
-    close(env_num("sum(p in predator: count(q in predator: dist(p, q) > 0 and dist(p, q) < 6 m))", &Mock::new()), 2.0);
+    close(
+        env_num(
+            "sum(p in predator: count(q in predator: dist(p, q) > 0 and dist(p, q) < 6 m))",
+            &Mock::new(),
+        ),
+        2.0,
+    );
     // Empty set: count is 0, any false, all true, sum 0; `??` overrides.
     let mut q = Mock::new();
     q.destroyed[4] = true;

@@ -83,15 +83,29 @@ impl Node {
 #[derive(Debug, Clone)]
 pub enum Kind {
     /// A number literal with its optional unit (value as written, before unit conversion).
-    Number { value: f64, unit: Option<UnitLit> },
+    Number {
+        value: f64,
+        unit: Option<UnitLit>,
+    },
     /// A string literal (area names): the text between the quotes.
     Str(String),
     /// A bare name: constant, role, built-in, bound variable.
     Name(String),
     /// `name(args...)`.
-    Call { name: String, name_span: Span, args: Vec<Node> },
+    Call {
+        name: String,
+        name_span: Span,
+        args: Vec<Node>,
+    },
     /// `name(var in set: body)`.
-    Binder { name: String, name_span: Span, var: String, var_span: Span, set: Box<Node>, body: Box<Node> },
+    Binder {
+        name: String,
+        name_span: Span,
+        var: String,
+        var_span: Span,
+        set: Box<Node>,
+        body: Box<Node>,
+    },
     Unary(UnOp, Box<Node>),
     Binary(BinOp, Span, Box<Node>, Box<Node>),
     If(Box<Node>, Box<Node>, Box<Node>),

@@ -48,11 +48,23 @@ impl Dim {
 /// A checked sub-expression: its type, its compiled form and (for numbers) its unit.
 enum Val {
     /// `plain`: a literal without unit, which scales without changing the other factor's unit.
-    Num { e: NumE, dim: Dim, plain: bool },
+    Num {
+        e: NumE,
+        dim: Dim,
+        plain: bool,
+    },
     Bool(BoolE),
-    Robots { set: SetE, nonempty: bool },
+    Robots {
+        set: SetE,
+        nonempty: bool,
+    },
     /// Distances from `from` to each member of `set`.
-    Numbers { from: RobotRef, set: SetE, dim: Dim, nonempty: bool },
+    Numbers {
+        from: RobotRef,
+        set: SetE,
+        dim: Dim,
+        nonempty: bool,
+    },
     Robot(RobotRef),
     Str,
 }
@@ -104,8 +116,22 @@ const SELF_NAMES: &[&str] = &[
 
 /// Functions that must be called with arguments.
 const FUNCTIONS: &[&str] = &[
-    "exp", "ln", "sqrt", "abs", "min", "max", "clamp", "sum", "mean", "count", "any", "all", "dist", "in_area",
-    "depth", "nearest_dist",
+    "exp",
+    "ln",
+    "sqrt",
+    "abs",
+    "min",
+    "max",
+    "clamp",
+    "sum",
+    "mean",
+    "count",
+    "any",
+    "all",
+    "dist",
+    "in_area",
+    "depth",
+    "nearest_dist",
 ];
 
 /// Names with a fixed meaning everywhere.
@@ -113,9 +139,12 @@ const WORDS: &[&str] = &["true", "false", "inf", "pi", "step"];
 
 /// Names no constant, role or variable may take.
 pub fn reserved_names() -> impl Iterator<Item = &'static str> {
-    SELF_NAMES.iter().chain(FUNCTIONS).chain(WORDS).copied().chain(
-        ["if", "then", "else", "and", "or", "not", "in"].into_iter(),
-    )
+    SELF_NAMES
+        .iter()
+        .chain(FUNCTIONS)
+        .chain(WORDS)
+        .copied()
+        .chain(["if", "then", "else", "and", "or", "not", "in"])
 }
 
 /// The closest candidate to `name`, if one is close enough to suggest.
@@ -248,8 +277,11 @@ impl<'e> Checker<'e> {
     fn robot_of(&mut self, n: &Node) -> Result<RobotRef, DslError> {
         match self.check(n)? {
             Val::Robot(r) => Ok(r),
-            other => Err(err(&n.span, format!("expected a robot (`self` or a bound variable), found {}", other.kind_name()))
-                .with_help("bind robots with an aggregate, e.g. `any(p in prey: destroyed(p))`")),
+            other => Err(err(
+                &n.span,
+                format!("expected a robot (`self` or a bound variable), found {}", other.kind_name()),
+            )
+            .with_help("bind robots with an aggregate, e.g. `any(p in prey: destroyed(p))`")),
         }
     }
 
@@ -270,7 +302,9 @@ impl<'e> Checker<'e> {
             }
             Scope::Environment => Err(err(
                 span,
-                format!("`{name}` refers to `self`, but this expression is evaluated for the whole environment"),
+                format!(
+                    "`{name}` refers to `self`, but this expression is evaluated for the whole environment"
+                ),
             )
             .with_help(format!(
                 "bind a robot and pass it, e.g. `any(p in {}: ...)`",
@@ -496,7 +530,10 @@ impl<'e> Checker<'e> {
             return self.of_robot(name, me, self.all_roles, span);
         }
         if FUNCTIONS.contains(&name) {
-            return Err(err(span, format!("`{name}` is a function: call it with arguments, as in `{name}(...)`")));
+            return Err(err(
+                span,
+                format!("`{name}` is a function: call it with arguments, as in `{name}(...)`"),
+            ));
         }
         let candidates = self
             .vars
@@ -528,7 +565,10 @@ impl<'e> Checker<'e> {
             "jamming" => rel(Relation::Jamming, false),
             "teammates" | "opponents" => {
                 self.team_mask_known(span, name)?;
-                Ok(Val::Robots { set: SetE::Team { of: r, same: name == "teammates", roles }, nonempty: false })
+                Ok(Val::Robots {
+                    set: SetE::Team { of: r, same: name == "teammates", roles },
+                    nonempty: false,
+                })
             }
             "comm_dist" => Ok(Val::Numbers {
                 from: r,
@@ -611,7 +651,13 @@ impl<'e> Checker<'e> {
                 Ok(num(e, d))
             }
             "dist" => {
-                self.arity(name, args, "a robot or a set of robots, optionally after a robot", (1..=2).contains(&args.len()), span)?;
+                self.arity(
+                    name,
+                    args,
+                    "a robot or a set of robots, optionally after a robot",
+                    (1..=2).contains(&args.len()),
+                    span,
+                )?;
                 let (from, target) = if args.len() == 2 {
                     (self.robot_of(&args[0])?, &args[1])
                 } else {
@@ -635,14 +681,23 @@ impl<'e> Checker<'e> {
                 }
             }
             "in_area" | "depth" => {
-                self.arity(name, args, "an area name, optionally after a robot", (1..=2).contains(&args.len()), span)?;
+                self.arity(
+                    name,
+                    args,
+                    "an area name, optionally after a robot",
+                    (1..=2).contains(&args.len()),
+                    span,
+                )?;
                 let r = if args.len() == 2 { self.robot_of(&args[0])? } else { self.me(name_span, name)? };
                 let area_node = &args[args.len() - 1];
                 let area = match &area_node.kind {
                     Kind::Str(s) => self.area(s, &area_node.span)?,
                     _ => {
-                        return Err(err(&area_node.span, format!("`{name}` expected an area name in quotes"))
-                            .with_help(format!("areas: {}", quoted_list(&self.env.areas))));
+                        return Err(err(
+                            &area_node.span,
+                            format!("`{name}` expected an area name in quotes"),
+                        )
+                        .with_help(format!("areas: {}", quoted_list(&self.env.areas))));
                     }
                 };
                 Ok(if name == "in_area" {
@@ -655,7 +710,14 @@ impl<'e> Checker<'e> {
                 // `sensed(p)`, `joint_sensed(prey)`, `joint_sensed(p, prey)`, `destroyed(p)`, ...
                 let is_set = matches!(
                     name,
-                    "sensed" | "joint_sensed" | "linked" | "group" | "jamming" | "teammates" | "opponents" | "comm_dist"
+                    "sensed"
+                        | "joint_sensed"
+                        | "linked"
+                        | "group"
+                        | "jamming"
+                        | "teammates"
+                        | "opponents"
+                        | "comm_dist"
                         | "nearest_teammate_dist"
                 );
                 let mut robot = None;
@@ -670,12 +732,18 @@ impl<'e> Checker<'e> {
                             } else {
                                 "one robot (`self` or a bound variable)"
                             };
-                            return Err(err(&a.span, format!("`{name}` expected {want}, found {}", other.kind_name())));
+                            return Err(err(
+                                &a.span,
+                                format!("`{name}` expected {want}, found {}", other.kind_name()),
+                            ));
                         }
                     }
                 }
                 if !is_set && args.len() != 1 {
-                    return Err(err(span, format!("`{name}` takes one robot, found {} arguments", args.len())));
+                    return Err(err(
+                        span,
+                        format!("`{name}` takes one robot, found {} arguments", args.len()),
+                    ));
                 }
                 let r = match robot {
                     Some(r) => r,
@@ -794,10 +862,16 @@ impl<'e> Checker<'e> {
             || self.env.constants.iter().any(|(k, _)| k == var)
             || reserved_names().any(|r| r == var)
         {
-            return Err(err(var_span, format!("`{var}` already names something; pick another variable name")));
+            return Err(err(
+                var_span,
+                format!("`{var}` already names something; pick another variable name"),
+            ));
         }
         if self.vars.len() >= MAX_VARS {
-            return Err(err(var_span, format!("too many nested aggregates (at most {MAX_VARS} bound variables)")));
+            return Err(err(
+                var_span,
+                format!("too many nested aggregates (at most {MAX_VARS} bound variables)"),
+            ));
         }
         let slot = self.vars.len() as u8;
         self.vars.push(var.to_string());
@@ -821,7 +895,14 @@ impl<'e> Checker<'e> {
                 let (e, dim) = self.expect_num(body_val, body)?;
                 let op = agg_op(name);
                 let empty = self.agg_default(name, op, nonempty, default, dim, span, name_span)?;
-                Ok(num(NumE::Agg { op, src: NumSrc::Bind { slot, set, body: Box::new(e) }, empty: Box::new(empty) }, dim))
+                Ok(num(
+                    NumE::Agg {
+                        op,
+                        src: NumSrc::Bind { slot, set, body: Box::new(e) },
+                        empty: Box::new(empty),
+                    },
+                    dim,
+                ))
             }
         }
     }
@@ -892,7 +973,11 @@ fn agg_op(name: &str) -> NumAgg {
 
 /// Distance from `from` to the nearest member of `set`, `inf` when it is empty.
 fn nearest(from: RobotRef, set: SetE) -> NumE {
-    NumE::Agg { op: NumAgg::Min, src: NumSrc::Dist { from, set }, empty: Box::new(NumE::Const(f64::INFINITY)) }
+    NumE::Agg {
+        op: NumAgg::Min,
+        src: NumSrc::Dist { from, set },
+        empty: Box::new(NumE::Const(f64::INFINITY)),
+    }
 }
 
 /// The unit of `a * b` (`sign` 1) or `a / b` (`sign` -1).

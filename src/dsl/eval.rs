@@ -116,9 +116,17 @@ pub enum NumE {
     Depth(RobotRef, AreaId),
     Step,
     /// `min/max/sum/mean` over numbers; `empty` is the value for an empty set.
-    Agg { op: NumAgg, src: NumSrc, empty: Box<NumE> },
+    Agg {
+        op: NumAgg,
+        src: NumSrc,
+        empty: Box<NumE>,
+    },
     /// The number of members of `set` (satisfying `cond` when given, with the member in `slot`).
-    Count { set: SetE, cond: Option<(u8, Box<BoolE>)>, empty: Box<NumE> },
+    Count {
+        set: SetE,
+        cond: Option<(u8, Box<BoolE>)>,
+        empty: Box<NumE>,
+    },
 }
 
 #[derive(Debug, Clone)]
@@ -134,7 +142,12 @@ pub enum BoolE {
     Robot(RobotBool, RobotRef),
     InArea(RobotRef, AreaId),
     /// `any`/`all` over a set, with a condition on each member (or none: `any(S)` = non-empty).
-    Quant { all: bool, set: SetE, cond: Option<(u8, Box<BoolE>)>, empty: Box<BoolE> },
+    Quant {
+        all: bool,
+        set: SetE,
+        cond: Option<(u8, Box<BoolE>)>,
+        empty: Box<BoolE>,
+    },
 }
 
 /// Evaluation state: `self` and the bound robot variables.

@@ -153,7 +153,10 @@ struct Compiled {
 /// Compiles one expression's text, checking it has type `expected` in `scope`.
 pub fn compile(source: &str, expected: Ty, scope: Scope, env: &DslEnv) -> Result<Expr, DslError> {
     if env.roles.len() > 64 {
-        return Err(DslError::new(0..0, format!("at most 64 roles are supported, found {}", env.roles.len())));
+        return Err(DslError::new(
+            0..0,
+            format!("at most 64 roles are supported, found {}", env.roles.len()),
+        ));
     }
     let tree = parse::parse(source)?;
     let mut checker = check::Checker::new(env, scope);
@@ -166,7 +169,9 @@ pub fn compile(source: &str, expected: Ty, scope: Scope, env: &DslEnv) -> Result
     let team_mask = if env.teams.len() == env.roles.len() {
         env.teams
             .iter()
-            .map(|t| env.teams.iter().enumerate().filter(|(_, u)| *u == t).fold(0u64, |m, (i, _)| m | (1 << i)))
+            .map(|t| {
+                env.teams.iter().enumerate().filter(|(_, u)| *u == t).fold(0u64, |m, (i, _)| m | (1 << i))
+            })
             .collect()
     } else {
         Vec::new()

@@ -275,7 +275,8 @@ fn syntax_error(source: &str, e: &pest::error::Error<Rule>) -> DslError {
         None => "the end of the expression".to_string(),
         Some(c) => {
             // Show the whole word when the error sits on one.
-            let word: String = source[pos..].chars().take_while(|c| c.is_alphanumeric() || *c == '_').collect();
+            let word: String =
+                source[pos..].chars().take_while(|c| c.is_alphanumeric() || *c == '_').collect();
             if word.is_empty() { format!("`{c}`") } else { format!("`{word}`") }
         }
     };
@@ -294,7 +295,8 @@ fn syntax_error(source: &str, e: &pest::error::Error<Rule>) -> DslError {
         [init @ .., last] => format!("{} or {last}", init.join(", ")),
         [] => String::from("an expression"),
     };
-    let help = if found == Some(')') || found.is_none() && source.matches('(').count() > source.matches(')').count()
+    let help = if found == Some(')')
+        || found.is_none() && source.matches('(').count() > source.matches(')').count()
     {
         Some("check that every `(` has a matching `)` and that calls separate arguments with `,`".into())
     } else {
