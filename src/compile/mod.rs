@@ -19,3 +19,386 @@ pub struct RoleSlots {
     pub team: String,
     pub slots: u32,
 }
+
+use crate::diagnostic::UserError;
+use crate::scenario::ir::{ObservationKind, Scenario};
+use std::fmt;
+
+impl SlotLayout {
+    /// The scenario's own layout: one slot per robot, roles in declaration order.
+    pub fn of_scenario(scenario: &Scenario) -> SlotLayout {
+        SlotLayout {
+            roles: scenario
+                .roles
+                .iter()
+                .map(|r| RoleSlots { role: r.name.clone(), team: r.team.clone(), slots: r.count })
+                .collect(),
+        }
+    }
+
+    /// Total agent slots.
+    pub fn total(&self) -> usize {
+        self.roles.iter().map(|r| r.slots as usize).sum()
+    }
+
+    /// Agent ids `role#index`, role by role.
+    pub fn agent_ids(&self) -> Vec<String> {
+        self.roles.iter().flat_map(|r| (0..r.slots).map(move |k| format!("{}#{k}", r.role))).collect()
+    }
+}
+
+/// Width of the per-agent block that opens every observation (see [`ObsField`]s named `self.*`).
+pub const SELF_BLOCK: usize = 6;
+/// Width of the per-slot block that follows, once for every agent slot of the layout.
+pub const SLOT_BLOCK: usize = 4;
+/// Action width: speed and heading, each in −1..1.
+pub const ACT_DIM: usize = 2;
+
+/// Observation width for a layout: depends only on the number of agent slots, so policies keep their
+/// shapes across the stages of a curriculum.
+pub fn obs_dim(slots: &SlotLayout) -> usize {
+    SELF_BLOCK + SLOT_BLOCK * slots.total()
+}
+
+/// What `mrs compile` shows: how a scenario becomes a simulation.
+#[derive(Debug, Clone, Serialize)]
+pub struct Plan {
+    pub scenario: String,
+    /// Agent slots (curriculum layout or the scenario's own).
+    pub slots: SlotLayout,
+    /// One entry per agent slot, in agent order.
+    pub agents: Vec<AgentSlot>,
+    /// Observation width shared by every agent.
+    pub obs_dim: usize,
+    /// Observation layout per role (slot roles), offsets into the agent's observation row.
+    pub observations: Vec<RoleObservation>,
+    /// Action layout per role present in the scenario.
+    pub actions: Vec<RoleAction>,
+    /// ECS systems in execution order.
+    pub systems: Vec<SystemStep>,
+    /// Reward terms per role present in the scenario.
+    pub rewards: Vec<RoleRewards>,
+    /// Outcomes in priority order.
+    pub outcomes: Vec<OutcomePlan>,
+}
+
+/// One agent slot and the robot that fills it (if the scenario has it).
+#[derive(Debug, Clone, Serialize)]
+pub struct AgentSlot {
+    pub id: String,
+    pub role: String,
+    pub team: String,
+    /// Whether the scenario has a robot for this slot; absent slots are always masked.
+    pub present: bool,
+}
+
+/// A named stretch of an observation row.
+#[derive(Debug, Clone, Serialize)]
+pub struct ObsField {
+    pub name: String,
+    pub offset: usize,
+    pub size: usize,
+    /// How the values are computed and normalised.
+    pub meaning: String,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct RoleObservation {
+    pub role: String,
+    /// Global or local observation in this scenario (only what is masked depends on it, never the layout).
+    pub observation: Option<ObservationKind>,
+    pub fields: Vec<ObsField>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct RoleAction {
+    pub role: String,
+    /// `action[0]` in −1..1 maps linearly onto `[v_min, v_max]` (m/s).
+    pub speed: (f32, f32),
+    /// `action[1]` in −1..1 maps onto the heading `θ = (a + 1)·π ∈ [0, 2π)`.
+    pub heading: String,
+}
+
+/// One system of the schedule.
+#[derive(Debug, Clone, Serialize)]
+pub struct SystemStep {
+    pub phase: String,
+    pub name: String,
+    pub computes: String,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct RoleRewards {
+    pub role: String,
+    pub terms: Vec<TermPlan>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct TermPlan {
+    pub name: String,
+    pub eq: Option<String>,
+    pub source: String,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct OutcomePlan {
+    pub name: String,
+    pub when: String,
+    pub winner: Option<String>,
+    pub truncation: bool,
+    /// Terminal rewards `(role, expression)`.
+    pub rewards: Vec<(String, String)>,
+}
+
+/// The schedule's systems, `(phase, name, what it computes)`, in order. The simulator registers exactly
+/// these (see `sim::schedule`).
+pub const SYSTEMS: &[(&str, &str, &str)] = &[
+    ("Act", "act", "policy outputs −1..1 → speed in [v_min, v_max] and heading in [0, 2π) per robot"),
+    (
+        "Move",
+        "motion",
+        "position += v·dt along θ, clamped to the world; a move ending inside an obstacle is blocked and \
+         counts as a hit (Eq. 6)",
+    ),
+    ("Move", "capture", "robots within a capturer's destruction radius are destroyed and leave the world"),
+    ("Sense", "perception", "sensed opponents: within r_s, or all under global observation (Eq. 1)"),
+    ("Sense", "jamming", "for each jammer, the robots with comm modes within its jamming radius (Eq. 13)"),
+    (
+        "Communicate",
+        "comm_mode",
+        "comm mode and radius r_c: the first declared mode whose condition holds (Eq. 3)",
+    ),
+    (
+        "Communicate",
+        "links",
+        "links d_ik ≤ min(r_i, r_k) (line of sight where obstacles block links), c_i (Eq. 2), groups by DFS \
+         (Eq. 4), joint sensing (Eq. 5), joint comm scope vs obstacles (Eq. 7)",
+    ),
+    ("Reward", "rewards", "each role's reward terms (compiled DSL) per live robot, and their sum"),
+    (
+        "Outcome",
+        "outcome",
+        "first outcome whose condition holds (priority order), terminal rewards; horizon truncates",
+    ),
+    (
+        "Observe",
+        "observe",
+        "observations in the plan's layout, masks; finished environments keep final_obs and reset",
+    ),
+];
+
+/// Compiles a scenario into its [`Plan`], laid out per `slots` (default: the scenario's own counts).
+/// Errors when a scenario role is missing from `slots` or has more robots than its slots.
+pub fn plan(scenario: &Scenario, slots: Option<&SlotLayout>) -> Result<Plan, UserError> {
+    let slots = match slots {
+        Some(s) => s.clone(),
+        None => SlotLayout::of_scenario(scenario),
+    };
+    check_slots(scenario, &slots)?;
+    let mut agents = Vec::new();
+    for rs in &slots.roles {
+        let count = scenario.role_id(&rs.role).map_or(0, |r| scenario.roles[r].count);
+        for k in 0..rs.slots {
+            agents.push(AgentSlot {
+                id: format!("{}#{k}", rs.role),
+                role: rs.role.clone(),
+                team: rs.team.clone(),
+                present: k < count,
+            });
+        }
+    }
+    let fields = observation_fields(&slots);
+    let observations = slots
+        .roles
+        .iter()
+        .map(|rs| RoleObservation {
+            role: rs.role.clone(),
+            observation: scenario.role_id(&rs.role).map(|r| scenario.roles[r].observation),
+            fields: fields.clone(),
+        })
+        .collect();
+    let actions = scenario
+        .roles
+        .iter()
+        .map(|r| RoleAction {
+            role: r.name.clone(),
+            speed: r.speed,
+            heading: "θ = (a + 1)·π ∈ [0, 2π)".to_string(),
+        })
+        .collect();
+    let systems = SYSTEMS
+        .iter()
+        .map(|(p, n, c)| SystemStep { phase: p.to_string(), name: n.to_string(), computes: c.to_string() })
+        .collect();
+    let rewards = scenario
+        .roles
+        .iter()
+        .map(|r| RoleRewards {
+            role: r.name.clone(),
+            terms: r
+                .rewards
+                .iter()
+                .map(|t| TermPlan { name: t.name.clone(), eq: t.eq.clone(), source: t.expr.source.clone() })
+                .collect(),
+        })
+        .collect();
+    let outcomes = scenario
+        .outcomes
+        .iter()
+        .map(|o| OutcomePlan {
+            name: o.name.clone(),
+            when: o.when.source.clone(),
+            winner: o.winner.clone(),
+            truncation: o.truncation,
+            rewards: o
+                .rewards
+                .iter()
+                .map(|(r, e)| (scenario.roles[*r].name.clone(), e.source.clone()))
+                .collect(),
+        })
+        .collect();
+    Ok(Plan {
+        scenario: scenario.name.clone(),
+        obs_dim: obs_dim(&slots),
+        slots,
+        agents,
+        observations,
+        actions,
+        systems,
+        rewards,
+        outcomes,
+    })
+}
+
+/// Every scenario role must have a slot entry with the same team and enough slots.
+pub fn check_slots(scenario: &Scenario, slots: &SlotLayout) -> Result<(), UserError> {
+    for role in &scenario.roles {
+        let Some(rs) = slots.roles.iter().find(|s| s.role == role.name) else {
+            return Err(UserError::plain(format!(
+                "{}: role `{}` has no slots in the shared layout (layout roles: {})",
+                scenario.source.display(),
+                role.name,
+                slots.roles.iter().map(|r| r.role.as_str()).collect::<Vec<_>>().join(", ")
+            )));
+        };
+        if rs.slots < role.count {
+            return Err(UserError::plain(format!(
+                "{}: role `{}` has {} robots but the shared layout gives it {} slots",
+                scenario.source.display(),
+                role.name,
+                role.count,
+                rs.slots
+            )));
+        }
+        if rs.team != role.team {
+            return Err(UserError::plain(format!(
+                "{}: role `{}` is on team `{}` but the shared layout puts it on team `{}`",
+                scenario.source.display(),
+                role.name,
+                role.team,
+                rs.team
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// The observation fields of the layout (the same for every role).
+fn observation_fields(slots: &SlotLayout) -> Vec<ObsField> {
+    let mut fields = vec![
+        ObsField {
+            name: "self.position".into(),
+            offset: 0,
+            size: 2,
+            meaning: "own (x, y) scaled to −1..1 over the world".into(),
+        },
+        ObsField {
+            name: "self.velocity".into(),
+            offset: 2,
+            size: 2,
+            meaning: "own velocity of the last move / own v_max".into(),
+        },
+        ObsField {
+            name: "self.comm_radius".into(),
+            offset: 4,
+            size: 1,
+            meaning: "own comm radius r_c (Eq. 3) / the world's larger side; 0 without comm".into(),
+        },
+        ObsField {
+            name: "self.time".into(),
+            offset: 5,
+            size: 1,
+            meaning: "steps taken / horizon".into(),
+        },
+    ];
+    let mut offset = SELF_BLOCK;
+    for id in slots.agent_ids() {
+        fields.push(ObsField {
+            name: id,
+            offset,
+            size: SLOT_BLOCK,
+            meaning: "relative (dx, dy) / world size, visible flag, linked flag; all 0 when not visible \
+                      (absent, destroyed, or under local observation neither in the group nor joint-sensed)"
+                .into(),
+        });
+        offset += SLOT_BLOCK;
+    }
+    fields
+}
+
+impl fmt::Display for Plan {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        writeln!(f, "plan for scenario `{}`", self.scenario)?;
+        writeln!(f, "agents ({}):", self.agents.len())?;
+        for a in &self.agents {
+            let absent = if a.present { "" } else { "  (absent: masked)" };
+            writeln!(f, "  {:<12} team {}{absent}", a.id, a.team)?;
+        }
+        writeln!(f, "observation: {} floats per agent, the same layout for every role", self.obs_dim)?;
+        for o in &self.observations {
+            let kind = match o.observation {
+                Some(k) => format!("{k:?}"),
+                None => "absent".into(),
+            };
+            writeln!(f, "  role {} ({kind} observation)", o.role)?;
+        }
+        if let Some(o) = self.observations.first() {
+            for field in &o.fields {
+                writeln!(
+                    f,
+                    "    [{:>3}..{:>3}) {:<18} {}",
+                    field.offset,
+                    field.offset + field.size,
+                    field.name,
+                    field.meaning
+                )?;
+            }
+        }
+        writeln!(f, "actions: [speed, heading] in −1..1")?;
+        for a in &self.actions {
+            writeln!(f, "  {:<10} speed −1..1 → [{}, {}] m/s, heading {}", a.role, a.speed.0, a.speed.1, a.heading)?;
+        }
+        writeln!(f, "systems (single-threaded, in order):")?;
+        for (i, s) in self.systems.iter().enumerate() {
+            writeln!(f, "  {:>2}. {:<12} {:<11} {}", i + 1, s.phase, s.name, s.computes)?;
+        }
+        writeln!(f, "rewards:")?;
+        for r in &self.rewards {
+            writeln!(f, "  {}:", r.role)?;
+            for t in &r.terms {
+                let eq = t.eq.as_deref().map(|e| format!("Eq. {e}")).unwrap_or_else(|| "-".into());
+                writeln!(f, "    {:<14} {:<8} {}", t.name, eq, t.source)?;
+            }
+        }
+        writeln!(f, "outcomes (priority order):")?;
+        for o in &self.outcomes {
+            let winner = o.winner.as_deref().unwrap_or("draw");
+            let kind = if o.truncation { "truncation" } else { "terminal" };
+            writeln!(f, "  {:<10} {kind:<10} winner {winner:<9} when {}", o.name, o.when)?;
+            for (role, e) in &o.rewards {
+                writeln!(f, "    + {role}: {e}")?;
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,225 @@
+//! Geometry of the simulated world: the one place that uses parry2d (contains point, segment and
+//! disc intersection, shape distance) for obstacles and areas.
+//!
+//! Every query first rejects on the shape's bounding box (a few comparisons), so the cost of a miss is
+//! tiny; the exact parry2d query runs only when the boxes overlap.
+
+use crate::scenario::ir::Shape;
+use glam::Vec2;
+use parry2d::math::Pose;
+use parry2d::bounding_volume::{Aabb, BoundingVolume};
+use parry2d::query::PointQuery;
+use parry2d::query::details::intersection_test_aabb_segment;
+use parry2d::shape::{Ball, Polyline, Segment};
+
+/// A shape prepared for fast queries (obstacle or area).
+#[derive(Debug, Clone)]
+pub struct Solid {
+    /// The shape as declared (world coordinates).
+    pub shape: Shape,
+    aabb: Aabb,
+    kind: SolidKind,
+}
+
+#[derive(Debug, Clone)]
+enum SolidKind {
+    /// Ball centred at the origin, queried in local coordinates around `center`.
+    Circle { center: Vec2, ball: Ball },
+    /// Axis-aligned rectangle: the bounding box is the shape.
+    Rect,
+    /// Closed polygon (convex or not): vertices plus the closed boundary polyline.
+    Polygon { points: Vec<Vec2>, boundary: Polyline },
+}
+
+impl Solid {
+    /// Prepares `shape` for queries.
+    pub fn new(shape: &Shape) -> Solid {
+        match shape {
+            Shape::Circle { center, radius } => Solid {
+                shape: shape.clone(),
+                aabb: Aabb::new(*center - Vec2::splat(*radius), *center + Vec2::splat(*radius)),
+                kind: SolidKind::Circle { center: *center, ball: Ball::new(*radius) },
+            },
+            Shape::Rect { min, max } => Solid {
+                shape: shape.clone(),
+                aabb: Aabb::new(min.min(*max), max.max(*min)),
+                kind: SolidKind::Rect,
+            },
+            Shape::Polygon { points } => {
+                let n = points.len() as u32;
+                let indices = (0..n).map(|i| [i, (i + 1) % n]).collect();
+                let aabb = Aabb::from_points(points.iter().copied());
+                Solid {
+                    shape: shape.clone(),
+                    aabb,
+                    kind: SolidKind::Polygon {
+                        points: points.clone(),
+                        boundary: Polyline::new(points.clone(), Some(indices)),
+                    },
+                }
+            }
+        }
+    }
+
+    /// Whether `p` lies inside the shape (boundary included).
+    pub fn contains(&self, p: Vec2) -> bool {
+        if !self.aabb.contains_local_point(p) {
+            return false;
+        }
+        match &self.kind {
+            SolidKind::Circle { center, ball } => ball.contains_local_point(p - *center),
+            SolidKind::Rect => true,
+            SolidKind::Polygon { points, .. } => parry2d::utils::point_in_poly2d(p, points),
+        }
+    }
+
+    /// Distance from `p` to the shape's boundary (≥ 0), whether `p` is inside or outside.
+    fn boundary_distance(&self, p: Vec2) -> f32 {
+        match &self.kind {
+            SolidKind::Circle { center, ball } => ball.distance_to_local_point(p - *center, false).abs(),
+            SolidKind::Rect => {
+                let proj = self.aabb.project_local_point(p, false);
+                (proj.point - p).length()
+            }
+            SolidKind::Polygon { boundary, .. } => {
+                let proj = boundary.project_local_point(p, false);
+                (proj.point - p).length()
+            }
+        }
+    }
+
+    /// Signed depth of `p`: distance to the boundary, positive inside, negative outside.
+    pub fn depth(&self, p: Vec2) -> f32 {
+        let d = self.boundary_distance(p);
+        if self.contains(p) { d } else { -d }
+    }
+
+    /// Whether the segment `a`–`b` touches the shape (line of sight blocked; Sect. 5.4).
+    pub fn blocks_segment(&self, a: Vec2, b: Vec2) -> bool {
+        let seg_box = Aabb::new(a.min(b), a.max(b));
+        if !self.aabb.intersects(&seg_box) {
+            return false;
+        }
+        let segment = Segment::new(a, b);
+        match &self.kind {
+            SolidKind::Circle { center, ball } => {
+                segment.distance_to_local_point(*center, true) <= ball.radius
+            }
+            SolidKind::Rect => intersection_test_aabb_segment(&self.aabb, &segment),
+            SolidKind::Polygon { boundary, .. } => {
+                // Inside, or crossing the boundary.
+                self.contains(a)
+                    || boundary.segments().any(|edge| {
+                        parry2d::utils::segments_intersection2d(edge.a, edge.b, a, b, 1e-6).is_some()
+                    })
+            }
+        }
+    }
+
+    /// Whether the disc of radius `r` around `c` touches the shape (Eq. 7's scope test).
+    pub fn intersects_disc(&self, c: Vec2, r: f32) -> bool {
+        if r <= 0.0 {
+            return false;
+        }
+        let disc_box = Aabb::new(c - Vec2::splat(r), c + Vec2::splat(r));
+        if !self.aabb.intersects(&disc_box) {
+            return false;
+        }
+        self.contains(c) || self.boundary_distance(c) <= r
+    }
+
+    /// Separation between two shapes (0 when they touch or overlap): the smallest gap between them.
+    pub fn gap(&self, other: &Solid) -> f32 {
+        if self.overlaps(other) {
+            return 0.0;
+        }
+        let (s1, p1) = self.parry_shape();
+        let (s2, p2) = other.parry_shape();
+        let (pos1, pos2) = (Pose::from_translation(p1), Pose::from_translation(p2));
+        parry2d::query::distance(&pos1, s1.as_ref(), &pos2, s2.as_ref())
+            .map(|d| d.distance)
+            .unwrap_or(0.0)
+            .max(0.0)
+    }
+
+    /// Whether two shapes overlap (touching counts).
+    pub fn overlaps(&self, other: &Solid) -> bool {
+        if !self.aabb.intersects(&other.aabb) {
+            return false;
+        }
+        let (s1, p1) = self.parry_shape();
+        let (s2, p2) = other.parry_shape();
+        let (pos1, pos2) = (Pose::from_translation(p1), Pose::from_translation(p2));
+        parry2d::query::intersection_test(&pos1, s1.as_ref(), &pos2, s2.as_ref()).map(|i| i.intersecting).unwrap_or(true)
+    }
+
+    /// The shape as a parry2d shape (local frame) and its translation; for the rare shape–shape queries.
+    fn parry_shape(&self) -> (Box<dyn parry2d::shape::Shape>, Vec2) {
+        match &self.kind {
+            SolidKind::Circle { center, ball } => (Box::new(*ball), *center),
+            SolidKind::Rect => {
+                (Box::new(parry2d::shape::Cuboid::new(self.aabb.half_extents())), self.aabb.center())
+            }
+            SolidKind::Polygon { points, .. } => {
+                match parry2d::shape::ConvexPolygon::from_convex_hull(points) {
+                    Some(poly) => (Box::new(poly), Vec2::ZERO),
+                    None => (Box::new(parry2d::shape::Cuboid::new(self.aabb.half_extents())), self.aabb.center()),
+                }
+            }
+        }
+    }
+
+    /// The bounding box `(min, max)`.
+    pub fn bounds(&self) -> (Vec2, Vec2) {
+        (self.aabb.mins, self.aabb.maxs)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn circle(x: f32, y: f32, r: f32) -> Solid {
+        Solid::new(&Shape::Circle { center: Vec2::new(x, y), radius: r })
+    }
+
+    #[test]
+    fn circle_queries() {
+        let c = circle(10.0, 10.0, 5.0);
+        assert!(c.contains(Vec2::new(12.0, 10.0)));
+        assert!(!c.contains(Vec2::new(16.0, 10.0)));
+        assert!((c.depth(Vec2::new(12.0, 10.0)) - 3.0).abs() < 1e-5);
+        assert!((c.depth(Vec2::new(20.0, 10.0)) + 5.0).abs() < 1e-5);
+        assert!(c.blocks_segment(Vec2::new(0.0, 10.0), Vec2::new(20.0, 10.0)));
+        assert!(!c.blocks_segment(Vec2::new(0.0, 16.0), Vec2::new(20.0, 16.0)));
+        assert!(c.intersects_disc(Vec2::new(20.0, 10.0), 5.0));
+        assert!(!c.intersects_disc(Vec2::new(20.0, 10.0), 4.9));
+    }
+
+    #[test]
+    fn rect_and_polygon_queries() {
+        let r = Solid::new(&Shape::Rect { min: Vec2::new(0.0, 0.0), max: Vec2::new(10.0, 4.0) });
+        assert!(r.contains(Vec2::new(5.0, 2.0)));
+        assert!((r.depth(Vec2::new(5.0, 1.0)) - 1.0).abs() < 1e-5);
+        assert!((r.depth(Vec2::new(13.0, 2.0)) + 3.0).abs() < 1e-5);
+        assert!(r.blocks_segment(Vec2::new(5.0, -5.0), Vec2::new(5.0, 10.0)));
+        assert!(!r.blocks_segment(Vec2::new(11.0, -5.0), Vec2::new(11.0, 10.0)));
+        // An L-shaped (non-convex) polygon: the notch is outside.
+        let l = Solid::new(&Shape::Polygon {
+            points: vec![
+                Vec2::new(0.0, 0.0),
+                Vec2::new(10.0, 0.0),
+                Vec2::new(10.0, 4.0),
+                Vec2::new(4.0, 4.0),
+                Vec2::new(4.0, 10.0),
+                Vec2::new(0.0, 10.0),
+            ],
+        });
+        assert!(l.contains(Vec2::new(2.0, 8.0)));
+        assert!(!l.contains(Vec2::new(8.0, 8.0)));
+        assert!(l.blocks_segment(Vec2::new(8.0, 8.0), Vec2::new(8.0, -2.0)));
+        assert!(!l.blocks_segment(Vec2::new(6.0, 6.0), Vec2::new(9.0, 9.0)));
+        assert!((l.gap(&circle(20.0, 2.0, 5.0)) - 5.0).abs() < 1e-4);
+        assert!(l.overlaps(&circle(12.0, 2.0, 3.0)));
+    }
+}

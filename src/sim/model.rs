@@ -1,0 +1,301 @@
+//! The simulator's data: the static [`Model`] of a scenario (shared by every environment) and the
+//! per-environment [`EnvState`], with the [`Quantities`] view DSL expressions are evaluated against.
+
+use super::geometry::Solid;
+use crate::compile::{Plan, SlotLayout};
+use crate::dsl::{Quantities, RobotIx};
+use crate::scenario::ir::{AreaId, ObservationKind, RoleId, Scenario};
+use bevy_ecs::component::Component;
+use glam::Vec2;
+
+/// Everything about a scenario that does not change during an episode, with per-robot lookups.
+#[derive(Debug)]
+pub struct Model {
+    pub scenario: Scenario,
+    pub plan: Plan,
+    /// Robots per environment.
+    pub n: usize,
+    /// Per robot: its role.
+    pub role_of: Vec<RoleId>,
+    /// Per robot: its team (index into `teams`).
+    pub team_of: Vec<u16>,
+    pub teams: Vec<String>,
+    /// Per robot: index within its role.
+    pub index_in_role: Vec<u32>,
+    /// Per robot: whether its role communicates (has comm modes).
+    pub has_comm: Vec<bool>,
+    /// Per robot: observation kind of its role.
+    pub observation: Vec<ObservationKind>,
+    /// Per robot: number of reward terms of its role.
+    pub term_count: Vec<usize>,
+    /// Areas prepared for queries, by [`AreaId`].
+    pub areas: Vec<Solid>,
+    /// Spawn regions by role.
+    pub spawns: Vec<Solid>,
+    /// Fixed obstacles.
+    pub fixed_obstacles: Vec<Solid>,
+    pub world: Vec2,
+    /// Agent slots: the robot filling each (None: absent slot, always masked).
+    pub agent_robot: Vec<Option<RobotIx>>,
+    /// Per robot: its agent slot.
+    pub robot_agent: Vec<usize>,
+    pub obs_dim: usize,
+    pub max_terms: usize,
+}
+
+impl Model {
+    /// Prepares the static model of `scenario` laid out per `slots`.
+    pub fn new(scenario: &Scenario, slots: Option<&SlotLayout>) -> Result<Model, crate::diagnostic::UserError> {
+        let plan = crate::compile::plan(scenario, slots)?;
+        let mut teams: Vec<String> = Vec::new();
+        let (mut role_of, mut team_of, mut index_in_role, mut has_comm, mut observation, mut term_count) =
+            (vec![], vec![], vec![], vec![], vec![], vec![]);
+        for (rid, role) in scenario.roles.iter().enumerate() {
+            let team = match teams.iter().position(|t| *t == role.team) {
+                Some(t) => t,
+                None => {
+                    teams.push(role.team.clone());
+                    teams.len() - 1
+                }
+            };
+            for k in 0..role.count {
+                role_of.push(rid);
+                team_of.push(team as u16);
+                index_in_role.push(k);
+                has_comm.push(!role.comm_modes.is_empty());
+                observation.push(role.observation);
+                term_count.push(role.rewards.len());
+            }
+        }
+        let n = role_of.len();
+        let mut agent_robot = Vec::with_capacity(plan.agents.len());
+        let mut robot_agent = vec![0; n];
+        for (a, slot) in plan.agents.iter().enumerate() {
+            let robot = scenario.role_id(&slot.role).and_then(|rid| {
+                let k: u32 = slot.id.rsplit('#').next()?.parse().ok()?;
+                (k < scenario.roles[rid].count).then(|| {
+                    scenario.roles[..rid].iter().map(|r| r.count).sum::<u32>() + k
+                })
+            });
+            if let Some(r) = robot {
+                robot_agent[r as usize] = a;
+            }
+            agent_robot.push(robot);
+        }
+        Ok(Model {
+            n,
+            role_of,
+            team_of,
+            teams,
+            index_in_role,
+            has_comm,
+            observation,
+            term_count,
+            areas: scenario.areas.iter().map(|a| Solid::new(&a.shape)).collect(),
+            spawns: scenario.roles.iter().map(|r| Solid::new(&r.spawn)).collect(),
+            fixed_obstacles: scenario.obstacles.fixed.iter().map(Solid::new).collect(),
+            world: scenario.world.size,
+            obs_dim: plan.obs_dim,
+            max_terms: scenario.roles.iter().map(|r| r.rewards.len()).max().unwrap_or(0),
+            agent_robot,
+            robot_agent,
+            plan,
+            scenario: scenario.clone(),
+        })
+    }
+
+    /// `role#index` of robot `r`.
+    pub fn robot_id(&self, r: usize) -> String {
+        format!("{}#{}", self.scenario.roles[self.role_of[r]].name, self.index_in_role[r])
+    }
+
+    /// Whether robots `a` and `b` are teammates.
+    pub fn teammates(&self, a: usize, b: usize) -> bool {
+        self.team_of[a] == self.team_of[b]
+    }
+}
+
+/// Fixed-capacity rows of robot indices (one row per robot or role), without allocation per step.
+#[derive(Debug, Clone, Default)]
+pub struct Sets {
+    width: usize,
+    data: Vec<RobotIx>,
+    len: Vec<u32>,
+}
+
+impl Sets {
+    pub fn new(rows: usize, width: usize) -> Sets {
+        Sets { width, data: vec![0; rows * width], len: vec![0; rows] }
+    }
+    #[inline]
+    pub fn row(&self, r: usize) -> &[RobotIx] {
+        &self.data[r * self.width..r * self.width + self.len[r] as usize]
+    }
+    #[inline]
+    pub fn clear(&mut self, r: usize) {
+        self.len[r] = 0;
+    }
+    #[inline]
+    pub fn push(&mut self, r: usize, x: RobotIx) {
+        let l = self.len[r] as usize;
+        self.data[r * self.width + l] = x;
+        self.len[r] += 1;
+    }
+    #[inline]
+    pub fn contains(&self, r: usize, x: RobotIx) -> bool {
+        self.row(r).contains(&x)
+    }
+}
+
+/// The state of one environment: positions and every derived quantity of the last step.
+/// One ECS entity per environment carries it (with its [`EnvId`]).
+#[derive(Debug, Clone, Component)]
+pub struct EnvState {
+    pub pos: Vec<Vec2>,
+    /// Velocity of the last move (m/s), from the action.
+    pub vel: Vec<Vec2>,
+    pub destroyed: Vec<bool>,
+    /// Not destroyed at the start of the current step.
+    pub live_at_start: Vec<bool>,
+    /// The last move was blocked by an obstacle (Eq. 6).
+    pub hit: Vec<bool>,
+    /// Live robots per role.
+    pub role_live: Sets,
+    /// Opponents sensed (Eq. 1).
+    pub sensed: Sets,
+    /// Opponents joint-sensed by the group (Eq. 5).
+    pub joint_sensed: Sets,
+    /// Directly linked teammates (Eq. 2).
+    pub linked: Sets,
+    /// Group members including self (Eq. 4).
+    pub group: Sets,
+    /// For jammers: robots with comm modes within the jamming radius (Eq. 13).
+    pub jamming: Sets,
+    /// Group index per robot (groups numbered by their smallest member).
+    pub group_id: Vec<u32>,
+    /// Index of the comm mode in the role's list, −1 for none (Eq. 3).
+    pub comm_mode: Vec<i16>,
+    /// Comm radius `r_c` (Eq. 3).
+    pub comm_radius: Vec<f32>,
+    /// The group's joint comm scope touches an obstacle (Eq. 7).
+    pub scope_hits: Vec<bool>,
+    /// Steps taken in this episode.
+    pub step: u32,
+    /// Seed of the current `reset` and episodes started since it (for per-episode seeding).
+    pub seed: u64,
+    pub episode: u64,
+    /// Obstacles in force (fixed plus this episode's random ones).
+    pub obstacles: Vec<Solid>,
+    /// Reward per term per robot (`n × max_terms`), and total per robot (terms plus terminal rewards).
+    pub terms: Vec<f32>,
+    pub total: Vec<f32>,
+    /// Outcome index fired this step, or −1.
+    pub outcome: i32,
+    pub terminated: bool,
+    pub truncated: bool,
+}
+
+impl EnvState {
+    /// An empty state sized for `m`.
+    pub fn new(m: &Model) -> EnvState {
+        let n = m.n;
+        EnvState {
+            pos: vec![Vec2::ZERO; n],
+            vel: vec![Vec2::ZERO; n],
+            destroyed: vec![false; n],
+            live_at_start: vec![true; n],
+            hit: vec![false; n],
+            role_live: Sets::new(m.scenario.roles.len(), n),
+            sensed: Sets::new(n, n),
+            joint_sensed: Sets::new(n, n),
+            linked: Sets::new(n, n),
+            group: Sets::new(n, n),
+            jamming: Sets::new(n, n),
+            group_id: vec![0; n],
+            comm_mode: vec![-1; n],
+            comm_radius: vec![0.0; n],
+            scope_hits: vec![false; n],
+            step: 0,
+            seed: 0,
+            episode: 0,
+            obstacles: Vec::new(),
+            terms: vec![0.0; n * m.max_terms],
+            total: vec![0.0; n],
+            outcome: -1,
+            terminated: false,
+            truncated: false,
+        }
+    }
+}
+
+/// Which environment of the batch an entity is.
+#[derive(Debug, Clone, Copy, Component)]
+pub struct EnvId(pub usize);
+
+/// A copy of an environment's state as it ended (after the last move, before the automatic reset).
+#[derive(Debug, Clone, Component)]
+pub struct Finished {
+    pub state: EnvState,
+    /// Whether the env finished on the latest step (the copy is then what `audit` shows).
+    pub fresh: bool,
+}
+
+/// The read-only view of one environment the DSL evaluates against.
+pub struct View<'a> {
+    pub m: &'a Model,
+    pub s: &'a EnvState,
+}
+
+impl Quantities for View<'_> {
+    fn robot_count(&self) -> usize {
+        self.m.n
+    }
+    fn role_of(&self, r: RobotIx) -> RoleId {
+        self.m.role_of[r as usize]
+    }
+    fn robots_of_role(&self, role: RoleId) -> &[RobotIx] {
+        self.s.role_live.row(role)
+    }
+    fn destroyed(&self, r: RobotIx) -> bool {
+        self.s.destroyed[r as usize]
+    }
+    fn position(&self, r: RobotIx) -> Vec2 {
+        self.s.pos[r as usize]
+    }
+    fn dist(&self, a: RobotIx, b: RobotIx) -> f32 {
+        self.s.pos[a as usize].distance(self.s.pos[b as usize])
+    }
+    fn sensed(&self, r: RobotIx) -> &[RobotIx] {
+        self.s.sensed.row(r as usize)
+    }
+    fn joint_sensed(&self, r: RobotIx) -> &[RobotIx] {
+        self.s.joint_sensed.row(r as usize)
+    }
+    fn linked(&self, r: RobotIx) -> &[RobotIx] {
+        self.s.linked.row(r as usize)
+    }
+    fn group(&self, r: RobotIx) -> &[RobotIx] {
+        self.s.group.row(r as usize)
+    }
+    fn jamming(&self, r: RobotIx) -> &[RobotIx] {
+        self.s.jamming.row(r as usize)
+    }
+    fn comm_radius(&self, r: RobotIx) -> f32 {
+        self.s.comm_radius[r as usize]
+    }
+    fn hit_obstacle(&self, r: RobotIx) -> bool {
+        self.s.hit[r as usize]
+    }
+    fn group_scope_hits_obstacle(&self, r: RobotIx) -> bool {
+        self.s.scope_hits[r as usize]
+    }
+    fn in_area(&self, r: RobotIx, area: AreaId) -> bool {
+        self.m.areas[area].contains(self.s.pos[r as usize])
+    }
+    fn depth(&self, r: RobotIx, area: AreaId) -> f32 {
+        self.m.areas[area].depth(self.s.pos[r as usize])
+    }
+    fn step(&self) -> u32 {
+        self.s.step
+    }
+}

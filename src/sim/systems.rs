@@ -1,0 +1,503 @@
+//! The per-environment computations of one step, each in exactly one function, and the bevy_ecs
+//! schedule that runs them over every environment in chained phases
+//! (Act → Move → Sense → Communicate → Reward → Outcome → Observe).
+
+use super::model::{EnvId, EnvState, Finished, Model, View};
+use crate::dsl::RobotIx;
+use bevy_ecs::prelude::*;
+use bevy_ecs::schedule::{Schedule, SingleThreadedExecutor};
+use glam::Vec2;
+use std::sync::Arc;
+
+/// The phases of a step, run in this order.
+#[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Phase {
+    Act,
+    Move,
+    Sense,
+    Communicate,
+    Reward,
+    Outcome,
+    Observe,
+}
+
+impl Phase {
+    fn named(name: &str) -> Option<Phase> {
+        Some(match name {
+            "Act" => Phase::Act,
+            "Move" => Phase::Move,
+            "Sense" => Phase::Sense,
+            "Communicate" => Phase::Communicate,
+            "Reward" => Phase::Reward,
+            "Outcome" => Phase::Outcome,
+            "Observe" => Phase::Observe,
+            _ => return None,
+        })
+    }
+}
+
+/// Ordering label of one named system within its phase.
+#[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
+struct Named(&'static str);
+
+/// The static model, shared by all systems.
+#[derive(Resource, Clone)]
+pub struct ModelRes(pub Arc<Model>);
+
+/// The batch of actions `[B][N][2]` for the next step.
+#[derive(Resource, Default)]
+pub struct Actions(pub Vec<f32>);
+
+/// The batch buffers a step returns (see [`crate::env::Step`]).
+#[derive(Resource, Default)]
+pub struct Outputs {
+    pub obs: Vec<f32>,
+    pub final_obs: Vec<f32>,
+    pub rewards: Vec<f32>,
+    pub term_rewards: Vec<f32>,
+    /// Live at the start of the step just taken.
+    pub step_mask: Vec<f32>,
+    /// Live for the current observations.
+    pub mask: Vec<f32>,
+    pub terminated: Vec<bool>,
+    pub truncated: Vec<bool>,
+    pub outcome: Vec<i32>,
+}
+
+/// A per-environment computation of the pipeline.
+pub type Stage = fn(&Model, &mut EnvState);
+
+/// The pure per-environment stages by system name (everything but `act` and `observe`, which move data
+/// in and out of the batch buffers).
+pub fn stage(name: &str) -> Option<Stage> {
+    Some(match name {
+        "motion" => motion,
+        "capture" => capture,
+        "perception" => perception,
+        "jamming" => jamming,
+        "comm_mode" => comm_mode,
+        "links" => links,
+        "rewards" => rewards,
+        "outcome" => outcome,
+        _ => return None,
+    })
+}
+
+/// The stages that follow a move, in schedule order: what `mrs audit` evaluates on a given state,
+/// and what a reset runs (up to `links`) so that first observations see sensing and comms.
+pub fn stages_after_move() -> impl Iterator<Item = (&'static str, Stage)> {
+    crate::compile::SYSTEMS.iter().filter_map(|(phase, name, _)| {
+        (*phase != "Act" && *name != "motion").then(|| stage(name).map(|f| (*name, f))).flatten()
+    })
+}
+
+/// Builds the schedule from the plan's system list ([`crate::compile::SYSTEMS`]).
+pub fn schedule() -> Schedule {
+    let mut schedule = Schedule::default();
+    schedule.set_executor(SingleThreadedExecutor::new());
+    schedule.configure_sets(
+        (Phase::Act, Phase::Move, Phase::Sense, Phase::Communicate, Phase::Reward, Phase::Outcome, Phase::Observe)
+            .chain(),
+    );
+    let mut prev: Option<&'static str> = None;
+    for (phase, name, _) in crate::compile::SYSTEMS {
+        let phase = Phase::named(phase).expect("compile::SYSTEMS names a known phase");
+        let sets = (phase, Named(name));
+        match (*name, stage(name)) {
+            ("act", _) => {
+                schedule.add_systems(act_system.in_set(sets.0).in_set(sets.1));
+            }
+            ("observe", _) => {
+                schedule.add_systems(observe_system.in_set(sets.0).in_set(sets.1));
+            }
+            (_, Some(f)) => {
+                let system = move |model: Res<ModelRes>, mut q: Query<&mut EnvState>| {
+                    let m = &*model.0;
+                    for mut s in &mut q {
+                        f(m, &mut s);
+                    }
+                };
+                match prev {
+                    Some(p) => schedule.add_systems(system.in_set(sets.0).in_set(sets.1).after(Named(p))),
+                    None => schedule.add_systems(system.in_set(sets.0).in_set(sets.1)),
+                };
+            }
+            (other, None) => panic!("compile::SYSTEMS names `{other}`, which the simulator lacks"),
+        }
+        prev = Some(name);
+    }
+    schedule
+}
+
+fn act_system(model: Res<ModelRes>, actions: Res<Actions>, mut q: Query<(&EnvId, &mut EnvState)>) {
+    let m = &*model.0;
+    let per_env = m.agent_robot.len() * crate::compile::ACT_DIM;
+    for (id, mut s) in &mut q {
+        let row = &actions.0[id.0 * per_env..(id.0 + 1) * per_env];
+        act(m, &mut s, row);
+    }
+}
+
+/// Act: maps each live robot's action (−1..1) to a velocity: speed onto `[v_min, v_max]`, heading
+/// `θ = (a + 1)·π`. Also records who is live at the start of the step.
+pub fn act(m: &Model, s: &mut EnvState, actions: &[f32]) {
+    for r in 0..m.n {
+        s.live_at_start[r] = !s.destroyed[r];
+        let a = m.robot_agent[r] * crate::compile::ACT_DIM;
+        let role = &m.scenario.roles[m.role_of[r]];
+        let sp = actions[a].clamp(-1.0, 1.0);
+        let hd = actions[a + 1].clamp(-1.0, 1.0);
+        let v = role.speed.0 + (sp + 1.0) * 0.5 * (role.speed.1 - role.speed.0);
+        let (sin, cos) = ((hd + 1.0) * std::f32::consts::PI).sin_cos();
+        s.vel[r] = if s.destroyed[r] { Vec2::ZERO } else { Vec2::new(cos, sin) * v };
+    }
+}
+
+/// Move: `p += v·dt`, clamped to the world; a move ending inside an obstacle is blocked (the robot stays)
+/// and counts as a hit (Eq. 6).
+pub fn motion(m: &Model, s: &mut EnvState) {
+    let dt = m.scenario.world.dt;
+    s.step += 1;
+    for r in 0..m.n {
+        s.hit[r] = false;
+        if s.destroyed[r] {
+            continue;
+        }
+        let next = (s.pos[r] + s.vel[r] * dt).clamp(Vec2::ZERO, m.world);
+        if s.obstacles.iter().any(|o| o.contains(next)) {
+            s.hit[r] = true;
+        } else {
+            s.pos[r] = next;
+        }
+    }
+}
+
+/// Move: robots of a captured role within a capturer's destruction radius are destroyed (Sect. 3.1 (3));
+/// they leave the world (masked, excluded from every set). Refreshes the live robots per role.
+pub fn capture(m: &Model, s: &mut EnvState) {
+    for r in 0..m.n {
+        if s.destroyed[r] {
+            continue;
+        }
+        let role = &m.scenario.roles[m.role_of[r]];
+        let Some(radius) = role.capture_radius else { continue };
+        for v in 0..m.n {
+            if !s.destroyed[v] && role.captures.contains(&m.role_of[v]) && s.pos[r].distance(s.pos[v]) <= radius {
+                s.destroyed[v] = true;
+            }
+        }
+    }
+    for role in 0..m.scenario.roles.len() {
+        s.role_live.clear(role);
+    }
+    for r in 0..m.n {
+        if !s.destroyed[r] {
+            s.role_live.push(m.role_of[r], r as RobotIx);
+        }
+    }
+}
+
+/// Sense: opponents within `r_s` (Eq. 1), or every opponent under global observation.
+pub fn perception(m: &Model, s: &mut EnvState) {
+    for r in 0..m.n {
+        s.sensed.clear(r);
+        if s.destroyed[r] {
+            continue;
+        }
+        let role = &m.scenario.roles[m.role_of[r]];
+        let global = role.observation == crate::scenario::ir::ObservationKind::Global;
+        let rs = role.sensing_radius.unwrap_or(0.0);
+        for o in 0..m.n {
+            if s.destroyed[o] || m.teammates(r, o) {
+                continue;
+            }
+            if global || s.pos[r].distance(s.pos[o]) <= rs {
+                s.sensed.push(r, o as RobotIx);
+            }
+        }
+    }
+}
+
+/// Sense: for each jammer, the live robots with comm modes strictly within its jamming radius `r_o`
+/// (Eq. 13's set; strict, matching Eq. 3's `d_il < r_o`).
+pub fn jamming(m: &Model, s: &mut EnvState) {
+    for r in 0..m.n {
+        s.jamming.clear(r);
+        if s.destroyed[r] {
+            continue;
+        }
+        let Some(ro) = m.scenario.roles[m.role_of[r]].jamming_radius else { continue };
+        for p in 0..m.n {
+            if !s.destroyed[p] && m.has_comm[p] && p != r && s.pos[r].distance(s.pos[p]) < ro {
+                s.jamming.push(r, p as RobotIx);
+            }
+        }
+    }
+}
+
+/// Communicate: the comm mode of each robot, the first declared mode whose condition holds, and its
+/// radius `r_c` (Eq. 3). No mode holding (or no comm) gives radius 0.
+pub fn comm_mode(m: &Model, s: &mut EnvState) {
+    for r in 0..m.n {
+        let mut mode = -1i16;
+        let mut radius = 0.0;
+        if m.has_comm[r] && !s.destroyed[r] {
+            let view = View { m, s };
+            for (k, cm) in m.scenario.roles[m.role_of[r]].comm_modes.iter().enumerate() {
+                if cm.when.eval_bool(&view, Some(r as RobotIx)) {
+                    mode = k as i16;
+                    radius = cm.radius;
+                    break;
+                }
+            }
+        }
+        s.comm_mode[r] = mode;
+        s.comm_radius[r] = radius;
+    }
+}
+
+/// Communicate: links `d_ik ≤ min(r_i, r_k)` between teammates (with line of sight where the scenario's
+/// obstacles block links), `c_i` (Eq. 2); groups by DFS over links (Eq. 4); joint sensing, the union of
+/// the group's sensed sets (Eq. 5); whether the group's joint comm scope touches an obstacle (Eq. 7).
+pub fn links(m: &Model, s: &mut EnvState) {
+    let n = m.n;
+    let block = m.scenario.obstacles.block_links;
+    for r in 0..n {
+        s.linked.clear(r);
+    }
+    for i in 0..n {
+        if s.destroyed[i] || !m.has_comm[i] {
+            continue;
+        }
+        for k in i + 1..n {
+            if s.destroyed[k] || !m.has_comm[k] || !m.teammates(i, k) {
+                continue;
+            }
+            let range = s.comm_radius[i].min(s.comm_radius[k]);
+            if range <= 0.0 || s.pos[i].distance(s.pos[k]) > range {
+                continue;
+            }
+            if block && s.obstacles.iter().any(|o| o.blocks_segment(s.pos[i], s.pos[k])) {
+                continue;
+            }
+            s.linked.push(i, k as RobotIx);
+            s.linked.push(k, i as RobotIx);
+        }
+    }
+    // Groups: DFS over links from each not-yet-grouped robot, in index order (Eq. 4).
+    const UNSET: u32 = u32::MAX;
+    s.group_id.fill(UNSET);
+    let mut next_group = 0u32;
+    let mut stack: [RobotIx; 64] = [0; 64];
+    for start in 0..n {
+        if s.group_id[start] != UNSET {
+            continue;
+        }
+        let g = next_group;
+        next_group += 1;
+        s.group_id[start] = g;
+        // The group's members are collected into `start`'s row, then copied to each member.
+        s.group.clear(start);
+        let mut top = 1;
+        stack[0] = start as RobotIx;
+        while top > 0 {
+            top -= 1;
+            let v = stack[top] as usize;
+            s.group.push(start, v as RobotIx);
+            for j in 0..s.linked.row(v).len() {
+                let w = s.linked.row(v)[j] as usize;
+                if s.group_id[w] == UNSET {
+                    s.group_id[w] = g;
+                    if top < stack.len() {
+                        stack[top] = w as RobotIx;
+                        top += 1;
+                    }
+                }
+            }
+        }
+        let len = s.group.row(start).len();
+        let mut members: [RobotIx; 64] = [0; 64];
+        members[..len].copy_from_slice(s.group.row(start));
+        members[..len].sort_unstable();
+        // Joint sensing (Eq. 5) and joint comm scope (Eq. 7) of this group.
+        let scope_hits = members[..len].iter().any(|&v| {
+            let (c, rc) = (s.pos[v as usize], s.comm_radius[v as usize]);
+            s.obstacles.iter().any(|o| o.intersects_disc(c, rc))
+        });
+        let mut joint: u64 = 0;
+        for &v in &members[..len] {
+            for &o in s.sensed.row(v as usize) {
+                joint |= 1u64 << o;
+            }
+        }
+        for &v in &members[..len] {
+            let v = v as usize;
+            s.group.clear(v);
+            for &w in &members[..len] {
+                s.group.push(v, w);
+            }
+            s.joint_sensed.clear(v);
+            let mut bits = joint;
+            while bits != 0 {
+                let o = bits.trailing_zeros();
+                s.joint_sensed.push(v, o);
+                bits &= bits - 1;
+            }
+            s.scope_hits[v] = scope_hits;
+        }
+    }
+}
+
+/// Reward: each role's reward terms (compiled DSL) for every robot live at the start of the step;
+/// `total` is their sum (terminal rewards are added by [`outcome`]).
+pub fn rewards(m: &Model, s: &mut EnvState) {
+    let t = m.max_terms;
+    for r in 0..m.n {
+        let mut total = 0.0;
+        let terms = &m.scenario.roles[m.role_of[r]].rewards;
+        for (k, term) in terms.iter().enumerate() {
+            let v = if s.live_at_start[r] {
+                term.expr.eval_number(&View { m, s }, Some(r as RobotIx))
+            } else {
+                0.0
+            };
+            s.terms[r * t + k] = v;
+            total += v;
+        }
+        s.total[r] = total;
+    }
+}
+
+/// Outcome: the first outcome whose condition holds, in priority order, ends the episode (terminated, or
+/// truncated for a time-limit outcome) and adds its terminal rewards; reaching the horizon truncates.
+pub fn outcome(m: &Model, s: &mut EnvState) {
+    s.outcome = -1;
+    s.terminated = false;
+    s.truncated = false;
+    for (k, o) in m.scenario.outcomes.iter().enumerate() {
+        if !o.when.eval_bool(&View { m, s }, None) {
+            continue;
+        }
+        s.outcome = k as i32;
+        if o.truncation {
+            s.truncated = true;
+        } else {
+            s.terminated = true;
+        }
+        for (role, expr) in &o.rewards {
+            for r in 0..m.n {
+                if m.role_of[r] == *role && s.live_at_start[r] {
+                    let v = expr.eval_number(&View { m, s }, Some(r as RobotIx));
+                    s.total[r] += v;
+                }
+            }
+        }
+        break;
+    }
+    if s.outcome < 0 && s.step >= m.scenario.world.horizon {
+        s.truncated = true;
+    }
+}
+
+/// Whether robot `r` sees robot `k` in its observation: itself always; otherwise not when `k` is
+/// destroyed; every robot under global observation; under local observation teammates in its group
+/// (Eq. 4) and joint-sensed opponents (Eq. 5).
+pub fn visible(m: &Model, s: &EnvState, r: usize, k: usize) -> bool {
+    if k == r {
+        return true;
+    }
+    if s.destroyed[k] {
+        return false;
+    }
+    if m.observation[r] == crate::scenario::ir::ObservationKind::Global {
+        return true;
+    }
+    if m.teammates(r, k) {
+        s.group.contains(r, k as RobotIx)
+    } else {
+        s.joint_sensed.contains(r, k as RobotIx)
+    }
+}
+
+/// Observe: writes environment `s`'s observation rows `[N][obs_dim]` in the plan's layout and its mask row.
+pub fn observe(m: &Model, s: &EnvState, obs: &mut [f32], mask: &mut [f32]) {
+    let d = m.obs_dim;
+    let horizon = m.scenario.world.horizon.max(1) as f32;
+    let side = m.world.x.max(m.world.y);
+    obs.fill(0.0);
+    for (a, robot) in m.agent_robot.iter().enumerate() {
+        let Some(r) = *robot else {
+            mask[a] = 0.0;
+            continue;
+        };
+        let r = r as usize;
+        mask[a] = if s.destroyed[r] { 0.0 } else { 1.0 };
+        if s.destroyed[r] {
+            continue;
+        }
+        let row = &mut obs[a * d..(a + 1) * d];
+        let vmax = m.scenario.roles[m.role_of[r]].speed.1.max(1e-6);
+        let p = s.pos[r] / m.world * 2.0 - Vec2::ONE;
+        row[0] = p.x;
+        row[1] = p.y;
+        row[2] = s.vel[r].x / vmax;
+        row[3] = s.vel[r].y / vmax;
+        row[4] = s.comm_radius[r] / side;
+        row[5] = s.step as f32 / horizon;
+        for (b, other) in m.agent_robot.iter().enumerate() {
+            let Some(k) = *other else { continue };
+            let k = k as usize;
+            if !visible(m, s, r, k) {
+                continue;
+            }
+            let o = crate::compile::SELF_BLOCK + b * crate::compile::SLOT_BLOCK;
+            let rel = (s.pos[k] - s.pos[r]) / m.world;
+            row[o] = rel.x;
+            row[o + 1] = rel.y;
+            row[o + 2] = 1.0;
+            row[o + 3] = if s.linked.contains(r, k as RobotIx) { 1.0 } else { 0.0 };
+        }
+    }
+}
+
+#[allow(clippy::type_complexity)]
+fn observe_system(
+    model: Res<ModelRes>,
+    mut out: ResMut<Outputs>,
+    mut q: Query<(&EnvId, &mut EnvState, &mut Finished)>,
+) {
+    let m = &*model.0;
+    let (na, d, t) = (m.agent_robot.len(), m.obs_dim, m.max_terms);
+    let out = &mut *out;
+    for (id, mut s, mut fin) in &mut q {
+        let b = id.0;
+        let s = &mut *s;
+        for (a, robot) in m.agent_robot.iter().enumerate() {
+            let i = b * na + a;
+            let (rew, terms) = match robot {
+                Some(r) => (s.total[*r as usize], &s.terms[*r as usize * t..(*r as usize + 1) * t]),
+                None => (0.0, &s.terms[..0]),
+            };
+            out.rewards[i] = rew;
+            out.term_rewards[i * t..(i + 1) * t].fill(0.0);
+            out.term_rewards[i * t..i * t + terms.len()].copy_from_slice(terms);
+            out.step_mask[i] = robot.map_or(0.0, |r| if s.live_at_start[r as usize] { 1.0 } else { 0.0 });
+        }
+        out.terminated[b] = s.terminated;
+        out.truncated[b] = s.truncated;
+        out.outcome[b] = s.outcome;
+        let rows = b * na * d..(b + 1) * na * d;
+        let mask = b * na..(b + 1) * na;
+        observe(m, s, &mut out.final_obs[rows.clone()], &mut out.mask[mask.clone()]);
+        fin.fresh = s.terminated || s.truncated;
+        if fin.fresh {
+            fin.state.clone_from(s);
+            let (seed, episode) = (s.seed, s.episode + 1);
+            super::spawn::reset_env(m, s, seed, b, episode);
+            observe(m, s, &mut out.obs[rows], &mut out.mask[mask]);
+        } else {
+            let (obs, fin_obs) = (&mut out.obs, &out.final_obs);
+            obs[rows.clone()].copy_from_slice(&fin_obs[rows]);
+        }
+    }
+}
