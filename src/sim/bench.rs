@@ -1,7 +1,48 @@
 //! `mrs bench` for the simulator: random actions through the full pipeline, env-steps/s.
 
+use crate::env::VecEnv;
+use rand::{Rng, SeedableRng};
+use std::time::Instant;
+
 /// Runs the simulator benchmark and prints `env_steps_per_s`.
 pub fn run(args: &crate::cli::bench::Args) -> anyhow::Result<()> {
-    let _ = args;
-    anyhow::bail!("simulator bench not implemented yet")
+    let scenario = crate::scenario::load(&args.scenario)?;
+    anyhow::ensure!(args.envs >= 1 && args.steps >= 1, "--envs and --steps must be at least 1");
+    let mut env = super::SimEnv::new(&scenario, None, args.envs)?;
+    let spec = env.spec().clone();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(args.seed ^ 0x5EED);
+    let mut actions = vec![0.0f32; spec.num_envs * spec.agents.len() * spec.act_dim];
+    env.reset(args.seed);
+    let mut episodes = 0u64;
+    // Warm-up (first episodes allocate lazily nowhere, but caches warm up).
+    let start = Instant::now();
+    for _ in 0..args.steps {
+        for a in actions.iter_mut() {
+            *a = rng.random_range(-1.0..1.0);
+        }
+        let step = env.step(&actions);
+        episodes += step.terminated.iter().zip(step.truncated).filter(|(t, u)| **t || **u).count() as u64;
+    }
+    let secs = start.elapsed().as_secs_f64();
+    let env_steps = (args.envs * args.steps) as f64;
+    let rate = env_steps / secs;
+    if args.json {
+        println!(
+            "{}",
+            serde_json::json!({
+                "scenario": scenario.name,
+                "envs": args.envs,
+                "steps": args.steps,
+                "seconds": secs,
+                "episodes": episodes,
+                "env_steps_per_s": rate,
+            })
+        );
+    } else {
+        println!(
+            "{}: {} envs × {} steps in {secs:.3} s ({episodes} episodes): {rate:.0} env-steps/s",
+            scenario.name, args.envs, args.steps
+        );
+    }
+    Ok(())
 }

@@ -1,0 +1,80 @@
+//! Same seed → bit-identical trajectories whatever the batch size: B = 1 against B = 64, and a rerun.
+
+mod sim_support;
+
+use mrs::env::VecEnv;
+use mrs::sim::SimEnv;
+use mrs::scenario::ir::Scenario;
+
+/// One environment's trajectory: every observation, reward, mask, flag and outcome, as raw bits.
+#[derive(Debug, PartialEq, Default)]
+struct Trajectory {
+    obs: Vec<u32>,
+    final_obs: Vec<u32>,
+    rewards: Vec<u32>,
+    terms: Vec<u32>,
+    mask: Vec<u32>,
+    flags: Vec<(bool, bool, i32)>,
+}
+
+/// Deterministic actions for env `b`, agent `a`, step `t` (independent of the batch size).
+fn action(b: usize, a: usize, t: usize, k: usize) -> f32 {
+    let h = (b as u64 * 1_000_003 + a as u64 * 10_007 + t as u64 * 101 + k as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    ((h >> 40) as f32 / (1u64 << 24) as f32) * 2.0 - 1.0
+}
+
+/// Runs `num_envs` environments for `steps` and returns the trajectories of the first `keep`.
+fn run(scenario: &Scenario, num_envs: usize, steps: usize, keep: usize, seed: u64) -> Vec<Trajectory> {
+    let mut env = SimEnv::new(scenario, None, num_envs).expect("sim builds");
+    let spec = env.spec().clone();
+    let (na, d, t, ad) = (spec.agents.len(), spec.obs_dim, spec.max_terms, spec.act_dim);
+    let mut out: Vec<Trajectory> = (0..keep).map(|_| Trajectory::default()).collect();
+    let obs = env.reset(seed).to_vec();
+    for (b, tr) in out.iter_mut().enumerate() {
+        tr.obs.extend(obs[b * na * d..(b + 1) * na * d].iter().map(|x| x.to_bits()));
+    }
+    let mut actions = vec![0.0; num_envs * na * ad];
+    let mut episodes_ended = 0;
+    for step in 0..steps {
+        for b in 0..num_envs {
+            for a in 0..na {
+                for k in 0..ad {
+                    actions[(b * na + a) * ad + k] = action(b, a, step, k);
+                }
+            }
+        }
+        let s = env.step(&actions);
+        for (b, tr) in out.iter_mut().enumerate() {
+            let bits = |v: &[f32], w: usize| v[b * w..(b + 1) * w].iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            tr.obs.extend(bits(s.obs, na * d));
+            tr.final_obs.extend(bits(s.final_obs, na * d));
+            tr.rewards.extend(bits(s.rewards, na));
+            tr.terms.extend(bits(s.term_rewards, na * t));
+            tr.mask.extend(bits(s.mask, na));
+            tr.flags.push((s.terminated[b], s.truncated[b], s.outcome[b]));
+            if s.terminated[b] || s.truncated[b] {
+                episodes_ended += 1;
+            }
+        }
+    }
+    assert!(episodes_ended > 0, "the run must cross an automatic reset to test per-episode seeding");
+    out
+}
+
+fn check(scenario: &Scenario) {
+    let steps = 3 * scenario.world.horizon as usize / 2;
+    let one = run(scenario, 1, steps, 1, 7);
+    let many = run(scenario, 64, steps, 4, 7);
+    assert_eq!(one[0], many[0], "env 0 differs between B = 1 and B = 64");
+    // Other envs differ from env 0 (seeded by env index), and a rerun is identical.
+    assert_ne!(many[0].obs, many[1].obs, "env 1 should not replay env 0");
+    let again = run(scenario, 64, steps, 4, 7);
+    assert_eq!(many, again, "rerun with the same seed differs");
+    let other_seed = run(scenario, 1, steps, 1, 8);
+    assert_ne!(one[0].obs, other_seed[0].obs, "a different seed should give a different trajectory");
+}
+
+#[test]
+fn b1_and_b64_identical_built_scenario_with_random_obstacles() {
+    check(&sim_support::scenario(4));
+}

@@ -1,0 +1,127 @@
+//! MODEL.md rules checked on hand-placed states of a Rust-built scenario-4-like IR (`sim_support`),
+//! each value worked out by hand in the comments.
+
+mod sim_support;
+
+use glam::Vec2;
+use mrs::audit::{AuditReport, RobotAudit};
+use mrs::sim::SimEnv;
+use mrs::sim::geometry::Solid;
+use mrs::scenario::ir::Shape;
+
+/// Robots in index order: predator#0..3, prey#0, jammer#0.
+fn audit(pos: [(f32, f32); 6], obstacles: &[Shape]) -> AuditReport {
+    let scenario = sim_support::scenario(0);
+    let mut env = SimEnv::new(&scenario, None, 1).expect("sim builds");
+    let p: Vec<Vec2> = pos.iter().map(|&(x, y)| Vec2::new(x, y)).collect();
+    let solids: Vec<Solid> = obstacles.iter().map(Solid::new).collect();
+    env.set_state(0, &p, Some(&solids), 0);
+    env.audit(0)
+}
+
+fn robot<'a>(r: &'a AuditReport, id: &str) -> &'a RobotAudit {
+    r.robots.iter().find(|x| x.id == id).unwrap_or_else(|| panic!("no robot {id}"))
+}
+
+fn term(r: &RobotAudit, name: &str) -> f32 {
+    r.rewards.iter().find(|(n, _)| n == name).unwrap_or_else(|| panic!("no term {name}")).1
+}
+
+fn close(a: f32, b: f32) {
+    assert!((a - b).abs() < 1e-4, "{a} != {b}");
+}
+
+#[test]
+fn comm_modes_links_groups_jamming_and_rewards() {
+    // jammer at (120,100). p0 (100,100): d_jam 20 < 40, nearest teammate p1 at 10 ≤ 20 → strong, 60.
+    // p1 (110,100): d_jam 10, nearest teammate p0 at 10 ≤ 10 → strong, 60.
+    // p2 (100,150): d_jam √(20²+50²) = 53.85 ≥ 40 → conventional, 80.
+    // p3 (140,100): d_jam 20, nearest teammate p1 at 30 > 20 → jammed, 0.
+    // prey (175,100): 35 from p3 only.
+    let r = audit([(100.0, 100.0), (110.0, 100.0), (100.0, 150.0), (140.0, 100.0), (175.0, 100.0), (120.0, 100.0)], &[]);
+    let modes: Vec<(&str, f32)> = r.robots[..4].iter().map(|x| (x.comm_mode.as_str(), x.comm_radius)).collect();
+    assert_eq!(modes, [("strong", 60.0), ("strong", 60.0), ("conventional", 80.0), ("jammed", 0.0)]);
+    // Links: p0–p1 10 ≤ 60, p0–p2 50 ≤ min(60, 80), p1–p2 50.99 ≤ 60; the jammed p3 has none.
+    assert_eq!(robot(&r, "predator#0").linked, ["predator#1", "predator#2"]);
+    assert_eq!(robot(&r, "predator#2").linked, ["predator#0", "predator#1"]);
+    assert!(robot(&r, "predator#3").linked.is_empty());
+    assert_eq!(r.groups[0], ["predator#0", "predator#1", "predator#2"]);
+    assert_eq!(r.groups[1], ["predator#3"]);
+    assert_eq!(robot(&r, "predator#3").group, 1);
+    // Jamming set (strictly within 40): p0 20, p1 10, p3 20; p2 at 53.85 is not. Eq. 13 = 3.
+    assert_eq!(robot(&r, "jammer#0").jamming, ["predator#0", "predator#1", "predator#3"]);
+    close(term(robot(&r, "jammer#0"), "jamming"), 3.0);
+    // Sensing: p0 senses the jammer (20); p2 nothing; p3 the prey (35) and the jammer (20).
+    assert_eq!(robot(&r, "predator#0").sensed, ["jammer#0"]);
+    assert!(robot(&r, "predator#2").sensed.is_empty());
+    assert_eq!(robot(&r, "predator#2").joint_sensed, ["jammer#0"]);
+    assert_eq!(robot(&r, "predator#3").sensed, ["prey#0", "jammer#0"]);
+    // p0: comm exp(-0.01·max{10, 50}) − 1 = e^-0.5 − 1 = −0.393469; no prey joint-sensed → task 0,
+    // in the sensitive band with no prey → patrol 1. Total 0.606531.
+    let p0 = robot(&r, "predator#0");
+    close(term(p0, "comm"), (-0.5f32).exp() - 1.0);
+    close(term(p0, "task"), 0.0);
+    close(term(p0, "patrol"), 1.0);
+    close(p0.reward_total, (-0.5f32).exp());
+    // p3: no links → comm −1 (worst); task −0.01·35 = −0.35; patrol 0 (its group senses the prey).
+    let p3 = robot(&r, "predator#3");
+    close(term(p3, "comm"), -1.0);
+    close(term(p3, "task"), -0.35);
+    close(term(p3, "patrol"), 0.0);
+    // Prey: confrontation 0.01·35 = 0.35; depth term 0.01·(140 − 175) = −0.35.
+    let prey = robot(&r, "prey#0");
+    close(term(prey, "confrontation"), 0.35);
+    close(term(prey, "task"), -0.35);
+    assert_eq!(r.outcome, "running");
+}
+
+#[test]
+fn link_blocked_by_obstacle_and_group_scope() {
+    // p0 (100,100) and p1 (100,140), 40 apart, both conventional (jammer far away); a circle of radius 5
+    // at (100,120) blocks the line of sight → no link, two singleton groups.
+    let circle = Shape::Circle { center: Vec2::new(100.0, 120.0), radius: 5.0 };
+    let pos = [(100.0, 100.0), (100.0, 140.0), (20.0, 20.0), (20.0, 180.0), (190.0, 100.0), (190.0, 190.0)];
+    let r = audit(pos, std::slice::from_ref(&circle));
+    assert!(robot(&r, "predator#0").linked.is_empty());
+    assert_ne!(robot(&r, "predator#0").group, robot(&r, "predator#1").group);
+    // Eq. 7: p0's comm disc (r 80) reaches the obstacle → −0.5; p2 at (20,20) is 128 away → 0.
+    close(term(robot(&r, "predator#0"), "group_obstacle"), -0.5);
+    close(term(robot(&r, "predator#2"), "group_obstacle"), 0.0);
+    // Without the obstacle the two link.
+    let r = audit(pos, &[]);
+    assert_eq!(robot(&r, "predator#0").linked, ["predator#1"]);
+}
+
+#[test]
+fn relay_chain_and_joint_sensing_through_relay() {
+    // p0 (100,20) – p1 (100,95) – p2 (100,170): 75 apart each, p0–p2 150 > 80: one group by relay.
+    // Prey (100,200) is 30 from p2 only; p0 joint-senses it through the chain.
+    let r = audit([(100.0, 20.0), (100.0, 95.0), (100.0, 170.0), (190.0, 20.0), (100.0, 200.0), (10.0, 190.0)], &[]);
+    assert_eq!(robot(&r, "predator#0").linked, ["predator#1"]);
+    assert_eq!(r.groups[0], ["predator#0", "predator#1", "predator#2"]);
+    assert!(robot(&r, "predator#0").sensed.is_empty());
+    assert_eq!(robot(&r, "predator#0").joint_sensed, ["prey#0"]);
+    // Eq. 9 for p0: −0.01 · (distance from p0 to the prey, 180) = −1.8; patrol 0 (group senses prey).
+    close(term(robot(&r, "predator#0"), "task"), -1.8);
+    close(term(robot(&r, "predator#0"), "patrol"), 0.0);
+    // p3 alone in the corner, no prey joint-sensed, in the intruding band (x 190) → patrol 0.
+    close(term(robot(&r, "predator#3"), "patrol"), 0.0);
+}
+
+#[test]
+fn capture_and_intrusion_outcomes() {
+    // Prey 5 from p3 (≤ 10) → destroyed; capture outcome, predators +10 terminal.
+    let r = audit([(100.0, 100.0), (110.0, 100.0), (100.0, 150.0), (140.0, 100.0), (145.0, 100.0), (190.0, 190.0)], &[]);
+    assert!(robot(&r, "prey#0").destroyed);
+    assert_eq!(r.outcome, "capture");
+    let p3 = robot(&r, "predator#3");
+    let terms: f32 = p3.rewards.iter().map(|(_, v)| v).sum();
+    close(p3.reward_total, terms + 10.0);
+    assert!(p3.joint_sensed.iter().all(|id| id != "prey#0"), "a destroyed prey leaves the world");
+    // Prey in the protected band (x 30) → intrusion; the prey gets +10.
+    let r = audit([(100.0, 100.0), (110.0, 100.0), (100.0, 150.0), (140.0, 100.0), (30.0, 100.0), (190.0, 190.0)], &[]);
+    assert_eq!(r.outcome, "intrusion");
+    let prey = robot(&r, "prey#0");
+    let terms: f32 = prey.rewards.iter().map(|(_, v)| v).sum();
+    close(prey.reward_total, terms + 10.0);
+}
