@@ -29,7 +29,8 @@ pub struct RobotAudit {
     pub jamming: Vec<String>,
     /// Whether the robot has been destroyed.
     pub destroyed: bool,
-    /// Reward per term, in the scenario's declared order.
+    /// Reward per term, in the scenario's declared order (JSON: an object `{"term": value}` in that order).
+    #[serde(with = "ordered_terms")]
     pub rewards: Vec<(String, f32)>,
     pub reward_total: f32,
 }
@@ -44,4 +45,37 @@ pub struct AuditReport {
     pub outcome: String,
     /// Obstacles in force (after random placement), for drawing.
     pub obstacles: Vec<crate::scenario::ir::Shape>,
+}
+
+/// `Vec<(name, value)>` as a JSON object, keeping the declared order both ways.
+mod ordered_terms {
+    use serde::de::{MapAccess, Visitor};
+    use serde::ser::SerializeMap;
+    use serde::{Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(terms: &[(String, f32)], s: S) -> Result<S::Ok, S::Error> {
+        let mut map = s.serialize_map(Some(terms.len()))?;
+        for (k, v) in terms {
+            map.serialize_entry(k, v)?;
+        }
+        map.end()
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<(String, f32)>, D::Error> {
+        struct Terms;
+        impl<'de> Visitor<'de> for Terms {
+            type Value = Vec<(String, f32)>;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("an object of reward terms")
+            }
+            fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<Self::Value, A::Error> {
+                let mut out = Vec::new();
+                while let Some((k, v)) = map.next_entry::<String, f32>()? {
+                    out.push((k, v));
+                }
+                Ok(out)
+            }
+        }
+        d.deserialize_map(Terms)
+    }
 }

@@ -3,8 +3,8 @@
 mod sim_support;
 
 use mrs::env::VecEnv;
-use mrs::sim::SimEnv;
 use mrs::scenario::ir::Scenario;
+use mrs::sim::SimEnv;
 
 /// One environment's trajectory: every observation, reward, mask, flag and outcome, as raw bits.
 #[derive(Debug, PartialEq, Default)]
@@ -19,7 +19,8 @@ struct Trajectory {
 
 /// Deterministic actions for env `b`, agent `a`, step `t` (independent of the batch size).
 fn action(b: usize, a: usize, t: usize, k: usize) -> f32 {
-    let h = (b as u64 * 1_000_003 + a as u64 * 10_007 + t as u64 * 101 + k as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    let h = (b as u64 * 1_000_003 + a as u64 * 10_007 + t as u64 * 101 + k as u64)
+        .wrapping_mul(0x9E37_79B9_7F4A_7C15);
     ((h >> 40) as f32 / (1u64 << 24) as f32) * 2.0 - 1.0
 }
 
@@ -45,7 +46,8 @@ fn run(scenario: &Scenario, num_envs: usize, steps: usize, keep: usize, seed: u6
         }
         let s = env.step(&actions);
         for (b, tr) in out.iter_mut().enumerate() {
-            let bits = |v: &[f32], w: usize| v[b * w..(b + 1) * w].iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            let bits =
+                |v: &[f32], w: usize| v[b * w..(b + 1) * w].iter().map(|x| x.to_bits()).collect::<Vec<_>>();
             tr.obs.extend(bits(s.obs, na * d));
             tr.final_obs.extend(bits(s.final_obs, na * d));
             tr.rewards.extend(bits(s.rewards, na));

@@ -11,7 +11,11 @@ use mrs::sim::SimEnv;
 fn layout(pred: u32, prey: u32, jam: u32) -> SlotLayout {
     let s = |role: &str, team: &str, slots| RoleSlots { role: role.into(), team: team.into(), slots };
     SlotLayout {
-        roles: vec![s("predator", "defenders", pred), s("prey", "intruders", prey), s("jammer", "intruders", jam)],
+        roles: vec![
+            s("predator", "defenders", pred),
+            s("prey", "intruders", prey),
+            s("jammer", "intruders", jam),
+        ],
     }
 }
 
@@ -28,7 +32,10 @@ fn obs_dim_depends_only_on_slots() {
     let b = mrs::compile::plan(&global, Some(&slots)).expect("plan");
     // 6 self floats + 4 per slot × 8 slots.
     assert_eq!(a.obs_dim, 6 + 4 * 8);
-    assert_eq!(serde_json::to_value(&a.observations[0].fields).unwrap(), serde_json::to_value(&b.observations[0].fields).unwrap());
+    assert_eq!(
+        serde_json::to_value(&a.observations[0].fields).unwrap(),
+        serde_json::to_value(&b.observations[0].fields).unwrap()
+    );
     let own = mrs::compile::plan(&local, None).expect("plan");
     assert_eq!(own.obs_dim, 6 + 4 * 6);
     // A role missing from the layout is a user error.

@@ -5,9 +5,9 @@ mod sim_support;
 
 use glam::Vec2;
 use mrs::audit::{AuditReport, RobotAudit};
+use mrs::scenario::ir::Shape;
 use mrs::sim::SimEnv;
 use mrs::sim::geometry::Solid;
-use mrs::scenario::ir::Shape;
 
 /// Robots in index order: predator#0..3, prey#0, jammer#0.
 fn audit(pos: [(f32, f32); 6], obstacles: &[Shape]) -> AuditReport {
@@ -38,8 +38,12 @@ fn comm_modes_links_groups_jamming_and_rewards() {
     // p2 (100,150): d_jam √(20²+50²) = 53.85 ≥ 40 → conventional, 80.
     // p3 (140,100): d_jam 20, nearest teammate p1 at 30 > 20 → jammed, 0.
     // prey (175,100): 35 from p3 only.
-    let r = audit([(100.0, 100.0), (110.0, 100.0), (100.0, 150.0), (140.0, 100.0), (175.0, 100.0), (120.0, 100.0)], &[]);
-    let modes: Vec<(&str, f32)> = r.robots[..4].iter().map(|x| (x.comm_mode.as_str(), x.comm_radius)).collect();
+    let r = audit(
+        [(100.0, 100.0), (110.0, 100.0), (100.0, 150.0), (140.0, 100.0), (175.0, 100.0), (120.0, 100.0)],
+        &[],
+    );
+    let modes: Vec<(&str, f32)> =
+        r.robots[..4].iter().map(|x| (x.comm_mode.as_str(), x.comm_radius)).collect();
     assert_eq!(modes, [("strong", 60.0), ("strong", 60.0), ("conventional", 80.0), ("jammed", 0.0)]);
     // Links: p0–p1 10 ≤ 60, p0–p2 50 ≤ min(60, 80), p1–p2 50.99 ≤ 60; the jammed p3 has none.
     assert_eq!(robot(&r, "predator#0").linked, ["predator#1", "predator#2"]);
@@ -96,7 +100,10 @@ fn link_blocked_by_obstacle_and_group_scope() {
 fn relay_chain_and_joint_sensing_through_relay() {
     // p0 (100,20) – p1 (100,95) – p2 (100,170): 75 apart each, p0–p2 150 > 80: one group by relay.
     // Prey (100,200) is 30 from p2 only; p0 joint-senses it through the chain.
-    let r = audit([(100.0, 20.0), (100.0, 95.0), (100.0, 170.0), (190.0, 20.0), (100.0, 200.0), (10.0, 190.0)], &[]);
+    let r = audit(
+        [(100.0, 20.0), (100.0, 95.0), (100.0, 170.0), (190.0, 20.0), (100.0, 200.0), (10.0, 190.0)],
+        &[],
+    );
     assert_eq!(robot(&r, "predator#0").linked, ["predator#1"]);
     assert_eq!(r.groups[0], ["predator#0", "predator#1", "predator#2"]);
     assert!(robot(&r, "predator#0").sensed.is_empty());
@@ -111,7 +118,10 @@ fn relay_chain_and_joint_sensing_through_relay() {
 #[test]
 fn capture_and_intrusion_outcomes() {
     // Prey 5 from p3 (≤ 10) → destroyed; capture outcome, predators +10 terminal.
-    let r = audit([(100.0, 100.0), (110.0, 100.0), (100.0, 150.0), (140.0, 100.0), (145.0, 100.0), (190.0, 190.0)], &[]);
+    let r = audit(
+        [(100.0, 100.0), (110.0, 100.0), (100.0, 150.0), (140.0, 100.0), (145.0, 100.0), (190.0, 190.0)],
+        &[],
+    );
     assert!(robot(&r, "prey#0").destroyed);
     assert_eq!(r.outcome, "capture");
     let p3 = robot(&r, "predator#3");
@@ -119,7 +129,10 @@ fn capture_and_intrusion_outcomes() {
     close(p3.reward_total, terms + 10.0);
     assert!(p3.joint_sensed.iter().all(|id| id != "prey#0"), "a destroyed prey leaves the world");
     // Prey in the protected band (x 30) → intrusion; the prey gets +10.
-    let r = audit([(100.0, 100.0), (110.0, 100.0), (100.0, 150.0), (140.0, 100.0), (30.0, 100.0), (190.0, 190.0)], &[]);
+    let r = audit(
+        [(100.0, 100.0), (110.0, 100.0), (100.0, 150.0), (140.0, 100.0), (30.0, 100.0), (190.0, 190.0)],
+        &[],
+    );
     assert_eq!(r.outcome, "intrusion");
     let prey = robot(&r, "prey#0");
     let terms: f32 = prey.rewards.iter().map(|(_, v)| v).sum();

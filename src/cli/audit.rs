@@ -54,10 +54,11 @@ pub fn render_text(report: &AuditReport, scenario: &crate::scenario::ir::Scenari
         }
     }
     let list = |v: &[String]| if v.is_empty() { "-".to_string() } else { v.join(",") };
-    let mut header: Vec<String> = ["robot", "position", "mode", "r_c", "group", "linked", "sensed", "joint_sensed", "jamming"]
-        .iter()
-        .map(|s| s.to_string())
-        .collect();
+    let mut header: Vec<String> =
+        ["robot", "position", "mode", "r_c", "group", "linked", "sensed", "joint_sensed", "jamming"]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
     header.extend(columns.iter().map(|(_, h)| h.clone()));
     header.push("total".into());
     let mut rows = vec![header];
@@ -74,7 +75,9 @@ pub fn render_text(report: &AuditReport, scenario: &crate::scenario::ir::Scenari
             list(&r.jamming),
         ];
         for (name, _) in &columns {
-            row.push(r.rewards.iter().find(|(n, _)| n == name).map_or(String::new(), |(_, v)| format!("{v:.4}")));
+            row.push(
+                r.rewards.iter().find(|(n, _)| n == name).map_or(String::new(), |(_, v)| format!("{v:.4}")),
+            );
         }
         row.push(format!("{:.4}", r.reward_total));
         rows.push(row);

@@ -324,12 +324,7 @@ fn observation_fields(slots: &SlotLayout) -> Vec<ObsField> {
             size: 1,
             meaning: "own comm radius r_c (Eq. 3) / the world's larger side; 0 without comm".into(),
         },
-        ObsField {
-            name: "self.time".into(),
-            offset: 5,
-            size: 1,
-            meaning: "steps taken / horizon".into(),
-        },
+        ObsField { name: "self.time".into(), offset: 5, size: 1, meaning: "steps taken / horizon".into() },
     ];
     let mut offset = SELF_BLOCK;
     for id in slots.agent_ids() {
@@ -376,7 +371,11 @@ impl fmt::Display for Plan {
         }
         writeln!(f, "actions: [speed, heading] in −1..1")?;
         for a in &self.actions {
-            writeln!(f, "  {:<10} speed −1..1 → [{}, {}] m/s, heading {}", a.role, a.speed.0, a.speed.1, a.heading)?;
+            writeln!(
+                f,
+                "  {:<10} speed −1..1 → [{}, {}] m/s, heading {}",
+                a.role, a.speed.0, a.speed.1, a.heading
+            )?;
         }
         writeln!(f, "systems (single-threaded, in order):")?;
         for (i, s) in self.systems.iter().enumerate() {

@@ -6,8 +6,8 @@
 
 use crate::scenario::ir::Shape;
 use glam::Vec2;
-use parry2d::math::Pose;
 use parry2d::bounding_volume::{Aabb, BoundingVolume};
+use parry2d::math::Pose;
 use parry2d::query::PointQuery;
 use parry2d::query::details::intersection_test_aabb_segment;
 use parry2d::shape::{Ball, Polyline, Segment};
@@ -125,21 +125,29 @@ impl Solid {
         if !self.aabb.intersects(&disc_box) {
             return false;
         }
-        self.contains(c) || self.boundary_distance(c) <= r
+        self.point_distance(c) <= r
     }
 
     /// Separation between two shapes (0 when they touch or overlap): the smallest gap between them.
+    /// Circle pairs and circle–shape pairs use point queries (no allocation); other pairs use parry2d's
+    /// generic `distance`, treating polygons as their convex hull.
     pub fn gap(&self, other: &Solid) -> f32 {
-        if self.overlaps(other) {
-            return 0.0;
+        match (&self.kind, &other.kind) {
+            (SolidKind::Circle { center, ball }, _) => (other.point_distance(*center) - ball.radius).max(0.0),
+            (_, SolidKind::Circle { center, ball }) => (self.point_distance(*center) - ball.radius).max(0.0),
+            (SolidKind::Rect, SolidKind::Rect) => {
+                let d =
+                    (self.aabb.mins - other.aabb.maxs).max(other.aabb.mins - self.aabb.maxs).max(Vec2::ZERO);
+                d.length()
+            }
+            _ => {
+                let (s1, p1) = self.parry_shape();
+                let (s2, p2) = other.parry_shape();
+                let (pos1, pos2) = (Pose::from_translation(p1), Pose::from_translation(p2));
+                parry2d::query::distance(&pos1, s1.as_ref(), &pos2, s2.as_ref())
+                    .map_or(0.0, |d| d.distance.max(0.0))
+            }
         }
-        let (s1, p1) = self.parry_shape();
-        let (s2, p2) = other.parry_shape();
-        let (pos1, pos2) = (Pose::from_translation(p1), Pose::from_translation(p2));
-        parry2d::query::distance(&pos1, s1.as_ref(), &pos2, s2.as_ref())
-            .map(|d| d.distance)
-            .unwrap_or(0.0)
-            .max(0.0)
     }
 
     /// Whether two shapes overlap (touching counts).
@@ -147,10 +155,24 @@ impl Solid {
         if !self.aabb.intersects(&other.aabb) {
             return false;
         }
-        let (s1, p1) = self.parry_shape();
-        let (s2, p2) = other.parry_shape();
-        let (pos1, pos2) = (Pose::from_translation(p1), Pose::from_translation(p2));
-        parry2d::query::intersection_test(&pos1, s1.as_ref(), &pos2, s2.as_ref()).map(|i| i.intersecting).unwrap_or(true)
+        match (&self.kind, &other.kind) {
+            (SolidKind::Circle { center, ball }, _) => other.point_distance(*center) <= ball.radius,
+            (_, SolidKind::Circle { center, ball }) => self.point_distance(*center) <= ball.radius,
+            (SolidKind::Rect, SolidKind::Rect) => true,
+            _ => {
+                let (s1, p1) = self.parry_shape();
+                let (s2, p2) = other.parry_shape();
+                let (pos1, pos2) = (Pose::from_translation(p1), Pose::from_translation(p2));
+                parry2d::query::intersection_test(&pos1, s1.as_ref(), &pos2, s2.as_ref())
+                    .map(|i| i.intersecting)
+                    .unwrap_or(true)
+            }
+        }
+    }
+
+    /// Distance from `p` to the shape (0 inside).
+    pub fn point_distance(&self, p: Vec2) -> f32 {
+        if self.contains(p) { 0.0 } else { self.boundary_distance(p) }
     }
 
     /// The shape as a parry2d shape (local frame) and its translation; for the rare shape–shape queries.
@@ -163,7 +185,9 @@ impl Solid {
             SolidKind::Polygon { points, .. } => {
                 match parry2d::shape::ConvexPolygon::from_convex_hull(points) {
                     Some(poly) => (Box::new(poly), Vec2::ZERO),
-                    None => (Box::new(parry2d::shape::Cuboid::new(self.aabb.half_extents())), self.aabb.center()),
+                    None => {
+                        (Box::new(parry2d::shape::Cuboid::new(self.aabb.half_extents())), self.aabb.center())
+                    }
                 }
             }
         }
@@ -221,5 +245,11 @@ mod tests {
         assert!(!l.blocks_segment(Vec2::new(6.0, 6.0), Vec2::new(9.0, 9.0)));
         assert!((l.gap(&circle(20.0, 2.0, 5.0)) - 5.0).abs() < 1e-4);
         assert!(l.overlaps(&circle(12.0, 2.0, 3.0)));
+        let r2 = Solid::new(&Shape::Rect { min: Vec2::new(13.0, 8.0), max: Vec2::new(20.0, 9.0) });
+        assert!((r.gap(&r2) - 5.0).abs() < 1e-5, "gap (3, 4) → 5");
+        assert!(!r.overlaps(&r2));
+        assert!(r.overlaps(&circle(12.0, 2.0, 2.0)));
+        assert!(!r.overlaps(&circle(12.0, 2.0, 1.9)));
+        assert!((r.gap(&circle(13.0, 8.0, 1.0)) - 4.0).abs() < 1e-5);
     }
 }

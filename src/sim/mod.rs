@@ -116,7 +116,13 @@ impl SimEnv {
 
     /// Replaces environment `b`'s positions (and obstacles, when given) and evaluates the state as after
     /// a move: capture, sensing, comms, rewards and outcome, without stepping. Used by `mrs audit`.
-    pub fn set_state(&mut self, b: usize, positions: &[Vec2], obstacles: Option<&[geometry::Solid]>, step: u32) {
+    pub fn set_state(
+        &mut self,
+        b: usize,
+        positions: &[Vec2],
+        obstacles: Option<&[geometry::Solid]>,
+        step: u32,
+    ) {
         let model = self.model.clone();
         let entity = self.entities[b];
         if let Some(mut fin) = self.world.get_mut::<Finished>(entity) {
@@ -207,7 +213,9 @@ fn scripted(m: &Model, s: &EnvState, out: &mut [f32]) {
                 Vec2::new(hi.x.min(m.world.x) * 0.5 + lo.x * 0.5, p.y.clamp(lo.y, hi.y))
             });
             let mut d = (goal - p).normalize_or_zero();
-            if let Some(k) = nearest(&|k| !m.teammates(r, k) && sc.roles[m.role_of[k]].capture_radius.is_some()) {
+            if let Some(k) =
+                nearest(&|k| !m.teammates(r, k) && sc.roles[m.role_of[k]].capture_radius.is_some())
+            {
                 let away = p - s.pos[k];
                 let dist = away.length().max(1e-3);
                 d += away / dist * (30.0 / dist).min(2.0);

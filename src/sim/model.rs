@@ -45,7 +45,10 @@ pub struct Model {
 
 impl Model {
     /// Prepares the static model of `scenario` laid out per `slots`.
-    pub fn new(scenario: &Scenario, slots: Option<&SlotLayout>) -> Result<Model, crate::diagnostic::UserError> {
+    pub fn new(
+        scenario: &Scenario,
+        slots: Option<&SlotLayout>,
+    ) -> Result<Model, crate::diagnostic::UserError> {
         let plan = crate::compile::plan(scenario, slots)?;
         let mut teams: Vec<String> = Vec::new();
         let (mut role_of, mut team_of, mut index_in_role, mut has_comm, mut observation, mut term_count) =
@@ -73,9 +76,8 @@ impl Model {
         for (a, slot) in plan.agents.iter().enumerate() {
             let robot = scenario.role_id(&slot.role).and_then(|rid| {
                 let k: u32 = slot.id.rsplit('#').next()?.parse().ok()?;
-                (k < scenario.roles[rid].count).then(|| {
-                    scenario.roles[..rid].iter().map(|r| r.count).sum::<u32>() + k
-                })
+                (k < scenario.roles[rid].count)
+                    .then(|| scenario.roles[..rid].iter().map(|r| r.count).sum::<u32>() + k)
             });
             if let Some(r) = robot {
                 robot_agent[r as usize] = a;

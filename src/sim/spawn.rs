@@ -9,7 +9,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 /// Attempts per random obstacle or spawn point before giving up on it.
-const MAX_TRIES: usize = 1000;
+const MAX_TRIES: usize = 200;
 
 /// SplitMix64 finaliser: spreads `(seed, env, episode)` into an RNG seed.
 fn mix(mut z: u64) -> u64 {
@@ -73,7 +73,8 @@ fn place_obstacles(m: &Model, rng: &mut ChaCha8Rng, out: &mut Vec<Solid>) {
                     }
                     RandomShape::Rect { width, height } => {
                         let (w, h) = (uniform(rng, width), uniform(rng, height));
-                        let min = Vec2::new(uniform(rng, (0.0, m.world.x - w)), uniform(rng, (0.0, m.world.y - h)));
+                        let min =
+                            Vec2::new(uniform(rng, (0.0, m.world.x - w)), uniform(rng, (0.0, m.world.y - h)));
                         Shape::Rect { min, max: min + Vec2::new(w, h) }
                     }
                 };

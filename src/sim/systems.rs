@@ -96,7 +96,15 @@ pub fn schedule() -> Schedule {
     let mut schedule = Schedule::default();
     schedule.set_executor(SingleThreadedExecutor::new());
     schedule.configure_sets(
-        (Phase::Act, Phase::Move, Phase::Sense, Phase::Communicate, Phase::Reward, Phase::Outcome, Phase::Observe)
+        (
+            Phase::Act,
+            Phase::Move,
+            Phase::Sense,
+            Phase::Communicate,
+            Phase::Reward,
+            Phase::Outcome,
+            Phase::Observe,
+        )
             .chain(),
     );
     let mut prev: Option<&'static str> = None;
@@ -182,7 +190,10 @@ pub fn capture(m: &Model, s: &mut EnvState) {
         let role = &m.scenario.roles[m.role_of[r]];
         let Some(radius) = role.capture_radius else { continue };
         for v in 0..m.n {
-            if !s.destroyed[v] && role.captures.contains(&m.role_of[v]) && s.pos[r].distance(s.pos[v]) <= radius {
+            if !s.destroyed[v]
+                && role.captures.contains(&m.role_of[v])
+                && s.pos[r].distance(s.pos[v]) <= radius
+            {
                 s.destroyed[v] = true;
             }
         }

@@ -71,7 +71,11 @@ pub fn scenario(random_obstacles: u32) -> Scenario {
             term("group_obstacle", "7", "if group_scope_hits_obstacle then -b else 0"),
             term("comm", "8", "exp(k1 * (max(comm_dist) ?? inf)) - 1"),
             term("task", "9", "k2 * (min(dist(joint_sensed(prey))) ?? 0)"),
-            term("patrol", "10", "if in_area(\"sensitive\") and count(joint_sensed(prey)) == 0 then 1 else 0"),
+            term(
+                "patrol",
+                "10",
+                "if in_area(\"sensitive\") and count(joint_sensed(prey)) == 0 then 1 else 0",
+            ),
         ],
     };
     let prey = Role {
