@@ -1,11 +1,33 @@
-//! `mrs check`.
+//! `mrs check`: validates scenario files and reports every invalid one.
+
+use std::path::PathBuf;
 
 /// Arguments of `mrs check`.
 #[derive(Debug, clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// Scenario files (RON) to validate.
+    #[arg(required = true)]
+    pub files: Vec<PathBuf>,
+}
 
 impl Args {
+    /// Loads each file; prints `ok` per valid file and a located diagnostic per invalid one.
+    /// Fails (exit 2) when any file is invalid, after checking all of them.
     pub fn run(self) -> anyhow::Result<()> {
-        anyhow::bail!("`mrs check` is not implemented yet")
+        let mut invalid = 0usize;
+        for file in &self.files {
+            match crate::scenario::load(file) {
+                Ok(s) => println!("ok: {} (scenario `{}`)", file.display(), s.name),
+                Err(e) => {
+                    invalid += 1;
+                    crate::diagnostic::report(&anyhow::Error::new(e));
+                }
+            }
+        }
+        if invalid > 0 {
+            let msg = format!("{invalid} of {} scenario file(s) invalid", self.files.len());
+            return Err(crate::diagnostic::UserError::plain(msg).into());
+        }
+        Ok(())
     }
 }

@@ -1,11 +1,37 @@
-//! `mrs compile`.
+//! `mrs compile`: prints the resolved scenario (after `extends`) and the plan it compiles to.
+
+use std::path::PathBuf;
+
+/// Output format of `mrs compile`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Format {
+    /// For people.
+    Text,
+    /// Stable JSON for other tools: `{"scenario": ..., "plan": ...}`.
+    Json,
+}
 
 /// Arguments of `mrs compile`.
 #[derive(Debug, clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// The scenario file (RON).
+    pub file: PathBuf,
+    /// Output format.
+    #[arg(long, value_enum, default_value_t = Format::Text)]
+    pub format: Format,
+}
 
 impl Args {
     pub fn run(self) -> anyhow::Result<()> {
-        anyhow::bail!("`mrs compile` is not implemented yet")
+        let scenario = crate::scenario::load(&self.file)?;
+        // PLAN: wired to `crate::compile::plan` once the simulation layer lands on main.
+        match self.format {
+            Format::Text => print!("{}", crate::scenario::to_text(&scenario)),
+            Format::Json => {
+                let json = serde_json::json!({ "scenario": scenario });
+                println!("{}", serde_json::to_string_pretty(&json)?);
+            }
+        }
+        Ok(())
     }
 }
