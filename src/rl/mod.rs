@@ -1,3 +1,235 @@
 //! MADDPG / DDPG on tch: config, networks, replay, update, evaluation. Knows `env`, never sim internals.
+//!
+//! # Library API (used by `mrs train`, `mrs eval` and the curriculum)
+//!
+//! - [`train`]`(&`[`TrainJob`]`) -> Result<`[`TrainSummary`]`>` trains on a scenario (it builds the
+//!   [`crate::sim::SimEnv`] with [`Config::num_envs`] environments and the job's optional
+//!   [`SlotLayout`]); [`train_env`] does the same on any [`TrainEnv`] (tests use [`toy::Pursuit`]).
+//! - A job names the scenario, [`Algo`], [`Budget`] (episodes or env steps), seed, [`Config`] (replay
+//!   size is [`Config::buffer_size`]), the exact run directory, a [`RolePolicy`] per role (trained by
+//!   default; frozen from a checkpoint, random or scripted), optional initial weights [`InitFrom`] with an
+//!   agent map (slot `i` takes source agent `j`'s actor, critic, targets and optimiser state; `None` =
+//!   fresh), and whether to resume.
+//! - The summary names the final checkpoint; [`Policy::load`] reads the actors back from it (or from a run
+//!   directory) for checks and evaluation; [`eval::evaluate`] plays rounds without exploration.
+//!
+//! # What a checkpoint holds, and resume
+//! `checkpoint.safetensors` holds all actors, critics, their targets, both Adam states (moments and
+//! per-network step counts), the trainer counters (episodes, env steps, update rounds, wall time), the RNG
+//! state and a JSON `meta` tensor (agent ids, algorithm, widths). `--resume` restores all of that exactly;
+//! the replay buffer and the environments' states are NOT saved: a resumed run resets its environments
+//! with a fresh seed derived from `(seed, resets)` and re-collects `learning_starts` transitions before
+//! updating again. So a resumed run equals a run started from the checkpoint's networks and optimiser
+//! with an empty buffer — deterministic given the checkpoint, but not bit-identical to an unkilled run.
+//!
+//! # Semantics
+//! - TD target (Eq. 16): `y = r + γ (1 − terminated) m' Q'(S', a')`; truncation (horizon) bootstraps;
+//!   `m'` (live mask at `S'`) cuts the bootstrap of an agent destroyed during the step ([`learner::td_target`]).
+//! - `a'` comes from target actors for agents that act through an actor (trained or frozen); for scripted
+//!   and random agents it is the action they actually took at `S'` (stored in the buffer; zero after a
+//!   truncation, where no action was taken).
+//! - Masked (absent or destroyed) agents: their actions are zeroed before stepping and in the buffer, and
+//!   they contribute nothing to any loss.
+//! - Exploration: Gaussian noise on trained agents' actions, std decaying linearly
+//!   ([`Config::noise_at`]), clamped to −1..1. Evaluation uses no noise.
 
 pub mod bench;
+pub mod config;
+pub mod eval;
+pub mod learner;
+pub mod nets;
+pub mod replay;
+pub mod toy;
+mod trainer;
+
+pub use config::{Config, ConfigFlags};
+pub use trainer::{CheckpointMeta, Policy, train_env};
+
+use crate::compile::SlotLayout;
+use crate::diagnostic::UserError;
+use crate::env::VecEnv;
+use crate::scenario::ir::Scenario;
+use anyhow::Context;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+/// Which critic the agents get.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Algo {
+    /// Centralised critic on all observations and actions (Sect. 3.2).
+    Maddpg,
+    /// Critic on the agent's own observation and action only.
+    Ddpg,
+}
+
+impl Algo {
+    /// `maddpg` or `ddpg`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Algo::Maddpg => "maddpg",
+            Algo::Ddpg => "ddpg",
+        }
+    }
+}
+
+/// How long to train.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Budget {
+    /// Finished episodes (over all environments).
+    Episodes(u64),
+    /// Env steps (summed over all environments).
+    Steps(u64),
+}
+
+/// How the agents of one role act.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RolePolicy {
+    /// Trained by this run.
+    Trained,
+    /// The actors of a previous run (run directory or checkpoint file), never updated.
+    Frozen(PathBuf),
+    /// Uniform random actions in −1..1.
+    Random,
+    /// The simulator's scripted policy ([`TrainEnv::scripted_actions`]).
+    Scripted,
+}
+
+impl std::str::FromStr for RolePolicy {
+    type Err = String;
+    /// `trained`, `random`, `scripted`, or a path to a run directory / checkpoint (frozen).
+    fn from_str(s: &str) -> Result<Self, String> {
+        Ok(match s {
+            "trained" => RolePolicy::Trained,
+            "random" => RolePolicy::Random,
+            "scripted" => RolePolicy::Scripted,
+            path => RolePolicy::Frozen(PathBuf::from(path)),
+        })
+    }
+}
+
+/// Initial weights from a previous run (Eq. 20 transfer).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct InitFrom {
+    /// Run directory or checkpoint file.
+    pub checkpoint: PathBuf,
+    /// `agent_map[i] = Some(j)`: this run's agent `i` starts from the source's agent `j` (actor, critic,
+    /// targets, optimiser state); `None`: fresh. `None` for the whole map: match agents by id (`role#k`).
+    pub agent_map: Option<Vec<Option<usize>>>,
+}
+
+/// Everything a training run needs.
+#[derive(Debug, Clone)]
+pub struct TrainJob {
+    /// The resolved scenario (written to the run directory as `scenario.json`); required by [`train`],
+    /// optional for [`train_env`] on a hand-made environment.
+    pub scenario: Option<Scenario>,
+    pub algo: Algo,
+    pub budget: Budget,
+    pub seed: u64,
+    pub config: Config,
+    /// The run directory itself (see [`crate::run::run_dir_name`] for the conventional name).
+    pub run_dir: PathBuf,
+    /// Fixed agent slots shared across scenarios (curricula); `None`: the scenario's own counts.
+    pub slots: Option<SlotLayout>,
+    /// Policy per role name; roles not listed are trained.
+    pub policies: BTreeMap<String, RolePolicy>,
+    /// Initial weights (ignored when resuming).
+    pub init: Option<InitFrom>,
+    /// Continue the run in `run_dir` from its checkpoint (counters, networks, optimiser, RNG).
+    pub resume: bool,
+    pub device: tch::Device,
+    /// Draw an indicatif progress bar (hidden anyway when stderr is not a terminal).
+    pub progress: bool,
+    /// Stop abruptly after this many env steps without a final checkpoint, like a kill (for tests).
+    pub abort_after_steps: Option<u64>,
+}
+
+impl TrainJob {
+    /// A job with default config, all roles trained, on the CPU.
+    pub fn new(
+        scenario: Option<Scenario>,
+        algo: Algo,
+        budget: Budget,
+        seed: u64,
+        run_dir: PathBuf,
+    ) -> TrainJob {
+        TrainJob {
+            scenario,
+            algo,
+            budget,
+            seed,
+            config: Config::default(),
+            run_dir,
+            slots: None,
+            policies: BTreeMap::new(),
+            init: None,
+            resume: false,
+            device: tch::Device::Cpu,
+            progress: false,
+            abort_after_steps: None,
+        }
+    }
+}
+
+/// What a finished (or aborted) run reports.
+#[derive(Debug, Clone, Serialize)]
+pub struct TrainSummary {
+    pub run_dir: PathBuf,
+    /// The last checkpoint written (after an abort: the last periodic one, if any).
+    pub checkpoint: Option<PathBuf>,
+    pub episodes: u64,
+    pub env_steps: u64,
+    pub update_rounds: u64,
+    /// Wall seconds, accumulated across resumes.
+    pub wall_s: f64,
+    /// Env steps per second of this invocation (collection and updates together).
+    pub env_steps_per_s: f64,
+    /// The team whose win rate is tracked (the first trained role's team).
+    pub team: String,
+    /// Its win rate over the last [`Config::stats_window`] episodes.
+    pub win_rate: f64,
+    /// Mean return per role over the last window.
+    pub returns: BTreeMap<String, f64>,
+}
+
+/// An environment the trainer can drive: a [`VecEnv`] that can also write scripted actions.
+pub trait TrainEnv: VecEnv {
+    /// Scripted actions `[B][N][act_dim]` for every agent (the trainer uses those of scripted roles).
+    fn scripted_actions(&self, out: &mut [f32]) -> anyhow::Result<()>;
+}
+
+impl TrainEnv for crate::sim::SimEnv {
+    fn scripted_actions(&self, out: &mut [f32]) -> anyhow::Result<()> {
+        crate::sim::SimEnv::scripted_actions(self, out);
+        Ok(())
+    }
+}
+
+/// Trains on `job.scenario` in the simulator ([`crate::sim::SimEnv`], `config.num_envs` environments).
+pub fn train(job: &TrainJob) -> anyhow::Result<TrainSummary> {
+    let scenario = job.scenario.as_ref().context("train: the job has no scenario")?;
+    let mut env = crate::sim::SimEnv::new(scenario, job.slots.as_ref(), job.config.num_envs)?;
+    train_env(job, &mut env)
+}
+
+/// Parses `cpu`, `cuda` or `cuda:N`; CUDA must be available.
+pub fn parse_device(s: &str) -> Result<tch::Device, UserError> {
+    let device = match s {
+        "cpu" => tch::Device::Cpu,
+        "cuda" => tch::Device::Cuda(0),
+        other => match other.strip_prefix("cuda:").and_then(|i| i.parse().ok()) {
+            Some(i) => tch::Device::Cuda(i),
+            None => {
+                return Err(UserError::plain(format!("unknown device `{s}`: expected cpu, cuda or cuda:N")));
+            }
+        },
+    };
+    if device != tch::Device::Cpu && !tch::Cuda::is_available() {
+        return Err(UserError::plain(format!("device `{s}` requested but CUDA is not available")));
+    }
+    Ok(device)
+}

@@ -2,9 +2,17 @@
 //!
 //! CONTRACT (metrics): a run directory holds `metrics.jsonl`, one [`EpisodeRecord`] per line, appended
 //! as episodes finish. Reports (`mrs report`) are computed from these records alone.
+//!
+//! Layout of `runs/<scenario>__<algo>__<seed>__<time>/`:
+//! `scenario.json` (the resolved scenario), `config.ron` (the trainer [`crate::rl::Config`]),
+//! `job.json` (algorithm, seed, budget, role policies), `metrics.jsonl`, and
+//! `checkpoint.safetensors` (the latest checkpoint, replaced atomically).
 
+use anyhow::Context;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
+use std::io::Write;
+use std::path::{Path, PathBuf};
 
 /// One finished training episode (one environment's episode; with B envs several finish per step).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -23,4 +31,126 @@ pub struct EpisodeRecord {
     pub outcome: String,
     /// Winning team, `None` for a draw.
     pub winner: Option<String>,
+}
+
+/// File names inside a run directory.
+pub const METRICS: &str = "metrics.jsonl";
+pub const CONFIG: &str = "config.ron";
+pub const SCENARIO: &str = "scenario.json";
+pub const JOB: &str = "job.json";
+pub const CHECKPOINT: &str = "checkpoint.safetensors";
+
+/// `runs/<scenario>__<algo>__<seed>__<time>` under `root`, `time` as UTC `YYYYMMDDTHHMMSSZ`.
+pub fn run_dir_name(root: &Path, scenario: &str, algo: &str, seed: u64) -> PathBuf {
+    let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs());
+    root.join(format!("{scenario}__{algo}__{seed}__{}", utc_stamp(secs)))
+}
+
+/// `YYYYMMDDTHHMMSSZ` for seconds since the Unix epoch (civil-from-days, proleptic Gregorian).
+pub fn utc_stamp(secs: u64) -> String {
+    let days = (secs / 86_400) as i64;
+    let rem = secs % 86_400;
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!("{y:04}{m:02}{d:02}T{:02}{:02}{:02}Z", rem / 3600, rem % 3600 / 60, rem % 60)
+}
+
+/// Writes `bytes` to `path` atomically: a temporary file in the same directory, synced, then renamed.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
+    let tmp = temp_path(path);
+    {
+        let mut f = std::fs::File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+    }
+    std::fs::rename(&tmp, path).with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))
+}
+
+/// The temporary sibling a file is written to before its atomic rename.
+pub fn temp_path(path: &Path) -> PathBuf {
+    let name = path.file_name().map_or_else(|| "file".into(), |n| n.to_string_lossy().into_owned());
+    path.with_file_name(format!(".{name}.tmp"))
+}
+
+/// Writes named tensors as `.safetensors` atomically (temp file + rename), so a kill mid-write leaves
+/// the previous checkpoint intact.
+pub fn write_checkpoint(path: &Path, tensors: &[(String, tch::Tensor)]) -> anyhow::Result<()> {
+    let tmp = temp_path(path);
+    tch::Tensor::write_safetensors(tensors, &tmp).with_context(|| format!("writing {}", tmp.display()))?;
+    std::fs::File::open(&tmp)?.sync_all()?;
+    std::fs::rename(&tmp, path).with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))
+}
+
+/// Reads a `.safetensors` checkpoint into a name → tensor map.
+pub fn read_checkpoint(path: &Path) -> anyhow::Result<std::collections::HashMap<String, tch::Tensor>> {
+    let list = tch::Tensor::read_safetensors(path)
+        .with_context(|| format!("reading checkpoint {}", path.display()))?;
+    Ok(list.into_iter().collect())
+}
+
+/// Appends records to `metrics.jsonl`, one JSON object per line.
+pub fn append_metrics(dir: &Path, records: &[EpisodeRecord]) -> anyhow::Result<()> {
+    if records.is_empty() {
+        return Ok(());
+    }
+    let path = dir.join(METRICS);
+    let mut f = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(&path)
+        .with_context(|| format!("opening {}", path.display()))?;
+    let mut text = String::new();
+    for r in records {
+        text.push_str(&serde_json::to_string(r)?);
+        text.push('\n');
+    }
+    f.write_all(text.as_bytes())?;
+    Ok(())
+}
+
+/// Reads every record of a run's `metrics.jsonl` (a torn last line from a kill is skipped).
+pub fn read_metrics(dir: &Path) -> anyhow::Result<Vec<EpisodeRecord>> {
+    let path = dir.join(METRICS);
+    let text = match std::fs::read_to_string(&path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+        Err(e) => return Err(e).with_context(|| format!("reading {}", path.display())),
+    };
+    Ok(text.lines().filter_map(|l| serde_json::from_str(l).ok()).collect())
+}
+
+/// Keeps only the records up to episode `episodes` (what the last checkpoint covers), rewriting the file
+/// atomically; records a killed run wrote after its last checkpoint would otherwise be counted twice.
+pub fn truncate_metrics(dir: &Path, episodes: u64) -> anyhow::Result<()> {
+    let kept: Vec<EpisodeRecord> = read_metrics(dir)?.into_iter().filter(|r| r.episode <= episodes).collect();
+    let mut text = String::new();
+    for r in &kept {
+        text.push_str(&serde_json::to_string(r)?);
+        text.push('\n');
+    }
+    write_atomic(&dir.join(METRICS), text.as_bytes())
+}
+
+/// The checkpoint a path names: a run directory's latest checkpoint, or the file itself.
+pub fn checkpoint_of(path: &Path) -> PathBuf {
+    if path.is_dir() { path.join(CHECKPOINT) } else { path.to_path_buf() }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn utc_stamps() {
+        assert_eq!(utc_stamp(0), "19700101T000000Z");
+        assert_eq!(utc_stamp(951_782_400), "20000229T000000Z");
+        assert_eq!(utc_stamp(1_796_936_096), "20261210T205456Z");
+    }
 }

@@ -1,0 +1,182 @@
+//! Every trainer hyperparameter in one typed struct ([`Config`]), its CLI flags ([`ConfigFlags`]) and RON file.
+//!
+//! Defaults follow openai/maddpg (Adam 1e-2, γ 0.95, τ 0.01, batch 1024, 2×64 ReLU, one update round every
+//! 100 env steps, gradient clip 0.5). Precedence: CLI flag > `--config FILE` > default.
+
+use crate::diagnostic::UserError;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// Declares [`Config`] and its all-`Option` twin [`ConfigFlags`] from one field list, so a field, its
+/// default, its doc line and its `--flag` cannot drift apart.
+macro_rules! config {
+    ($( $(#[doc = $doc:literal])+ $name:ident : $ty:ty = $default:expr ),+ $(,)?) => {
+        /// Trainer hyperparameters (MADDPG and DDPG alike); written to every run directory as `config.ron`.
+        #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+        #[serde(default, deny_unknown_fields)]
+        pub struct Config {
+            $( $(#[doc = $doc])+ pub $name: $ty, )+
+        }
+
+        impl Default for Config {
+            fn default() -> Self {
+                Config { $( $name: $default, )+ }
+            }
+        }
+
+        /// Command-line overrides of [`Config`]: every field as an optional `--flag`.
+        #[derive(Debug, Clone, Default, clap::Args)]
+        pub struct ConfigFlags {
+            $( $(#[doc = $doc])+ #[arg(long)] pub $name: Option<$ty>, )+
+        }
+
+        impl ConfigFlags {
+            /// Writes every flag that was given onto `config`.
+            pub fn apply(&self, config: &mut Config) {
+                $( if let Some(v) = &self.$name { config.$name = v.clone(); } )+
+            }
+        }
+    };
+}
+
+config! {
+    /// Adam learning rate of the actors.
+    actor_lr: f64 = 1e-2,
+    /// Adam learning rate of the critics.
+    critic_lr: f64 = 1e-2,
+    /// Adam ε (numerical floor of the denominator).
+    adam_eps: f64 = 1e-8,
+    /// Discount factor γ of the TD target (Eq. 16).
+    gamma: f64 = 0.95,
+    /// Soft target update rate τ: θ' ← (1 − τ) θ' + τ θ.
+    tau: f64 = 0.01,
+    /// Transitions per sampled minibatch.
+    batch_size: usize = 1024,
+    /// Replay buffer capacity in transitions (one transition = one env step of one environment).
+    buffer_size: usize = 1_000_000,
+    /// Hidden layer widths of actors and critics (ReLU between layers).
+    hidden: Vec<usize> = vec![64, 64],
+    /// Env steps (summed over environments) between update rounds; one round updates every trained agent.
+    update_every: usize = 100,
+    /// Transitions in the buffer before the first update (openai/maddpg: batch × episode length).
+    learning_starts: usize = 25_600,
+    /// Std of the Gaussian exploration noise added to trained actors' actions at the start.
+    explore_noise: f64 = 0.3,
+    /// Std of the exploration noise after `explore_decay_steps` (linear decay in between).
+    explore_noise_final: f64 = 0.05,
+    /// Env steps over which the exploration noise decays linearly.
+    explore_decay_steps: u64 = 1_000_000,
+    /// Per-agent gradient-norm clip of actor and critic updates.
+    grad_clip: f64 = 0.5,
+    /// Weight of the squared pre-tanh actor output in the actor loss (openai/maddpg: 1e-3).
+    actor_reg: f64 = 1e-3,
+    /// Agents of one role share one actor and one critic (their gradients are summed).
+    share_params: bool = false,
+    /// Environments stepped together during collection (one batched actor forward per step for all).
+    num_envs: usize = 16,
+    /// Env steps between checkpoints (a final checkpoint is always written).
+    checkpoint_every: u64 = 100_000,
+    /// Episodes averaged for the progress bar's returns and win rate.
+    stats_window: usize = 100,
+}
+
+impl Config {
+    /// Reads a RON config file; missing fields keep their defaults, unknown ones are errors.
+    pub fn load(path: &Path) -> Result<Config, UserError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| UserError::plain(format!("{}: cannot read config: {e}", path.display())))?;
+        Self::parse(path, &text)
+    }
+
+    /// Parses RON config text that came from `path` (used for locations in errors).
+    pub fn parse(path: &Path, text: &str) -> Result<Config, UserError> {
+        let config: Config = ron::from_str(text).map_err(|e| {
+            let offset = byte_offset(text, e.span.start.line, e.span.start.col);
+            UserError::at(path, text, offset..offset + 1, format!("invalid config: {}", e.code), "here")
+                .with_help("fields are those of `mrs::rl::Config`; see `mrs train --help`")
+        })?;
+        config.validate().map_err(|m| UserError::plain(format!("{}: {m}", path.display())))?;
+        Ok(config)
+    }
+
+    /// Checks value ranges; the message names the field.
+    pub fn validate(&self) -> Result<(), String> {
+        let checks: [(bool, &str); 8] = [
+            (self.actor_lr > 0.0 && self.critic_lr > 0.0, "actor_lr and critic_lr must be > 0"),
+            ((0.0..=1.0).contains(&self.gamma), "gamma must be in 0..=1"),
+            (self.tau > 0.0 && self.tau <= 1.0, "tau must be in (0, 1]"),
+            (self.batch_size > 0, "batch_size must be > 0"),
+            (self.buffer_size >= self.batch_size, "buffer_size must be >= batch_size"),
+            (self.update_every > 0, "update_every must be > 0"),
+            (self.num_envs > 0, "num_envs must be > 0"),
+            (self.hidden.iter().all(|&h| h > 0), "hidden widths must be > 0"),
+        ];
+        match checks.iter().find(|(ok, _)| !ok) {
+            Some((_, msg)) => Err(msg.to_string()),
+            None => Ok(()),
+        }
+    }
+
+    /// The exploration noise std after `env_steps` env steps (linear decay).
+    pub fn noise_at(&self, env_steps: u64) -> f64 {
+        let frac = if self.explore_decay_steps == 0 {
+            1.0
+        } else {
+            (env_steps as f64 / self.explore_decay_steps as f64).min(1.0)
+        };
+        self.explore_noise + (self.explore_noise_final - self.explore_noise) * frac
+    }
+
+    /// The config as pretty RON (what `config.ron` in a run directory holds).
+    pub fn to_ron(&self) -> anyhow::Result<String> {
+        Ok(ron::ser::to_string_pretty(self, ron::ser::PrettyConfig::default())?)
+    }
+}
+
+/// Byte offset of 1-based (line, column) in `text`.
+fn byte_offset(text: &str, line: usize, col: usize) -> usize {
+    let mut offset = 0;
+    for (i, l) in text.split_inclusive('\n').enumerate() {
+        if i + 1 == line {
+            return offset + l.char_indices().nth(col.saturating_sub(1)).map_or(l.len(), |(b, _)| b);
+        }
+        offset += l.len();
+    }
+    text.len().saturating_sub(1)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ron_round_trip_and_partial_files() {
+        let c = Config::default();
+        let back = Config::parse(Path::new("c.ron"), &c.to_ron().unwrap()).unwrap();
+        assert_eq!(c, back);
+        let partial = Config::parse(Path::new("c.ron"), "(gamma: 0.9, hidden: [32])").unwrap();
+        assert_eq!(partial.gamma, 0.9);
+        assert_eq!(partial.hidden, vec![32]);
+        assert_eq!(partial.tau, 0.01);
+    }
+
+    #[test]
+    fn unknown_field_is_located() {
+        let e = Config::parse(Path::new("c.ron"), "(\n  gamma: 0.9,\n  gamam: 1.0,\n)").unwrap_err();
+        assert!(e.message.starts_with("c.ron:3:"), "{}", e.message);
+        assert!(e.message.contains("gamam"), "{}", e.message);
+    }
+
+    #[test]
+    fn noise_decays_linearly() {
+        let c = Config {
+            explore_noise: 0.3,
+            explore_noise_final: 0.1,
+            explore_decay_steps: 100,
+            ..Default::default()
+        };
+        assert!((c.noise_at(0) - 0.3).abs() < 1e-12);
+        assert!((c.noise_at(50) - 0.2).abs() < 1e-12);
+        assert!((c.noise_at(1000) - 0.1).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,358 @@
+//! MADDPG / DDPG for all agents at once (Sect. 3.2, Eqs. 15–16): actors on own observations, critics on
+//! all observations and actions (MADDPG) or on the agent's own (DDPG), target networks, one update round.
+//!
+//! Read top to bottom: critic input, TD target, critic step, actor step, soft updates. The two algorithms
+//! differ only in [`Learner::critic_input`].
+
+use super::nets::{Adam, BatchedMlp, clip_per_network};
+use super::replay::Batch;
+use super::{Algo, Config};
+use rand_chacha::ChaCha8Rng;
+use std::collections::HashMap;
+use tch::{Device, Kind, Tensor};
+
+/// A loss that is not finite: which agent, which network, at which update round.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NonFinite {
+    pub agent: usize,
+    pub network: &'static str,
+    pub value: f32,
+}
+
+/// Per-agent losses of one update round.
+#[derive(Debug, Clone, Default)]
+pub struct UpdateStats {
+    pub critic_loss: Vec<f32>,
+    pub actor_loss: Vec<f32>,
+}
+
+/// Actors, critics, their targets and optimisers for `N` agents.
+#[derive(Debug)]
+pub struct Learner {
+    pub algo: Algo,
+    pub n: usize,
+    pub obs_dim: usize,
+    pub act_dim: usize,
+    pub actor: BatchedMlp,
+    pub critic: BatchedMlp,
+    pub target_actor: BatchedMlp,
+    pub target_critic: BatchedMlp,
+    pub actor_opt: Adam,
+    pub critic_opt: Adam,
+    /// `[N]` agent → network index.
+    pub group_of: Vec<usize>,
+    /// `[N]` 1.0 where the agent is trained.
+    trained: Tensor,
+    /// `[G]` 1.0 where the network is trained.
+    trained_groups: Tensor,
+    /// `[N, 1, 1]` true where the agent acts through its actor (trained or frozen), false where its actions
+    /// come from elsewhere (scripted, random); TD targets then use the stored next actions.
+    uses_actor: Tensor,
+    gamma: f64,
+    tau: f64,
+    grad_clip: f64,
+    actor_reg: f64,
+    pub device: Device,
+}
+
+/// How each agent acts, for the learner (the trainer maps role policies onto this).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum AgentKind {
+    /// Trained by this learner.
+    Trained,
+    /// Acts through its actor but never updated (weights from a checkpoint).
+    Frozen,
+    /// Acts by some other means (scripted, random).
+    External,
+}
+
+impl Learner {
+    /// Fresh networks. `group_of[i]` is agent `i`'s network (identity without parameter sharing).
+    pub fn new(
+        algo: Algo,
+        cfg: &Config,
+        obs_dim: usize,
+        act_dim: usize,
+        group_of: Vec<usize>,
+        kinds: &[AgentKind],
+        rng: &mut ChaCha8Rng,
+        device: Device,
+    ) -> Learner {
+        let n = group_of.len();
+        let groups = group_of.iter().max().map_or(0, |g| g + 1);
+        let index = if group_of.iter().enumerate().all(|(i, &g)| i == g) {
+            None
+        } else {
+            Some(group_of.iter().map(|&g| g as i64).collect::<Vec<_>>())
+        };
+        let dims = |input: usize, output: usize| {
+            std::iter::once(input)
+                .chain(cfg.hidden.iter().copied())
+                .chain(std::iter::once(output))
+                .collect::<Vec<_>>()
+        };
+        let actor = BatchedMlp::new(groups, &dims(obs_dim, act_dim), index.clone(), rng, device);
+        let critic =
+            BatchedMlp::new(groups, &dims(critic_width(algo, n, obs_dim, act_dim), 1), index, rng, device);
+        let actor_opt = Adam::new(&actor, cfg.actor_lr, cfg.adam_eps);
+        let critic_opt = Adam::new(&critic, cfg.critic_lr, cfg.adam_eps);
+        let trained_v: Vec<f32> = kinds.iter().map(|k| f32::from(*k == AgentKind::Trained)).collect();
+        let mut trained_g = vec![0f32; groups];
+        for (i, &g) in group_of.iter().enumerate() {
+            trained_g[g] = trained_g[g].max(trained_v[i]);
+        }
+        let uses: Vec<u8> = kinds.iter().map(|k| u8::from(*k != AgentKind::External)).collect();
+        Learner {
+            algo,
+            n,
+            obs_dim,
+            act_dim,
+            target_actor: actor.detached_copy(),
+            target_critic: critic.detached_copy(),
+            actor,
+            critic,
+            actor_opt,
+            critic_opt,
+            group_of,
+            trained: Tensor::from_slice(&trained_v).to(device),
+            trained_groups: Tensor::from_slice(&trained_g).to(device),
+            uses_actor: Tensor::from_slice(&uses).to_kind(Kind::Bool).reshape([n as i64, 1, 1]).to(device),
+            gamma: cfg.gamma,
+            tau: cfg.tau,
+            grad_clip: cfg.grad_clip,
+            actor_reg: cfg.actor_reg,
+            device,
+        }
+    }
+
+    /// Deterministic actions `[B, N, A]` in −1..1 for observations `[B, N, O]` (one batched forward).
+    pub fn act(&self, obs: &Tensor) -> Tensor {
+        tch::no_grad(|| self.actor.forward(&obs.transpose(0, 1)).tanh().transpose(0, 1))
+    }
+
+    /// The critic's input per agent, `[N, B, in]`: own observation and action, and for MADDPG also every
+    /// agent's observation `joint_obs: [B, N·O]` and action `joint_act: [1 or N, B, N·A]`.
+    /// This is the only place where MADDPG and DDPG differ.
+    fn critic_input(
+        &self,
+        own_obs: &Tensor,
+        own_act: &Tensor,
+        joint_obs: &Tensor,
+        joint_act: &Tensor,
+    ) -> Tensor {
+        match self.algo {
+            Algo::Ddpg => Tensor::cat(&[own_obs, own_act], 2),
+            Algo::Maddpg => {
+                let (n, b) = (self.n as i64, own_obs.size()[1]);
+                let jo = joint_obs.unsqueeze(0).expand([n, b, -1], false);
+                let ja = joint_act.expand([n, b, -1], false);
+                Tensor::cat(&[own_obs, own_act, &jo, &ja], 2)
+            }
+        }
+    }
+
+    /// One update round for every trained agent on `batch`: critic then actor (Eq. 15), then soft targets.
+    pub fn update(&mut self, batch: &Batch) -> Result<UpdateStats, NonFinite> {
+        let b = batch.obs.size()[0];
+        let obs_t = batch.obs.transpose(0, 1);
+        let act_t = batch.act.transpose(0, 1);
+        let next_obs_t = batch.next_obs.transpose(0, 1);
+        let mask_t = batch.mask.transpose(0, 1);
+        let next_mask_t = batch.next_mask.transpose(0, 1);
+        let joint_obs = batch.obs.reshape([b, -1]);
+        let joint_next_obs = batch.next_obs.reshape([b, -1]);
+        let live = mask_t.sum_dim_intlist(1, false, Kind::Float).clamp_min(1.0);
+
+        // TD target y = r + γ (1 − terminated) m' Q'(S', a') (Eq. 16), a' from the target actors.
+        let y = tch::no_grad(|| {
+            let own_next = self.target_actor.forward(&next_obs_t).tanh();
+            let stored_next = batch.next_act.transpose(0, 1);
+            let a_next = own_next.where_self(&self.uses_actor, &stored_next) * next_mask_t.unsqueeze(-1);
+            let joint_next_act = a_next.transpose(0, 1).reshape([1, b, -1]);
+            let q_next = self
+                .target_critic
+                .forward(&self.critic_input(&next_obs_t, &a_next, &joint_next_obs, &joint_next_act))
+                .squeeze_dim(-1);
+            td_target(&batch.rew.transpose(0, 1), &q_next, &batch.terminated, &next_mask_t, self.gamma)
+        });
+
+        // Critic: masked mean squared TD error per agent.
+        let joint_act = batch.act.reshape([1, b, -1]);
+        let q =
+            self.critic.forward(&self.critic_input(&obs_t, &act_t, &joint_obs, &joint_act)).squeeze_dim(-1);
+        let critic_loss = ((q - &y).square() * &mask_t).sum_dim_intlist(1, false, Kind::Float) / &live;
+        let critic_values = check_finite(&critic_loss, "critic")?;
+        let mut grads = Tensor::run_backward(
+            &[(&critic_loss * &self.trained).sum(Kind::Float)],
+            &self.critic.params(),
+            false,
+            false,
+        );
+        clip_per_network(&mut grads, self.grad_clip);
+        self.critic_opt.step(&mut self.critic, &grads, &self.trained_groups);
+
+        // Actor: maximise Q_i with agent i's action from its actor and the others' from the batch.
+        let pre = self.actor.forward(&obs_t);
+        let pi = pre.tanh() * mask_t.unsqueeze(-1);
+        let n = self.n as i64;
+        let eye = Tensor::eye(n, (Kind::Float, self.device)).reshape([n, 1, n, 1]);
+        let others = batch.act.unsqueeze(0);
+        let joint_pi = (others * (eye.ones_like() - &eye) + pi.unsqueeze(2) * &eye).reshape([n, b, -1]);
+        let q_pi =
+            self.critic.forward(&self.critic_input(&obs_t, &pi, &joint_obs, &joint_pi)).squeeze_dim(-1);
+        let reg =
+            (pre.square().mean_dim(-1, false, Kind::Float) * &mask_t).sum_dim_intlist(1, false, Kind::Float);
+        let actor_loss =
+            (-(q_pi * &mask_t).sum_dim_intlist(1, false, Kind::Float) + reg * self.actor_reg) / &live;
+        let actor_values = check_finite(&actor_loss, "actor")?;
+        let mut grads = Tensor::run_backward(
+            &[(&actor_loss * &self.trained).sum(Kind::Float)],
+            &self.actor.params(),
+            false,
+            false,
+        );
+        clip_per_network(&mut grads, self.grad_clip);
+        self.actor_opt.step(&mut self.actor, &grads, &self.trained_groups);
+
+        self.target_critic.soft_update(&self.critic, self.tau);
+        self.target_actor.soft_update(&self.actor, self.tau);
+        Ok(UpdateStats { critic_loss: critic_values, actor_loss: actor_values })
+    }
+
+    /// Every tensor of the learner by name (networks, targets, optimiser state), for checkpoints.
+    pub fn state(&self) -> Vec<(String, Tensor)> {
+        let mut out = Vec::new();
+        let mut nets = |prefix: &str, net: &BatchedMlp| {
+            for (l, (w, b)) in net.w.iter().zip(&net.b).enumerate() {
+                out.push((format!("{prefix}.w{l}"), w.detach().shallow_clone()));
+                out.push((format!("{prefix}.b{l}"), b.detach().shallow_clone()));
+            }
+        };
+        nets("actor", &self.actor);
+        nets("critic", &self.critic);
+        nets("target_actor", &self.target_actor);
+        nets("target_critic", &self.target_critic);
+        for (prefix, opt) in [("actor_opt", &self.actor_opt), ("critic_opt", &self.critic_opt)] {
+            for (i, (m, v)) in opt.m.iter().zip(&opt.v).enumerate() {
+                out.push((format!("{prefix}.m{i}"), m.shallow_clone()));
+                out.push((format!("{prefix}.v{i}"), v.shallow_clone()));
+            }
+            out.push((format!("{prefix}.step"), opt.step.shallow_clone()));
+        }
+        out
+    }
+
+    /// Mutable views of the same tensors as [`Learner::state`], in the same order.
+    fn state_mut(&mut self) -> Vec<(String, &mut Tensor)> {
+        let mut out: Vec<(String, &mut Tensor)> = Vec::new();
+        for (prefix, net) in [
+            ("actor", &mut self.actor),
+            ("critic", &mut self.critic),
+            ("target_actor", &mut self.target_actor),
+            ("target_critic", &mut self.target_critic),
+        ] {
+            for (l, (w, b)) in net.w.iter_mut().zip(net.b.iter_mut()).enumerate() {
+                out.push((format!("{prefix}.w{l}"), w));
+                out.push((format!("{prefix}.b{l}"), b));
+            }
+        }
+        for (prefix, opt) in [("actor_opt", &mut self.actor_opt), ("critic_opt", &mut self.critic_opt)] {
+            for (i, (m, v)) in opt.m.iter_mut().zip(opt.v.iter_mut()).enumerate() {
+                out.push((format!("{prefix}.m{i}"), m));
+                out.push((format!("{prefix}.v{i}"), v));
+            }
+            out.push((format!("{prefix}.step"), &mut opt.step));
+        }
+        out
+    }
+
+    /// Restores every tensor from `state` (exact resume). Shapes must match.
+    pub fn load_state(&mut self, state: &HashMap<String, Tensor>) -> anyhow::Result<()> {
+        let device = self.device;
+        tch::no_grad(|| {
+            for (name, t) in self.state_mut() {
+                let src =
+                    state.get(&name).ok_or_else(|| anyhow::anyhow!("checkpoint lacks tensor `{name}`"))?;
+                if src.size() != t.size() {
+                    anyhow::bail!(
+                        "checkpoint tensor `{name}` has shape {:?}, expected {:?}",
+                        src.size(),
+                        t.size()
+                    );
+                }
+                t.copy_(&src.to(device));
+            }
+            Ok(())
+        })
+    }
+
+    /// Transfers networks, targets and optimiser state from a previous learner's `state` (Eq. 20): agent
+    /// `i` takes agent `j`'s where `map[i] == Some(j)`; `None` keeps agent `i` fresh. `src_group_of` is the
+    /// source's agent → network map. With `only_actor`, only the actor and its target are copied.
+    pub fn transfer(
+        &mut self,
+        state: &HashMap<String, Tensor>,
+        src_group_of: &[usize],
+        map: &[Option<usize>],
+        only_actor: bool,
+    ) -> anyhow::Result<()> {
+        anyhow::ensure!(map.len() == self.n, "agent map has {} entries for {} agents", map.len(), self.n);
+        let group_of = self.group_of.clone();
+        let device = self.device;
+        tch::no_grad(|| {
+            for (name, t) in self.state_mut() {
+                if only_actor && !(name.starts_with("actor.") || name.starts_with("target_actor.")) {
+                    continue;
+                }
+                let src =
+                    state.get(&name).ok_or_else(|| anyhow::anyhow!("source checkpoint lacks `{name}`"))?;
+                if src.size()[1..] != t.size()[1..] {
+                    anyhow::bail!(
+                        "cannot transfer `{name}`: source shape {:?}, this layout needs {:?} (use a shared SlotLayout)",
+                        src.size(),
+                        t.size()
+                    );
+                }
+                for (i, j) in map.iter().enumerate() {
+                    if let Some(j) = *j {
+                        let sg = *src_group_of.get(j).ok_or_else(|| {
+                            anyhow::anyhow!("agent map names source agent {j}, which does not exist")
+                        })?;
+                        t.get(group_of[i] as i64).copy_(&src.get(sg as i64).to(device));
+                    }
+                }
+            }
+            Ok(())
+        })
+    }
+}
+
+/// Critic input width: own obs + own action, plus (MADDPG) all observations and actions.
+pub fn critic_width(algo: Algo, n: usize, obs_dim: usize, act_dim: usize) -> usize {
+    match algo {
+        Algo::Ddpg => obs_dim + act_dim,
+        Algo::Maddpg => (n + 1) * (obs_dim + act_dim),
+    }
+}
+
+/// The TD target of Eq. 16, `[N, B]`: `y = r + γ · (1 − terminated) · m' · Q'`. Only terminated
+/// transitions cut the bootstrap (truncated ones keep it); `next_mask` (`m'`) also cuts it for an agent
+/// that is no longer live in `S'` (destroyed this step), whose future is empty.
+pub fn td_target(
+    rew: &Tensor,
+    q_next: &Tensor,
+    terminated: &Tensor,
+    next_mask: &Tensor,
+    gamma: f64,
+) -> Tensor {
+    let cont = (terminated.ones_like() - terminated).unsqueeze(0) * next_mask;
+    rew + cont * q_next * gamma
+}
+
+fn check_finite(loss: &Tensor, network: &'static str) -> Result<Vec<f32>, NonFinite> {
+    let values: Vec<f32> = Vec::try_from(&loss.detach().to(Device::Cpu)).unwrap_or_default();
+    match values.iter().position(|v| !v.is_finite()) {
+        Some(agent) => Err(NonFinite { agent, network, value: values[agent] }),
+        None => Ok(values),
+    }
+}

@@ -1,0 +1,152 @@
+//! The replay buffer: plain `Vec<f32>` rings of `(S, a_1..a_N, r_1..r_N, S', masks, terminated)`,
+//! sampled uniformly with the trainer's seeded RNG.
+
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+use tch::{Device, Tensor};
+
+/// One transition of one environment, borrowed from collection buffers.
+pub struct Transition<'a> {
+    /// `[N][obs_dim]`.
+    pub obs: &'a [f32],
+    /// `[N][act_dim]`, zero for masked agents.
+    pub act: &'a [f32],
+    /// `[N]`.
+    pub rew: &'a [f32],
+    /// `[N][obs_dim]`: `S'` (the final observation when the episode ended).
+    pub next_obs: &'a [f32],
+    /// `[N][act_dim]`: actions taken at `S'` (used for agents that are not trained: scripted, random).
+    pub next_act: &'a [f32],
+    /// `[N]` live mask at `S`.
+    pub mask: &'a [f32],
+    /// `[N]` live mask at `S'`.
+    pub next_mask: &'a [f32],
+    /// The episode ended in a terminal state at `S'` (not a truncation).
+    pub terminated: bool,
+}
+
+/// Fixed-capacity ring of transitions.
+#[derive(Debug)]
+pub struct Replay {
+    capacity: usize,
+    len: usize,
+    head: usize,
+    n: usize,
+    obs_dim: usize,
+    act_dim: usize,
+    obs: Vec<f32>,
+    act: Vec<f32>,
+    rew: Vec<f32>,
+    next_obs: Vec<f32>,
+    next_act: Vec<f32>,
+    mask: Vec<f32>,
+    next_mask: Vec<f32>,
+    terminated: Vec<f32>,
+}
+
+/// A sampled minibatch as tensors, agent-major where the update wants it.
+#[derive(Debug)]
+pub struct Batch {
+    /// `[B, N, O]`.
+    pub obs: Tensor,
+    /// `[B, N, A]`.
+    pub act: Tensor,
+    /// `[B, N]`.
+    pub rew: Tensor,
+    /// `[B, N, O]`.
+    pub next_obs: Tensor,
+    /// `[B, N, A]`.
+    pub next_act: Tensor,
+    /// `[B, N]`.
+    pub mask: Tensor,
+    /// `[B, N]`.
+    pub next_mask: Tensor,
+    /// `[B]` 1.0 where terminated.
+    pub terminated: Tensor,
+}
+
+impl Replay {
+    /// An empty buffer for `n` agents (allocated lazily as it fills).
+    pub fn new(capacity: usize, n: usize, obs_dim: usize, act_dim: usize) -> Replay {
+        Replay {
+            capacity,
+            len: 0,
+            head: 0,
+            n,
+            obs_dim,
+            act_dim,
+            obs: Vec::new(),
+            act: Vec::new(),
+            rew: Vec::new(),
+            next_obs: Vec::new(),
+            next_act: Vec::new(),
+            mask: Vec::new(),
+            next_mask: Vec::new(),
+            terminated: Vec::new(),
+        }
+    }
+
+    /// Transitions held.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// Whether the buffer holds no transition.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// Adds one transition, overwriting the oldest when full.
+    pub fn push(&mut self, t: &Transition) {
+        let (no, na, n) = (self.n * self.obs_dim, self.n * self.act_dim, self.n);
+        debug_assert_eq!(t.obs.len(), no);
+        fn put(v: &mut Vec<f32>, at: usize, width: usize, x: &[f32]) {
+            if v.len() < (at + 1) * width {
+                v.extend_from_slice(x);
+            } else {
+                v[at * width..(at + 1) * width].copy_from_slice(x);
+            }
+        }
+        let h = self.head;
+        put(&mut self.obs, h, no, t.obs);
+        put(&mut self.act, h, na, t.act);
+        put(&mut self.rew, h, n, t.rew);
+        put(&mut self.next_obs, h, no, t.next_obs);
+        put(&mut self.next_act, h, na, t.next_act);
+        put(&mut self.mask, h, n, t.mask);
+        put(&mut self.next_mask, h, n, t.next_mask);
+        put(&mut self.terminated, h, 1, &[if t.terminated { 1.0 } else { 0.0 }]);
+        self.head = (self.head + 1) % self.capacity;
+        self.len = (self.len + 1).min(self.capacity);
+    }
+
+    /// `batch` transitions drawn uniformly with replacement using `rng`.
+    pub fn sample(&self, batch: usize, rng: &mut ChaCha8Rng, device: Device) -> Batch {
+        let idx: Vec<usize> = (0..batch).map(|_| rng.random_range(0..self.len)).collect();
+        self.gather(&idx, device)
+    }
+
+    /// The transitions at `idx` (oldest-first positions in storage order) as a [`Batch`].
+    pub fn gather(&self, idx: &[usize], device: Device) -> Batch {
+        let (n, o, a) = (self.n as i64, self.obs_dim as i64, self.act_dim as i64);
+        let b = idx.len() as i64;
+        let take = |v: &[f32], width: usize, shape: &[i64]| {
+            let mut out = Vec::with_capacity(idx.len() * width);
+            for &i in idx {
+                out.extend_from_slice(&v[i * width..(i + 1) * width]);
+            }
+            Tensor::from_slice(&out).reshape(shape).to(device)
+        };
+        let (no, na, nn) = (self.n * self.obs_dim, self.n * self.act_dim, self.n);
+        Batch {
+            obs: take(&self.obs, no, &[b, n, o]),
+            act: take(&self.act, na, &[b, n, a]),
+            rew: take(&self.rew, nn, &[b, n]),
+            next_obs: take(&self.next_obs, no, &[b, n, o]),
+            next_act: take(&self.next_act, na, &[b, n, a]),
+            mask: take(&self.mask, nn, &[b, n]),
+            next_mask: take(&self.next_mask, nn, &[b, n]),
+            terminated: take(&self.terminated, 1, &[b]),
+        }
+    }
+}

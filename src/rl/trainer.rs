@@ -1,0 +1,654 @@
+//! The training loop: collect from all environments with one batched actor forward per step, store,
+//! update every `update_every` env steps, record episodes, checkpoint atomically, resume.
+
+use super::learner::{AgentKind, Learner};
+use super::replay::{Replay, Transition};
+use super::{Algo, Budget, RolePolicy, TrainEnv, TrainJob, TrainSummary};
+use crate::diagnostic::UserError;
+use crate::env::EnvSpec;
+use crate::run::{self, EpisodeRecord};
+use anyhow::Context;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+use serde::{Deserialize, Serialize};
+use std::collections::{BTreeMap, HashMap, VecDeque};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+use tch::{Device, Tensor};
+
+/// What a checkpoint records besides tensors (stored as the JSON bytes of the `meta` tensor).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CheckpointMeta {
+    pub algo: Algo,
+    /// Agent ids (`role#k`) in slot order.
+    pub agents: Vec<String>,
+    /// Role of each agent.
+    pub roles: Vec<String>,
+    /// Agent → network index (parameter sharing).
+    pub group_of: Vec<usize>,
+    pub obs_dim: usize,
+    pub act_dim: usize,
+    pub hidden: Vec<usize>,
+    pub seed: u64,
+    pub episodes: u64,
+    pub env_steps: u64,
+    pub update_rounds: u64,
+    pub wall_s: f64,
+    /// Env steps collected since the last update round.
+    pub update_debt: u64,
+    /// Environment resets so far (each reset uses a fresh seed derived from it).
+    pub resets: u64,
+    /// The trainer RNG: ChaCha8 seed, stream and word position.
+    pub rng_seed: [u8; 32],
+    pub rng_stream: u64,
+    pub rng_word_pos: String,
+}
+
+impl CheckpointMeta {
+    fn to_tensor(&self) -> anyhow::Result<Tensor> {
+        Ok(Tensor::from_slice(serde_json::to_string(self)?.as_bytes()))
+    }
+
+    fn from_state(state: &HashMap<String, Tensor>, path: &Path) -> anyhow::Result<CheckpointMeta> {
+        let t = state
+            .get("meta")
+            .with_context(|| format!("{}: not an mrs checkpoint (no `meta`)", path.display()))?;
+        let bytes: Vec<u8> = Vec::try_from(t)?;
+        serde_json::from_slice(&bytes)
+            .with_context(|| format!("{}: unreadable checkpoint meta", path.display()))
+    }
+
+    fn rng(&self) -> anyhow::Result<ChaCha8Rng> {
+        let mut rng = ChaCha8Rng::from_seed(self.rng_seed);
+        rng.set_stream(self.rng_stream);
+        rng.set_word_pos(self.rng_word_pos.parse().context("checkpoint rng position")?);
+        Ok(rng)
+    }
+}
+
+/// Reads a checkpoint (file or run directory) and its meta.
+pub(crate) fn read_checkpoint(path: &Path) -> anyhow::Result<(HashMap<String, Tensor>, CheckpointMeta)> {
+    let file = run::checkpoint_of(path);
+    if !file.exists() {
+        return Err(UserError::plain(format!("{}: no checkpoint found", file.display())).into());
+    }
+    let state = run::read_checkpoint(&file)?;
+    let meta = CheckpointMeta::from_state(&state, &file)?;
+    Ok((state, meta))
+}
+
+/// Trained actors read back from a checkpoint: deterministic actions for evaluation and checks.
+#[derive(Debug)]
+pub struct Policy {
+    pub meta: CheckpointMeta,
+    actor: super::nets::BatchedMlp,
+    device: Device,
+}
+
+impl Policy {
+    /// Loads the actors from a run directory or a `.safetensors` checkpoint.
+    pub fn load(path: &Path, device: Device) -> anyhow::Result<Policy> {
+        let (state, meta) = read_checkpoint(path)?;
+        let layers = meta.hidden.len() + 1;
+        let get = |name: String| -> anyhow::Result<Tensor> {
+            Ok(state.get(&name).with_context(|| format!("checkpoint lacks `{name}`"))?.to(device))
+        };
+        let mut w = Vec::new();
+        let mut b = Vec::new();
+        for l in 0..layers {
+            w.push(get(format!("actor.w{l}"))?);
+            b.push(get(format!("actor.b{l}"))?);
+        }
+        let index =
+            Some(Tensor::from_slice(&meta.group_of.iter().map(|&g| g as i64).collect::<Vec<_>>()).to(device));
+        Ok(Policy { meta, actor: super::nets::BatchedMlp { w, b, index }, device })
+    }
+
+    /// Actions `[B][N][act_dim]` in −1..1 for observations `[B][N][obs_dim]` (all of the checkpoint's agents).
+    pub fn act(&self, obs: &[f32]) -> anyhow::Result<Vec<f32>> {
+        let (n, o) = (self.meta.agents.len() as i64, self.meta.obs_dim as i64);
+        anyhow::ensure!(
+            obs.len() as i64 % (n * o) == 0,
+            "observation buffer does not match {n} agents × {o}"
+        );
+        let x = Tensor::from_slice(obs).reshape([-1, n, o]).to(self.device);
+        let a = tch::no_grad(|| self.actor.forward(&x.transpose(0, 1)).tanh().transpose(0, 1));
+        Ok(Vec::try_from(&a.contiguous().view(-1).to(Device::Cpu))?)
+    }
+
+    /// Index of agent `id` in this policy.
+    pub fn agent(&self, id: &str) -> Option<usize> {
+        self.meta.agents.iter().position(|a| a == id)
+    }
+}
+
+/// How each agent acts during collection.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Actor {
+    Trained,
+    Frozen,
+    Random,
+    Scripted,
+}
+
+/// Running statistics of one environment's current episode.
+#[derive(Debug, Clone)]
+struct EpisodeAcc {
+    returns: Vec<f64>,
+    term_returns: Vec<f64>,
+    ever_live: Vec<bool>,
+}
+
+/// Trains on any [`TrainEnv`]; see the module docs of [`crate::rl`] for what is saved and resumed.
+pub fn train_env(job: &TrainJob, env: &mut dyn TrainEnv) -> anyhow::Result<TrainSummary> {
+    let started = Instant::now();
+    let cfg = &job.config;
+    cfg.validate().map_err(UserError::plain)?;
+    let spec = env.spec().clone();
+    let (nb, n, o, a) = (spec.num_envs, spec.agents.len(), spec.obs_dim, spec.act_dim);
+    let roles: Vec<String> = spec.agents.iter().map(|s| s.role.clone()).collect();
+    for role in job.policies.keys() {
+        if !roles.contains(role) {
+            return Err(UserError::plain(format!(
+                "policy given for role `{role}`, which this scenario does not have (roles: {})",
+                unique(&roles).join(", ")
+            ))
+            .into());
+        }
+    }
+    let actors: Vec<Actor> = roles
+        .iter()
+        .map(|r| match job.policies.get(r).unwrap_or(&RolePolicy::Trained) {
+            RolePolicy::Trained => Actor::Trained,
+            RolePolicy::Frozen(_) => Actor::Frozen,
+            RolePolicy::Random => Actor::Random,
+            RolePolicy::Scripted => Actor::Scripted,
+        })
+        .collect();
+    let kinds: Vec<AgentKind> = actors
+        .iter()
+        .map(|k| match k {
+            Actor::Trained => AgentKind::Trained,
+            Actor::Frozen => AgentKind::Frozen,
+            _ => AgentKind::External,
+        })
+        .collect();
+    let group_of: Vec<usize> = if cfg.share_params {
+        let names = unique(&roles);
+        roles.iter().map(|r| names.iter().position(|x| x == r).unwrap_or(0)).collect()
+    } else {
+        (0..n).collect()
+    };
+
+    let mut rng = ChaCha8Rng::seed_from_u64(job.seed);
+    let mut learner = Learner::new(job.algo, cfg, o, a, group_of.clone(), &kinds, &mut rng, job.device);
+    let ckpt_path = job.run_dir.join(run::CHECKPOINT);
+    let mut meta = CheckpointMeta {
+        algo: job.algo,
+        agents: spec.agents.iter().map(|s| s.id.clone()).collect(),
+        roles: roles.clone(),
+        group_of: group_of.clone(),
+        obs_dim: o,
+        act_dim: a,
+        hidden: cfg.hidden.clone(),
+        seed: job.seed,
+        episodes: 0,
+        env_steps: 0,
+        update_rounds: 0,
+        wall_s: 0.0,
+        update_debt: 0,
+        resets: 0,
+        rng_seed: [0; 32],
+        rng_stream: 0,
+        rng_word_pos: "0".into(),
+    };
+
+    if job.resume {
+        let (state, saved) = read_checkpoint(&ckpt_path)?;
+        anyhow::ensure!(
+            saved.agents == meta.agents && saved.algo == meta.algo && saved.obs_dim == o,
+            "{}: checkpoint was made for another layout or algorithm",
+            ckpt_path.display()
+        );
+        learner.load_state(&state)?;
+        rng = saved.rng()?;
+        meta = saved;
+        run::truncate_metrics(&job.run_dir, meta.episodes)?;
+    } else {
+        if ckpt_path.exists() {
+            return Err(UserError::plain(format!(
+                "{} already holds a checkpoint; resume it with --resume or choose another run directory",
+                job.run_dir.display()
+            ))
+            .into());
+        }
+        std::fs::create_dir_all(&job.run_dir)
+            .with_context(|| format!("creating {}", job.run_dir.display()))?;
+        run::write_atomic(&job.run_dir.join(run::CONFIG), cfg.to_ron()?.as_bytes())?;
+        if let Some(scenario) = &job.scenario {
+            run::write_atomic(
+                &job.run_dir.join(run::SCENARIO),
+                serde_json::to_string_pretty(scenario)?.as_bytes(),
+            )?;
+        }
+        let record = JobRecord::of(job);
+        run::write_atomic(&job.run_dir.join(run::JOB), serde_json::to_string_pretty(&record)?.as_bytes())?;
+        let _ = std::fs::remove_file(job.run_dir.join(run::METRICS));
+        if let Some(init) = &job.init {
+            let (state, src) = read_checkpoint(&init.checkpoint)?;
+            let map = match &init.agent_map {
+                Some(m) => m.clone(),
+                None => meta.agents.iter().map(|id| src.agents.iter().position(|s| s == id)).collect(),
+            };
+            let only_actor = src.algo != job.algo || src.agents.len() != n;
+            learner.transfer(&state, &src.group_of, &map, only_actor)?;
+        }
+    }
+    // Frozen roles always take their actors from their source (also on resume, where they are in the state).
+    for (role, policy) in &job.policies {
+        if let RolePolicy::Frozen(path) = policy {
+            let (state, src) = read_checkpoint(path)?;
+            let mut map = vec![None; n];
+            for (i, id) in meta.agents.iter().enumerate() {
+                if &roles[i] == role {
+                    map[i] = Some(src.agents.iter().position(|s| s == id).ok_or_else(|| {
+                        UserError::plain(format!(
+                            "{}: has no agent `{id}` for frozen role `{role}`",
+                            path.display()
+                        ))
+                    })?);
+                }
+            }
+            learner.transfer(&state, &src.group_of, &map, true)?;
+            for (i, m) in map.iter().enumerate() {
+                if m.is_some() {
+                    let g = group_of[i] as i64;
+                    let actor = learner.actor.detached_copy();
+                    learner.target_actor.copy_group(g, &actor, g);
+                }
+            }
+        }
+    }
+
+    let mut replay = Replay::new(cfg.buffer_size, n, o, a);
+    let team = trained_team(&spec, &actors);
+    let mut window: VecDeque<EpisodeRecord> = VecDeque::new();
+    let mut pending_records: Vec<EpisodeRecord> = Vec::new();
+    let mut last_ckpt: Option<PathBuf> = job.resume.then(|| ckpt_path.clone());
+    let wall_before = meta.wall_s;
+    let steps_before = meta.env_steps;
+    let bar = progress_bar(job);
+
+    let reset_seed = job.seed ^ meta.resets.wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    meta.resets += 1;
+    let mut obs = env.reset(reset_seed).to_vec();
+    let mut mask = env.mask().to_vec();
+    let acc0 = EpisodeAcc {
+        returns: vec![0.0; n],
+        term_returns: vec![0.0; n * spec.max_terms],
+        ever_live: vec![false; n],
+    };
+    let mut accs = vec![acc0.clone(); nb];
+    let mut pending: Vec<Option<PendingTransition>> = (0..nb).map(|_| None).collect();
+    let mut actions = vec![0f32; nb * n * a];
+    let mut scripted = vec![0f32; nb * n * a];
+    let any_scripted = actors.contains(&Actor::Scripted);
+    let any_net = actors.iter().any(|k| matches!(k, Actor::Trained | Actor::Frozen));
+    let zeros_act = vec![0f32; n * a];
+    let mut next_ckpt = (meta.env_steps / cfg.checkpoint_every.max(1) + 1) * cfg.checkpoint_every.max(1);
+    let mut last_flush = Instant::now();
+
+    let done_budget = |m: &CheckpointMeta| match job.budget {
+        Budget::Episodes(e) => m.episodes >= e,
+        Budget::Steps(s) => m.env_steps >= s,
+    };
+
+    while !done_budget(&meta) {
+        // Act: one batched actor forward for all environments and agents, then each role's own policy.
+        if any_net {
+            let x = Tensor::from_slice(&obs).reshape([nb as i64, n as i64, o as i64]).to(job.device);
+            let out = learner.act(&x).contiguous().view(-1).to(Device::Cpu);
+            actions.copy_from_slice(&Vec::<f32>::try_from(&out)?);
+        }
+        if any_scripted {
+            env.scripted_actions(&mut scripted)?;
+        }
+        let sigma = cfg.noise_at(meta.env_steps);
+        let noise = Normal::new(0.0f32, sigma.max(0.0) as f32).context("exploration noise")?;
+        for b in 0..nb {
+            for i in 0..n {
+                let live = mask[b * n + i];
+                for k in 0..a {
+                    let j = (b * n + i) * a + k;
+                    let v = match actors[i] {
+                        Actor::Trained => (actions[j] + noise.sample(&mut rng)).clamp(-1.0, 1.0),
+                        Actor::Frozen => actions[j],
+                        Actor::Random => rng.random_range(-1.0f32..=1.0),
+                        Actor::Scripted => scripted[j].clamp(-1.0, 1.0),
+                    };
+                    actions[j] = v * live;
+                }
+            }
+        }
+        // The transitions left open last step now know the actions taken at their S'.
+        for (b, p) in pending.iter_mut().enumerate() {
+            if let Some(t) = p.take() {
+                replay.push(&t.as_transition(&actions[b * n * a..(b + 1) * n * a]));
+            }
+        }
+
+        let step = env.step(&actions);
+        let new_obs = step.obs.to_vec();
+        let final_obs = step.final_obs.to_vec();
+        let rewards = step.rewards.to_vec();
+        let term_rewards = step.term_rewards.to_vec();
+        let step_mask = step.mask.to_vec();
+        let terminated = step.terminated.to_vec();
+        let truncated = step.truncated.to_vec();
+        let outcome = step.outcome.to_vec();
+        let next_mask_all = env.mask().to_vec();
+        meta.env_steps += nb as u64;
+        meta.update_debt += nb as u64;
+
+        for b in 0..nb {
+            let acc = &mut accs[b];
+            for i in 0..n {
+                acc.returns[i] += f64::from(rewards[b * n + i]);
+                acc.ever_live[i] |= step_mask[b * n + i] > 0.0;
+            }
+            let tw = n * spec.max_terms;
+            for (x, r) in acc.term_returns.iter_mut().zip(&term_rewards[b * tw..(b + 1) * tw]) {
+                *x += f64::from(*r);
+            }
+            let done = terminated[b] || truncated[b];
+            let rows = |v: &[f32], w: usize| v[b * n * w..(b + 1) * n * w].to_vec();
+            let t = PendingTransition {
+                obs: obs[b * n * o..(b + 1) * n * o].to_vec(),
+                act: rows(&actions, a),
+                rew: rows(&rewards, 1),
+                next_obs: rows(&final_obs, o),
+                mask: rows(&step_mask, 1),
+                next_mask: if done { rows(&step_mask, 1) } else { rows(&next_mask_all, 1) },
+                terminated: terminated[b],
+            };
+            if done {
+                replay.push(&t.as_transition(&zeros_act));
+                let finished = std::mem::replace(acc, acc0.clone());
+                if !done_budget(&meta) || matches!(job.budget, Budget::Steps(_)) {
+                    meta.episodes += 1;
+                    let rec = episode_record(
+                        &spec,
+                        &finished,
+                        outcome[b],
+                        meta.episodes,
+                        meta.env_steps,
+                        wall_before + started.elapsed().as_secs_f64(),
+                    );
+                    window.push_back(rec.clone());
+                    if window.len() > cfg.stats_window.max(1) {
+                        window.pop_front();
+                    }
+                    pending_records.push(rec);
+                }
+            } else {
+                pending[b] = Some(t);
+            }
+        }
+        obs = new_obs;
+        mask = next_mask_all;
+
+        // Update rounds: one per `update_every` env steps once the buffer holds `learning_starts`.
+        let ready = replay.len() >= cfg.learning_starts.max(cfg.batch_size);
+        if !ready {
+            meta.update_debt %= cfg.update_every as u64;
+        }
+        while ready && meta.update_debt >= cfg.update_every as u64 {
+            meta.update_debt -= cfg.update_every as u64;
+            let batch = replay.sample(cfg.batch_size, &mut rng, job.device);
+            learner.update(&batch).map_err(|e| {
+                anyhow::anyhow!(
+                    "{} loss of agent `{}` is {} at env step {} (update round {}); last good checkpoint kept{}",
+                    e.network,
+                    meta.agents[e.agent],
+                    e.value,
+                    meta.env_steps,
+                    meta.update_rounds + 1,
+                    last_ckpt.as_ref().map_or(String::new(), |p| format!(": {}", p.display()))
+                )
+            })?;
+            meta.update_rounds += 1;
+        }
+
+        if job.abort_after_steps.is_some_and(|s| meta.env_steps >= s) {
+            run::append_metrics(&job.run_dir, &pending_records)?;
+            bar.abandon();
+            return Ok(summary(job, &meta, last_ckpt, &team, &window, started, steps_before));
+        }
+        if meta.env_steps >= next_ckpt {
+            next_ckpt += cfg.checkpoint_every.max(1);
+            meta.wall_s = wall_before + started.elapsed().as_secs_f64();
+            save(&job.run_dir, &learner, &mut meta, &rng, &mut pending_records)?;
+            last_ckpt = Some(ckpt_path.clone());
+        }
+        if last_flush.elapsed().as_secs_f64() > 2.0 {
+            run::append_metrics(&job.run_dir, &std::mem::take(&mut pending_records))?;
+            last_flush = Instant::now();
+        }
+        update_bar(&bar, job, &meta, &team, &window, started, steps_before);
+    }
+    meta.wall_s = wall_before + started.elapsed().as_secs_f64();
+    save(&job.run_dir, &learner, &mut meta, &rng, &mut pending_records)?;
+    bar.finish();
+    Ok(summary(job, &meta, Some(ckpt_path), &team, &window, started, steps_before))
+}
+
+/// One environment's transition waiting for the action taken at its `S'`.
+#[derive(Debug)]
+struct PendingTransition {
+    obs: Vec<f32>,
+    act: Vec<f32>,
+    rew: Vec<f32>,
+    next_obs: Vec<f32>,
+    mask: Vec<f32>,
+    next_mask: Vec<f32>,
+    terminated: bool,
+}
+
+impl PendingTransition {
+    fn as_transition<'a>(&'a self, next_act: &'a [f32]) -> Transition<'a> {
+        Transition {
+            obs: &self.obs,
+            act: &self.act,
+            rew: &self.rew,
+            next_obs: &self.next_obs,
+            next_act,
+            mask: &self.mask,
+            next_mask: &self.next_mask,
+            terminated: self.terminated,
+        }
+    }
+}
+
+/// Flushes metrics, then writes the checkpoint atomically (so metrics never lag a checkpoint).
+fn save(
+    dir: &Path,
+    learner: &Learner,
+    meta: &mut CheckpointMeta,
+    rng: &ChaCha8Rng,
+    pending_records: &mut Vec<EpisodeRecord>,
+) -> anyhow::Result<()> {
+    run::append_metrics(dir, &std::mem::take(pending_records))?;
+    meta.rng_seed = rng.get_seed();
+    meta.rng_stream = rng.get_stream();
+    meta.rng_word_pos = rng.get_word_pos().to_string();
+    let mut tensors = learner.state();
+    tensors.iter_mut().for_each(|(_, t)| *t = t.to(Device::Cpu));
+    tensors.push(("meta".into(), meta.to_tensor()?));
+    run::write_checkpoint(&dir.join(run::CHECKPOINT), &tensors)
+}
+
+/// What `job.json` in a run directory records (enough for `--resume` to rebuild the job).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct JobRecord {
+    pub scenario: String,
+    /// Scenario file the run was started from.
+    pub scenario_path: PathBuf,
+    pub algo: Algo,
+    pub budget: Budget,
+    pub seed: u64,
+    pub policies: BTreeMap<String, RolePolicy>,
+    pub init: Option<super::InitFrom>,
+}
+
+impl JobRecord {
+    fn of(job: &TrainJob) -> JobRecord {
+        JobRecord {
+            scenario: job.scenario.as_ref().map_or_else(|| "env".into(), |s| s.name.clone()),
+            scenario_path: job.scenario.as_ref().map(|s| s.source.clone()).unwrap_or_default(),
+            algo: job.algo,
+            budget: job.budget,
+            seed: job.seed,
+            policies: job.policies.clone(),
+            init: job.init.clone(),
+        }
+    }
+}
+
+fn unique(v: &[String]) -> Vec<String> {
+    let mut out: Vec<String> = Vec::new();
+    for x in v {
+        if !out.contains(x) {
+            out.push(x.clone());
+        }
+    }
+    out
+}
+
+fn trained_team(spec: &EnvSpec, actors: &[Actor]) -> String {
+    let i = actors.iter().position(|k| *k == Actor::Trained).unwrap_or(0);
+    spec.agents.get(i).map_or_else(String::new, |s| s.team.clone())
+}
+
+/// The record of one finished episode: returns per role (mean over the role's agents that were live at
+/// some point), per `role/term`, outcome and winner.
+fn episode_record(
+    spec: &EnvSpec,
+    acc: &EpisodeAcc,
+    outcome: i32,
+    episode: u64,
+    env_steps: u64,
+    wall_s: f64,
+) -> EpisodeRecord {
+    let mut sums: BTreeMap<String, (f64, usize)> = BTreeMap::new();
+    let mut terms: BTreeMap<String, (f64, usize)> = BTreeMap::new();
+    for (i, agent) in spec.agents.iter().enumerate() {
+        if !acc.ever_live[i] {
+            continue;
+        }
+        let e = sums.entry(agent.role.clone()).or_default();
+        e.0 += acc.returns[i];
+        e.1 += 1;
+        for (k, term) in agent.reward_terms.iter().enumerate() {
+            let e = terms.entry(format!("{}/{term}", agent.role)).or_default();
+            e.0 += acc.term_returns[i * spec.max_terms + k];
+            e.1 += 1;
+        }
+    }
+    let mean =
+        |m: BTreeMap<String, (f64, usize)>| m.into_iter().map(|(k, (s, c))| (k, s / c as f64)).collect();
+    let (name, winner) =
+        match usize::try_from(outcome).ok().and_then(|o| spec.outcomes.get(o).map(|n| (o, n))) {
+            Some((o, name)) => (name.clone(), spec.outcome_winners.get(o).cloned().flatten()),
+            None => ("timeout".to_string(), None),
+        };
+    EpisodeRecord {
+        episode,
+        env_steps,
+        wall_s,
+        returns: mean(sums),
+        term_returns: mean(terms),
+        outcome: name,
+        winner,
+    }
+}
+
+fn summary(
+    job: &TrainJob,
+    meta: &CheckpointMeta,
+    checkpoint: Option<PathBuf>,
+    team: &str,
+    window: &VecDeque<EpisodeRecord>,
+    started: Instant,
+    steps_before: u64,
+) -> TrainSummary {
+    let elapsed = started.elapsed().as_secs_f64();
+    let (win_rate, returns) = window_stats(window, team);
+    TrainSummary {
+        run_dir: job.run_dir.clone(),
+        checkpoint,
+        episodes: meta.episodes,
+        env_steps: meta.env_steps,
+        update_rounds: meta.update_rounds,
+        wall_s: meta.wall_s.max(elapsed),
+        env_steps_per_s: (meta.env_steps - steps_before) as f64 / elapsed.max(1e-9),
+        team: team.to_string(),
+        win_rate,
+        returns,
+    }
+}
+
+fn window_stats(window: &VecDeque<EpisodeRecord>, team: &str) -> (f64, BTreeMap<String, f64>) {
+    let wins = window.iter().filter(|r| r.winner.as_deref() == Some(team)).count();
+    let mut returns: BTreeMap<String, f64> = BTreeMap::new();
+    for r in window {
+        for (k, v) in &r.returns {
+            *returns.entry(k.clone()).or_default() += v / window.len() as f64;
+        }
+    }
+    (wins as f64 / window.len().max(1) as f64, returns)
+}
+
+fn progress_bar(job: &TrainJob) -> indicatif::ProgressBar {
+    if !job.progress {
+        return indicatif::ProgressBar::hidden();
+    }
+    let (len, unit) = match job.budget {
+        Budget::Episodes(e) => (e, "episodes"),
+        Budget::Steps(s) => (s, "steps"),
+    };
+    let bar = indicatif::ProgressBar::new(len);
+    let style =
+        indicatif::ProgressStyle::with_template(&format!("{{bar:30}} {{pos}}/{{len}} {unit} {{msg}}"))
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar());
+    bar.set_style(style);
+    bar
+}
+
+fn update_bar(
+    bar: &indicatif::ProgressBar,
+    job: &TrainJob,
+    meta: &CheckpointMeta,
+    team: &str,
+    window: &VecDeque<EpisodeRecord>,
+    started: Instant,
+    steps_before: u64,
+) {
+    if bar.is_hidden() {
+        return;
+    }
+    bar.set_position(match job.budget {
+        Budget::Episodes(_) => meta.episodes,
+        Budget::Steps(_) => meta.env_steps,
+    });
+    let (win, returns) = window_stats(window, team);
+    let rets: Vec<String> = returns.iter().map(|(k, v)| format!("{k} {v:.2}")).collect();
+    let sps = (meta.env_steps - steps_before) as f64 / started.elapsed().as_secs_f64().max(1e-9);
+    bar.set_message(format!(
+        "ep {} | {} | {team} win {:.0}% | {:.0} steps/s",
+        meta.episodes,
+        rets.join(" "),
+        win * 100.0,
+        sps
+    ));
+}
