@@ -432,6 +432,7 @@ impl Lower<'_> {
             roles: roles_file.iter().filter_map(|r| r.name.clone()).collect(),
             areas: areas.iter().map(|a| a.name.clone()).collect(),
             constants: constants.clone(),
+            teams: roles_file.iter().map(|r| r.team.clone().unwrap_or_default()).collect(),
         };
         let teams: Vec<String> = roles_file.iter().filter_map(|r| r.team.clone()).collect();
         let mut roles = Vec::new();
