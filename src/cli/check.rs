@@ -16,6 +16,16 @@ impl Args {
     pub fn run(self) -> anyhow::Result<()> {
         let mut invalid = 0usize;
         for file in &self.files {
+            if crate::curriculum::is_curriculum_file(file) {
+                match crate::curriculum::check(file) {
+                    Ok(c) => println!("ok: {} (curriculum `{}`)", file.display(), c.curriculum.name),
+                    Err(e) => {
+                        invalid += 1;
+                        crate::diagnostic::report(&anyhow::Error::new(e));
+                    }
+                }
+                continue;
+            }
             match crate::scenario::load(file) {
                 Ok(s) => println!("ok: {} (scenario `{}`)", file.display(), s.name),
                 Err(e) => {

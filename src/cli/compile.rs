@@ -23,6 +23,9 @@ pub struct Args {
 
 impl Args {
     pub fn run(self) -> anyhow::Result<()> {
+        if crate::curriculum::is_curriculum_file(&self.file) {
+            return crate::curriculum::compile_command(&self.file, self.format == Format::Json);
+        }
         let scenario = crate::scenario::load(&self.file)?;
         // PLAN: wired to `crate::compile::plan` once the simulation layer lands on main.
         match self.format {

@@ -5,8 +5,10 @@
 //! and evaluation rounds. [`resolve`] loads every stage's scenario and computes the [`SlotLayout`] they
 //! share and, per stage, where each agent's weights come from ([`transfer`]).
 
+pub mod eval;
 pub mod file;
 pub mod locate;
+pub mod run;
 pub mod transfer;
 
 use crate::compile::SlotLayout;
@@ -265,6 +267,19 @@ pub fn resolve(curriculum: Curriculum) -> Result<Resolved, UserError> {
             .with_help("a role keeps its team across a curriculum; give the role another name if it is another robot")
     })?;
     roles.truncate(curriculum.stages.len());
+    let stage_spans = curriculum.stages.iter().map(|s| s.scenario_span.clone());
+    let baseline_span = curriculum.baseline.iter().map(|b| b.scenario_span.clone());
+    for (scenario, span) in
+        scenarios.iter().chain(baseline_scenario.iter()).zip(stage_spans.chain(baseline_span))
+    {
+        crate::compile::plan(scenario, Some(&layout)).map_err(|e| {
+            curriculum.err_at(
+                span,
+                format!("stages cannot share a layout: {}", e.message),
+                "this stage's scenario",
+            )
+        })?;
+    }
     let last = scenarios.last().ok_or_else(|| UserError::plain("no stages"))?;
     let team = match last.roles.iter().find(|r| r.name == curriculum.report.role) {
         Some(r) => r.team.clone(),
@@ -328,7 +343,7 @@ impl Resolved {
             );
             first += r.slots as usize;
         }
-        let ids = transfer::agent_ids(&self.layout);
+        let ids = self.layout.agent_ids();
         for (i, (stage, plan)) in c.stages.iter().zip(&self.transfer).enumerate() {
             let _ = writeln!(
                 out,
@@ -374,5 +389,29 @@ impl Resolved {
 /// Everything `mrs check` verifies for a curriculum file: syntax and numbers, every stage's scenario,
 /// the shared layout and the report role.
 pub fn check(path: &Path) -> Result<Resolved, UserError> {
-    resolve(parse(path)?)
+    let resolved = resolve(parse(path)?)?;
+    let flags = crate::rl::ConfigFlags::default();
+    for stage in resolved.curriculum.stages.iter().chain(resolved.curriculum.baseline.iter()) {
+        run::stage_config(&resolved, stage, &flags)?;
+    }
+    Ok(resolved)
+}
+
+/// `mrs compile CURRICULUM [--format json]`: the shared layout and the transfer plan.
+pub fn compile_command(path: &Path, json: bool) -> anyhow::Result<()> {
+    let resolved = check(path)?;
+    if json {
+        let stages: Vec<_> = resolved
+            .curriculum
+            .stages
+            .iter()
+            .zip(&resolved.transfer)
+            .map(|(s, t)| serde_json::json!({ "name": s.name, "scenario": s.scenario, "transfer": t }))
+            .collect();
+        let out = serde_json::json!({ "curriculum": resolved.curriculum.name, "layout": resolved.layout, "stages": stages });
+        println!("{}", serde_json::to_string_pretty(&out)?);
+    } else {
+        print!("{}", resolved.describe());
+    }
+    Ok(())
 }

@@ -7,7 +7,7 @@
 use super::{Budget, Resolved, Stage, transfer};
 use crate::diagnostic::UserError;
 use crate::report::{self, Manifest, ManifestStage};
-use crate::rl::{self, Algo, Config, InitFrom, TrainJob};
+use crate::rl::{self, Algo, Config, ConfigFlags, InitFrom, TrainJob};
 use crate::scenario::ir::Scenario;
 use anyhow::{Context, Result};
 use serde::{Deserialize, Serialize};
@@ -28,8 +28,8 @@ pub struct Options {
     pub device: tch::Device,
     /// Draw the indicatif progress bar.
     pub progress: bool,
-    /// Base trainer config; stage overrides apply on top, then the stage's replay size.
-    pub config: Config,
+    /// Trainer flags from the command line: they beat the curriculum file's overrides.
+    pub flags: ConfigFlags,
 }
 
 /// What a finished stage recorded.
@@ -74,18 +74,28 @@ pub fn manifest(r: &Resolved) -> Manifest {
     }
 }
 
-/// The trainer config of a stage: `base`, then the stage's overrides (a partial config in RON), then
-/// its replay buffer size. Errors point into the curriculum file.
-pub fn stage_config(r: &Resolved, stage: &Stage, base: &Config) -> Result<Config, UserError> {
+/// The trainer config of a stage: defaults, the stage's overrides (a partial trainer config in RON),
+/// command-line `flags`, and the stage's replay buffer size as `buffer_size`. Errors point into the
+/// curriculum file.
+pub fn stage_config(r: &Resolved, stage: &Stage, flags: &ConfigFlags) -> Result<Config, UserError> {
     let c = &r.curriculum;
-    let mut config = base.clone();
+    let mut config = Config::default();
     if let (Some(text), Some(span)) = (&stage.trainer, &stage.trainer_span) {
         config = ron::from_str(text).map_err(|e| {
             let at = span.start + offset_in(text, e.span.start.line, e.span.start.col);
-            UserError::at(&c.source, &c.text, at..at + 1, format!("invalid trainer override: {}", e.code), "here")
-                .with_help("fields are those of `mrs::rl::Config` (see `mrs train --help`); missing ones keep defaults")
+            UserError::at(
+                &c.source,
+                &c.text,
+                at..at + 1,
+                format!("invalid trainer override: {}", e.code),
+                "here",
+            )
+            .with_help(
+                "fields are those of `mrs::rl::Config` (see `mrs train --help`); missing ones keep defaults",
+            )
         })?;
     }
+    flags.apply(&mut config);
     config.buffer_size = stage.replay as usize;
     config.validate().map_err(|m| {
         let span = if m.contains("buffer_size") {
@@ -94,7 +104,9 @@ pub fn stage_config(r: &Resolved, stage: &Stage, base: &Config) -> Result<Config
             stage.trainer_span.clone().unwrap_or(stage.scenario_span.clone())
         };
         UserError::at(&c.source, &c.text, span, format!("stage `{}`: {m}", stage.name), "for this stage")
-            .with_help("the replay buffer size is the stage's `replay`; lower `batch_size` in `trainer` to fit it")
+            .with_help(
+                "the replay buffer size is the stage's `replay`; lower `batch_size` in `trainer` to fit it",
+            )
     })?;
     Ok(config)
 }
@@ -110,6 +122,13 @@ fn offset_in(text: &str, line: usize, col: usize) -> usize {
     text.len().saturating_sub(1)
 }
 
+/// The trainer seed of stage `index` for curriculum seed `seed`: `seed + 1000·index`, so a role new in a
+/// stage gets a fresh initialisation of its own. The baseline uses `seed`, the first stage's: straight
+/// training starts from the same networks as the curriculum.
+pub fn stage_seed(seed: u64, index: usize) -> u64 {
+    seed.wrapping_add(1000 * index as u64)
+}
+
 /// Runs (or resumes) the whole curriculum and writes the report; returns the report's path.
 pub fn run(r: &Resolved, opts: &Options) -> Result<PathBuf> {
     let c = &r.curriculum;
@@ -123,8 +142,9 @@ pub fn run(r: &Resolved, opts: &Options) -> Result<PathBuf> {
         Err(_) => m.write(&opts.run_dir)?,
     }
     // Configs first, so that a bad override fails before hours of training.
-    let configs: Vec<Config> = c.stages.iter().map(|s| stage_config(r, s, &opts.config)).collect::<Result<_, _>>()?;
-    let base_config = c.baseline.as_ref().map(|b| stage_config(r, b, &opts.config)).transpose()?;
+    let configs: Vec<Config> =
+        c.stages.iter().map(|s| stage_config(r, s, &opts.flags)).collect::<Result<_, _>>()?;
+    let base_config = c.baseline.as_ref().map(|b| stage_config(r, b, &opts.flags)).transpose()?;
 
     let total: u64 = c.seeds.len() as u64
         * (c.stages.iter().chain(c.baseline.iter()).map(|s| s.budget.amount()).sum::<u64>());
@@ -140,7 +160,21 @@ pub fn run(r: &Resolved, opts: &Options) -> Result<PathBuf> {
             });
             let label = format!("seed {seed} · stage {}/{} {}", i + 1, c.stages.len(), stage.name);
             let eval = i + 1 == c.stages.len();
-            run_stage(r, opts, &configs[i], &r.scenarios[i], stage, seed, &dir, init, eval, &bar, &label, done_before)?;
+            let stage_seed = stage_seed(seed, i);
+            run_stage(
+                r,
+                opts,
+                &configs[i],
+                &r.scenarios[i],
+                stage,
+                stage_seed,
+                &dir,
+                init,
+                eval,
+                &bar,
+                &label,
+                done_before,
+            )?;
             done_before += stage.budget.amount();
             previous = Some(dir);
         }
@@ -174,7 +208,8 @@ fn run_stage(
         return Ok(());
     }
     let resume = dir.join(crate::run::CHECKPOINT).exists();
-    let mut job = TrainJob::new(Some(scenario.clone()), opts.algo, stage.budget.into(), seed, dir.to_path_buf());
+    let mut job =
+        TrainJob::new(Some(scenario.clone()), opts.algo, stage.budget.into(), seed, dir.to_path_buf());
     job.config = config.clone();
     job.slots = Some(r.layout.clone());
     job.init = if resume { None } else { init.clone() };
@@ -186,9 +221,11 @@ fn run_stage(
     let summary = summary?;
     if evaluate {
         let rounds = r.curriculum.eval_rounds as u64;
-        let records = rl::eval::evaluate_records(scenario, Some(&r.layout), dir, rounds, seed, opts.device)
-            .with_context(|| format!("{label}: evaluation failed"))?;
-        let text: String = records.iter().map(|e| serde_json::to_string(e).map(|s| s + "\n")).collect::<Result<_, _>>()?;
+        let records =
+            super::eval::evaluate(scenario, &r.layout, dir, rounds, seed, config.num_envs, opts.device)
+                .with_context(|| format!("{label}: evaluation failed"))?;
+        let text: String =
+            records.iter().map(|e| serde_json::to_string(e).map(|s| s + "\n")).collect::<Result<_, _>>()?;
         crate::run::write_atomic(&dir.join(report::EVAL), text.as_bytes())?;
     }
     let done = StageDone {
@@ -225,9 +262,11 @@ impl Progress {
     fn new(show: bool, total: u64) -> Progress {
         let bar = if show { indicatif::ProgressBar::new(total) } else { indicatif::ProgressBar::hidden() };
         bar.set_style(
-            indicatif::ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} ({elapsed} elapsed, ETA {eta})")
-                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
-                .progress_chars("=> "),
+            indicatif::ProgressStyle::with_template(
+                "{msg} [{bar:30}] {pos}/{len} ({elapsed} elapsed, ETA {eta})",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+            .progress_chars("=> "),
         );
         Progress { bar }
     }
@@ -237,7 +276,9 @@ impl Progress {
         let (bar, dir, label, flag) = (self.bar.clone(), dir.to_path_buf(), label.to_string(), stop.clone());
         let handle = std::thread::spawn(move || {
             loop {
-                let last = crate::report::read_records(&dir.join(report::METRICS)).ok().and_then(|r| r.last().cloned());
+                let last = crate::report::read_records(&dir.join(report::METRICS))
+                    .ok()
+                    .and_then(|r| r.last().cloned());
                 let (episode, steps) = last.map_or((0, 0), |r| (r.episode, r.env_steps));
                 let at = match budget {
                     Budget::Episodes(n) => episode.min(n),

@@ -76,11 +76,6 @@ pub struct SlotTransfer {
     pub source: Source,
 }
 
-/// The agent ids of a layout (`role#index`, role by role), the trainer's agent order.
-pub fn agent_ids(layout: &SlotLayout) -> Vec<String> {
-    layout.roles.iter().flat_map(|r| (0..r.slots).map(move |k| format!("{}#{k}", r.role))).collect()
-}
-
 /// How many robots of `role` a stage has (0 when it lacks the role).
 fn count_of(stage: &[StageRole], role: &str) -> u32 {
     stage.iter().find(|r| r.role == role).map_or(0, |r| r.count)
@@ -149,7 +144,7 @@ mod tests {
         let got: Vec<_> = layout.roles.iter().map(|r| (r.role.as_str(), r.slots)).collect();
         assert_eq!(got, [("predator", 4), ("prey", 2), ("jammer", 1)]);
         assert_eq!(
-            agent_ids(&layout),
+            layout.agent_ids(),
             ["predator#0", "predator#1", "predator#2", "predator#3", "prey#0", "prey#1", "jammer#0"]
         );
     }

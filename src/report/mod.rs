@@ -26,7 +26,7 @@ use std::path::{Path, PathBuf};
 /// File name of the manifest in a curriculum run directory.
 pub const MANIFEST: &str = "curriculum.json";
 /// Training metrics of a run directory (the run module's contract).
-pub const METRICS: &str = "metrics.jsonl";
+pub const METRICS: &str = crate::run::METRICS;
 /// Evaluation rounds of a run directory's final policy.
 pub const EVAL: &str = "eval.jsonl";
 
@@ -76,15 +76,8 @@ impl Manifest {
     /// Writes the manifest atomically (temp file + rename).
     pub fn write(&self, run: &Path) -> Result<()> {
         std::fs::create_dir_all(run)?;
-        write_atomic(&run.join(MANIFEST), serde_json::to_string_pretty(self)?.as_bytes())
+        crate::run::write_atomic(&run.join(MANIFEST), serde_json::to_string_pretty(self)?.as_bytes())
     }
-}
-
-/// Writes `bytes` to `path` through a temporary file and a rename.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let tmp = path.with_extension("tmp");
-    std::fs::write(&tmp, bytes).with_context(|| format!("cannot write {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("cannot rename to {}", path.display()))
 }
 
 /// Reads a JSON-lines file of [`EpisodeRecord`]s; a missing file is no records. A torn last line
@@ -242,7 +235,7 @@ fn win_cell(seeds: &[(u64, u64)]) -> String {
     if n == 0 {
         return "– (no evaluation rounds)".to_string();
     }
-    let (lo, hi) = stats::wilson_interval(w, n);
+    let (lo, hi) = crate::rl::eval::wilson(w, n, crate::rl::eval::Z95);
     format!("{:.1}% [{:.1}, {:.1}] ({w}/{n})", 100.0 * w as f64 / n as f64, 100.0 * lo, 100.0 * hi)
 }
 
@@ -398,6 +391,6 @@ pub fn write(run: &Path) -> Result<PathBuf> {
     }
     let md = markdown(&manifest, &seeds, &plots, &notes);
     let path = run.join("report.md");
-    write_atomic(&path, md.as_bytes())?;
+    crate::run::write_atomic(&path, md.as_bytes())?;
     Ok(path)
 }

@@ -1,7 +1,7 @@
 //! The report's plots (plotters, each as SVG and PNG): return curves per stage, SCL against straight
 //! training on the same axes (Figs. 10–12, 14–16), and win-rate bars with 95% intervals (Figs. 13, 17).
 
-use super::stats::{moving_average, wilson_interval};
+use super::stats::moving_average;
 use super::{Manifest, SeedRuns, returns, wins};
 use anyhow::{Result, anyhow};
 use plotters::coord::Shift;
@@ -224,7 +224,7 @@ where
     for (i, (name, (w, n), color)) in bars.iter().enumerate() {
         let x = i as f64;
         let rate = if *n == 0 { 0.0 } else { 100.0 * *w as f64 / *n as f64 };
-        let (lo, hi) = wilson_interval(*w, *n);
+        let (lo, hi) = crate::rl::eval::wilson(*w, *n, crate::rl::eval::Z95);
         chart.draw_series([Rectangle::new([(x + 0.2, 0.0), (x + 0.8, rate)], color.filled())])?;
         chart.draw_series([
             PathElement::new([(x + 0.5, 100.0 * lo), (x + 0.5, 100.0 * hi)], BLACK.stroke_width(2)),

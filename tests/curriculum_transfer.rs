@@ -1,0 +1,116 @@
+//! A two-stage curriculum on a tiny budget: the weights really transfer (Eq. 20). Stage 2 (IRAS) makes no
+//! update (its `learning_starts` is never reached), so its checkpoint holds its starting networks; on
+//! every slot live in both stages they equal stage 1's final actor, critic, targets and Adam state, and
+//! the jammer, new in stage 2, starts fresh.
+
+use mrs::curriculum::{self, run};
+use std::collections::HashMap;
+use std::path::Path;
+use tch::Tensor;
+
+fn curriculum_text(root: &Path) -> String {
+    let s = |name: &str| root.join("scenarios").join(name).display().to_string();
+    format!(
+        r#"Curriculum(
+    name: "two-stage",
+    stages: [
+        (scenario: "{}", budget: Episodes(8), replay: 500,
+         trainer: (batch_size: 32, learning_starts: 64, update_every: 25, num_envs: 2, hidden: [16, 16])),
+        (scenario: "{}", budget: Episodes(2), replay: 500,
+         trainer: (batch_size: 32, learning_starts: 100000, num_envs: 2, hidden: [16, 16])),
+    ],
+    baseline: None,
+    seeds: [7],
+    eval_rounds: 4,
+)"#,
+        s("scenario1.ron"),
+        s("iras.ron")
+    )
+}
+
+fn checkpoint(dir: &Path) -> HashMap<String, Tensor> {
+    mrs::run::read_checkpoint(&dir.join(mrs::run::CHECKPOINT)).unwrap()
+}
+
+/// Per-agent tensors: every network and optimiser tensor whose first dimension is the agent slot.
+fn per_agent(state: &HashMap<String, Tensor>, agents: i64) -> Vec<String> {
+    let mut names: Vec<String> = state
+        .iter()
+        .filter(|(n, t)| n.as_str() != "meta" && t.dim() >= 1 && t.size()[0] == agents)
+        .map(|(n, _)| n.clone())
+        .collect();
+    names.sort();
+    names
+}
+
+#[test]
+fn stage_two_starts_from_stage_one_and_the_new_role_is_fresh() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let tmp = tempfile::tempdir().unwrap();
+    let file = tmp.path().join("two-stage.ron");
+    std::fs::write(&file, curriculum_text(root)).unwrap();
+    let resolved = curriculum::check(&file).unwrap();
+    let ids = resolved.layout.agent_ids();
+    assert_eq!(ids, ["predator#0", "predator#1", "predator#2", "predator#3", "prey#0", "jammer#0"]);
+    let map = curriculum::transfer::agent_map(&resolved.transfer[1]);
+    assert_eq!(map, [Some(0), Some(1), Some(2), Some(3), Some(4), None]);
+
+    let run_dir = tmp.path().join("run");
+    let opts = run::Options {
+        run_dir: run_dir.clone(),
+        algo: mrs::rl::Algo::Maddpg,
+        device: tch::Device::Cpu,
+        progress: false,
+        flags: Default::default(),
+    };
+    let report = run::run(&resolved, &opts).unwrap();
+    assert!(report.exists());
+
+    let s1 = mrs::report::stage_dir(&run_dir, 7, "1-scenario1");
+    let s2 = mrs::report::stage_dir(&run_dir, 7, "2-iras");
+    let p1 = mrs::rl::Policy::load(&s1, tch::Device::Cpu).unwrap();
+    let p2 = mrs::rl::Policy::load(&s2, tch::Device::Cpu).unwrap();
+    assert!(p1.meta.update_rounds > 0, "stage 1 must have trained, else equality proves nothing");
+    assert_eq!(p2.meta.update_rounds, 0, "stage 2 must hold its starting weights");
+
+    let (a, b) = (checkpoint(&s1), checkpoint(&s2));
+    let n = ids.len() as i64;
+    let names = per_agent(&b, n);
+    for prefix in ["actor.", "critic.", "target_actor.", "target_critic.", "actor_opt.", "critic_opt."] {
+        assert!(names.iter().any(|x| x.starts_with(prefix)), "no per-agent `{prefix}` tensors in {names:?}");
+    }
+    for name in &names {
+        for (i, source) in map.iter().enumerate() {
+            let got = b[name].get(i as i64);
+            match source {
+                Some(j) => assert!(
+                    got.equal(&a[name].get(*j as i64)),
+                    "{name}: stage-2 {} differs from stage-1 {}",
+                    ids[i],
+                    ids[*j]
+                ),
+                None => {
+                    // Fresh: not the masked stage-1 slot's networks, nor any trained agent's.
+                    if name.starts_with("actor.w") || name.starts_with("critic.w") {
+                        for j in 0..n {
+                            assert!(
+                                !got.equal(&a[name].get(j)),
+                                "{name}: fresh {} equals stage-1 {}",
+                                ids[i],
+                                ids[j as usize]
+                            );
+                        }
+                    }
+                }
+            }
+        }
+    }
+    // Stage 1's networks really moved away from their initialisation (its first predator vs. the
+    // baseline-free stage-2 fresh jammer would otherwise be meaningless): Adam took steps.
+    let steps = &a["actor_opt.step"];
+    assert!(steps.get(0).double_value(&[]) > 0.0, "stage 1 predator made no Adam step");
+
+    // The evaluation rounds and the report exist, and stage.json marks both stages done.
+    assert_eq!(mrs::report::read_records(&s2.join(mrs::report::EVAL)).unwrap().len(), 4);
+    assert!(s1.join(run::STAGE_DONE).exists() && s2.join(run::STAGE_DONE).exists());
+}
