@@ -149,12 +149,23 @@ pub fn reserved_names() -> impl Iterator<Item = &'static str> {
 
 /// The closest candidate to `name`, if one is close enough to suggest.
 pub fn suggest<'a>(name: &str, candidates: impl IntoIterator<Item = &'a str>) -> Option<&'a str> {
+    let len = name.chars().count();
     candidates
         .into_iter()
-        .map(|c| (c, strsim::jaro_winkler(name, c), strsim::damerau_levenshtein(name, c)))
-        .filter(|&(c, jw, d)| jw >= 0.85 || d <= 2.min(c.chars().count().saturating_sub(1).max(1)))
-        .max_by(|a, b| a.1.total_cmp(&b.1).then(b.2.cmp(&a.2)))
-        .map(|(c, _, _)| c)
+        .filter(|c| *c != name)
+        .map(|c| (c, strsim::damerau_levenshtein(name, c)))
+        .filter(|&(c, d)| {
+            let n = len.max(c.chars().count());
+            let allowed = match n {
+                0..=1 => 0,
+                2..=5 => 1,
+                6..=11 => 2,
+                _ => 3,
+            };
+            d <= allowed
+        })
+        .min_by_key(|&(_, d)| d)
+        .map(|(c, _)| c)
 }
 
 fn err(span: &Span, message: impl Into<String>) -> DslError {

@@ -270,21 +270,33 @@ fn syntax_error(source: &str, e: &pest::error::Error<Rule>) -> DslError {
     }
     .min(source.len());
     let found = source[pos..].chars().next();
-    let end = found.map_or(pos, |c| pos + c.len_utf8());
+    // Point at the whole word when the error sits on one.
+    let word_len: usize =
+        source[pos..].chars().take_while(|c| c.is_alphanumeric() || *c == '_').map(char::len_utf8).sum();
+    let end = match found {
+        None => pos,
+        Some(_) if word_len > 0 => pos + word_len,
+        Some(c) => pos + c.len_utf8(),
+    };
     let found_text = match found {
         None => "the end of the expression".to_string(),
-        Some(c) => {
-            // Show the whole word when the error sits on one.
-            let word: String =
-                source[pos..].chars().take_while(|c| c.is_alphanumeric() || *c == '_').collect();
-            if word.is_empty() { format!("`{c}`") } else { format!("`{word}`") }
-        }
+        Some(_) => format!("`{}`", &source[pos..end]),
     };
     let mut expected: Vec<&'static str> = match &e.variant {
         ErrorVariant::ParsingError { positives, .. } => positives.iter().map(|r| describe(*r)).collect(),
         ErrorVariant::CustomError { .. } => Vec::new(),
     };
-    // Structural punctuation that pest reports as literal strings, not rules.
+    // A unit can follow any number; listing it next to real alternatives is noise.
+    if expected.len() > 1 {
+        expected.retain(|e| !e.starts_with("a unit"));
+    }
+    // pest reports punctuation (`)`, `,`, `:`) as literals, not rules: add the closing parenthesis
+    // when one is missing at the point of the error.
+    let open = source[..pos].matches('(').count();
+    let close = source[..pos].matches(')').count();
+    if open > close && found != Some('(') {
+        expected.push("`)`");
+    }
     if expected.is_empty() {
         expected.push("an expression");
     }
@@ -295,12 +307,25 @@ fn syntax_error(source: &str, e: &pest::error::Error<Rule>) -> DslError {
         [init @ .., last] => format!("{} or {last}", init.join(", ")),
         [] => String::from("an expression"),
     };
-    let help = if found == Some(')')
-        || found.is_none() && source.matches('(').count() > source.matches(')').count()
-    {
-        Some("check that every `(` has a matching `)` and that calls separate arguments with `,`".into())
-    } else {
-        None
+    let help = match found {
+        Some('<' | '>' | '=' | '!') => Some("comparisons do not chain: write `a < b and b < c`".to_string()),
+        Some('"') => {
+            Some("a string is an area name in double quotes on one line, as in `\"sensitive\"`".into())
+        }
+        Some(c) if c.is_alphabetic() && source[..pos].trim_end().ends_with(|p: char| p.is_ascii_digit()) => {
+            Some("units are m, s, m/s, deg and rad; other words need an operator before them".into())
+        }
+        _ if source.contains(" in ") && !source.contains(':') => {
+            Some("an aggregate binds a robot as `any(p in prey: condition)`".into())
+        }
+        _ if open > close => {
+            Some("check that every `(` has a matching `)` and arguments are separated by `,`".into())
+        }
+        _ => None,
     };
-    DslError { span: pos..end, message: format!("syntax error: expected {list}, found {found_text}"), help }
+    let message = match found {
+        Some('"') if !source[pos + 1..].contains('"') => "syntax error: unterminated string".to_string(),
+        _ => format!("syntax error: expected {list}, found {found_text}"),
+    };
+    DslError { span: pos..end, message, help }
 }
