@@ -1,8 +1,8 @@
 //! The serde types of the scenario file format (RON), exactly as written: every field optional so that
 //! a file using `extends` can override only what it changes; `resolve` checks what a complete scenario needs.
 
-use serde::de::{self, Deserializer, MapAccess, Visitor};
 use serde::Deserialize;
+use serde::de::{self, Deserializer, MapAccess, Visitor};
 use std::fmt;
 
 /// A number written in the file, or the name of a constant from `constants` (`"r_s"`).
@@ -95,7 +95,7 @@ pub struct FileWorld {
 
 /// A shape: `Circle(center: (x, y), radius: r)`, `Rect(min: (x, y), max: (x, y))`, `Polygon(points: [...])`.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, rename = "Shape")]
 pub enum FileShape {
     Circle { center: (f32, f32), radius: f32 },
     Rect { min: (f32, f32), max: (f32, f32) },
@@ -104,7 +104,7 @@ pub enum FileShape {
 
 /// A spawn region: a shape, or `Area("name")` for a named area.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, rename = "Region")]
 pub enum FileRegion {
     Area(String),
     Circle { center: (f32, f32), radius: f32 },
@@ -136,13 +136,14 @@ pub struct FileRandom {
 
 /// `Circle(radius: (min, max))` or `Rect(width: (min, max), height: (min, max))`.
 #[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, rename = "RandomShape")]
 pub enum FileRandomShape {
     Circle { radius: (f32, f32) },
     Rect { width: (f32, f32), height: (f32, f32) },
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename = "Observation")]
 pub enum FileObservation {
     Global,
     Local,

@@ -2,7 +2,7 @@
 //!
 //! Merge rules (a derived file reads as "its base plus what it changes"):
 //! - `world`, `obstacles`, and each role and outcome are merged field by field;
-//! - `areas` and `constants` are merged by key, roles, outcomes and reward terms by `name`
+//! - `areas`, `constants` and an outcome's terminal `rewards` are merged by key, roles, outcomes and reward terms by `name`
 //!   (a matching entry is overridden in place, a new one is appended);
 //! - every other list (`comm_modes`, `captures`, `fixed`, `random`, `avoid_areas`) is replaced whole.
 
@@ -127,11 +127,25 @@ fn ron_message(code: &ron::Error) -> (String, String, Option<String>) {
             "wrong length".into(),
             None,
         ),
-        E::ExpectedDifferentStructName { expected, found } => (
-            format!("expected `{expected}(...)`, found `{found}(...)`"),
-            "wrong name".into(),
-            None,
-        ),
+        E::ExpectedDifferentStructName { expected, found } => {
+            (format!("expected `{expected}(...)`, found `{found}(...)`"), "wrong name".into(), None)
+        }
+        E::ExpectedInteger
+        | E::ExpectedFloat
+        | E::ExpectedBoolean
+        | E::ExpectedString
+        | E::ExpectedChar
+        | E::ExpectedArray
+        | E::ExpectedMap
+        | E::ExpectedStructLike
+        | E::ExpectedNamedStructLike(_)
+        | E::ExpectedOption
+        | E::ExpectedUnit
+        | E::ExpectedIdentifier => {
+            let what = code.to_string();
+            let what = what.strip_prefix("Expected ").unwrap_or(&what).to_string();
+            (format!("wrong type or malformed value: expected {what}"), format!("expected {what}"), None)
+        }
         other => (format!("RON syntax error: {other}"), "here".into(), None),
     }
 }
@@ -165,8 +179,9 @@ impl Chain {
                     ));
                 }
             }
-            let text = std::fs::read_to_string(&next)
-                .map_err(|e| UserError::plain(format!("{}: cannot read scenario file: {e}", next.display())))?;
+            let text = std::fs::read_to_string(&next).map_err(|e| {
+                UserError::plain(format!("{}: cannot read scenario file: {e}", next.display()))
+            })?;
             let source = parse_file(&next, text)?;
             seen.push(canonical);
             let ext = source.file.extends.clone();
@@ -319,7 +334,10 @@ fn merge(acc: &mut FileScenario, layer: &Source) -> R<()> {
                     merge_opt(&mut a.when, o.when);
                     merge_opt(&mut a.winner, o.winner);
                     merge_opt(&mut a.truncation, o.truncation);
-                    merge_opt(&mut a.rewards, o.rewards);
+                    if let Some(rw) = o.rewards {
+                        let acc_rw = a.rewards.get_or_insert_with(Default::default);
+                        merge_keyed(&mut acc_rw.0, rw.0, layer, "rewards")?;
+                    }
                 }
                 None => acc_out.push(o),
             }
@@ -328,7 +346,12 @@ fn merge(acc: &mut FileScenario, layer: &Source) -> R<()> {
     Ok(())
 }
 
-fn merge_keyed<T>(acc: &mut Vec<(String, T)>, over: Vec<(String, T)>, layer: &Source, field: &'static str) -> R<()> {
+fn merge_keyed<T>(
+    acc: &mut Vec<(String, T)>,
+    over: Vec<(String, T)>,
+    layer: &Source,
+    field: &'static str,
+) -> R<()> {
     let mut here: Vec<String> = Vec::new();
     for (k, v) in over {
         if here.contains(&k) {
@@ -442,12 +465,26 @@ impl Lower<'_> {
         let obstacles = self.obstacles(&world, &areas)?;
         // Display constants: the user's, without the implicit ones.
         let constants = constants.into_iter().filter(|(n, _)| n != "horizon").collect();
-        Ok(ir::Scenario { name, source: top.path.clone(), world, areas, obstacles, constants, roles, outcomes })
+        Ok(ir::Scenario {
+            name,
+            source: top.path.clone(),
+            world,
+            areas,
+            obstacles,
+            constants,
+            roles,
+            outcomes,
+        })
     }
 
     fn world(&self) -> R<ir::World> {
         let Some(w) = &self.file.world else {
-            return Err(self.missing(&[], "the scenario", "world", "(size: (200, 200), dt: 1.0, horizon: 100)"));
+            return Err(self.missing(
+                &[],
+                "the scenario",
+                "world",
+                "(size: (200, 200), dt: 1.0, horizon: 100)",
+            ));
         };
         let p = [f("world")];
         let size = w.size.ok_or_else(|| self.missing(&p, "`world`", "size", "(200, 200)"))?;
@@ -461,10 +498,18 @@ impl Lower<'_> {
             ));
         }
         if !(dt > 0.0 && dt.is_finite()) {
-            return Err(self.chain.at(&[f("world"), f("dt")], "`dt` must be a positive number of seconds", "expected > 0"));
+            return Err(self.chain.at(
+                &[f("world"), f("dt")],
+                "`dt` must be a positive number of seconds",
+                "expected > 0",
+            ));
         }
         if horizon == 0 {
-            return Err(self.chain.at(&[f("world"), f("horizon")], "`horizon` must be at least 1 step", "expected ≥ 1"));
+            return Err(self.chain.at(
+                &[f("world"), f("horizon")],
+                "`horizon` must be at least 1 step",
+                "expected ≥ 1",
+            ));
         }
         Ok(ir::World { size: v2(size), dt, horizon })
     }
@@ -490,7 +535,11 @@ impl Lower<'_> {
                 ));
             }
             if !v.is_finite() {
-                return Err(self.chain.at(&[f("constants"), key(k)], format!("constant `{k}` must be finite"), "not finite"));
+                return Err(self.chain.at(
+                    &[f("constants"), key(k)],
+                    format!("constant `{k}` must be finite"),
+                    "not finite",
+                ));
             }
             out.push((k.clone(), *v));
         }
@@ -499,11 +548,20 @@ impl Lower<'_> {
     }
 
     /// Converts and checks a shape; `inside` requires it to lie within the world.
-    fn shape(&self, s: &FileShape, path: &[Seg], world: &ir::World, what: &str, inside: bool) -> R<ir::Shape> {
+    fn shape(
+        &self,
+        s: &FileShape,
+        path: &[Seg],
+        world: &ir::World,
+        what: &str,
+        inside: bool,
+    ) -> R<ir::Shape> {
         let shape = match s.clone() {
             FileShape::Circle { center, radius } => ir::Shape::Circle { center: v2(center), radius },
             FileShape::Rect { min, max } => ir::Shape::Rect { min: v2(min), max: v2(max) },
-            FileShape::Polygon { points } => ir::Shape::Polygon { points: points.into_iter().map(v2).collect() },
+            FileShape::Polygon { points } => {
+                ir::Shape::Polygon { points: points.into_iter().map(v2).collect() }
+            }
         };
         let bad = |msg: String, label: &str| Err(self.chain.at(path, msg, label));
         let (lo, hi) = match &shape {
@@ -553,6 +611,14 @@ impl Lower<'_> {
             out.push(ir::Area { name: name.clone(), shape });
         }
         Ok(out)
+    }
+
+    /// Where the value of a number is written: the constant's definition when it names one.
+    fn value_path(&self, n: Option<&Num>, path: Vec<Seg>) -> Vec<Seg> {
+        match n {
+            Some(Num::Const(c)) => vec![f("constants"), key(c)],
+            _ => path,
+        }
     }
 
     /// A number, or a constant's value.
@@ -612,13 +678,21 @@ impl Lower<'_> {
         let team = r.team.clone().ok_or_else(|| self.missing(&base, &what, "team", "\"predators\""))?;
         let count = r.count.ok_or_else(|| self.missing(&base, &what, "count", "4"))?;
         if count == 0 {
-            return Err(self.chain.at(&p(&[f("count")]), format!("{what}: `count` must be at least 1"), "expected ≥ 1"));
+            return Err(self.chain.at(
+                &p(&[f("count")]),
+                format!("{what}: `count` must be at least 1"),
+                "expected ≥ 1",
+            ));
         }
         let (smin, smax) = r.speed.clone().ok_or_else(|| self.missing(&base, &what, "speed", "(0, 10)"))?;
         let vmin = self.num(&smin, &p(&[f("speed"), Seg::Index(0)]), env)?;
         let vmax = self.num(&smax, &p(&[f("speed"), Seg::Index(1)]), env)?;
         if !(vmin >= 0.0 && vmin.is_finite() && vmax.is_finite()) {
-            return Err(self.chain.at(&p(&[f("speed")]), format!("{what}: speeds must be finite and ≥ 0"), "bad speed"));
+            return Err(self.chain.at(
+                &p(&[f("speed")]),
+                format!("{what}: speeds must be finite and ≥ 0"),
+                "bad speed",
+            ));
         }
         if vmin > vmax {
             return Err(self.chain.at(
@@ -627,31 +701,56 @@ impl Lower<'_> {
                 "expected (min, max) with min ≤ max",
             ));
         }
-        let sensing_radius =
-            self.radius(&r.sensing_radius, &p(&[f("sensing_radius")]), env, &format!("{what}: sensing radius"))?;
-        let capture_radius =
-            self.radius(&r.capture_radius, &p(&[f("capture_radius")]), env, &format!("{what}: capture radius"))?;
-        let jamming_radius =
-            self.radius(&r.jamming_radius, &p(&[f("jamming_radius")]), env, &format!("{what}: jamming radius"))?;
+        let sensing_radius = self.radius(
+            &r.sensing_radius,
+            &p(&[f("sensing_radius")]),
+            env,
+            &format!("{what}: sensing radius"),
+        )?;
+        let capture_radius = self.radius(
+            &r.capture_radius,
+            &p(&[f("capture_radius")]),
+            env,
+            &format!("{what}: capture radius"),
+        )?;
+        let jamming_radius = self.radius(
+            &r.jamming_radius,
+            &p(&[f("jamming_radius")]),
+            env,
+            &format!("{what}: jamming radius"),
+        )?;
         let mut captures = Vec::new();
         for (i, c) in r.captures.as_deref().unwrap_or(&[]).iter().enumerate() {
             captures.push(self.name_ref(c, &p(&[f("captures"), Seg::Index(i)]), "role", &env.roles)?);
         }
         if !captures.is_empty() && capture_radius.is_none() {
-            return Err(self.missing(&base, &format!("{what} (it `captures` other roles)"), "capture_radius", "10"));
+            return Err(self.missing(
+                &base,
+                &format!("{what} (it `captures` other roles)"),
+                "capture_radius",
+                "10",
+            ));
         }
-        let observation = match r.observation.ok_or_else(|| self.missing(&base, &what, "observation", "Local"))? {
-            FileObservation::Global => ir::ObservationKind::Global,
-            FileObservation::Local => ir::ObservationKind::Local,
-        };
+        let observation =
+            match r.observation.ok_or_else(|| self.missing(&base, &what, "observation", "Local"))? {
+                FileObservation::Global => ir::ObservationKind::Global,
+                FileObservation::Local => ir::ObservationKind::Local,
+            };
         if observation == ir::ObservationKind::Local && sensing_radius.is_none() {
-            return Err(self.missing(&base, &format!("{what} (it has `observation: Local`)"), "sensing_radius", "40"));
+            return Err(self.missing(
+                &base,
+                &format!("{what} (it has `observation: Local`)"),
+                "sensing_radius",
+                "40",
+            ));
         }
         let mut comm_modes = Vec::new();
+        let mut mode_radius_paths = Vec::new();
         for (i, m) in r.comm_modes.as_deref().unwrap_or(&[]).iter().enumerate() {
             let mp = p(&[f("comm_modes"), Seg::Index(i)]);
             let mwhat = format!("comm mode {} of {what}", i + 1);
-            let mname = m.name.clone().ok_or_else(|| self.missing(&mp, &mwhat, "name", "\"conventional\""))?;
+            let mname =
+                m.name.clone().ok_or_else(|| self.missing(&mp, &mwhat, "name", "\"conventional\""))?;
             if comm_modes.iter().any(|c: &ir::CommMode| c.name == mname) {
                 return Err(self.chain.at(
                     &p(&[f("comm_modes"), Seg::Index(i), f("name")]),
@@ -671,16 +770,17 @@ impl Lower<'_> {
                 && radius > 0.0
                 && rs >= radius
             {
+                let spath = self.value_path(r.sensing_radius.as_ref(), p(&[f("sensing_radius")]));
                 return Err(self
                     .chain
                     .at(
-                        &rpath,
+                        &spath,
                         format!(
                             "{mwhat}: sensing radius r_s = {rs} must be smaller than the comm radius r_c = {radius}"
                         ),
-                        "expected r_c > r_s",
+                        "expected r_s < r_c",
                     )
-                    .with_help("the model requires r_s < r_c (Sect. 6); raise this radius or lower `sensing_radius`"));
+                    .with_help("the model requires r_s < r_c (Sect. 6); lower `sensing_radius` or raise the radius of this comm mode"));
             }
             let when_src = m.when.clone().ok_or_else(|| self.missing(&mp, &mwhat, "when", "\"true\""))?;
             let when = self.expr(
@@ -691,6 +791,7 @@ impl Lower<'_> {
                 &p(&[f("comm_modes"), Seg::Index(i), f("when")]),
                 &format!("the condition of {mwhat}"),
             )?;
+            mode_radius_paths.push(self.value_path(Some(rn), rpath));
             comm_modes.push(ir::CommMode { name: mname, radius, when });
         }
         // r_h < r_l: the strong (anti-jamming) mode has the shorter range (Sect. 6).
@@ -701,7 +802,7 @@ impl Lower<'_> {
             return Err(self
                 .chain
                 .at(
-                    &p(&[f("comm_modes"), Seg::Index(s), f("radius")]),
+                    &mode_radius_paths[s],
                     format!(
                         "{what}: strong-mode radius r_h = {} must be smaller than conventional radius r_l = {}",
                         comm_modes[s].radius, comm_modes[c].radius
@@ -710,7 +811,8 @@ impl Lower<'_> {
                 )
                 .with_help("the model requires r_h < r_l (Sect. 6)"));
         }
-        let spawn_file = r.spawn.clone().ok_or_else(|| self.missing(&base, &what, "spawn", "Area(\"intruding\")"))?;
+        let spawn_file =
+            r.spawn.clone().ok_or_else(|| self.missing(&base, &what, "spawn", "Area(\"intruding\")"))?;
         let spath = p(&[f("spawn")]);
         let swhat = format!("spawn region of {what}");
         let spawn = match spawn_file {
@@ -722,8 +824,12 @@ impl Lower<'_> {
             FileRegion::Circle { center, radius } => {
                 self.shape(&FileShape::Circle { center, radius }, &spath, world, &swhat, true)?
             }
-            FileRegion::Rect { min, max } => self.shape(&FileShape::Rect { min, max }, &spath, world, &swhat, true)?,
-            FileRegion::Polygon { points } => self.shape(&FileShape::Polygon { points }, &spath, world, &swhat, true)?,
+            FileRegion::Rect { min, max } => {
+                self.shape(&FileShape::Rect { min, max }, &spath, world, &swhat, true)?
+            }
+            FileRegion::Polygon { points } => {
+                self.shape(&FileShape::Polygon { points }, &spath, world, &swhat, true)?
+            }
         };
         let patrol_area = match &r.patrol_area {
             Some(a) => {
@@ -737,10 +843,19 @@ impl Lower<'_> {
             let tname = t.name.clone().unwrap_or_default();
             let tp = p(&[f("rewards"), named(&tname)]);
             let twhat = format!("reward term `{tname}` of {what}");
-            let src = t.expr.clone().ok_or_else(|| self.missing(&tp, &twhat, "expr", "\"if hit_obstacle then -a else 0\""))?;
+            let src = t
+                .expr
+                .clone()
+                .ok_or_else(|| self.missing(&tp, &twhat, "expr", "\"if hit_obstacle then -a else 0\""))?;
             let _ = i;
-            let expr =
-                self.expr(&src, Ty::Number, Scope::Robot, env, &p(&[f("rewards"), named(&tname), f("expr")]), &twhat)?;
+            let expr = self.expr(
+                &src,
+                Ty::Number,
+                Scope::Robot,
+                env,
+                &p(&[f("rewards"), named(&tname), f("expr")]),
+                &twhat,
+            )?;
             rewards.push(ir::RewardTerm { name: tname, eq: t.eq.clone(), expr });
         }
         Ok(ir::Role {
@@ -775,10 +890,19 @@ impl Lower<'_> {
         for o in file {
             let name = o.name.clone().unwrap_or_default();
             let base = vec![f("outcomes"), named(&name)];
-            let p = |extra: &[Seg]| -> Vec<Seg> { base.iter().cloned().chain(extra.iter().cloned()).collect() };
+            let p =
+                |extra: &[Seg]| -> Vec<Seg> { base.iter().cloned().chain(extra.iter().cloned()).collect() };
             let what = format!("outcome `{name}`");
-            let src = o.when.clone().ok_or_else(|| self.missing(&base, &what, "when", "\"step >= horizon\""))?;
-            let when = self.expr(&src, Ty::Bool, Scope::Environment, env, &p(&[f("when")]), &format!("the condition of {what}"))?;
+            let src =
+                o.when.clone().ok_or_else(|| self.missing(&base, &what, "when", "\"step >= horizon\""))?;
+            let when = self.expr(
+                &src,
+                Ty::Bool,
+                Scope::Environment,
+                env,
+                &p(&[f("when")]),
+                &format!("the condition of {what}"),
+            )?;
             let winner = match &o.winner {
                 Some(w) => {
                     self.name_ref(w, &p(&[f("winner")]), "team", &teams_unique)?;
@@ -788,7 +912,8 @@ impl Lower<'_> {
             };
             let mut rewards = Vec::new();
             for (role, src) in o.rewards.as_ref().map(|r| r.0.as_slice()).unwrap_or(&[]) {
-                let id = self.name_ref(role, &p(&[f("rewards"), Seg::KeyOf(role.clone())]), "role", &env.roles)?;
+                let id =
+                    self.name_ref(role, &p(&[f("rewards"), Seg::KeyOf(role.clone())]), "role", &env.roles)?;
                 let expr = self.expr(
                     src,
                     Ty::Number,
@@ -815,13 +940,21 @@ impl Lower<'_> {
         let mut random = Vec::new();
         for (i, g) in o.random.as_deref().unwrap_or(&[]).iter().enumerate() {
             let base = vec![f("obstacles"), f("random"), Seg::Index(i)];
-            let p = |extra: &[Seg]| -> Vec<Seg> { base.iter().cloned().chain(extra.iter().cloned()).collect() };
+            let p =
+                |extra: &[Seg]| -> Vec<Seg> { base.iter().cloned().chain(extra.iter().cloned()).collect() };
             let what = format!("random obstacle group {}", i + 1);
             let count = g.count.ok_or_else(|| self.missing(&base, &what, "count", "4"))?;
             if count == 0 {
-                return Err(self.chain.at(&p(&[f("count")]), format!("{what}: `count` must be at least 1"), "expected ≥ 1"));
+                return Err(self.chain.at(
+                    &p(&[f("count")]),
+                    format!("{what}: `count` must be at least 1"),
+                    "expected ≥ 1",
+                ));
             }
-            let shape = g.shape.clone().ok_or_else(|| self.missing(&base, &what, "shape", "Circle(radius: (5, 10))"))?;
+            let shape = g
+                .shape
+                .clone()
+                .ok_or_else(|| self.missing(&base, &what, "shape", "Circle(radius: (5, 10))"))?;
             let ranges: Vec<(f32, f32)> = match &shape {
                 FileRandomShape::Circle { radius } => vec![*radius],
                 FileRandomShape::Rect { width, height } => vec![*width, *height],
@@ -842,9 +975,19 @@ impl Lower<'_> {
                 avoid_areas.push(self.name_ref(a, &p(&[f("avoid_areas"), Seg::Index(k)]), "area", &names)?);
             }
             if !(g.min_gap >= 0.0 && g.min_gap.is_finite()) {
-                return Err(self.chain.at(&p(&[f("min_gap")]), format!("{what}: `min_gap` must be ≥ 0"), "expected ≥ 0"));
+                return Err(self.chain.at(
+                    &p(&[f("min_gap")]),
+                    format!("{what}: `min_gap` must be ≥ 0"),
+                    "expected ≥ 0",
+                ));
             }
-            random.push(ir::RandomObstacles { count, kind, avoid_areas, avoid_spawns: g.avoid_spawns, min_gap: g.min_gap });
+            random.push(ir::RandomObstacles {
+                count,
+                kind,
+                avoid_areas,
+                avoid_spawns: g.avoid_spawns,
+                min_gap: g.min_gap,
+            });
         }
         Ok(ir::Obstacles { fixed, random, block_links: o.block_links.unwrap_or(false) })
     }

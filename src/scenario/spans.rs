@@ -78,9 +78,9 @@ impl Node {
                 fields.iter().rev().find(|(n, _, _)| n == f).map(|(_, _, v)| v)
             }
             (Seg::Index(i), Kind::Seq { items, .. }) => items.get(*i),
-            (Seg::Named(name), Kind::Seq { items, .. }) => items.iter().find(|item| {
-                item.step(&Seg::Field("name")).and_then(Node::str_value) == Some(name.as_str())
-            }),
+            (Seg::Named(name), Kind::Seq { items, .. }) => items
+                .iter()
+                .find(|item| item.step(&Seg::Field("name")).and_then(Node::str_value) == Some(name.as_str())),
             (Seg::Key(k), Kind::Map(entries)) => {
                 entries.iter().rev().find(|(key, _)| key.str_value() == Some(k.as_str())).map(|(_, v)| v)
             }
@@ -91,16 +91,17 @@ impl Node {
         }
     }
 
-    /// Follows `path` as far as it leads; returns the deepest node reached and how many steps matched.
+    /// Follows `path` as far as it leads; returns the deepest node reached (`Some(x)` as `x`) and how
+    /// many steps matched.
     pub fn walk(&self, path: &[Seg]) -> (&Node, usize) {
         let mut node = self;
         for (i, seg) in path.iter().enumerate() {
             match node.step(seg) {
                 Some(next) => node = next,
-                None => return (node, i),
+                None => return (node.unwrap_some(), i),
             }
         }
-        (node, path.len())
+        (node.unwrap_some(), path.len())
     }
 
     /// The byte offset in the file of byte `offset` of this string literal's decoded value.
@@ -300,9 +301,10 @@ impl Parser<'_> {
             }
             c if c.is_ascii_digit() || matches!(c, b'-' | b'+' | b'.') => {
                 self.i += 1;
-                while self.peek().is_some_and(|c| {
-                    c.is_ascii_alphanumeric() || matches!(c, b'.' | b'_' | b'-' | b'+')
-                }) {
+                while self
+                    .peek()
+                    .is_some_and(|c| c.is_ascii_alphanumeric() || matches!(c, b'.' | b'_' | b'-' | b'+'))
+                {
                     // `-` and `+` only after an exponent marker.
                     if matches!(self.peek(), Some(b'-' | b'+'))
                         && !matches!(self.s.get(self.i - 1), Some(b'e' | b'E'))
@@ -419,7 +421,11 @@ impl Parser<'_> {
         let contents = cstart..self.i;
         self.i += 1;
         let value = unescape(self.text.get(contents.clone())?);
-        Some(Node { span: start..self.i, head: start..self.i, kind: Kind::Str { value, contents, raw: false } })
+        Some(Node {
+            span: start..self.i,
+            head: start..self.i,
+            kind: Kind::Str { value, contents, raw: false },
+        })
     }
 }
 
@@ -460,7 +466,7 @@ Scenario(
         let root = index(TEXT).expect("index");
         let (n, k) = root.walk(&[Seg::Field("roles"), Seg::Named("b".into()), Seg::Field("y")]);
         assert_eq!(k, 3);
-        assert_eq!(&TEXT[n.label_span()], "Some(2.5e-3)");
+        assert_eq!(&TEXT[n.label_span()], "2.5e-3");
         let (n, _) = root.walk(&[Seg::Field("m"), Seg::Key("j".into()), Seg::Index(1)]);
         assert_eq!(&TEXT[n.span.clone()], "2");
         let (n, _) = root.walk(&[Seg::Field("t"), Seg::Index(1)]);

@@ -1,0 +1,137 @@
+//! `mrs check` / `mrs compile` end to end: shipped scenarios pinned as snapshots, and every invalid
+//! scenario under tests/invalid/ producing its pinned diagnostic with exit code 2.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+const SHIPPED: [&str; 5] = ["scenario1", "scenario2", "scenario3", "scenario4", "iras"];
+
+fn mrs(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_mrs"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("run mrs")
+}
+
+fn text(bytes: &[u8]) -> String {
+    String::from_utf8_lossy(bytes).replace(env!("CARGO_MANIFEST_DIR"), "[ROOT]")
+}
+
+/// Whether the real DSL is merged: the placeholder `dsl::compile` accepts anything.
+fn dsl_checks_errors() -> bool {
+    use mrs::dsl::{DslEnv, Scope, Ty, compile};
+    compile("((( 1 +", Ty::Number, Scope::Robot, &DslEnv::default()).is_err()
+}
+
+#[test]
+fn shipped_scenarios_compile_to_pinned_text_and_json() {
+    for name in SHIPPED {
+        let file = format!("scenarios/{name}.ron");
+        let check = mrs(&["check", &file]);
+        assert!(check.status.success(), "{file} invalid:\n{}", text(&check.stderr));
+
+        let out = mrs(&["compile", &file]);
+        assert!(out.status.success(), "{file}:\n{}", text(&out.stderr));
+        let t = text(&out.stdout);
+        assert!(t.starts_with(&format!("scenario {name}\n")), "{t}");
+
+        let out = mrs(&["compile", &file, "--format", "json"]);
+        assert!(out.status.success(), "{file}:\n{}", text(&out.stderr));
+        let j = text(&out.stdout);
+        let v: serde_json::Value = serde_json::from_str(&j).expect("compile --format json prints JSON");
+        assert_eq!(v["scenario"]["name"], name);
+        assert_eq!(v["scenario"]["world"]["size"], serde_json::json!([200.0, 200.0]));
+
+        insta::with_settings!({snapshot_path => "../snapshots", prepend_module_to_snapshot => false}, {
+            insta::assert_snapshot!(format!("compile_{name}_text"), t);
+            insta::assert_snapshot!(format!("compile_{name}_json"), j);
+        });
+    }
+}
+
+#[test]
+fn scenario_numbers_follow_the_paper() {
+    let out = mrs(&["compile", "scenarios/scenario4.ron", "--format", "json"]);
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
+    let roles = v["scenario"]["roles"].as_array().expect("roles");
+    let names: Vec<&str> = roles.iter().map(|r| r["name"].as_str().unwrap_or("")).collect();
+    assert_eq!(names, ["predator", "prey", "jammer"]);
+    let [pred, prey, jammer] = [&roles[0], &roles[1], &roles[2]];
+    assert_eq!(
+        (pred["count"].as_u64(), prey["count"].as_u64(), jammer["count"].as_u64()),
+        (Some(4), Some(1), Some(1))
+    );
+    assert_eq!(pred["speed"][1], 10.0);
+    assert_eq!(prey["speed"][1], 12.0);
+    assert_eq!(jammer["speed"][1], 8.0);
+    assert_eq!(pred["sensing_radius"], 40.0);
+    assert_eq!(pred["capture_radius"], 10.0);
+    assert_eq!(jammer["jamming_radius"], 40.0);
+    let radii: Vec<f64> = pred["comm_modes"]
+        .as_array()
+        .expect("modes")
+        .iter()
+        .map(|m| m["radius"].as_f64().unwrap_or(-1.0))
+        .collect();
+    assert_eq!(radii, [80.0, 60.0, 0.0]);
+    assert_eq!(v["scenario"]["obstacles"]["block_links"], true);
+}
+
+/// The `// expect: ...` (or `// expect-dsl: ...` for errors only the DSL finds) line of an invalid file.
+fn expectation(src: &str) -> Option<(bool, String)> {
+    let first = src.lines().next()?;
+    if let Some(rest) = first.strip_prefix("// expect-dsl: ") {
+        return Some((true, rest.to_string()));
+    }
+    first.strip_prefix("// expect: ").map(|rest| (false, rest.to_string()))
+}
+
+#[test]
+fn invalid_scenarios_give_their_pinned_diagnostics() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/invalid");
+    let mut files: Vec<_> =
+        std::fs::read_dir(&dir).expect("tests/invalid").filter_map(|e| e.ok()).map(|e| e.path()).collect();
+    files.sort();
+    assert!(files.len() >= 20, "want at least 20 invalid scenarios, have {}", files.len());
+    let dsl = dsl_checks_errors();
+    let mut checked = 0;
+    for path in files {
+        let name = path.file_stem().and_then(|s| s.to_str()).expect("name").to_string();
+        let src = std::fs::read_to_string(&path).expect("read");
+        let (needs_dsl, expected) =
+            expectation(&src).unwrap_or_else(|| panic!("{name}: first line must be `// expect: ...`"));
+        if needs_dsl && !dsl {
+            continue; // pinned once the real DSL is merged
+        }
+        let rel = format!("tests/invalid/{name}.ron");
+        let out = mrs(&["check", &rel]);
+        let err = text(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{name}: exit code\n{err}");
+        assert!(err.contains(&expected), "{name}: expected `{expected}` in\n{err}");
+        assert!(!err.contains("panicked"), "{name}: panic\n{err}");
+        insta::with_settings!({snapshot_path => "../snapshots", prepend_module_to_snapshot => false}, {
+            insta::assert_snapshot!(format!("invalid_{name}"), err);
+        });
+        checked += 1;
+    }
+    assert!(checked >= 20, "only {checked} invalid scenarios checked");
+}
+
+#[test]
+fn check_reports_every_invalid_file_and_accepts_valid_ones() {
+    let out = mrs(&[
+        "check",
+        "scenarios/scenario1.ron",
+        "tests/invalid/count_zero.ron",
+        "tests/invalid/extends_missing.ron",
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = text(&out.stderr);
+    assert!(err.contains("count_zero.ron:4:39"), "{err}");
+    assert!(err.contains("extends_missing.ron:3:"), "{err}");
+    assert!(err.contains("2 of 3 scenario file(s) invalid"), "{err}");
+    assert!(text(&out.stdout).contains("ok: scenarios/scenario1.ron"));
+    let missing = mrs(&["check", "no/such/file.ron"]);
+    assert_eq!(missing.status.code(), Some(2));
+}
