@@ -18,12 +18,6 @@ fn text(bytes: &[u8]) -> String {
     String::from_utf8_lossy(bytes).replace(env!("CARGO_MANIFEST_DIR"), "[ROOT]")
 }
 
-/// Whether the real DSL is merged: the placeholder `dsl::compile` accepts anything.
-fn dsl_checks_errors() -> bool {
-    use mrs::dsl::{DslEnv, Scope, Ty, compile};
-    compile("((( 1 +", Ty::Number, Scope::Robot, &DslEnv::default()).is_err()
-}
-
 #[test]
 fn shipped_scenarios_compile_to_pinned_text_and_json() {
     for name in SHIPPED {
@@ -78,13 +72,9 @@ fn scenario_numbers_follow_the_paper() {
     assert_eq!(v["scenario"]["obstacles"]["block_links"], true);
 }
 
-/// The `// expect: ...` (or `// expect-dsl: ...` for errors only the DSL finds) line of an invalid file.
-fn expectation(src: &str) -> Option<(bool, String)> {
-    let first = src.lines().next()?;
-    if let Some(rest) = first.strip_prefix("// expect-dsl: ") {
-        return Some((true, rest.to_string()));
-    }
-    first.strip_prefix("// expect: ").map(|rest| (false, rest.to_string()))
+/// The `// expect: ...` line that opens every invalid file: a substring the diagnostic must contain.
+fn expectation(src: &str) -> Option<String> {
+    src.lines().next()?.strip_prefix("// expect: ").map(str::to_string)
 }
 
 #[test]
@@ -94,16 +84,12 @@ fn invalid_scenarios_give_their_pinned_diagnostics() {
         std::fs::read_dir(&dir).expect("tests/invalid").filter_map(|e| e.ok()).map(|e| e.path()).collect();
     files.sort();
     assert!(files.len() >= 20, "want at least 20 invalid scenarios, have {}", files.len());
-    let dsl = dsl_checks_errors();
     let mut checked = 0;
     for path in files {
         let name = path.file_stem().and_then(|s| s.to_str()).expect("name").to_string();
         let src = std::fs::read_to_string(&path).expect("read");
-        let (needs_dsl, expected) =
+        let expected =
             expectation(&src).unwrap_or_else(|| panic!("{name}: first line must be `// expect: ...`"));
-        if needs_dsl && !dsl {
-            continue; // pinned once the real DSL is merged
-        }
         let rel = format!("tests/invalid/{name}.ron");
         let out = mrs(&["check", &rel]);
         let err = text(&out.stderr);

@@ -24,11 +24,15 @@ pub struct Args {
 impl Args {
     pub fn run(self) -> anyhow::Result<()> {
         let scenario = crate::scenario::load(&self.file)?;
-        // PLAN: wired to `crate::compile::plan` once the simulation layer lands on main.
+        let plan = crate::compile::plan(&scenario, None)?;
         match self.format {
-            Format::Text => print!("{}", crate::scenario::to_text(&scenario)),
+            Format::Text => {
+                print!("{}", crate::scenario::to_text(&scenario));
+                println!();
+                print!("{plan}");
+            }
             Format::Json => {
-                let json = serde_json::json!({ "scenario": scenario });
+                let json = serde_json::json!({ "scenario": scenario, "plan": plan });
                 println!("{}", serde_json::to_string_pretty(&json)?);
             }
         }

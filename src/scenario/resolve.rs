@@ -440,10 +440,10 @@ impl Lower<'_> {
 
     fn scenario(&self) -> R<ir::Scenario> {
         let top = &self.chain.files[0];
-        let name = self.file.name.clone().unwrap_or_else(|| {
+        // The name is not inherited: it is the most derived file's `name`, else its file stem.
+        let name = top.file.name.clone().unwrap_or_else(|| {
             top.path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default()
         });
-        let name = top.file.name.clone().unwrap_or(name);
         let world = self.world()?;
         let constants = self.constants(&world)?;
         let areas = self.areas(&world)?;
@@ -840,7 +840,7 @@ impl Lower<'_> {
             None => None,
         };
         let mut rewards = Vec::new();
-        for (i, t) in r.rewards.as_deref().unwrap_or(&[]).iter().enumerate() {
+        for t in r.rewards.as_deref().unwrap_or(&[]) {
             let tname = t.name.clone().unwrap_or_default();
             let tp = p(&[f("rewards"), named(&tname)]);
             let twhat = format!("reward term `{tname}` of {what}");
@@ -848,7 +848,6 @@ impl Lower<'_> {
                 .expr
                 .clone()
                 .ok_or_else(|| self.missing(&tp, &twhat, "expr", "\"if hit_obstacle then -a else 0\""))?;
-            let _ = i;
             let expr = self.expr(
                 &src,
                 Ty::Number,
