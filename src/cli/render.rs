@@ -1,11 +1,127 @@
-//! `mrs render`.
+//! `mrs render`: draw a state, a scenario layout or an evaluation episode (Fig. 9 style).
+//!
+//! - `mrs render SCENARIO -o layout.svg|png` — the layout alone;
+//! - `mrs render SCENARIO --state STATE.ron|AUDIT.json -o out.svg|png` — one state as `mrs audit` sees it;
+//! - `mrs render SCENARIO --episode [--policy scripted|random] [--seed S] -o out.svg|gif|html` — one episode;
+//! - `mrs render RUN_DIR|CHECKPOINT [--seed S] -o out.svg|gif|html` — one episode of a trained policy.
+
+use crate::audit::AuditReport;
+use crate::diagnostic::UserError;
+use crate::render::{self, Format, Options, episode};
+use std::path::{Path, PathBuf};
+
+/// Who acts in an episode rendered from a scenario file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum PolicyKind {
+    /// The simulator's scripted policies for every role.
+    Scripted,
+    /// Uniform random actions (seeded).
+    Random,
+}
 
 /// Arguments of `mrs render`.
 #[derive(Debug, clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// A scenario file (.ron), or a run directory / checkpoint for an episode of a trained policy.
+    pub input: PathBuf,
+    /// Output picture: .svg or .png for a state or layout; .svg (animated), .gif or .html for an episode.
+    #[arg(short = 'o', long = "output")]
+    pub output: PathBuf,
+    /// Draw this state: a STATE.ron as `mrs audit` reads it, or the JSON `mrs audit --format json` prints.
+    #[arg(long, conflicts_with = "episode")]
+    pub state: Option<PathBuf>,
+    /// Draw one episode of the scenario played by `--policy` (implied by a .gif or .html output).
+    #[arg(long)]
+    pub episode: bool,
+    /// Actions for an episode rendered from a scenario file.
+    #[arg(long, value_enum, default_value_t = PolicyKind::Scripted)]
+    pub policy: PolicyKind,
+    /// Episode seed.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Pixels along the world's longer side.
+    #[arg(long, default_value_t = 600)]
+    pub size: u32,
+    /// Frames per second of animations.
+    #[arg(long, default_value_t = 5.0)]
+    pub fps: f32,
+}
 
 impl Args {
     pub fn run(self) -> anyhow::Result<()> {
-        anyhow::bail!("`mrs render` is not implemented yet")
+        if !(self.fps.is_finite() && self.fps > 0.0) {
+            return Err(UserError::plain(format!("--fps {}: expected a positive number", self.fps)).into());
+        }
+        if !(50..=8000).contains(&self.size) {
+            return Err(UserError::plain(format!("--size {}: expected 50 to 8000 pixels", self.size)).into());
+        }
+        let opts = Options { plot_px: self.size, fps: self.fps };
+        let format = Format::from_path(&self.output)?;
+        if self.input.is_dir() || is_checkpoint(&self.input) {
+            return Err(UserError::plain(format!(
+                "{}: rendering a trained policy's episode from a run directory or checkpoint is not wired yet; \
+                 render the scenario with `--episode --policy scripted|random` instead",
+                self.input.display()
+            ))
+            .into());
+        }
+        let scenario = crate::scenario::load(&self.input)?;
+        let wants_episode = self.episode || matches!(format, Format::Gif | Format::Html);
+        if let Some(state_path) = &self.state {
+            let state = read_state(&scenario, state_path)?;
+            render::check_state(&scenario, &state, state_path)?;
+            render::write_state(&scenario, &state, &self.output, &opts)?;
+        } else if wants_episode {
+            let title = format!("{} policy, seed {}", policy_name(self.policy), self.seed);
+            let ep = match self.policy {
+                PolicyKind::Scripted => episode::record(&scenario, &mut episode::Scripted, self.seed, title)?,
+                PolicyKind::Random => {
+                    episode::record(&scenario, &mut episode::Random::new(self.seed), self.seed, title)?
+                }
+            };
+            episode::write(&scenario, &ep, &self.output, &opts)?;
+        } else {
+            render::write_layout(&scenario, &self.output, &opts)?;
+        }
+        eprintln!("wrote {}", self.output.display());
+        Ok(())
     }
+}
+
+fn policy_name(p: PolicyKind) -> &'static str {
+    match p {
+        PolicyKind::Scripted => "scripted",
+        PolicyKind::Random => "random",
+    }
+}
+
+fn is_checkpoint(path: &Path) -> bool {
+    path.extension().and_then(|e| e.to_str()) == Some("safetensors")
+}
+
+/// Reads a state to draw: the JSON of `mrs audit --format json`, or a STATE.ron evaluated by the simulator.
+fn read_state(scenario: &crate::scenario::ir::Scenario, path: &Path) -> anyhow::Result<AuditReport> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| UserError::plain(format!("{}: cannot read state: {e}", path.display())))?;
+    match path.extension().and_then(|e| e.to_str()) {
+        Some("json") => serde_json::from_str(&text).map_err(|e| {
+            let offset = byte_offset(&text, e.line(), e.column());
+            UserError::at(path, &text, offset..offset, format!("invalid audit JSON: {e}"), "here").into()
+        }),
+        _ => {
+            let _ = scenario;
+            Err(UserError::plain(format!(
+                "{}: reading STATE.ron needs the simulator's state builder, not wired yet; \
+                 pass the JSON printed by `mrs audit --format json` instead",
+                path.display()
+            ))
+            .into())
+        }
+    }
+}
+
+/// Byte offset of 1-based `line`, `column` in `text` (serde_json's error position).
+fn byte_offset(text: &str, line: usize, column: usize) -> usize {
+    let start: usize = text.split_inclusive('\n').take(line.saturating_sub(1)).map(str::len).sum();
+    (start + column.saturating_sub(1)).min(text.len())
 }

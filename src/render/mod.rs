@@ -1,1 +1,211 @@
-//! Pictures of states, layouts and episodes in the style of the paper's Fig. 9.
+//! Pictures of states, layouts and episodes in the style of the paper's Fig. 9 (`mrs render`).
+//!
+//! - [`state_svg`] / [`write_state`]: one state as `mrs audit` sees it ([`AuditReport`]).
+//! - [`layout_svg`] / [`write_layout`]: a scenario's layout alone (areas, obstacles, spawn regions,
+//!   patrol areas), for scenario authors.
+//! - [`episode`]: one evaluation episode as an animated SVG (SMIL), a GIF, or an HTML page with a slider.
+//!
+//! Drawing is plotters on its SVG and bitmap backends (PNG, GIF). Text in bitmaps uses plotters'
+//! `ab_glyph` backend with fonts shipped inside the `epaint_default_fonts` crate ([`font`]), so bitmaps
+//! carry the same labels and legend as SVGs. Everything drawn is read from the audit report; render
+//! computes no model quantity itself.
+
+mod draw;
+pub mod episode;
+pub mod font;
+
+use crate::audit::AuditReport;
+use crate::diagnostic::UserError;
+use crate::scenario::ir::Scenario;
+use draw::{Drawn, Geometry, View};
+use plotters::prelude::*;
+use std::path::Path;
+
+/// Output formats, chosen by the output file's extension.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Format {
+    Svg,
+    Png,
+    Gif,
+    Html,
+}
+
+impl Format {
+    /// The format of `path` from its extension (case-insensitive).
+    pub fn from_path(path: &Path) -> Result<Format, UserError> {
+        let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+        match ext.as_deref() {
+            Some("svg") => Ok(Format::Svg),
+            Some("png") => Ok(Format::Png),
+            Some("gif") => Ok(Format::Gif),
+            Some("html") | Some("htm") => Ok(Format::Html),
+            _ => Err(UserError::plain(format!(
+                "{}: unknown picture format; expected a file name ending in .svg, .png, .gif or .html",
+                path.display()
+            ))),
+        }
+    }
+}
+
+/// Picture options.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Options {
+    /// Pixels along the world's longer side (the legend panel comes on top).
+    pub plot_px: u32,
+    /// Frames per second of animations (SVG, GIF, HTML play button).
+    pub fps: f32,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options { plot_px: 600, fps: 5.0 }
+    }
+}
+
+/// Checks that every robot of `state` belongs to a role of `scenario` and that its group index is in
+/// range, so a state from another scenario is a clear error and not a wrong picture.
+pub fn check_state(scenario: &Scenario, state: &AuditReport, source: &Path) -> Result<(), UserError> {
+    for r in &state.robots {
+        if scenario.role_id(&r.role).is_none() {
+            let roles: Vec<&str> = scenario.roles.iter().map(|r| r.name.as_str()).collect();
+            return Err(UserError::plain(format!(
+                "{}: robot `{}` has role `{}`, which scenario `{}` does not declare (expected one of: {})",
+                source.display(),
+                r.id,
+                r.role,
+                scenario.name,
+                roles.join(", ")
+            )));
+        }
+        if r.group >= state.groups.len() {
+            return Err(UserError::plain(format!(
+                "{}: robot `{}` is in group {}, but the state lists only {} groups",
+                source.display(),
+                r.id,
+                r.group,
+                state.groups.len()
+            )));
+        }
+    }
+    Ok(())
+}
+
+fn state_header(scenario: &Scenario, state: &AuditReport) -> Vec<String> {
+    let linked = state.groups.iter().filter(|g| g.len() > 1).count();
+    vec![
+        format!("{} — state — {}", scenario.name, state.outcome),
+        format!(
+            "{} robots · {linked} linked groups · {} obstacles",
+            state.robots.len(),
+            state.obstacles.len()
+        ),
+    ]
+}
+
+/// One state as an SVG document.
+pub fn state_svg(scenario: &Scenario, state: &AuditReport, opts: &Options) -> anyhow::Result<String> {
+    font::ensure_registered()?;
+    let geo = Geometry::new(scenario, View::State, opts.plot_px, state.robots.len());
+    let mut out = String::new();
+    {
+        let area = SVGBackend::with_string(&mut out, (geo.width, geo.height)).into_drawing_area();
+        draw::draw_background(&area, scenario, &geo, View::State, &state.obstacles)?;
+        draw::draw_state(&area, scenario, &geo, state, &[], &state_header(scenario, state))?;
+        area.present().drawn()?;
+    }
+    Ok(out)
+}
+
+/// The scenario's layout (areas, fixed obstacles, spawn regions, patrol areas) as an SVG document.
+pub fn layout_svg(scenario: &Scenario, opts: &Options) -> anyhow::Result<String> {
+    font::ensure_registered()?;
+    let geo = Geometry::new(scenario, View::Layout, opts.plot_px, 0);
+    let mut out = String::new();
+    {
+        let area = SVGBackend::with_string(&mut out, (geo.width, geo.height)).into_drawing_area();
+        draw_layout(&area, scenario, &geo)?;
+        area.present().drawn()?;
+    }
+    Ok(out)
+}
+
+fn draw_layout<DB: DrawingBackend>(
+    area: &DrawingArea<DB, plotters::coord::Shift>,
+    scenario: &Scenario,
+    geo: &Geometry,
+) -> anyhow::Result<()> {
+    draw::draw_background(area, scenario, geo, View::Layout, &scenario.obstacles.fixed)?;
+    let title = format!(
+        "{} — layout ({} × {} m, {} robots)",
+        scenario.name,
+        scenario.world.size.x,
+        scenario.world.size.y,
+        scenario.robot_count()
+    );
+    let style = ("sans-serif", 16).into_font().color(&BLACK);
+    area.draw(&Text::new(title, (16, 18), style)).drawn()
+}
+
+fn write_text(path: &Path, text: &str) -> anyhow::Result<()> {
+    std::fs::write(path, text)
+        .map_err(|e| UserError::plain(format!("{}: cannot write: {e}", path.display())))?;
+    Ok(())
+}
+
+/// Checks the output's folder exists, so the user gets a clear error rather than an encoder's.
+fn check_output_dir(path: &Path) -> Result<(), UserError> {
+    match path.parent() {
+        Some(dir) if !dir.as_os_str().is_empty() && !dir.is_dir() => Err(UserError::plain(format!(
+            "{}: cannot write: folder {} does not exist",
+            path.display(),
+            dir.display()
+        ))),
+        _ => Ok(()),
+    }
+}
+
+/// Writes one state as SVG or PNG (by `path`'s extension).
+pub fn write_state(
+    scenario: &Scenario,
+    state: &AuditReport,
+    path: &Path,
+    opts: &Options,
+) -> anyhow::Result<()> {
+    check_output_dir(path)?;
+    match Format::from_path(path)? {
+        Format::Svg => write_text(path, &state_svg(scenario, state, opts)?),
+        Format::Png => {
+            font::ensure_registered()?;
+            let geo = Geometry::new(scenario, View::State, opts.plot_px, state.robots.len());
+            let area = BitMapBackend::new(path, (geo.width, geo.height)).into_drawing_area();
+            draw::draw_background(&area, scenario, &geo, View::State, &state.obstacles)?;
+            draw::draw_state(&area, scenario, &geo, state, &[], &state_header(scenario, state))?;
+            area.present().drawn()
+        }
+        Format::Gif | Format::Html => Err(UserError::plain(format!(
+            "{}: a single state is drawn as .svg or .png; .gif and .html are for episodes",
+            path.display()
+        ))
+        .into()),
+    }
+}
+
+/// Writes the scenario's layout as SVG or PNG (by `path`'s extension).
+pub fn write_layout(scenario: &Scenario, path: &Path, opts: &Options) -> anyhow::Result<()> {
+    check_output_dir(path)?;
+    match Format::from_path(path)? {
+        Format::Svg => write_text(path, &layout_svg(scenario, opts)?),
+        Format::Png => {
+            font::ensure_registered()?;
+            let geo = Geometry::new(scenario, View::Layout, opts.plot_px, 0);
+            let area = BitMapBackend::new(path, (geo.width, geo.height)).into_drawing_area();
+            draw_layout(&area, scenario, &geo)?;
+            area.present().drawn()
+        }
+        Format::Gif | Format::Html => Err(UserError::plain(format!(
+            "{}: a layout is drawn as .svg or .png; .gif and .html are for episodes",
+            path.display()
+        ))
+        .into()),
+    }
+}
