@@ -314,6 +314,12 @@ fn state_png_has_the_svg_size_and_shows_the_robots_and_text() {
         .filter(|&(x, y)| img.get_pixel(x, y).0.iter().all(|&c| c < 90))
         .count();
     assert!(panel_dark > 500, "legend text pixels: {panel_dark}");
+    // Discs are clipped to the world: below its lower edge (y = 362) the picture is white.
+    let below: Vec<(u32, u32)> = (0..16 + 300 + 8)
+        .flat_map(|x| (362 + 3..size.1).map(move |y| (x, y)))
+        .filter(|&(x, y)| img.get_pixel(x, y).0 != [255, 255, 255])
+        .collect();
+    assert!(below.is_empty(), "{} drawn pixels below the world, e.g. {:?}", below.len(), below.first());
 }
 
 #[test]

@@ -119,12 +119,14 @@ pub(crate) struct Geometry {
     table_y: i32,
     pub width: u32,
     pub height: u32,
+    /// Drawing onto a bitmap (text is rasterised by [`super::font`]) rather than SVG.
+    pub raster: bool,
 }
 
 impl Geometry {
     /// Geometry for `scenario` with the world's longer side `plot_px` pixels and room in the panel for
     /// `robots` robots (the state table).
-    pub fn new(scenario: &Scenario, view: View, plot_px: u32, robots: usize) -> Self {
+    pub fn new(scenario: &Scenario, view: View, plot_px: u32, robots: usize, raster: bool) -> Self {
         let world = (scenario.world.size.x.max(1e-3), scenario.world.size.y.max(1e-3));
         let scale = f64::from(plot_px.max(50)) / f64::from(world.0.max(world.1));
         let plot_w = (f64::from(world.0) * scale).round() as i32;
@@ -141,7 +143,16 @@ impl Geometry {
         let panel_bottom = table_y + table_rows * TABLE_ROW;
         let height = (origin.1 + plot_h).max(panel_bottom) + MARGIN;
         let width = panel_x + PANEL_WIDTH + MARGIN;
-        Geometry { scale, world, origin, panel_x, table_y, width: width as u32, height: height as u32 }
+        Geometry {
+            scale,
+            world,
+            origin,
+            panel_x,
+            table_y,
+            width: width as u32,
+            height: height as u32,
+            raster,
+        }
     }
 
     /// Pixel of a world point.
@@ -281,12 +292,20 @@ fn mono(size: u32) -> TextStyle<'static> {
     ("monospace", size).into_font().color(&BLACK)
 }
 
-fn text<DB: DrawingBackend>(
+/// Text with its top-left corner at `at`: an SVG `<text>` element, or rasterised glyphs in bitmaps.
+pub(crate) fn text<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
+    geo: &Geometry,
     s: &str,
     at: (i32, i32),
     style: &TextStyle,
 ) -> anyhow::Result<()> {
+    if geo.raster {
+        let (r, g, b) = style.color.rgb;
+        let colour = RGBAColor(r, g, b, style.color.alpha);
+        let monospace = style.font.get_name() == "monospace";
+        return super::font::raster_text(area, s, at, monospace, style.font.get_size(), colour);
+    }
     let style = style.pos(Pos::new(HPos::Left, VPos::Top));
     area.draw(&Text::new(s.to_string(), at, style)).drawn()
 }
@@ -705,7 +724,7 @@ pub(crate) fn draw_background<DB: DrawingBackend>(
     area.draw(&Rectangle::new([corner, far], BLACK.stroke_width(2))).drawn()?;
     for a in &scenario.areas {
         let (x, y) = geo.px(top_left(&a.shape));
-        text(area, &a.name, (x + 4, y + 4), &font(13).color(&DIVIDER))?;
+        text(area, geo, &a.name, (x + 4, y + 4), &font(13).color(&DIVIDER))?;
     }
     for o in obstacles {
         shape(area, geo, o, Some(OBSTACLE.mix(0.85)), Some(BLACK.stroke_width(1)))?;
@@ -727,17 +746,23 @@ pub(crate) fn draw_background<DB: DrawingBackend>(
                 scenario.roles.iter().filter(|r| r.spawn == role.spawn).map(|r| r.name.as_str()).collect();
             let colour = team_colour(scenario, &role.team);
             let (x, y) = geo.px(top_left(&role.spawn));
-            text(area, &format!("spawn {}", names.join(", ")), (x + 3, y + 3), &font(12).color(&colour))?;
+            text(
+                area,
+                geo,
+                &format!("spawn {}", names.join(", ")),
+                (x + 3, y + 3),
+                &font(12).color(&colour),
+            )?;
         }
     }
     // Legend panel.
     let x = geo.panel_x;
     let mut y = geo.origin.1;
-    text(area, "Legend", (x, y), &font(15))?;
+    text(area, geo, "Legend", (x, y), &font(15))?;
     y += 22;
     for (swatch, label) in legend(scenario, view) {
         draw_swatch(area, &swatch, (x, y))?;
-        text(area, &label, (x + 32, y + 1), &font(13))?;
+        text(area, geo, &label, (x + 32, y + 1), &font(13))?;
         y += ROW;
     }
     Ok(())
@@ -757,7 +782,7 @@ pub(crate) fn draw_state<DB: DrawingBackend>(
 ) -> anyhow::Result<()> {
     for (i, line) in header.iter().take(2).enumerate() {
         let size = if i == 0 { 16 } else { 13 };
-        text(area, line, (MARGIN, MARGIN + 2 + 22 * i as i32), &font(size))?;
+        text(area, geo, line, (MARGIN, MARGIN + 2 + 22 * i as i32), &font(size))?;
     }
     let role_of = |r: &RobotAudit| scenario.roles.iter().find(|role| role.name == r.role);
     let live = || state.robots.iter().filter(|r| !r.destroyed);
@@ -835,7 +860,7 @@ pub(crate) fn draw_state<DB: DrawingBackend>(
         let Some(role) = role_of(robot) else { continue };
         if robot.destroyed {
             cross(area, c, 5, DESTROYED.stroke_width(2))?;
-            text(area, &robot.id, (c.0 + 7, c.1 - 15), &font(11).color(&DESTROYED))?;
+            text(area, geo, &robot.id, (c.0 + 7, c.1 - 15), &font(11).color(&DESTROYED))?;
             continue;
         }
         let colour = team_colour(scenario, &role.team);
@@ -843,7 +868,7 @@ pub(crate) fn draw_state<DB: DrawingBackend>(
         if comm_style(role, robot) == CommStyle::Jammed {
             cross(area, c, 8, JAMMED.stroke_width(3))?;
         }
-        text(area, &robot.id, (c.0 + 7, c.1 - 15), &font(11))?;
+        text(area, geo, &robot.id, (c.0 + 7, c.1 - 15), &font(11))?;
     }
     draw_table(area, geo, state, &group_colour)
 }
@@ -874,21 +899,22 @@ fn draw_table<DB: DrawingBackend>(
 ) -> anyhow::Result<()> {
     let x = geo.panel_x;
     let mut y = geo.table_y;
-    text(area, &format!("outcome: {}", state.outcome), (x, y), &font(13))?;
+    text(area, geo, &format!("outcome: {}", state.outcome), (x, y), &font(13))?;
     y += TABLE_ROW + 2;
     let linked: Vec<(usize, &Vec<String>)> =
         state.groups.iter().enumerate().filter(|(_, g)| g.len() > 1).collect();
     let singles = state.groups.len() - linked.len();
-    text(area, &format!("groups (Eq. 4): {} linked, {singles} alone", linked.len()), (x, y), &font(12))?;
+    text(area, geo, &format!("groups (Eq. 4): {} linked, {singles} alone", linked.len()), (x, y), &font(12))?;
     y += TABLE_ROW;
     for (i, members) in linked {
         let colour = group_colour.get(i).copied().unwrap_or(BLACK);
         area.draw(&Rectangle::new([(x + 2, y + 3), (x + 14, y + 11)], colour.filled())).drawn()?;
-        text(area, &format!("{i}: {}", members.join(", ")), (x + 20, y), &font(11))?;
+        text(area, geo, &format!("{i}: {}", members.join(", ")), (x + 20, y), &font(11))?;
         y += TABLE_ROW;
     }
     text(
         area,
+        geo,
         &format!("{:<12}{:<13}{:>5}{:>4}{:>9}", "robot", "comm", "r_c", "grp", "reward"),
         (x, y),
         &mono(11),
@@ -899,7 +925,7 @@ fn draw_table<DB: DrawingBackend>(
             if r.destroyed { "destroyed".into() } else { r.comm_mode.chars().take(12).collect() };
         let line =
             format!("{:<12}{:<13}{:>5.0}{:>4}{:>9.3}", r.id, mode, r.comm_radius, r.group, r.reward_total);
-        text(area, &line, (x, y), &mono(11))?;
+        text(area, geo, &line, (x, y), &mono(11))?;
         y += TABLE_ROW;
     }
     Ok(())

@@ -146,9 +146,9 @@ fn trails(episode: &Episode, upto: usize) -> Vec<Trail<'_>> {
         .collect()
 }
 
-fn geometry(scenario: &Scenario, episode: &Episode, opts: &Options) -> Geometry {
+fn geometry(scenario: &Scenario, episode: &Episode, opts: &Options, raster: bool) -> Geometry {
     let robots = episode.frames.iter().map(|f| f.state.robots.len()).max().unwrap_or(0);
-    Geometry::new(scenario, View::State, opts.plot_px, robots)
+    Geometry::new(scenario, View::State, opts.plot_px, robots, raster)
 }
 
 fn check(scenario: &Scenario, episode: &Episode) -> anyhow::Result<()> {
@@ -168,9 +168,8 @@ fn svg_layers(
     episode: &Episode,
     opts: &Options,
 ) -> anyhow::Result<(Geometry, String, Vec<String>)> {
-    font::ensure_registered()?;
     check(scenario, episode)?;
-    let geo = geometry(scenario, episode, opts);
+    let geo = geometry(scenario, episode, opts, false);
     let mut background = String::new();
     {
         let area = SVGBackend::with_string(&mut background, (geo.width, geo.height)).into_drawing_area();
@@ -291,9 +290,9 @@ pub fn episode_html(scenario: &Scenario, episode: &Episode, opts: &Options) -> a
 
 /// Writes an episode as a GIF: one frame per step, background and overlay drawn together.
 pub fn write_gif(scenario: &Scenario, episode: &Episode, path: &Path, opts: &Options) -> anyhow::Result<()> {
-    font::ensure_registered()?;
+    font::fonts()?;
     check(scenario, episode)?;
-    let geo = geometry(scenario, episode, opts);
+    let geo = geometry(scenario, episode, opts, true);
     let delay_ms = (1000.0 / opts.fps.max(0.1)).round() as u32;
     let area = BitMapBackend::gif(path, (geo.width, geo.height), delay_ms)
         .map_err(|e| UserError::plain(format!("{}: cannot write: {e}", path.display())))?

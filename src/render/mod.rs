@@ -5,14 +5,14 @@
 //!   patrol areas), for scenario authors.
 //! - [`episode`]: one evaluation episode as an animated SVG (SMIL), a GIF, or an HTML page with a slider.
 //!
-//! Drawing is plotters on its SVG and bitmap backends (PNG, GIF). Text in bitmaps uses plotters'
-//! `ab_glyph` backend with fonts shipped inside the `epaint_default_fonts` crate ([`font`]), so bitmaps
-//! carry the same labels and legend as SVGs. Everything drawn is read from the audit report; render
+//! Drawing is plotters on its SVG and bitmap backends (PNG, GIF). SVG text is `<text>`; bitmap text is
+//! rasterised with `ab_glyph` from fonts shipped inside the `epaint_default_fonts` crate ([`font`]), so
+//! bitmaps carry the same labels and legend as SVGs. Everything drawn is read from the audit report; render
 //! computes no model quantity itself.
 
 mod draw;
 pub mod episode;
-pub mod font;
+mod font;
 
 use crate::audit::AuditReport;
 use crate::diagnostic::UserError;
@@ -104,8 +104,7 @@ fn state_header(scenario: &Scenario, state: &AuditReport) -> Vec<String> {
 
 /// One state as an SVG document.
 pub fn state_svg(scenario: &Scenario, state: &AuditReport, opts: &Options) -> anyhow::Result<String> {
-    font::ensure_registered()?;
-    let geo = Geometry::new(scenario, View::State, opts.plot_px, state.robots.len());
+    let geo = Geometry::new(scenario, View::State, opts.plot_px, state.robots.len(), false);
     let mut out = String::new();
     {
         let area = SVGBackend::with_string(&mut out, (geo.width, geo.height)).into_drawing_area();
@@ -118,8 +117,7 @@ pub fn state_svg(scenario: &Scenario, state: &AuditReport, opts: &Options) -> an
 
 /// The scenario's layout (areas, fixed obstacles, spawn regions, patrol areas) as an SVG document.
 pub fn layout_svg(scenario: &Scenario, opts: &Options) -> anyhow::Result<String> {
-    font::ensure_registered()?;
-    let geo = Geometry::new(scenario, View::Layout, opts.plot_px, 0);
+    let geo = Geometry::new(scenario, View::Layout, opts.plot_px, 0, false);
     let mut out = String::new();
     {
         let area = SVGBackend::with_string(&mut out, (geo.width, geo.height)).into_drawing_area();
@@ -142,8 +140,7 @@ fn draw_layout<DB: DrawingBackend>(
         scenario.world.size.y,
         scenario.robot_count()
     );
-    let style = ("sans-serif", 16).into_font().color(&BLACK);
-    area.draw(&Text::new(title, (16, 18), style)).drawn()
+    draw::text(area, geo, &title, (16, 12), &("sans-serif", 16).into_font().color(&BLACK))
 }
 
 fn write_text(path: &Path, text: &str) -> anyhow::Result<()> {
@@ -175,8 +172,8 @@ pub fn write_state(
     match Format::from_path(path)? {
         Format::Svg => write_text(path, &state_svg(scenario, state, opts)?),
         Format::Png => {
-            font::ensure_registered()?;
-            let geo = Geometry::new(scenario, View::State, opts.plot_px, state.robots.len());
+            font::fonts()?;
+            let geo = Geometry::new(scenario, View::State, opts.plot_px, state.robots.len(), true);
             let area = BitMapBackend::new(path, (geo.width, geo.height)).into_drawing_area();
             draw::draw_background(&area, scenario, &geo, View::State, &state.obstacles)?;
             draw::draw_state(&area, scenario, &geo, state, &[], &state_header(scenario, state))?;
@@ -196,8 +193,8 @@ pub fn write_layout(scenario: &Scenario, path: &Path, opts: &Options) -> anyhow:
     match Format::from_path(path)? {
         Format::Svg => write_text(path, &layout_svg(scenario, opts)?),
         Format::Png => {
-            font::ensure_registered()?;
-            let geo = Geometry::new(scenario, View::Layout, opts.plot_px, 0);
+            font::fonts()?;
+            let geo = Geometry::new(scenario, View::Layout, opts.plot_px, 0, true);
             let area = BitMapBackend::new(path, (geo.width, geo.height)).into_drawing_area();
             draw_layout(&area, scenario, &geo)?;
             area.present().drawn()
