@@ -293,3 +293,55 @@ fn expr_keeps_source_and_type() {
     assert_eq!(e.source, "count(jamming)");
     assert_eq!(e.ty, Ty::Number);
 }
+
+/// Every expression in GRAMMAR.md's table of the paper's equations compiles (outcomes in environment
+/// scope, the rest for a robot), so the documentation cannot drift from the language.
+#[test]
+fn grammar_md_examples_compile() {
+    let doc =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/GRAMMAR.md")).expect("GRAMMAR.md");
+    let table = doc.split("## The paper's equations").nth(1).expect("equations section");
+    let table = table.split("\n## ").next().unwrap_or(table);
+    let mut n = 0;
+    for row in
+        table.lines().filter(|l| l.starts_with('|') && !l.starts_with("|--") && !l.starts_with("| eq."))
+    {
+        let cells: Vec<&str> = row.split('|').map(str::trim).collect();
+        let (label, cell) = (cells[1], cells[2]);
+        let src = cell.split('`').nth(1).unwrap_or_else(|| panic!("no expression in row {row}"));
+        let (ty, scope) = if label.contains("outcome") {
+            (Ty::Bool, Scope::Environment)
+        } else if label.starts_with('3') {
+            (Ty::Bool, Scope::Robot)
+        } else {
+            (Ty::Number, Scope::Robot)
+        };
+        expr(src, ty, scope);
+        n += 1;
+    }
+    assert_eq!(n, 14, "rows found in GRAMMAR.md's equation table");
+}
+
+#[test]
+fn eq3_jammed_mode_and_eq12() {
+    let jammed = "nearest_jammer_dist < r_o and nearest_teammate_dist > nearest_jammer_dist";
+    assert!(cond(jammed, 2));
+    assert!(!cond(jammed, 0));
+    // Prey 4 at x = 60: depth in the protected band [0, 50) is -10 → 0.1 · -10.
+    close(num("g_slope * depth(\"protected\")", 4), -1.0);
+    assert!(!env_cond("step >= horizon", &Mock::new()));
+}
+
+#[test]
+fn without_team_names_each_role_is_a_team() {
+    let env = mrs::dsl::DslEnv { teams: Vec::new(), ..env() };
+    let q = Mock::new();
+    let e = compile("count(teammates)", Ty::Number, Scope::Robot, &env).expect("compiles");
+    // Prey 4's teammates are now the other live prey (none) instead of the jammer.
+    assert_eq!(e.eval_number(&q, Some(4)), 0.0);
+    assert_eq!(e.eval_number(&q, Some(0)), 3.0);
+    let e = compile("count(opponents)", Ty::Number, Scope::Robot, &env).expect("compiles");
+    assert_eq!(e.eval_number(&q, Some(4)), 5.0);
+    let bad = mrs::dsl::DslEnv { teams: vec!["x".into()], ..dsl_mock::env() };
+    assert!(compile("1", Ty::Number, Scope::Robot, &bad).is_err());
+}

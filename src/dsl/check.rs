@@ -339,14 +339,6 @@ impl<'e> Checker<'e> {
         Err(err(span, msg).with_help(format!("areas: {}", quoted_list(&self.env.areas))))
     }
 
-    fn team_mask_known(&self, span: &Span, name: &str) -> Result<(), DslError> {
-        if self.env.teams.len() == self.env.roles.len() && !self.env.roles.is_empty() {
-            Ok(())
-        } else {
-            Err(err(span, format!("`{name}` needs each role's team, which this scenario does not give")))
-        }
-    }
-
     /// The robots of a named role, with an error naming the roles otherwise.
     fn role_named(&self, name: &str, span: &Span) -> Result<usize, DslError> {
         self.role(name).ok_or_else(|| {
@@ -574,13 +566,10 @@ impl<'e> Checker<'e> {
             "linked" => rel(Relation::Linked, false),
             "group" => rel(Relation::Group, group_nonempty),
             "jamming" => rel(Relation::Jamming, false),
-            "teammates" | "opponents" => {
-                self.team_mask_known(span, name)?;
-                Ok(Val::Robots {
-                    set: SetE::Team { of: r, same: name == "teammates", roles },
-                    nonempty: false,
-                })
-            }
+            "teammates" | "opponents" => Ok(Val::Robots {
+                set: SetE::Team { of: r, same: name == "teammates", roles },
+                nonempty: false,
+            }),
             "comm_dist" => Ok(Val::Numbers {
                 from: r,
                 set: SetE::Rel { rel: Relation::Linked, of: r, roles },
@@ -597,10 +586,7 @@ impl<'e> Checker<'e> {
                 })?;
                 Ok(num(nearest(r, SetE::Roles(1u64 << jammer.min(63))), METRE))
             }
-            "nearest_teammate_dist" => {
-                self.team_mask_known(span, name)?;
-                Ok(num(nearest(r, SetE::Team { of: r, same: true, roles }), METRE))
-            }
+            "nearest_teammate_dist" => Ok(num(nearest(r, SetE::Team { of: r, same: true, roles }), METRE)),
             "hit_obstacle" => Ok(Val::Bool(BoolE::Robot(RobotBool::HitObstacle, r))),
             "group_scope_hits_obstacle" => Ok(Val::Bool(BoolE::Robot(RobotBool::GroupScopeHitsObstacle, r))),
             "destroyed" => Ok(Val::Bool(BoolE::Robot(RobotBool::Destroyed, r))),

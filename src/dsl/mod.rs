@@ -52,7 +52,7 @@ pub struct DslEnv {
     /// Named constants with their values (folded at compile time).
     pub constants: Vec<(String, f64)>,
     /// The team of each role, in [`RoleId`] order (roles with the same team name are teammates).
-    /// Needed only by `teammates`, `opponents` and `nearest_teammate_dist`; may be left empty otherwise.
+    /// Read by `teammates`, `opponents` and `nearest_teammate_dist`; when empty, each role is its own team.
     pub teams: Vec<String>,
 }
 
@@ -166,7 +166,10 @@ pub fn compile(source: &str, expected: Ty, scope: Scope, env: &DslEnv) -> Result
         Ty::Robots => Root::Robots(checker.robots(&tree)?),
         Ty::Numbers => Root::Numbers(checker.numbers(&tree)?),
     };
-    let team_mask = if env.teams.len() == env.roles.len() {
+    // Without team names each role is a team of its own.
+    let team_mask = if env.teams.is_empty() {
+        (0..env.roles.len()).map(|r| 1u64 << r).collect()
+    } else if env.teams.len() == env.roles.len() {
         env.teams
             .iter()
             .map(|t| {
@@ -174,7 +177,10 @@ pub fn compile(source: &str, expected: Ty, scope: Scope, env: &DslEnv) -> Result
             })
             .collect()
     } else {
-        Vec::new()
+        return Err(DslError::new(
+            0..0,
+            format!("{} team names given for {} roles", env.teams.len(), env.roles.len()),
+        ));
     };
     let tables = eval::Tables { roles: env.roles.len(), team_mask };
     Ok(Expr {

@@ -48,6 +48,8 @@ pub fn env() -> DslEnv {
             ("k2".into(), -0.05),
             ("rho1".into(), 0.2),
             ("r_o".into(), 40.0),
+            ("g_slope".into(), 0.1),
+            ("horizon".into(), 100.0),
         ],
         teams: vec!["predators".into(), "intruders".into(), "intruders".into()],
     }
