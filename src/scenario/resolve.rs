@@ -60,6 +60,12 @@ fn unknown(kind: &str, name: &str, known: &[String]) -> (String, Option<String>)
     (msg, suggest(name, known))
 }
 
+/// Whether `name` can be written in an expression: ASCII letters, digits and `_`, not starting with a digit.
+fn is_identifier(name: &str) -> bool {
+    name.chars().next().is_some_and(|c| c.is_ascii_alphabetic() || c == '_')
+        && name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
+}
+
 /// Converts ron's 1-based line/column (in characters) to a byte offset.
 fn offset_of(text: &str, line: usize, col: usize) -> usize {
     let mut start = 0usize;
@@ -526,9 +532,7 @@ impl Lower<'_> {
                     "choose another name",
                 ));
             }
-            let ident = k.chars().next().is_some_and(|c| c.is_ascii_alphabetic() || c == '_')
-                && k.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
-            if !ident {
+            if !is_identifier(k) {
                 return Err(self.chain.at(
                     &p,
                     format!("constant name `{k}` is not an identifier"),
@@ -676,6 +680,13 @@ impl Lower<'_> {
         let base = vec![f("roles"), named(&name)];
         let p = |extra: &[Seg]| -> Vec<Seg> { base.iter().cloned().chain(extra.iter().cloned()).collect() };
         let what = format!("role `{name}`");
+        if !is_identifier(&name) {
+            return Err(self.chain.at(
+                &p(&[f("name")]),
+                format!("role name `{name}` is not an identifier (expressions refer to roles by name)"),
+                "expected letters, digits and `_`, starting with a letter",
+            ));
+        }
         let team = r.team.clone().ok_or_else(|| self.missing(&base, &what, "team", "\"predators\""))?;
         let count = r.count.ok_or_else(|| self.missing(&base, &what, "count", "4"))?;
         if count == 0 {
