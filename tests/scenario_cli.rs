@@ -116,7 +116,7 @@ fn check_reports_every_invalid_file_and_accepts_valid_ones() {
     let err = text(&out.stderr);
     assert!(err.contains("count_zero.ron:4:39"), "{err}");
     assert!(err.contains("extends_missing.ron:3:"), "{err}");
-    assert!(err.contains("2 of 3 scenario file(s) invalid"), "{err}");
+    assert!(err.contains("2 of 3 file(s) invalid"), "{err}");
     assert!(text(&out.stdout).contains("ok: scenarios/scenario1.ron"));
     let missing = mrs(&["check", "no/such/file.ron"]);
     assert_eq!(missing.status.code(), Some(2));

@@ -1,11 +1,11 @@
-//! `mrs check`: validates scenario files and reports every invalid one.
+//! `mrs check`: validates scenario and curriculum files and reports every invalid one.
 
 use std::path::PathBuf;
 
 /// Arguments of `mrs check`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Scenario files (RON) to validate.
+    /// Scenario or curriculum files (RON) to validate.
     #[arg(required = true)]
     pub files: Vec<PathBuf>,
 }
@@ -16,8 +16,13 @@ impl Args {
     pub fn run(self) -> anyhow::Result<()> {
         let mut invalid = 0usize;
         for file in &self.files {
-            match crate::scenario::load(file) {
-                Ok(s) => println!("ok: {} (scenario `{}`)", file.display(), s.name),
+            let result = if crate::curriculum::is_curriculum_file(file) {
+                crate::curriculum::check(file).map(|c| format!("curriculum, {} stages", c.scenarios.len()))
+            } else {
+                crate::scenario::load(file).map(|s| format!("scenario `{}`", s.name))
+            };
+            match result {
+                Ok(what) => println!("ok: {} ({what})", file.display()),
                 Err(e) => {
                     invalid += 1;
                     crate::diagnostic::report(&anyhow::Error::new(e));
@@ -25,7 +30,7 @@ impl Args {
             }
         }
         if invalid > 0 {
-            let msg = format!("{invalid} of {} scenario file(s) invalid", self.files.len());
+            let msg = format!("{invalid} of {} file(s) invalid", self.files.len());
             return Err(crate::diagnostic::UserError::plain(msg).into());
         }
         Ok(())
