@@ -49,3 +49,99 @@ fn smoke_train_writes_run_dir() {
     let policy = Policy::load(&dir, tch::Device::Cpu).unwrap();
     assert_eq!(policy.meta.agents, vec!["predator#0", "predator#1", "prey#0"]);
 }
+
+fn tensors(dir: &Path) -> Vec<(String, tch::Tensor)> {
+    let mut v: Vec<_> =
+        mrs::run::read_checkpoint(&dir.join("checkpoint.safetensors")).unwrap().into_iter().collect();
+    v.retain(|(k, _)| k != "meta");
+    v.sort_by(|a, b| a.0.cmp(&b.0));
+    v
+}
+
+fn same(a: &[(String, tch::Tensor)], b: &[(String, tch::Tensor)]) -> bool {
+    a.len() == b.len() && a.iter().zip(b).all(|((na, ta), (nb, tb))| na == nb && ta.equal(tb))
+}
+
+fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap() {
+        let e = e.unwrap();
+        std::fs::copy(e.path(), to.join(e.file_name())).unwrap();
+    }
+}
+
+/// Same seed → bit-identical networks; a kill after the last checkpoint loses nothing the checkpoint
+/// covers; resuming is deterministic given the checkpoint and continues the counters and metrics.
+#[test]
+fn determinism_kill_and_resume() {
+    let (a, b) = (tmp("det-a"), tmp("det-b"));
+    train_env(&job(&a, Algo::Maddpg, 2_400, 7), &mut env(8)).unwrap();
+    train_env(&job(&b, Algo::Maddpg, 2_400, 7), &mut env(8)).unwrap();
+    assert!(same(&tensors(&a), &tensors(&b)), "same seed must give the same weights");
+
+    // Kill at 3 000 steps: the checkpoint (every 2 000) is at 2 000; metrics after it exist on disk.
+    let killed = tmp("killed");
+    let mut j = job(&killed, Algo::Maddpg, 5_000, 7);
+    j.abort_after_steps = Some(3_000);
+    let s = train_env(&j, &mut env(8)).unwrap();
+    assert_eq!(s.env_steps, 3_000);
+    let at_kill = tensors(&killed);
+    let meta = mrs::rl::Policy::load(&killed, tch::Device::Cpu).unwrap().meta;
+    assert_eq!(meta.env_steps, 2_000);
+    // The checkpoint at 2 000 steps equals an unkilled run's state at 2 000 steps.
+    let straight = tmp("straight");
+    let mut j2k = job(&straight, Algo::Maddpg, 2_000, 7);
+    j2k.config.checkpoint_every = 1_000_000;
+    train_env(&j2k, &mut env(8)).unwrap();
+    assert!(same(&tensors(&straight), &at_kill), "checkpoint must hold the state at its step");
+
+    let copy = tmp("killed-copy");
+    copy_dir(&killed, &copy);
+    for dir in [&killed, &copy] {
+        let mut r = job(dir, Algo::Maddpg, 5_000, 7);
+        r.resume = true;
+        let s = train_env(&r, &mut env(8)).unwrap();
+        assert_eq!(s.env_steps, 5_000);
+        let records = mrs::run::read_metrics(dir).unwrap();
+        let episodes: Vec<u64> = records.iter().map(|r| r.episode).collect();
+        assert_eq!(
+            episodes,
+            (1..=s.episodes).collect::<Vec<_>>(),
+            "episodes continue without gaps or repeats"
+        );
+        assert!(records.windows(2).all(|w| w[0].env_steps <= w[1].env_steps));
+    }
+    assert!(same(&tensors(&killed), &tensors(&copy)), "resume is deterministic given the checkpoint");
+    assert!(!same(&tensors(&killed), &at_kill), "the resumed run trained further");
+}
+
+/// Predators trained with MADDPG (and DDPG) against the scripted prey capture it clearly more often than
+/// random predators do, for every seed tried.
+#[test]
+fn training_learns_against_scripted_prey() {
+    use mrs::rl::eval::{Source, evaluate_env};
+    let mut baseline_env = env(32);
+    let random =
+        evaluate_env(&mut baseline_env, &Source::Random, &Source::Scripted, 256, 99, tch::Device::Cpu)
+            .unwrap();
+    for (algo, seed) in [(Algo::Maddpg, 1), (Algo::Maddpg, 2), (Algo::Ddpg, 1)] {
+        let dir = tmp(&format!("learn-{}-{seed}", algo.name()));
+        train_env(&job(&dir, algo, 12_000, seed), &mut env(8)).unwrap();
+        let trained = evaluate_env(
+            &mut env(32),
+            &Source::Run(dir.clone()),
+            &Source::Scripted,
+            256,
+            99,
+            tch::Device::Cpu,
+        )
+        .unwrap();
+        eprintln!("{algo:?} seed {seed}: trained {:.2} vs random {:.2}", trained.wins.rate, random.wins.rate);
+        assert!(
+            trained.wins.lo > random.wins.hi,
+            "{algo:?} seed {seed}: trained win rate {:?} not clearly above random {:?}",
+            trained.wins,
+            random.wins
+        );
+    }
+}

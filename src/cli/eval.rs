@@ -1,11 +1,64 @@
-//! `mrs eval`.
+//! `mrs eval`: evaluation rounds without exploration; wins/draws/losses with 95% Wilson intervals.
+
+use crate::rl::eval::Source;
+use std::path::PathBuf;
 
 /// Arguments of `mrs eval`.
 #[derive(Debug, clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// Run directory or checkpoint; its scenario is played and it supplies any side not given below.
+    pub run: PathBuf,
+    /// Rounds to play.
+    #[arg(long, default_value_t = 1000)]
+    pub rounds: u64,
+    /// Predators' policy: RUN_DIR, random or scripted (default: the run's).
+    #[arg(long)]
+    pub predators: Option<String>,
+    /// Opponents' (every other team's) policy: RUN_DIR, random or scripted (default: the run's).
+    #[arg(long)]
+    pub opponents: Option<String>,
+    /// Scenario file to play instead of the run's own `scenario.json` source.
+    #[arg(long)]
+    pub scenario: Option<PathBuf>,
+    /// Environments played in parallel.
+    #[arg(long, default_value_t = 64)]
+    pub envs: usize,
+    /// Seed of the evaluation environments.
+    #[arg(long, default_value_t = 12_345)]
+    pub seed: u64,
+    /// cpu, cuda or cuda:N.
+    #[arg(long, default_value = "cpu")]
+    pub device: String,
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
 
 impl Args {
     pub fn run(self) -> anyhow::Result<()> {
-        anyhow::bail!("`mrs eval` is not implemented yet")
+        let device = crate::rl::parse_device(&self.device)?;
+        let run_dir = if self.run.is_dir() {
+            self.run.clone()
+        } else {
+            self.run.parent().map(PathBuf::from).unwrap_or_default()
+        };
+        let scenario_path = match &self.scenario {
+            Some(p) => p.clone(),
+            None => crate::rl::read_job_record(&run_dir)?.scenario_path,
+        };
+        let scenario = crate::scenario::load(&scenario_path)?;
+        let own = Source::Run(self.run.clone());
+        let parse = |s: &Option<String>| s.as_deref().map_or(Ok(own.clone()), str::parse::<Source>);
+        let predators = parse(&self.predators).map_err(crate::diagnostic::UserError::plain)?;
+        let opponents = parse(&self.opponents).map_err(crate::diagnostic::UserError::plain)?;
+        let mut env = crate::sim::SimEnv::new(&scenario, None, self.envs.max(1))?;
+        let report =
+            crate::rl::eval::evaluate_env(&mut env, &predators, &opponents, self.rounds, self.seed, device)?;
+        if self.json {
+            println!("{}", serde_json::to_string_pretty(&report)?);
+        } else {
+            println!("{report}");
+        }
+        Ok(())
     }
 }

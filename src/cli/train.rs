@@ -1,11 +1,116 @@
-//! `mrs train`.
+//! `mrs train`: MADDPG or DDPG on a scenario, into a run directory (see [`crate::rl`] and [`crate::run`]).
+
+use crate::diagnostic::UserError;
+use crate::rl::{Algo, Budget, Config, ConfigFlags, InitFrom, RolePolicy, TrainJob};
+use std::collections::BTreeMap;
+use std::path::PathBuf;
 
 /// Arguments of `mrs train`.
 #[derive(Debug, clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// Scenario file (RON). Optional with --resume (the run's own scenario is used).
+    pub scenario: Option<PathBuf>,
+    /// Algorithm: MADDPG (centralised critics) or DDPG (own observation and action only).
+    #[arg(long, value_enum, default_value_t = Algo::Maddpg)]
+    pub algo: Algo,
+    /// Budget in finished episodes (over all environments).
+    #[arg(long, conflicts_with = "steps")]
+    pub episodes: Option<u64>,
+    /// Budget in env steps (summed over all environments). Default: 100000 steps.
+    #[arg(long)]
+    pub steps: Option<u64>,
+    /// Seed of networks, exploration, sampling and environments.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// RON file of trainer hyperparameters (fields of `Config`; flags below override it).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Initialise from a previous run (run directory or checkpoint); agents matched by id.
+    #[arg(long)]
+    pub init: Option<PathBuf>,
+    /// Continue a (killed) run from its last checkpoint.
+    #[arg(long, conflicts_with_all = ["init", "config"])]
+    pub resume: Option<PathBuf>,
+    /// cpu, cuda or cuda:N.
+    #[arg(long, default_value = "cpu")]
+    pub device: String,
+    /// A role's policy: ROLE=trained|random|scripted|RUN_DIR (frozen). Repeatable.
+    #[arg(long = "policy", value_name = "ROLE=SRC")]
+    pub policies: Vec<String>,
+    /// Parent directory of new run directories.
+    #[arg(long, default_value = "runs")]
+    pub runs: PathBuf,
+    #[command(flatten)]
+    pub overrides: ConfigFlags,
+}
 
 impl Args {
     pub fn run(self) -> anyhow::Result<()> {
-        anyhow::bail!("`mrs train` is not implemented yet")
+        let device = crate::rl::parse_device(&self.device)?;
+        let mut policies = BTreeMap::new();
+        for p in &self.policies {
+            let (role, src) = p.split_once('=').ok_or_else(|| {
+                UserError::plain(format!("--policy `{p}`: expected ROLE=trained|random|scripted|RUN_DIR"))
+            })?;
+            policies.insert(role.to_string(), src.parse::<RolePolicy>().map_err(UserError::plain)?);
+        }
+        let budget_flag = match (self.episodes, self.steps) {
+            (Some(e), _) => Some(Budget::Episodes(e)),
+            (None, Some(s)) => Some(Budget::Steps(s)),
+            (None, None) => None,
+        };
+        let job = if let Some(dir) = &self.resume {
+            let record: crate::rl::JobRecordFile = crate::rl::read_job_record(dir)?;
+            let scenario_path = self.scenario.clone().unwrap_or(record.scenario_path.clone());
+            let scenario = crate::scenario::load(&scenario_path)?;
+            let mut config = Config::load(&dir.join(crate::run::CONFIG))?;
+            self.overrides.apply(&mut config);
+            let mut job = TrainJob::new(
+                Some(scenario),
+                record.algo,
+                budget_flag.unwrap_or(record.budget),
+                record.seed,
+                dir.clone(),
+            );
+            job.config = config;
+            job.policies = if policies.is_empty() { record.policies } else { policies };
+            job.resume = true;
+            job
+        } else {
+            let path = self.scenario.clone().ok_or_else(|| {
+                UserError::plain("mrs train: a SCENARIO file is required (or --resume RUN_DIR)")
+            })?;
+            let scenario = crate::scenario::load(&path)?;
+            let mut config = match &self.config {
+                Some(f) => Config::load(f)?,
+                None => Config::default(),
+            };
+            self.overrides.apply(&mut config);
+            config.validate().map_err(UserError::plain)?;
+            let dir = crate::run::run_dir_name(&self.runs, &scenario.name, self.algo.name(), self.seed);
+            let budget = budget_flag.unwrap_or(Budget::Steps(100_000));
+            let mut job = TrainJob::new(Some(scenario), self.algo, budget, self.seed, dir);
+            job.config = config;
+            job.policies = policies;
+            job.init = self.init.clone().map(|checkpoint| InitFrom { checkpoint, agent_map: None });
+            job
+        };
+        let mut job = job;
+        job.device = device;
+        job.progress = true;
+        let summary = crate::rl::train(&job)?;
+        println!(
+            "{}: {} episodes, {} env steps, {} update rounds, {:.1} s, {:.0} env steps/s; {} win rate {:.1}% (last {} episodes)",
+            summary.run_dir.display(),
+            summary.episodes,
+            summary.env_steps,
+            summary.update_rounds,
+            summary.wall_s,
+            summary.env_steps_per_s,
+            summary.team,
+            summary.win_rate * 100.0,
+            job.config.stats_window
+        );
+        Ok(())
     }
 }

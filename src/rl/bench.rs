@@ -1,7 +1,128 @@
-//! `mrs bench --train`: MADDPG update rounds per second at batch 1024.
+//! `mrs bench --train`: MADDPG update rounds per second at batch 1024, and env steps/s of a training run.
+//!
+//! One update round = every agent's critic and actor update plus soft target updates
+//! ([`crate::rl::learner::Learner::update`]). The scenario `toy` benches on the built-in
+//! [`crate::rl::toy::Pursuit`] (5 predators + 1 prey = 6 agents) instead of a scenario file.
 
-/// Runs the training benchmark and prints `update_rounds_per_s`.
+use super::learner::{AgentKind, Learner};
+use super::replay::{Replay, Transition};
+use super::toy::{Pursuit, PursuitConfig};
+use super::{Algo, Budget, Config, RolePolicy, TrainEnv, TrainJob};
+use crate::env::{EnvSpec, VecEnv};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::time::Instant;
+
+/// Update rounds per second of `algo` for `n` agents on random transitions, after a short warm-up.
+pub fn update_rounds_per_s(
+    algo: Algo,
+    cfg: &Config,
+    n: usize,
+    obs_dim: usize,
+    act_dim: usize,
+    seconds: f64,
+) -> f64 {
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    let kinds = vec![AgentKind::Trained; n];
+    let mut learner =
+        Learner::new(algo, cfg, obs_dim, act_dim, (0..n).collect(), &kinds, &mut rng, tch::Device::Cpu);
+    let mut replay = Replay::new(cfg.batch_size * 4, n, obs_dim, act_dim);
+    let v = |len: usize, rng: &mut ChaCha8Rng| {
+        (0..len).map(|_| rng.random_range(-1.0f32..1.0)).collect::<Vec<_>>()
+    };
+    for _ in 0..cfg.batch_size * 4 {
+        let (obs, act, rew, next_obs, next_act) = (
+            v(n * obs_dim, &mut rng),
+            v(n * act_dim, &mut rng),
+            v(n, &mut rng),
+            v(n * obs_dim, &mut rng),
+            v(n * act_dim, &mut rng),
+        );
+        let ones = vec![1.0; n];
+        replay.push(&Transition {
+            obs: &obs,
+            act: &act,
+            rew: &rew,
+            next_obs: &next_obs,
+            next_act: &next_act,
+            mask: &ones,
+            next_mask: &ones,
+            terminated: rng.random_bool(0.05),
+        });
+    }
+    let device = tch::Device::Cpu;
+    for _ in 0..5 {
+        let b = replay.sample(cfg.batch_size, &mut rng, device);
+        let _ = learner.update(&b);
+    }
+    let start = Instant::now();
+    let mut rounds = 0u64;
+    while start.elapsed().as_secs_f64() < seconds {
+        let b = replay.sample(cfg.batch_size, &mut rng, device);
+        let _ = learner.update(&b);
+        rounds += 1;
+    }
+    rounds as f64 / start.elapsed().as_secs_f64()
+}
+
+/// Runs the training benchmark and prints `update_rounds_per_s` (and `env_steps_per_s` of a short run).
 pub fn run(args: &crate::cli::bench::Args) -> anyhow::Result<()> {
-    let _ = args;
-    anyhow::bail!("training bench not implemented yet")
+    let cfg = Config::default();
+    let toy = args.scenario.as_os_str() == "toy";
+    let (spec, scenario): (EnvSpec, Option<crate::scenario::ir::Scenario>) = if toy {
+        (
+            Pursuit::new(PursuitConfig { num_envs: cfg.num_envs, predators: 5, ..Default::default() })
+                .spec()
+                .clone(),
+            None,
+        )
+    } else {
+        let scenario = crate::scenario::load(&args.scenario)?;
+        let env = crate::sim::SimEnv::new(&scenario, None, cfg.num_envs)?;
+        (env.spec().clone(), Some(scenario))
+    };
+    let (n, o, a) = (spec.agents.len(), spec.obs_dim, spec.act_dim);
+    let rounds = update_rounds_per_s(Algo::Maddpg, &cfg, n, o, a, 5.0);
+
+    // A whole training run (collection + updates) with the default config, scripted opponents if present.
+    let steps = 20_000u64;
+    let dir = std::env::temp_dir().join(format!("mrs-bench-train-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let mut job = TrainJob::new(scenario.clone(), Algo::Maddpg, Budget::Steps(steps), args.seed, dir.clone());
+    job.config.learning_starts = 4_096;
+    job.config.checkpoint_every = u64::MAX;
+    let summary = if toy {
+        job.policies.insert("prey".into(), RolePolicy::Scripted);
+        let mut env =
+            Pursuit::new(PursuitConfig { num_envs: cfg.num_envs, predators: 5, ..Default::default() });
+        super::train_env(&job, &mut env as &mut dyn TrainEnv)?
+    } else {
+        super::train(&job)?
+    };
+    let _ = std::fs::remove_dir_all(&dir);
+    let threads = tch::get_num_threads();
+    if args.json {
+        println!(
+            "{}",
+            serde_json::json!({
+                "scenario": args.scenario.display().to_string(),
+                "agents": n, "obs_dim": o, "act_dim": a, "batch_size": cfg.batch_size, "hidden": cfg.hidden,
+                "torch_threads": threads,
+                "update_rounds_per_s": rounds,
+                "train_env_steps": summary.env_steps,
+                "train_update_rounds": summary.update_rounds,
+                "env_steps_per_s": summary.env_steps_per_s,
+            })
+        );
+    } else {
+        println!(
+            "MADDPG update rounds/s: {rounds:.1} ({n} agents, obs {o}, batch {}, hidden {:?}, {threads} torch threads)",
+            cfg.batch_size, cfg.hidden
+        );
+        println!(
+            "training run: {} env steps, {} update rounds, {:.0} env steps/s ({} envs)",
+            summary.env_steps, summary.update_rounds, summary.env_steps_per_s, cfg.num_envs
+        );
+    }
+    Ok(())
 }

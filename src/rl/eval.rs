@@ -15,3 +15,215 @@ pub fn wilson(k: u64, n: u64, z: f64) -> (f64, f64) {
     let half = z / (1.0 + z2 / n) * (p * (1.0 - p) / n + z2 / (4.0 * n * n)).sqrt();
     ((centre - half).max(0.0), (centre + half).min(1.0))
 }
+
+use super::{Policy, TrainEnv};
+use crate::diagnostic::UserError;
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+/// Where one side's actions come from in evaluation.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Source {
+    /// The actors of a run directory or checkpoint.
+    Run(PathBuf),
+    /// Uniform random actions.
+    Random,
+    /// The simulator's scripted policies.
+    Scripted,
+}
+
+impl std::str::FromStr for Source {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        Ok(match s {
+            "random" => Source::Random,
+            "scripted" => Source::Scripted,
+            path => Source::Run(PathBuf::from(path)),
+        })
+    }
+}
+
+/// A proportion with its 95% Wilson interval.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Rate {
+    pub count: u64,
+    pub rate: f64,
+    pub lo: f64,
+    pub hi: f64,
+}
+
+impl Rate {
+    fn of(count: u64, n: u64) -> Rate {
+        let (lo, hi) = wilson(count, n, Z95);
+        Rate { count, rate: if n == 0 { 0.0 } else { count as f64 / n as f64 }, lo, hi }
+    }
+}
+
+/// Result of `rounds` evaluation rounds, from the point of view of `team`.
+#[derive(Debug, Clone, Serialize)]
+pub struct EvalReport {
+    pub team: String,
+    pub rounds: u64,
+    pub wins: Rate,
+    pub draws: Rate,
+    pub losses: Rate,
+    /// Rounds per outcome name.
+    pub outcomes: BTreeMap<String, u64>,
+}
+
+impl std::fmt::Display for EvalReport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(f, "{} rounds, {} perspective (95% Wilson intervals):", self.rounds, self.team)?;
+        for (name, r) in [("wins", &self.wins), ("draws", &self.draws), ("losses", &self.losses)] {
+            writeln!(
+                f,
+                "  {name:<7} {:>6}  {:>5.1}%  [{:.1}%, {:.1}%]",
+                r.count,
+                r.rate * 100.0,
+                r.lo * 100.0,
+                r.hi * 100.0
+            )?;
+        }
+        let outcomes: Vec<String> = self.outcomes.iter().map(|(k, v)| format!("{k} {v}")).collect();
+        write!(f, "  outcomes: {}", outcomes.join(", "))
+    }
+}
+
+/// The team whose wins are counted: `predators` when present, else the first agent's team.
+pub fn primary_team(spec: &crate::env::EnvSpec) -> String {
+    if spec.agents.iter().any(|a| a.team == "predators") {
+        "predators".into()
+    } else {
+        spec.agents.first().map_or_else(String::new, |a| a.team.clone())
+    }
+}
+
+#[derive(Debug, Clone, Copy)]
+enum AgentAct {
+    Net(usize),
+    Random,
+    Scripted,
+}
+
+/// Plays `rounds` rounds without exploration: the primary team's agents act from `predators`, every other
+/// agent from `opponents`. Environment `b` plays its own fixed share of the rounds, so short outcomes are
+/// not over-counted.
+pub fn evaluate_env(
+    env: &mut dyn TrainEnv,
+    predators: &Source,
+    opponents: &Source,
+    rounds: u64,
+    seed: u64,
+    device: tch::Device,
+) -> anyhow::Result<EvalReport> {
+    let spec = env.spec().clone();
+    let (nb, n, a) = (spec.num_envs, spec.agents.len(), spec.act_dim);
+    let team = primary_team(&spec);
+    let mut policies: Vec<Policy> = Vec::new();
+    let mut load = |src: &Source| -> anyhow::Result<AgentAct> {
+        Ok(match src {
+            Source::Random => AgentAct::Random,
+            Source::Scripted => AgentAct::Scripted,
+            Source::Run(path) => {
+                let p = Policy::load(path, device)?;
+                let ids: Vec<&String> = spec.agents.iter().map(|s| &s.id).collect();
+                if p.meta.agents.iter().collect::<Vec<_>>() != ids || p.meta.obs_dim != spec.obs_dim {
+                    return Err(UserError::plain(format!(
+                        "{}: its agents {:?} (obs {}) do not match this scenario's {:?} (obs {})",
+                        path.display(),
+                        p.meta.agents,
+                        p.meta.obs_dim,
+                        ids,
+                        spec.obs_dim
+                    ))
+                    .into());
+                }
+                policies.push(p);
+                AgentAct::Net(policies.len() - 1)
+            }
+        })
+    };
+    let (pred, opp) = (load(predators)?, load(opponents)?);
+    let per_agent: Vec<AgentAct> =
+        spec.agents.iter().map(|s| if s.team == team { pred } else { opp }).collect();
+
+    let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(seed);
+    let quota: Vec<u64> =
+        (0..nb as u64).map(|b| rounds / nb as u64 + u64::from(b < rounds % nb as u64)).collect();
+    let mut played = vec![0u64; nb];
+    let (mut wins, mut draws, mut losses) = (0u64, 0u64, 0u64);
+    let mut outcomes: BTreeMap<String, u64> = BTreeMap::new();
+    let mut obs = env.reset(seed).to_vec();
+    let mut mask = env.mask().to_vec();
+    let mut actions = vec![0f32; nb * n * a];
+    let mut scripted = vec![0f32; nb * n * a];
+    let needs_script = per_agent.iter().any(|k| matches!(k, AgentAct::Scripted));
+    let mut guard = 0u64;
+    while played.iter().zip(&quota).any(|(p, q)| p < q) {
+        let net_actions: Vec<Vec<f32>> =
+            policies.iter().map(|p| p.act(&obs)).collect::<anyhow::Result<_>>()?;
+        if needs_script {
+            env.scripted_actions(&mut scripted)?;
+        }
+        for b in 0..nb {
+            for (i, kind) in per_agent.iter().enumerate() {
+                for k in 0..a {
+                    let j = (b * n + i) * a + k;
+                    let v = match kind {
+                        AgentAct::Net(p) => net_actions[*p][j],
+                        AgentAct::Random => rand::Rng::random_range(&mut rng, -1.0f32..=1.0),
+                        AgentAct::Scripted => scripted[j].clamp(-1.0, 1.0),
+                    };
+                    actions[j] = v * mask[b * n + i];
+                }
+            }
+        }
+        let step = env.step(&actions);
+        for b in 0..nb {
+            if (step.terminated[b] || step.truncated[b]) && played[b] < quota[b] {
+                played[b] += 1;
+                let o = usize::try_from(step.outcome[b]).ok();
+                let name = o.and_then(|o| spec.outcomes.get(o).cloned()).unwrap_or_else(|| "timeout".into());
+                *outcomes.entry(name).or_default() += 1;
+                match o.and_then(|o| spec.outcome_winners.get(o).cloned().flatten()) {
+                    None => draws += 1,
+                    Some(w) if w == team => wins += 1,
+                    Some(_) => losses += 1,
+                }
+            }
+        }
+        obs = step.obs.to_vec();
+        mask = env.mask().to_vec();
+        guard += 1;
+        anyhow::ensure!(
+            guard <= (rounds + 1) * (u64::from(spec.horizon) + 1) + 10,
+            "evaluation did not finish: episodes never end"
+        );
+    }
+    Ok(EvalReport {
+        team,
+        rounds,
+        wins: Rate::of(wins, rounds),
+        draws: Rate::of(draws, rounds),
+        losses: Rate::of(losses, rounds),
+        outcomes,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Reference values computed independently (Python, double precision) from the Wilson score formula;
+    /// 0/10 → upper 0.2775 is the textbook "rule of three"-style example.
+    #[test]
+    fn wilson_known_values() {
+        let close = |x: (f64, f64), y: (f64, f64)| (x.0 - y.0).abs() < 1e-4 && (x.1 - y.1).abs() < 1e-4;
+        assert!(close(wilson(5, 10, Z95), (0.236_593, 0.763_407)), "{:?}", wilson(5, 10, Z95));
+        assert!(close(wilson(0, 10, Z95), (0.0, 0.277_533)), "{:?}", wilson(0, 10, Z95));
+        assert!(close(wilson(10, 10, Z95), (0.722_467, 1.0)), "{:?}", wilson(10, 10, Z95));
+        assert!(close(wilson(81, 263, Z95), (0.255_289, 0.366_210)), "{:?}", wilson(81, 263, Z95));
+        assert_eq!(wilson(0, 0, Z95), (0.0, 1.0));
+    }
+}

@@ -68,6 +68,7 @@ pub enum AgentKind {
 
 impl Learner {
     /// Fresh networks. `group_of[i]` is agent `i`'s network (identity without parameter sharing).
+    #[allow(clippy::too_many_arguments)]
     pub fn new(
         algo: Algo,
         cfg: &Config,
@@ -354,5 +355,121 @@ fn check_finite(loss: &Tensor, network: &'static str) -> Result<Vec<f32>, NonFin
     match values.iter().position(|v| !v.is_finite()) {
         Some(agent) => Err(NonFinite { agent, network, value: values[agent] }),
         None => Ok(values),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rl::replay::{Replay, Transition};
+    use rand::SeedableRng;
+
+    fn t(v: &[f32], shape: &[i64]) -> Tensor {
+        Tensor::from_slice(v).reshape(shape)
+    }
+
+    /// Hand-computed: γ = 0.5; env 1 terminated (no bootstrap for anyone); agent 1 dead in env 2's `S'`.
+    #[test]
+    fn td_target_masks_terminals_and_dead_agents_but_not_truncations() {
+        let rew = t(&[1., 2., 3., 0., 0., 0.], &[2, 3]);
+        let q_next = t(&[10., 10., 10., 5., 5., 5.], &[2, 3]);
+        let terminated = t(&[0., 1., 0.], &[3]);
+        let next_mask = t(&[1., 1., 1., 1., 1., 0.], &[2, 3]);
+        let y = td_target(&rew, &q_next, &terminated, &next_mask, 0.5);
+        let y: Vec<f32> = Vec::try_from(&y.view(-1)).unwrap();
+        assert_eq!(y, vec![6., 2., 8., 2.5, 0., 0.]);
+    }
+
+    fn replay_with(n: usize, mask: &[f32], seed: u64) -> Replay {
+        let (o, a) = (3, 2);
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut r = Replay::new(64, n, o, a);
+        let mut v = |len: usize| {
+            (0..len).map(|_| rand::Rng::random_range(&mut rng, -1.0f32..1.0)).collect::<Vec<_>>()
+        };
+        for _ in 0..64 {
+            let (obs, act, rew, nobs, nact) = (v(n * o), v(n * a), v(n), v(n * o), v(n * a));
+            r.push(&Transition {
+                obs: &obs,
+                act: &act,
+                rew: &rew,
+                next_obs: &nobs,
+                next_act: &nact,
+                mask,
+                next_mask: mask,
+                terminated: false,
+            });
+        }
+        r
+    }
+
+    fn snapshot(net: &BatchedMlp, g: i64) -> Vec<Vec<f32>> {
+        net.params().iter().map(|p| Vec::<f32>::try_from(&p.get(g).detach().reshape([-1])).unwrap()).collect()
+    }
+
+    /// Only trained, live agents move: an external agent and an always-masked trained agent keep their
+    /// networks exactly.
+    #[test]
+    fn update_touches_only_trained_live_agents() {
+        for algo in [Algo::Maddpg, Algo::Ddpg] {
+            let cfg = Config { hidden: vec![8], ..Config::default() };
+            let mut rng = ChaCha8Rng::seed_from_u64(3);
+            let kinds = [AgentKind::Trained, AgentKind::External, AgentKind::Trained];
+            let mut l = Learner::new(algo, &cfg, 3, 2, vec![0, 1, 2], &kinds, &mut rng, Device::Cpu);
+            let replay = replay_with(3, &[1.0, 1.0, 0.0], 4);
+            let before: Vec<_> = (0..3).map(|g| (snapshot(&l.actor, g), snapshot(&l.critic, g))).collect();
+            let mut srng = ChaCha8Rng::seed_from_u64(5);
+            for _ in 0..3 {
+                l.update(&replay.sample(32, &mut srng, Device::Cpu)).unwrap();
+            }
+            let after: Vec<_> = (0..3).map(|g| (snapshot(&l.actor, g), snapshot(&l.critic, g))).collect();
+            assert_ne!(before[0], after[0], "{algo:?}: trained agent 0 must change");
+            assert_eq!(before[1], after[1], "{algo:?}: external agent 1 must not change");
+            assert_eq!(before[2], after[2], "{algo:?}: masked agent 2 must not change");
+        }
+    }
+
+    #[test]
+    fn critic_widths_differ_only_by_joint_part() {
+        assert_eq!(critic_width(Algo::Ddpg, 6, 10, 2), 12);
+        assert_eq!(critic_width(Algo::Maddpg, 6, 10, 2), 12 + 6 * 12);
+    }
+
+    /// Saving the state and loading it into a fresh learner gives bit-identical next updates.
+    #[test]
+    fn state_round_trip_is_exact() {
+        let cfg = Config { hidden: vec![8, 8], ..Config::default() };
+        let kinds = [AgentKind::Trained; 2];
+        let mut a = Learner::new(
+            Algo::Maddpg,
+            &cfg,
+            3,
+            2,
+            vec![0, 1],
+            &kinds,
+            &mut ChaCha8Rng::seed_from_u64(1),
+            Device::Cpu,
+        );
+        let replay = replay_with(2, &[1.0, 1.0], 2);
+        let mut srng = ChaCha8Rng::seed_from_u64(9);
+        a.update(&replay.sample(16, &mut srng, Device::Cpu)).unwrap();
+        let state: HashMap<String, Tensor> = a.state().into_iter().map(|(k, v)| (k, v.copy())).collect();
+        let mut b = Learner::new(
+            Algo::Maddpg,
+            &cfg,
+            3,
+            2,
+            vec![0, 1],
+            &kinds,
+            &mut ChaCha8Rng::seed_from_u64(77),
+            Device::Cpu,
+        );
+        b.load_state(&state).unwrap();
+        let batch = replay.sample(16, &mut srng, Device::Cpu);
+        a.update(&batch).unwrap();
+        b.update(&batch).unwrap();
+        for ((na, ta), (_, tb)) in a.state().iter().zip(b.state().iter()) {
+            assert!(ta.equal(tb), "{na} differs after the same update");
+        }
     }
 }

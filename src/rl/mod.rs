@@ -43,7 +43,7 @@ pub mod toy;
 mod trainer;
 
 pub use config::{Config, ConfigFlags};
-pub use trainer::{CheckpointMeta, Policy, train_env};
+pub use trainer::{CheckpointMeta, JobRecord as JobRecordFile, Policy, train_env};
 
 use crate::compile::SlotLayout;
 use crate::diagnostic::UserError;
@@ -232,4 +232,12 @@ pub fn parse_device(s: &str) -> Result<tch::Device, UserError> {
         return Err(UserError::plain(format!("device `{s}` requested but CUDA is not available")));
     }
     Ok(device)
+}
+
+/// Reads `job.json` of a run directory (algorithm, seed, budget, policies, scenario file).
+pub fn read_job_record(dir: &std::path::Path) -> anyhow::Result<JobRecordFile> {
+    let path = dir.join(crate::run::JOB);
+    let text = std::fs::read_to_string(&path)
+        .map_err(|e| UserError::plain(format!("{}: not a run directory ({e})", dir.display())))?;
+    Ok(serde_json::from_str(&text).with_context(|| format!("reading {}", path.display()))?)
 }

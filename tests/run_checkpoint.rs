@@ -1,0 +1,62 @@
+//! Checkpoints are written atomically: a failed or interrupted write leaves the previous one readable.
+
+use mrs::run::{read_checkpoint, temp_path, write_checkpoint};
+use tch::Tensor;
+
+fn dir(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("mrs-run-test-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+#[test]
+fn interrupted_or_failed_write_keeps_previous_checkpoint() {
+    let d = dir("atomic");
+    let path = d.join("checkpoint.safetensors");
+    write_checkpoint(&path, &[("x".to_string(), Tensor::from_slice(&[1.0f32, 2.0]))]).unwrap();
+    assert!(!temp_path(&path).exists(), "no temporary file left after a successful write");
+
+    // A kill mid-write leaves a torn temporary file; the checkpoint itself is untouched.
+    std::fs::write(temp_path(&path), b"torn").unwrap();
+    let old = read_checkpoint(&path).unwrap();
+    assert!(old["x"].equal(&Tensor::from_slice(&[1.0f32, 2.0])));
+
+    // A write that fails (its temporary path cannot be a file) reports an error and keeps the old one.
+    std::fs::remove_file(temp_path(&path)).unwrap();
+    std::fs::create_dir(temp_path(&path)).unwrap();
+    let err = write_checkpoint(&path, &[("x".to_string(), Tensor::from_slice(&[9.0f32]))]);
+    assert!(err.is_err());
+    assert!(read_checkpoint(&path).unwrap()["x"].equal(&Tensor::from_slice(&[1.0f32, 2.0])));
+
+    // Once the obstacle is gone the new checkpoint replaces the old one.
+    std::fs::remove_dir(temp_path(&path)).unwrap();
+    write_checkpoint(&path, &[("x".to_string(), Tensor::from_slice(&[9.0f32]))]).unwrap();
+    assert!(read_checkpoint(&path).unwrap()["x"].equal(&Tensor::from_slice(&[9.0f32])));
+}
+
+#[test]
+fn metrics_truncate_to_checkpoint() {
+    let d = dir("metrics");
+    let rec = |episode| mrs::run::EpisodeRecord {
+        episode,
+        env_steps: episode * 10,
+        wall_s: 0.0,
+        returns: Default::default(),
+        term_returns: Default::default(),
+        outcome: "timeout".into(),
+        winner: None,
+    };
+    mrs::run::append_metrics(&d, &[rec(1), rec(2), rec(3)]).unwrap();
+    // A torn last line from a kill is ignored.
+    use std::io::Write;
+    std::fs::OpenOptions::new()
+        .append(true)
+        .open(d.join("metrics.jsonl"))
+        .unwrap()
+        .write_all(b"{\"episode\":4,")
+        .unwrap();
+    assert_eq!(mrs::run::read_metrics(&d).unwrap().len(), 3);
+    mrs::run::truncate_metrics(&d, 2).unwrap();
+    assert_eq!(mrs::run::read_metrics(&d).unwrap(), vec![rec(1), rec(2)]);
+}
