@@ -41,7 +41,7 @@ pub struct Args {
     #[arg(long, default_value = "runs")]
     pub runs: PathBuf,
     #[command(flatten)]
-    pub overrides: ConfigFlags,
+    pub overrides: Box<ConfigFlags>,
 }
 
 impl Args {

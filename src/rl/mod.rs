@@ -239,5 +239,5 @@ pub fn read_job_record(dir: &std::path::Path) -> anyhow::Result<JobRecordFile> {
     let path = dir.join(crate::run::JOB);
     let text = std::fs::read_to_string(&path)
         .map_err(|e| UserError::plain(format!("{}: not a run directory ({e})", dir.display())))?;
-    Ok(serde_json::from_str(&text).with_context(|| format!("reading {}", path.display()))?)
+    serde_json::from_str(&text).with_context(|| format!("reading {}", path.display()))
 }
