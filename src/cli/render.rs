@@ -58,12 +58,15 @@ impl Args {
         let opts = Options { plot_px: self.size, fps: self.fps };
         let format = Format::from_path(&self.output)?;
         if self.input.is_dir() || is_checkpoint(&self.input) {
-            return Err(UserError::plain(format!(
-                "{}: rendering a trained policy's episode from a run directory or checkpoint is not wired yet; \
-                 render the scenario with `--episode --policy scripted|random` instead",
-                self.input.display()
-            ))
-            .into());
+            if self.state.is_some() {
+                return Err(UserError::plain("--state draws a state of a scenario file, not of a run").into());
+            }
+            let mut run = episode::open_run(&self.input, self.seed)?;
+            let title = format!("trained policy of {}, seed {}", run.name, self.seed);
+            let ep = episode::record(&run.scenario, Some(&run.slots), &mut run.policy, self.seed, title)?;
+            episode::write(&run.scenario, &ep, &self.output, &opts)?;
+            eprintln!("wrote {}", self.output.display());
+            return Ok(());
         }
         let scenario = crate::scenario::load(&self.input)?;
         let wants_episode = self.episode || matches!(format, Format::Gif | Format::Html);
@@ -74,9 +77,11 @@ impl Args {
         } else if wants_episode {
             let title = format!("{} policy, seed {}", policy_name(self.policy), self.seed);
             let ep = match self.policy {
-                PolicyKind::Scripted => episode::record(&scenario, &mut episode::Scripted, self.seed, title)?,
+                PolicyKind::Scripted => {
+                    episode::record(&scenario, None, &mut episode::Scripted, self.seed, title)?
+                }
                 PolicyKind::Random => {
-                    episode::record(&scenario, &mut episode::Random::new(self.seed), self.seed, title)?
+                    episode::record(&scenario, None, &mut episode::Random::new(self.seed), self.seed, title)?
                 }
             };
             episode::write(&scenario, &ep, &self.output, &opts)?;
@@ -101,22 +106,16 @@ fn is_checkpoint(path: &Path) -> bool {
 
 /// Reads a state to draw: the JSON of `mrs audit --format json`, or a STATE.ron evaluated by the simulator.
 fn read_state(scenario: &crate::scenario::ir::Scenario, path: &Path) -> anyhow::Result<AuditReport> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| UserError::plain(format!("{}: cannot read state: {e}", path.display())))?;
     match path.extension().and_then(|e| e.to_str()) {
-        Some("json") => serde_json::from_str(&text).map_err(|e| {
-            let offset = byte_offset(&text, e.line(), e.column());
-            UserError::at(path, &text, offset..offset, format!("invalid audit JSON: {e}"), "here").into()
-        }),
-        _ => {
-            let _ = scenario;
-            Err(UserError::plain(format!(
-                "{}: reading STATE.ron needs the simulator's state builder, not wired yet; \
-                 pass the JSON printed by `mrs audit --format json` instead",
-                path.display()
-            ))
-            .into())
+        Some("json") => {
+            let text = std::fs::read_to_string(path)
+                .map_err(|e| UserError::plain(format!("{}: cannot read state: {e}", path.display())))?;
+            serde_json::from_str(&text).map_err(|e| {
+                let offset = byte_offset(&text, e.line(), e.column());
+                UserError::at(path, &text, offset..offset, format!("invalid audit JSON: {e}"), "here").into()
+            })
         }
+        _ => Ok(crate::sim::state::load_env(scenario, path)?.audit(0)),
     }
 }
 

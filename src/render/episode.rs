@@ -5,13 +5,17 @@
 use super::draw::{self, Drawn, Geometry, Trail, View};
 use super::{Format, Options, check_output_dir, font, write_text};
 use crate::audit::AuditReport;
+use crate::compile::{RoleSlots, SlotLayout};
 use crate::diagnostic::UserError;
 use crate::env::VecEnv;
+use crate::rl::RolePolicy;
+use crate::run;
 use crate::scenario::ir::Scenario;
 use crate::sim::SimEnv;
 use plotters::prelude::*;
 use rand::{Rng, SeedableRng};
-use std::path::Path;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
 
 /// One recorded step.
 #[derive(Debug, Clone, PartialEq)]
@@ -70,21 +74,147 @@ impl ActionSource for Random {
     }
 }
 
-/// Plays one episode of `scenario` in a single environment seeded with `seed`, auditing every state.
-/// Stops when the episode terminates or is truncated (at the latest after the horizon).
+/// A trained policy from a run directory or checkpoint: its actors act for the agents they were trained
+/// (or frozen) for; roles the run gave random or scripted opponents keep them, as in training.
+pub struct Trained {
+    policy: crate::rl::Policy,
+    /// Per agent slot: `None` = the checkpoint's actor, else the run's random/scripted policy.
+    external: Vec<Option<RolePolicy>>,
+    rng: rand_chacha::ChaCha8Rng,
+}
+
+/// A training run, ready to replay: the scenario it trained on, its agent slots and its policy.
+pub struct Run {
+    /// The run directory's name.
+    pub name: String,
+    pub scenario: Scenario,
+    pub slots: SlotLayout,
+    pub policy: Trained,
+}
+
+/// The part of a run directory's `job.json` render needs.
+#[derive(Debug, serde::Deserialize)]
+struct JobFile {
+    scenario_path: PathBuf,
+    #[serde(default)]
+    policies: BTreeMap<String, RolePolicy>,
+}
+
+/// Opens a run directory (or a checkpoint inside one): its `job.json` names the scenario file, the
+/// checkpoint holds the actors and the agent slots they were trained with.
+pub fn open_run(path: &Path, seed: u64) -> anyhow::Result<Run> {
+    let dir = if path.is_dir() {
+        path.to_path_buf()
+    } else {
+        path.parent().unwrap_or(Path::new(".")).to_path_buf()
+    };
+    let job_path = dir.join(run::JOB);
+    let text = std::fs::read_to_string(&job_path).map_err(|e| {
+        UserError::plain(format!(
+            "{}: cannot read the run's job record ({e}); expected a run directory written by `mrs train`",
+            job_path.display()
+        ))
+    })?;
+    let job: JobFile = serde_json::from_str(&text)
+        .map_err(|e| UserError::plain(format!("{}: unreadable job record: {e}", job_path.display())))?;
+    let scenario = crate::scenario::load(&job.scenario_path)?;
+    let policy = crate::rl::Policy::load(path, tch::Device::Cpu)?;
+    let meta = &policy.meta;
+    // The checkpoint's agent slots, role by role (curriculum runs may have more slots than robots).
+    let mut roles: Vec<RoleSlots> = Vec::new();
+    for role in &meta.roles {
+        match roles.iter_mut().find(|r| &r.role == role) {
+            Some(r) => r.slots += 1,
+            None => {
+                let team =
+                    scenario.role_id(role).map_or_else(|| role.clone(), |i| scenario.roles[i].team.clone());
+                roles.push(RoleSlots { role: role.clone(), team, slots: 1 });
+            }
+        }
+    }
+    let slots = SlotLayout { roles };
+    if slots.agent_ids() != meta.agents {
+        anyhow::bail!(UserError::plain(format!(
+            "{}: checkpoint agents [{}] are not numbered role by role",
+            path.display(),
+            meta.agents.join(", ")
+        )));
+    }
+    let external = meta
+        .roles
+        .iter()
+        .map(|r| match job.policies.get(r) {
+            Some(p @ (RolePolicy::Random | RolePolicy::Scripted)) => Some(p.clone()),
+            _ => None,
+        })
+        .collect();
+    let rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let name = dir.file_name().map_or_else(|| dir.display().to_string(), |n| n.to_string_lossy().to_string());
+    Ok(Run { name, scenario, slots, policy: Trained { policy, external, rng } })
+}
+
+impl Trained {
+    /// Agent ids of the checkpoint, in slot order.
+    pub fn agents(&self) -> &[String] {
+        &self.policy.meta.agents
+    }
+}
+
+impl ActionSource for Trained {
+    fn act(&mut self, env: &SimEnv, obs: &[f32], mask: &[f32], actions: &mut [f32]) -> anyhow::Result<()> {
+        let spec = env.spec();
+        let ids: Vec<&str> = spec.agents.iter().map(|a| a.id.as_str()).collect();
+        anyhow::ensure!(
+            ids == self.agents().iter().map(String::as_str).collect::<Vec<_>>()
+                && spec.obs_dim == self.policy.meta.obs_dim,
+            "the environment's agents or observation width do not match the checkpoint"
+        );
+        let net = self.policy.act(obs)?;
+        let scripted = if self.external.iter().any(|e| e == &Some(RolePolicy::Scripted)) {
+            let mut v = vec![0.0f32; actions.len()];
+            env.scripted_actions(&mut v);
+            v
+        } else {
+            Vec::new()
+        };
+        let d = spec.act_dim;
+        for (i, ext) in self.external.iter().enumerate() {
+            let out = &mut actions[i * d..(i + 1) * d];
+            match ext {
+                _ if mask[i] == 0.0 => out.fill(0.0),
+                None => out.copy_from_slice(&net[i * d..(i + 1) * d]),
+                Some(RolePolicy::Scripted) => {
+                    for (o, s) in out.iter_mut().zip(&scripted[i * d..(i + 1) * d]) {
+                        *o = s.clamp(-1.0, 1.0);
+                    }
+                }
+                Some(_) => out.iter_mut().for_each(|a| *a = self.rng.random_range(-1.0..=1.0)),
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Plays one episode of `scenario` (agent slots `slots`, default the scenario's own) in a single
+/// environment seeded with `seed`, auditing every state. Stops when the episode terminates or is
+/// truncated (at the latest after the horizon).
 pub fn record(
     scenario: &Scenario,
+    slots: Option<&SlotLayout>,
     source: &mut dyn ActionSource,
     seed: u64,
     title: String,
 ) -> anyhow::Result<Episode> {
-    let mut env = SimEnv::new(scenario, None, 1)?;
+    let mut env = SimEnv::new(scenario, slots, 1)?;
     let spec = env.spec().clone();
     let n = spec.agents.len();
     let mut obs = env.reset(seed).to_vec();
     let mut mask = env.mask().to_vec();
     let mut actions = vec![0.0f32; n * spec.act_dim];
     let mut totals = vec![0.0f64; n];
+    let first = env.audit(0);
+    // Returns are averaged over the agents that are robots of this scenario (not empty slots).
+    let present: Vec<bool> = spec.agents.iter().map(|a| first.robots.iter().any(|r| r.id == a.id)).collect();
     let returns = |totals: &[f64]| -> Vec<(String, f64)> {
         scenario
             .roles
@@ -94,13 +224,14 @@ pub fn record(
                     .agents
                     .iter()
                     .zip(totals)
-                    .filter(|(a, _)| a.role == role.name)
-                    .fold((0.0, 0usize), |(s, c), (_, v)| (s + v, c + 1));
+                    .zip(&present)
+                    .filter(|((a, _), p)| **p && a.role == role.name)
+                    .fold((0.0, 0usize), |(s, c), ((_, v), _)| (s + v, c + 1));
                 (role.name.clone(), if count == 0 { 0.0 } else { sum / count as f64 })
             })
             .collect()
     };
-    let mut frames = vec![Frame { step: 0, state: env.audit(0), returns: returns(&totals) }];
+    let mut frames = vec![Frame { step: 0, state: first, returns: returns(&totals) }];
     for t in 1..=spec.horizon.max(1) {
         source.act(&env, &obs, &mask, &mut actions)?;
         let step = env.step(&actions);

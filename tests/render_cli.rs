@@ -1,0 +1,185 @@
+//! `mrs render` end to end on the shipped scenarios: the real binary draws a layout, a state from a
+//! STATE.ron (through the simulator) and from audit JSON, episodes of scripted, random and trained
+//! policies (a tiny real training run); bad input exits 2 with a message naming the file.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn mrs(args: &[&str]) -> (i32, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_mrs")).args(args).output().expect("mrs runs");
+    let stderr = String::from_utf8_lossy(&out.stderr).to_string();
+    (out.status.code().unwrap_or(-1), stderr)
+}
+
+fn dir(name: &str) -> PathBuf {
+    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join("render_cli").join(name);
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn scenario1() -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/scenario1.ron").display().to_string()
+}
+
+fn s(p: &Path) -> String {
+    p.display().to_string()
+}
+
+fn svg_texts(path: &Path) -> Vec<String> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let doc = roxmltree::Document::parse(&text).expect("well-formed SVG");
+    doc.descendants()
+        .filter(|n| n.has_tag_name("text"))
+        .filter_map(|n| n.text())
+        .map(|t| t.trim().to_string())
+        .collect()
+}
+
+#[test]
+fn layout_and_state_of_a_shipped_scenario() {
+    let d = dir("state");
+    let (code, err) = mrs(&["render", &scenario1(), "-o", &s(&d.join("layout.svg"))]);
+    assert_eq!(code, 0, "{err}");
+    let t = svg_texts(&d.join("layout.svg"));
+    assert!(t.iter().any(|x| x.starts_with("scenario1 — layout (200 × 200 m, 5 robots)")), "{t:?}");
+    assert!(t.iter().any(|x| x == "protected") && t.iter().any(|x| x == "spawn predator"), "{t:?}");
+
+    let state = d.join("state.ron");
+    std::fs::write(&state, "State(robots: {\"predator\": [(60, 100), (100, 120), (120, 60), (150, 150)], \"prey\": [(155, 150)]})")
+        .unwrap();
+    let (code, err) = mrs(&["render", &scenario1(), "--state", &s(&state), "-o", &s(&d.join("state.svg"))]);
+    assert_eq!(code, 0, "{err}");
+    let t = svg_texts(&d.join("state.svg"));
+    // The prey sits 5 m from predator#3, inside the 10 m capture radius: the simulator says capture.
+    assert!(t.iter().any(|x| x == "outcome: capture"), "{t:?}");
+    assert!(t.iter().any(|x| x.starts_with("prey#0") && x.contains("destroyed")), "{t:?}");
+    let (code, err) = mrs(&["render", &scenario1(), "--state", &s(&state), "-o", &s(&d.join("state.png"))]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(&std::fs::read(d.join("state.png")).unwrap()[..4], b"\x89PNG");
+}
+
+#[test]
+fn state_from_audit_json_round_trips_the_simulators_report() {
+    let d = dir("json");
+    let state = d.join("state.ron");
+    std::fs::write(&state, "State(robots: {\"predator\": [(60, 100), (100, 120), (120, 60), (150, 150)], \"prey\": [(180, 20)]})")
+        .unwrap();
+    let (code, err) =
+        mrs(&["render", &scenario1(), "--state", &s(&state), "-o", &s(&d.join("from_ron.svg"))]);
+    assert_eq!(code, 0, "{err}");
+    let out = Command::new(env!("CARGO_BIN_EXE_mrs"))
+        .args(["audit", &scenario1(), "--state", &s(&state), "--format", "json"])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    std::fs::write(d.join("audit.json"), &out.stdout).unwrap();
+    let json = s(&d.join("audit.json"));
+    let (code, err) = mrs(&["render", &scenario1(), "--state", &json, "-o", &s(&d.join("from_json.svg"))]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(
+        std::fs::read_to_string(d.join("from_ron.svg")).unwrap(),
+        std::fs::read_to_string(d.join("from_json.svg")).unwrap(),
+        "the same state drawn from STATE.ron and from its audit JSON"
+    );
+    // Broken JSON: exit 2, located.
+    std::fs::write(d.join("bad.json"), "{\"robots\": [}").unwrap();
+    let (code, err) =
+        mrs(&["render", &scenario1(), "--state", &s(&d.join("bad.json")), "-o", &s(&d.join("x.svg"))]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("bad.json:1:") && err.contains("invalid audit JSON"), "{err}");
+}
+
+#[test]
+fn scripted_episode_is_deterministic_and_random_differs() {
+    let d = dir("episode");
+    let run = |policy: &str, seed: &str, out: &str| {
+        let (code, err) = mrs(&[
+            "render",
+            &scenario1(),
+            "--episode",
+            "--policy",
+            policy,
+            "--seed",
+            seed,
+            "-o",
+            &s(&d.join(out)),
+        ]);
+        assert_eq!(code, 0, "{err}");
+        std::fs::read_to_string(d.join(out)).unwrap()
+    };
+    let a = run("scripted", "3", "a.svg");
+    let b = run("scripted", "3", "b.svg");
+    assert_eq!(a, b, "same seed, same picture");
+    let c = run("random", "3", "c.svg");
+    assert_ne!(a, c);
+    let doc = roxmltree::Document::parse(&a).unwrap();
+    let frames = doc.descendants().filter(|n| n.attribute("class") == Some("frame")).count();
+    assert!(frames >= 2, "initial state plus at least one step: {frames}");
+    let (code, err) = mrs(&["render", &scenario1(), "--seed", "1", "-o", &s(&d.join("e.html"))]);
+    assert_eq!(code, 0, "{err}");
+    let (code, err) = mrs(&[
+        "render",
+        &scenario1(),
+        "--policy",
+        "random",
+        "--seed",
+        "1",
+        "--size",
+        "200",
+        "-o",
+        &s(&d.join("e.gif")),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(&std::fs::read(d.join("e.gif")).unwrap()[..6], b"GIF89a");
+}
+
+#[test]
+fn bad_input_exits_2_naming_what_was_expected() {
+    let d = dir("bad");
+    let (code, err) = mrs(&["render", &scenario1(), "-o", &s(&d.join("out.jpg"))]);
+    assert_eq!(code, 2);
+    assert!(err.contains("out.jpg") && err.contains(".svg, .png, .gif or .html"), "{err}");
+    let (code, err) = mrs(&["render", "nope.ron", "-o", &s(&d.join("out.svg"))]);
+    assert_eq!(code, 2);
+    assert!(err.contains("nope.ron"), "{err}");
+    let (code, err) = mrs(&["render", &scenario1(), "-o", &s(&d.join("missing/out.svg"))]);
+    assert_eq!(code, 2);
+    assert!(err.contains("does not exist"), "{err}");
+    let (code, err) = mrs(&["render", &scenario1(), "--episode", "-o", &s(&d.join("out.png"))]);
+    assert_eq!(code, 2);
+    assert!(err.contains("not .png"), "{err}");
+    let (code, err) = mrs(&["render", &s(&d), "-o", &s(&d.join("out.svg"))]);
+    assert_eq!(code, 2, "a folder that is not a run directory");
+    assert!(err.contains("job.json"), "{err}");
+}
+
+#[test]
+fn episode_of_a_trained_policy_from_its_run_directory() {
+    use mrs::rl::{Algo, Budget, Config, RolePolicy, TrainJob};
+    let d = dir("trained");
+    let run_dir = d.join("run");
+    let scenario = mrs::scenario::load(Path::new(&scenario1())).unwrap();
+    let mut job = TrainJob::new(Some(scenario), Algo::Maddpg, Budget::Steps(400), 7, run_dir.clone());
+    job.config =
+        Config { batch_size: 64, learning_starts: 128, update_every: 50, num_envs: 2, ..Config::default() };
+    job.policies.insert("prey".into(), RolePolicy::Scripted);
+    mrs::rl::train(&job).expect("tiny training run");
+    let out = |name: &str| s(&d.join(name));
+    let (code, err) = mrs(&["render", &s(&run_dir), "--seed", "5", "-o", &out("a.svg")]);
+    assert_eq!(code, 0, "{err}");
+    let ckpt = run_dir.join("checkpoint.safetensors");
+    let (code, err) = mrs(&["render", &s(&ckpt), "--seed", "5", "-o", &out("b.svg")]);
+    assert_eq!(code, 0, "{err}");
+    let a = std::fs::read_to_string(d.join("a.svg")).unwrap();
+    let b = std::fs::read_to_string(d.join("b.svg")).unwrap();
+    // Same run, same seed: the same episode, whether named by its folder or its checkpoint.
+    assert_eq!(a, b);
+    assert!(a.contains("trained policy of run, seed 5"));
+    let frames = |svg: &str| svg.split("<g class=\"frame\"").skip(1).map(str::to_string).collect::<Vec<_>>();
+    // The trained predators act differently from the scripted ones.
+    let (code, err) = mrs(&["render", &scenario1(), "--episode", "--seed", "5", "-o", &out("scripted.svg")]);
+    assert_eq!(code, 0, "{err}");
+    let c = std::fs::read_to_string(d.join("scripted.svg")).unwrap();
+    assert_ne!(frames(&a).get(1), frames(&c).get(1));
+}
