@@ -930,3 +930,84 @@ fn draw_table<DB: DrawingBackend>(
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const RECT: (f64, f64, f64, f64) = (0.0, 0.0, 10.0, 10.0);
+
+    #[test]
+    fn segments_are_cut_at_the_rectangle() {
+        assert_eq!(clip_segment((-5.0, 5.0), (5.0, 5.0), RECT), Some(((0.0, 5.0), (5.0, 5.0))));
+        assert_eq!(clip_segment((2.0, 2.0), (3.0, 3.0), RECT), Some(((2.0, 2.0), (3.0, 3.0))));
+        assert_eq!(clip_segment((-5.0, -1.0), (15.0, -1.0), RECT), None);
+        // A diagonal through the corner region: from (-2, 8) to (4, 14) crosses x = 0 at y = 10 only.
+        assert_eq!(clip_segment((-2.0, 8.0), (4.0, 14.0), RECT), Some(((0.0, 10.0), (0.0, 10.0))));
+    }
+
+    #[test]
+    fn polylines_split_into_the_runs_inside() {
+        // In, out, back in: two runs, each ending on the boundary.
+        let pts = [(2.0, 5.0), (8.0, 5.0), (12.0, 5.0), (12.0, 8.0), (8.0, 8.0), (6.0, 8.0)];
+        let runs = clip_polyline(&pts, RECT);
+        assert_eq!(runs, vec![vec![(2, 5), (8, 5), (10, 5)], vec![(10, 8), (8, 8), (6, 8)]]);
+    }
+
+    #[test]
+    fn a_polygon_over_a_corner_keeps_the_part_inside() {
+        // Square (5,5)–(15,15) over the corner (10,10): the inside part is the square (5,5)–(10,10).
+        let square = [(5.0, 5.0), (15.0, 5.0), (15.0, 15.0), (5.0, 15.0)];
+        let mut clipped = clip_polygon(&square, RECT);
+        clipped.sort();
+        clipped.dedup();
+        assert_eq!(clipped, vec![(5, 5), (5, 10), (10, 5), (10, 10)]);
+        assert!(clip_polygon(&[(20.0, 20.0), (30.0, 20.0), (30.0, 30.0)], RECT).is_empty());
+    }
+
+    #[test]
+    fn comm_style_follows_the_audited_mode() {
+        let cond =
+            crate::dsl::compile("true", crate::dsl::Ty::Bool, crate::dsl::Scope::Robot, &Default::default())
+                .expect("`true` compiles");
+        let mode = |name: &str, radius: f32| crate::scenario::ir::CommMode {
+            name: name.into(),
+            radius,
+            when: cond.clone(),
+        };
+        let role = Role {
+            name: "predator".into(),
+            team: "predators".into(),
+            count: 1,
+            speed: (0.0, 1.0),
+            sensing_radius: None,
+            capture_radius: None,
+            captures: vec![],
+            jamming_radius: None,
+            comm_modes: vec![mode("conventional", 80.0), mode("strong", 60.0), mode("jammed", 0.0)],
+            observation: crate::scenario::ir::ObservationKind::Local,
+            spawn: Shape::Circle { center: glam::Vec2::ZERO, radius: 1.0 },
+            patrol_area: None,
+            rewards: vec![],
+        };
+        let robot = |m: &str, r: f32| RobotAudit {
+            id: "predator#0".into(),
+            role: "predator".into(),
+            position: [0.0, 0.0],
+            comm_mode: m.into(),
+            comm_radius: r,
+            group: 0,
+            linked: vec![],
+            sensed: vec![],
+            joint_sensed: vec![],
+            jamming: vec![],
+            destroyed: false,
+            rewards: vec![],
+            reward_total: 0.0,
+        };
+        assert_eq!(comm_style(&role, &robot("conventional", 80.0)), CommStyle::Solid);
+        assert_eq!(comm_style(&role, &robot("strong", 60.0)), CommStyle::Dashed);
+        assert_eq!(comm_style(&role, &robot("jammed", 0.0)), CommStyle::Jammed);
+        assert_eq!(comm_style(&role, &robot("none", 0.0)), CommStyle::None);
+    }
+}
