@@ -12,10 +12,7 @@ fn record(episode: u64, predator_return: f64, wall_s: f64, winner: Option<&str>)
         episode,
         env_steps: episode * 25,
         wall_s,
-        returns: BTreeMap::from([
-            ("predator".to_string(), predator_return),
-            ("prey".to_string(), -predator_return),
-        ]),
+        returns: BTreeMap::from([("predator".to_string(), predator_return), ("prey".to_string(), -predator_return)]),
         term_returns: BTreeMap::new(),
         outcome: if winner.is_some() { "capture".into() } else { "timeout".into() },
         winner: winner.map(String::from),
@@ -25,18 +22,12 @@ fn record(episode: u64, predator_return: f64, wall_s: f64, winner: Option<&str>)
 /// Training records with these returns; wall seconds rise evenly to `wall`.
 fn training(returns: &[f64], wall: f64) -> Vec<EpisodeRecord> {
     let n = returns.len() as f64;
-    returns
-        .iter()
-        .enumerate()
-        .map(|(i, &r)| record(i as u64 + 1, r, wall * (i + 1) as f64 / n, None))
-        .collect()
+    returns.iter().enumerate().map(|(i, &r)| record(i as u64 + 1, r, wall * (i + 1) as f64 / n, None)).collect()
 }
 
 /// Evaluation rounds: `wins` won by the predators out of `rounds`, the rest won by the opponents.
 fn evaluation(wins: u64, rounds: u64) -> Vec<EpisodeRecord> {
-    (0..rounds)
-        .map(|i| record(i + 1, 0.0, 0.0, Some(if i < wins { "predators" } else { "opponents" })))
-        .collect()
+    (0..rounds).map(|i| record(i + 1, 0.0, 0.0, Some(if i < wins { "predators" } else { "opponents" }))).collect()
 }
 
 fn write_jsonl(path: &Path, records: &[EpisodeRecord]) {
@@ -78,15 +69,9 @@ fn write_run(dir: &Path) {
     for (seed, s1, s2, scl_wins, base_wins) in seeds {
         write_jsonl(&report::stage_dir(dir, seed, "1-scenario1").join(report::METRICS), &s1);
         write_jsonl(&report::stage_dir(dir, seed, "2-scenario2").join(report::METRICS), &s2);
-        write_jsonl(
-            &report::stage_dir(dir, seed, "2-scenario2").join(report::EVAL),
-            &evaluation(scl_wins.0, scl_wins.1),
-        );
+        write_jsonl(&report::stage_dir(dir, seed, "2-scenario2").join(report::EVAL), &evaluation(scl_wins.0, scl_wins.1));
         write_jsonl(&report::stage_dir(dir, seed, "baseline").join(report::METRICS), &baseline);
-        write_jsonl(
-            &report::stage_dir(dir, seed, "baseline").join(report::EVAL),
-            &evaluation(base_wins.0, base_wins.1),
-        );
+        write_jsonl(&report::stage_dir(dir, seed, "baseline").join(report::EVAL), &evaluation(base_wins.0, base_wins.1));
     }
 }
 
@@ -96,8 +81,7 @@ fn indicators_match_hand_computation() {
     write_run(dir.path());
     let m = Manifest::read(dir.path()).unwrap();
     let runs = report::read_runs(dir.path(), &m).unwrap();
-    let got: Vec<SeedIndicators> =
-        runs.iter().map(|r| report::indicators(r, "predator", "predators", 2, None)).collect();
+    let got: Vec<SeedIndicators> = runs.iter().map(|r| report::indicators(r, "predator", "predators", 2, None)).collect();
     // Seed 1. Jumpstart: mean(5, 7) = 6 vs mean(1, 3) = 2. Asymptotic: mean(8, 9) = 8.5 both.
     // Threshold: 2 + 0.9 · (8.5 − 2) = 7.85. 2-episode means: SCL 6, 7.5, 8.5 → episode 4;
     // straight 2, 3.5, 5, 6.5, 7.5, 8, 8.5 → episode 7. Wall: 4 + 6 = 10 s vs 20 s (−50%).
@@ -138,10 +122,7 @@ fn report_is_regenerated_from_the_files_alone() {
     });
     for name in ["returns-per-stage", "scl-vs-straight", "win-rate"] {
         let svg = std::fs::read_to_string(dir.path().join(format!("plots/{name}.svg"))).unwrap();
-        assert!(
-            svg.starts_with("<svg") && (svg.contains("<polyline") || svg.contains("<rect")),
-            "{name}.svg"
-        );
+        assert!(svg.starts_with("<svg") && (svg.contains("<polyline") || svg.contains("<rect")), "{name}.svg");
         let png = std::fs::read(dir.path().join(format!("plots/{name}.png"))).unwrap();
         assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n", "{name}.png");
         assert!(md.contains(&format!("plots/{name}.svg")));

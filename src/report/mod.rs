@@ -66,9 +66,8 @@ pub fn stage_dir(run: &Path, seed: u64, stage: &str) -> PathBuf {
 impl Manifest {
     pub fn read(run: &Path) -> Result<Manifest> {
         let path = run.join(MANIFEST);
-        let text = std::fs::read_to_string(&path).with_context(|| {
-            format!("{}: not a curriculum run directory (cannot read it)", path.display())
-        })?;
+        let text = std::fs::read_to_string(&path)
+            .with_context(|| format!("{}: not a curriculum run directory (cannot read it)", path.display()))?;
         serde_json::from_str(&text).with_context(|| format!("{}: malformed manifest", path.display()))
     }
 
@@ -185,13 +184,7 @@ impl SeedIndicators {
 
 /// Computes one seed's indicators. `threshold`: the learning-speed threshold, or `None` for 90% of the
 /// way from the baseline's jumpstart value to its asymptotic value.
-pub fn indicators(
-    runs: &SeedRuns,
-    role: &str,
-    team: &str,
-    window: usize,
-    threshold: Option<f64>,
-) -> SeedIndicators {
+pub fn indicators(runs: &SeedRuns, role: &str, team: &str, window: usize, threshold: Option<f64>) -> SeedIndicators {
     let target = runs.stages.last().map(Vec::as_slice).unwrap_or(&[]);
     let scl = returns(target, role);
     let base = returns(&runs.baseline, role);
@@ -279,8 +272,10 @@ pub fn markdown(manifest: &Manifest, seeds: &[SeedIndicators], plots: &[String],
         mean_sd(&col(&|s| s.asymptotic_base), 2),
         mean_sd(&col(&|s| s.asymptotic_scl - s.asymptotic_base), 2)
     );
-    let speed_diff: Vec<f64> =
-        seeds.iter().filter_map(|s| Some(s.speed_scl? as f64 - s.speed_base? as f64)).collect();
+    let speed_diff: Vec<f64> = seeds
+        .iter()
+        .filter_map(|s| Some(s.speed_scl? as f64 - s.speed_base? as f64))
+        .collect();
     let _ = writeln!(
         out,
         "| learning speed: target-scenario episodes until the {w}-episode mean return ≥ threshold ({}) | {} | {} | {} |",
@@ -301,18 +296,9 @@ pub fn markdown(manifest: &Manifest, seeds: &[SeedIndicators], plots: &[String],
         "| win rate over evaluation rounds, pooled over seeds [95% Wilson] | {} | {} | {} pp |",
         win_cell(&seeds.iter().map(|s| s.wins_scl).collect::<Vec<_>>()),
         win_cell(&seeds.iter().map(|s| s.wins_base).collect::<Vec<_>>()),
-        mean_sd(
-            &seeds
-                .iter()
-                .filter(|s| s.wins_scl.1 > 0 && s.wins_base.1 > 0)
-                .map(|s| {
-                    100.0
-                        * (s.wins_scl.0 as f64 / s.wins_scl.1 as f64
-                            - s.wins_base.0 as f64 / s.wins_base.1 as f64)
-                })
-                .collect::<Vec<_>>(),
-            1
-        )
+        mean_sd(&seeds.iter().filter(|s| s.wins_scl.1 > 0 && s.wins_base.1 > 0).map(|s| {
+            100.0 * (s.wins_scl.0 as f64 / s.wins_scl.1 as f64 - s.wins_base.0 as f64 / s.wins_base.1 as f64)
+        }).collect::<Vec<_>>(), 1)
     );
     let _ = writeln!(out, "\n### Per seed\n");
     let _ = writeln!(
@@ -380,10 +366,7 @@ pub fn write(run: &Path) -> Result<PathBuf> {
         .map(|r| r.seed.to_string())
         .collect();
     if !incomplete.is_empty() {
-        notes.push(format!(
-            "incomplete: seed(s) {} lack some stage's or the baseline's episodes",
-            incomplete.join(", ")
-        ));
+        notes.push(format!("incomplete: seed(s) {} lack some stage's or the baseline's episodes", incomplete.join(", ")));
     }
     let md = markdown(&manifest, &seeds, &plots, &notes);
     let path = run.join("report.md");

@@ -72,11 +72,7 @@ fn y_range(curves: &[&[f64]]) -> (f64, f64) {
 
 type DrawResult = Result<(), Box<dyn std::error::Error>>;
 
-fn draw_stages<DB: DrawingBackend>(
-    root: &DrawingArea<DB, Shift>,
-    m: &Manifest,
-    runs: &[SeedRuns],
-) -> DrawResult
+fn draw_stages<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, m: &Manifest, runs: &[SeedRuns]) -> DrawResult
 where
     DB::ErrorType: 'static,
 {
@@ -115,11 +111,7 @@ where
     Ok(())
 }
 
-fn draw_versus<DB: DrawingBackend>(
-    root: &DrawingArea<DB, Shift>,
-    m: &Manifest,
-    runs: &[SeedRuns],
-) -> DrawResult
+fn draw_versus<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, m: &Manifest, runs: &[SeedRuns]) -> DrawResult
 where
     DB::ErrorType: 'static,
 {
@@ -202,8 +194,7 @@ where
     DB::ErrorType: 'static,
 {
     root.fill(&WHITE)?;
-    let pooled =
-        |f: &dyn Fn(&SeedRuns) -> (u64, u64)| runs.iter().map(f).fold((0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
+    let pooled = |f: &dyn Fn(&SeedRuns) -> (u64, u64)| runs.iter().map(f).fold((0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
     let bars = [
         (m.name.clone(), pooled(&|r| wins(&r.eval_scl, &m.team)), SCL),
         ("straight".to_string(), pooled(&|r| wins(&r.eval_baseline, &m.team)), STRAIGHT),
@@ -250,23 +241,17 @@ pub fn write_all(run: &Path, m: &Manifest, runs: &[SeedRuns]) -> Result<Vec<Stri
     type Drawer<'a> = (&'a str, (u32, u32), fn(&Manifest, &[SeedRuns], &Path, bool) -> DrawResult);
     let plots: [Drawer; 3] = [
         ("returns-per-stage", SIZE_WIDE, |m, r, p, svg| {
-            if svg {
-                draw_stages(&SVGBackend::new(p, SIZE_WIDE).into_drawing_area(), m, r)
-            } else {
+            if svg { draw_stages(&SVGBackend::new(p, SIZE_WIDE).into_drawing_area(), m, r) } else {
                 draw_stages(&BitMapBackend::new(p, SIZE_WIDE).into_drawing_area(), m, r)
             }
         }),
         ("scl-vs-straight", SIZE_WIDE, |m, r, p, svg| {
-            if svg {
-                draw_versus(&SVGBackend::new(p, SIZE_WIDE).into_drawing_area(), m, r)
-            } else {
+            if svg { draw_versus(&SVGBackend::new(p, SIZE_WIDE).into_drawing_area(), m, r) } else {
                 draw_versus(&BitMapBackend::new(p, SIZE_WIDE).into_drawing_area(), m, r)
             }
         }),
         ("win-rate", SIZE_BARS, |m, r, p, svg| {
-            if svg {
-                draw_wins(&SVGBackend::new(p, SIZE_BARS).into_drawing_area(), m, r)
-            } else {
+            if svg { draw_wins(&SVGBackend::new(p, SIZE_BARS).into_drawing_area(), m, r) } else {
                 draw_wins(&BitMapBackend::new(p, SIZE_BARS).into_drawing_area(), m, r)
             }
         }),

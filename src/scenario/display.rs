@@ -5,9 +5,7 @@ use std::fmt::Write;
 
 fn shape(s: &Shape) -> String {
     match s {
-        Shape::Circle { center, radius } => {
-            format!("Circle(center: ({}, {}), radius: {radius})", center.x, center.y)
-        }
+        Shape::Circle { center, radius } => format!("Circle(center: ({}, {}), radius: {radius})", center.x, center.y),
         Shape::Rect { min, max } => format!("Rect(min: ({}, {}), max: ({}, {}))", min.x, min.y, max.x, max.y),
         Shape::Polygon { points } => {
             let pts: Vec<String> = points.iter().map(|p| format!("({}, {})", p.x, p.y)).collect();
@@ -34,8 +32,7 @@ pub fn to_text(s: &Scenario) -> String {
         let _ = writeln!(o, "  [{id}] {}: {}", a.name, shape(&a.shape));
     }
     let ob = &s.obstacles;
-    let _ =
-        writeln!(o, "obstacles: links blocked by obstacles: {}", if ob.block_links { "yes" } else { "no" });
+    let _ = writeln!(o, "obstacles: links blocked by obstacles: {}", if ob.block_links { "yes" } else { "no" });
     for f in &ob.fixed {
         let _ = writeln!(o, "  fixed {}", shape(f));
     }

@@ -1,8 +1,8 @@
 //! The serde types of the scenario file format (RON), exactly as written: every field optional so that
 //! a file using `extends` can override only what it changes; `resolve` checks what a complete scenario needs.
 
-use serde::Deserialize;
 use serde::de::{self, Deserializer, MapAccess, Visitor};
+use serde::Deserialize;
 use std::fmt;
 
 /// A number written in the file, or the name of a constant from `constants` (`"r_s"`).

@@ -127,9 +127,11 @@ fn ron_message(code: &ron::Error) -> (String, String, Option<String>) {
             "wrong length".into(),
             None,
         ),
-        E::ExpectedDifferentStructName { expected, found } => {
-            (format!("expected `{expected}(...)`, found `{found}(...)`"), "wrong name".into(), None)
-        }
+        E::ExpectedDifferentStructName { expected, found } => (
+            format!("expected `{expected}(...)`, found `{found}(...)`"),
+            "wrong name".into(),
+            None,
+        ),
         other => (format!("RON syntax error: {other}"), "here".into(), None),
     }
 }
@@ -163,9 +165,8 @@ impl Chain {
                     ));
                 }
             }
-            let text = std::fs::read_to_string(&next).map_err(|e| {
-                UserError::plain(format!("{}: cannot read scenario file: {e}", next.display()))
-            })?;
+            let text = std::fs::read_to_string(&next)
+                .map_err(|e| UserError::plain(format!("{}: cannot read scenario file: {e}", next.display())))?;
             let source = parse_file(&next, text)?;
             seen.push(canonical);
             let ext = source.file.extends.clone();
@@ -327,12 +328,7 @@ fn merge(acc: &mut FileScenario, layer: &Source) -> R<()> {
     Ok(())
 }
 
-fn merge_keyed<T>(
-    acc: &mut Vec<(String, T)>,
-    over: Vec<(String, T)>,
-    layer: &Source,
-    field: &'static str,
-) -> R<()> {
+fn merge_keyed<T>(acc: &mut Vec<(String, T)>, over: Vec<(String, T)>, layer: &Source, field: &'static str) -> R<()> {
     let mut here: Vec<String> = Vec::new();
     for (k, v) in over {
         if here.contains(&k) {
@@ -447,26 +443,12 @@ impl Lower<'_> {
         let obstacles = self.obstacles(&world, &areas)?;
         // Display constants: the user's, without the implicit ones.
         let constants = constants.into_iter().filter(|(n, _)| n != "horizon").collect();
-        Ok(ir::Scenario {
-            name,
-            source: top.path.clone(),
-            world,
-            areas,
-            obstacles,
-            constants,
-            roles,
-            outcomes,
-        })
+        Ok(ir::Scenario { name, source: top.path.clone(), world, areas, obstacles, constants, roles, outcomes })
     }
 
     fn world(&self) -> R<ir::World> {
         let Some(w) = &self.file.world else {
-            return Err(self.missing(
-                &[],
-                "the scenario",
-                "world",
-                "(size: (200, 200), dt: 1.0, horizon: 100)",
-            ));
+            return Err(self.missing(&[], "the scenario", "world", "(size: (200, 200), dt: 1.0, horizon: 100)"));
         };
         let p = [f("world")];
         let size = w.size.ok_or_else(|| self.missing(&p, "`world`", "size", "(200, 200)"))?;
@@ -480,18 +462,10 @@ impl Lower<'_> {
             ));
         }
         if !(dt > 0.0 && dt.is_finite()) {
-            return Err(self.chain.at(
-                &[f("world"), f("dt")],
-                "`dt` must be a positive number of seconds",
-                "expected > 0",
-            ));
+            return Err(self.chain.at(&[f("world"), f("dt")], "`dt` must be a positive number of seconds", "expected > 0"));
         }
         if horizon == 0 {
-            return Err(self.chain.at(
-                &[f("world"), f("horizon")],
-                "`horizon` must be at least 1 step",
-                "expected ≥ 1",
-            ));
+            return Err(self.chain.at(&[f("world"), f("horizon")], "`horizon` must be at least 1 step", "expected ≥ 1"));
         }
         Ok(ir::World { size: v2(size), dt, horizon })
     }
@@ -517,11 +491,7 @@ impl Lower<'_> {
                 ));
             }
             if !v.is_finite() {
-                return Err(self.chain.at(
-                    &[f("constants"), key(k)],
-                    format!("constant `{k}` must be finite"),
-                    "not finite",
-                ));
+                return Err(self.chain.at(&[f("constants"), key(k)], format!("constant `{k}` must be finite"), "not finite"));
             }
             out.push((k.clone(), *v));
         }
@@ -530,20 +500,11 @@ impl Lower<'_> {
     }
 
     /// Converts and checks a shape; `inside` requires it to lie within the world.
-    fn shape(
-        &self,
-        s: &FileShape,
-        path: &[Seg],
-        world: &ir::World,
-        what: &str,
-        inside: bool,
-    ) -> R<ir::Shape> {
+    fn shape(&self, s: &FileShape, path: &[Seg], world: &ir::World, what: &str, inside: bool) -> R<ir::Shape> {
         let shape = match s.clone() {
             FileShape::Circle { center, radius } => ir::Shape::Circle { center: v2(center), radius },
             FileShape::Rect { min, max } => ir::Shape::Rect { min: v2(min), max: v2(max) },
-            FileShape::Polygon { points } => {
-                ir::Shape::Polygon { points: points.into_iter().map(v2).collect() }
-            }
+            FileShape::Polygon { points } => ir::Shape::Polygon { points: points.into_iter().map(v2).collect() },
         };
         let bad = |msg: String, label: &str| Err(self.chain.at(path, msg, label));
         let (lo, hi) = match &shape {
@@ -652,21 +613,13 @@ impl Lower<'_> {
         let team = r.team.clone().ok_or_else(|| self.missing(&base, &what, "team", "\"predators\""))?;
         let count = r.count.ok_or_else(|| self.missing(&base, &what, "count", "4"))?;
         if count == 0 {
-            return Err(self.chain.at(
-                &p(&[f("count")]),
-                format!("{what}: `count` must be at least 1"),
-                "expected ≥ 1",
-            ));
+            return Err(self.chain.at(&p(&[f("count")]), format!("{what}: `count` must be at least 1"), "expected ≥ 1"));
         }
         let (smin, smax) = r.speed.clone().ok_or_else(|| self.missing(&base, &what, "speed", "(0, 10)"))?;
         let vmin = self.num(&smin, &p(&[f("speed"), Seg::Index(0)]), env)?;
         let vmax = self.num(&smax, &p(&[f("speed"), Seg::Index(1)]), env)?;
         if !(vmin >= 0.0 && vmin.is_finite() && vmax.is_finite()) {
-            return Err(self.chain.at(
-                &p(&[f("speed")]),
-                format!("{what}: speeds must be finite and ≥ 0"),
-                "bad speed",
-            ));
+            return Err(self.chain.at(&p(&[f("speed")]), format!("{what}: speeds must be finite and ≥ 0"), "bad speed"));
         }
         if vmin > vmax {
             return Err(self.chain.at(
@@ -675,55 +628,31 @@ impl Lower<'_> {
                 "expected (min, max) with min ≤ max",
             ));
         }
-        let sensing_radius = self.radius(
-            &r.sensing_radius,
-            &p(&[f("sensing_radius")]),
-            env,
-            &format!("{what}: sensing radius"),
-        )?;
-        let capture_radius = self.radius(
-            &r.capture_radius,
-            &p(&[f("capture_radius")]),
-            env,
-            &format!("{what}: capture radius"),
-        )?;
-        let jamming_radius = self.radius(
-            &r.jamming_radius,
-            &p(&[f("jamming_radius")]),
-            env,
-            &format!("{what}: jamming radius"),
-        )?;
+        let sensing_radius =
+            self.radius(&r.sensing_radius, &p(&[f("sensing_radius")]), env, &format!("{what}: sensing radius"))?;
+        let capture_radius =
+            self.radius(&r.capture_radius, &p(&[f("capture_radius")]), env, &format!("{what}: capture radius"))?;
+        let jamming_radius =
+            self.radius(&r.jamming_radius, &p(&[f("jamming_radius")]), env, &format!("{what}: jamming radius"))?;
         let mut captures = Vec::new();
         for (i, c) in r.captures.as_deref().unwrap_or(&[]).iter().enumerate() {
             captures.push(self.name_ref(c, &p(&[f("captures"), Seg::Index(i)]), "role", &env.roles)?);
         }
         if !captures.is_empty() && capture_radius.is_none() {
-            return Err(self.missing(
-                &base,
-                &format!("{what} (it `captures` other roles)"),
-                "capture_radius",
-                "10",
-            ));
+            return Err(self.missing(&base, &format!("{what} (it `captures` other roles)"), "capture_radius", "10"));
         }
-        let observation =
-            match r.observation.ok_or_else(|| self.missing(&base, &what, "observation", "Local"))? {
-                FileObservation::Global => ir::ObservationKind::Global,
-                FileObservation::Local => ir::ObservationKind::Local,
-            };
+        let observation = match r.observation.ok_or_else(|| self.missing(&base, &what, "observation", "Local"))? {
+            FileObservation::Global => ir::ObservationKind::Global,
+            FileObservation::Local => ir::ObservationKind::Local,
+        };
         if observation == ir::ObservationKind::Local && sensing_radius.is_none() {
-            return Err(self.missing(
-                &base,
-                &format!("{what} (it has `observation: Local`)"),
-                "sensing_radius",
-                "40",
-            ));
+            return Err(self.missing(&base, &format!("{what} (it has `observation: Local`)"), "sensing_radius", "40"));
         }
         let mut comm_modes = Vec::new();
         for (i, m) in r.comm_modes.as_deref().unwrap_or(&[]).iter().enumerate() {
             let mp = p(&[f("comm_modes"), Seg::Index(i)]);
             let mwhat = format!("comm mode {} of {what}", i + 1);
-            let mname =
-                m.name.clone().ok_or_else(|| self.missing(&mp, &mwhat, "name", "\"conventional\""))?;
+            let mname = m.name.clone().ok_or_else(|| self.missing(&mp, &mwhat, "name", "\"conventional\""))?;
             if comm_modes.iter().any(|c: &ir::CommMode| c.name == mname) {
                 return Err(self.chain.at(
                     &p(&[f("comm_modes"), Seg::Index(i), f("name")]),
@@ -782,8 +711,7 @@ impl Lower<'_> {
                 )
                 .with_help("the model requires r_h < r_l (Sect. 6)"));
         }
-        let spawn_file =
-            r.spawn.clone().ok_or_else(|| self.missing(&base, &what, "spawn", "Area(\"intruding\")"))?;
+        let spawn_file = r.spawn.clone().ok_or_else(|| self.missing(&base, &what, "spawn", "Area(\"intruding\")"))?;
         let spath = p(&[f("spawn")]);
         let swhat = format!("spawn region of {what}");
         let spawn = match spawn_file {
@@ -795,12 +723,8 @@ impl Lower<'_> {
             FileRegion::Circle { center, radius } => {
                 self.shape(&FileShape::Circle { center, radius }, &spath, world, &swhat, true)?
             }
-            FileRegion::Rect { min, max } => {
-                self.shape(&FileShape::Rect { min, max }, &spath, world, &swhat, true)?
-            }
-            FileRegion::Polygon { points } => {
-                self.shape(&FileShape::Polygon { points }, &spath, world, &swhat, true)?
-            }
+            FileRegion::Rect { min, max } => self.shape(&FileShape::Rect { min, max }, &spath, world, &swhat, true)?,
+            FileRegion::Polygon { points } => self.shape(&FileShape::Polygon { points }, &spath, world, &swhat, true)?,
         };
         let patrol_area = match &r.patrol_area {
             Some(a) => {
@@ -814,19 +738,10 @@ impl Lower<'_> {
             let tname = t.name.clone().unwrap_or_default();
             let tp = p(&[f("rewards"), named(&tname)]);
             let twhat = format!("reward term `{tname}` of {what}");
-            let src = t
-                .expr
-                .clone()
-                .ok_or_else(|| self.missing(&tp, &twhat, "expr", "\"if hit_obstacle then -a else 0\""))?;
+            let src = t.expr.clone().ok_or_else(|| self.missing(&tp, &twhat, "expr", "\"if hit_obstacle then -a else 0\""))?;
             let _ = i;
-            let expr = self.expr(
-                &src,
-                Ty::Number,
-                Scope::Robot,
-                env,
-                &p(&[f("rewards"), named(&tname), f("expr")]),
-                &twhat,
-            )?;
+            let expr =
+                self.expr(&src, Ty::Number, Scope::Robot, env, &p(&[f("rewards"), named(&tname), f("expr")]), &twhat)?;
             rewards.push(ir::RewardTerm { name: tname, eq: t.eq.clone(), expr });
         }
         Ok(ir::Role {
@@ -861,19 +776,10 @@ impl Lower<'_> {
         for o in file {
             let name = o.name.clone().unwrap_or_default();
             let base = vec![f("outcomes"), named(&name)];
-            let p =
-                |extra: &[Seg]| -> Vec<Seg> { base.iter().cloned().chain(extra.iter().cloned()).collect() };
+            let p = |extra: &[Seg]| -> Vec<Seg> { base.iter().cloned().chain(extra.iter().cloned()).collect() };
             let what = format!("outcome `{name}`");
-            let src =
-                o.when.clone().ok_or_else(|| self.missing(&base, &what, "when", "\"step >= horizon\""))?;
-            let when = self.expr(
-                &src,
-                Ty::Bool,
-                Scope::Environment,
-                env,
-                &p(&[f("when")]),
-                &format!("the condition of {what}"),
-            )?;
+            let src = o.when.clone().ok_or_else(|| self.missing(&base, &what, "when", "\"step >= horizon\""))?;
+            let when = self.expr(&src, Ty::Bool, Scope::Environment, env, &p(&[f("when")]), &format!("the condition of {what}"))?;
             let winner = match &o.winner {
                 Some(w) => {
                     self.name_ref(w, &p(&[f("winner")]), "team", &teams_unique)?;
@@ -883,8 +789,7 @@ impl Lower<'_> {
             };
             let mut rewards = Vec::new();
             for (role, src) in o.rewards.as_ref().map(|r| r.0.as_slice()).unwrap_or(&[]) {
-                let id =
-                    self.name_ref(role, &p(&[f("rewards"), Seg::KeyOf(role.clone())]), "role", &env.roles)?;
+                let id = self.name_ref(role, &p(&[f("rewards"), Seg::KeyOf(role.clone())]), "role", &env.roles)?;
                 let expr = self.expr(
                     src,
                     Ty::Number,
@@ -911,21 +816,13 @@ impl Lower<'_> {
         let mut random = Vec::new();
         for (i, g) in o.random.as_deref().unwrap_or(&[]).iter().enumerate() {
             let base = vec![f("obstacles"), f("random"), Seg::Index(i)];
-            let p =
-                |extra: &[Seg]| -> Vec<Seg> { base.iter().cloned().chain(extra.iter().cloned()).collect() };
+            let p = |extra: &[Seg]| -> Vec<Seg> { base.iter().cloned().chain(extra.iter().cloned()).collect() };
             let what = format!("random obstacle group {}", i + 1);
             let count = g.count.ok_or_else(|| self.missing(&base, &what, "count", "4"))?;
             if count == 0 {
-                return Err(self.chain.at(
-                    &p(&[f("count")]),
-                    format!("{what}: `count` must be at least 1"),
-                    "expected ≥ 1",
-                ));
+                return Err(self.chain.at(&p(&[f("count")]), format!("{what}: `count` must be at least 1"), "expected ≥ 1"));
             }
-            let shape = g
-                .shape
-                .clone()
-                .ok_or_else(|| self.missing(&base, &what, "shape", "Circle(radius: (5, 10))"))?;
+            let shape = g.shape.clone().ok_or_else(|| self.missing(&base, &what, "shape", "Circle(radius: (5, 10))"))?;
             let ranges: Vec<(f32, f32)> = match &shape {
                 FileRandomShape::Circle { radius } => vec![*radius],
                 FileRandomShape::Rect { width, height } => vec![*width, *height],
@@ -946,19 +843,9 @@ impl Lower<'_> {
                 avoid_areas.push(self.name_ref(a, &p(&[f("avoid_areas"), Seg::Index(k)]), "area", &names)?);
             }
             if !(g.min_gap >= 0.0 && g.min_gap.is_finite()) {
-                return Err(self.chain.at(
-                    &p(&[f("min_gap")]),
-                    format!("{what}: `min_gap` must be ≥ 0"),
-                    "expected ≥ 0",
-                ));
+                return Err(self.chain.at(&p(&[f("min_gap")]), format!("{what}: `min_gap` must be ≥ 0"), "expected ≥ 0"));
             }
-            random.push(ir::RandomObstacles {
-                count,
-                kind,
-                avoid_areas,
-                avoid_spawns: g.avoid_spawns,
-                min_gap: g.min_gap,
-            });
+            random.push(ir::RandomObstacles { count, kind, avoid_areas, avoid_spawns: g.avoid_spawns, min_gap: g.min_gap });
         }
         Ok(ir::Obstacles { fixed, random, block_links: o.block_links.unwrap_or(false) })
     }

@@ -78,9 +78,9 @@ impl Node {
                 fields.iter().rev().find(|(n, _, _)| n == f).map(|(_, _, v)| v)
             }
             (Seg::Index(i), Kind::Seq { items, .. }) => items.get(*i),
-            (Seg::Named(name), Kind::Seq { items, .. }) => items
-                .iter()
-                .find(|item| item.step(&Seg::Field("name")).and_then(Node::str_value) == Some(name.as_str())),
+            (Seg::Named(name), Kind::Seq { items, .. }) => items.iter().find(|item| {
+                item.step(&Seg::Field("name")).and_then(Node::str_value) == Some(name.as_str())
+            }),
             (Seg::Key(k), Kind::Map(entries)) => {
                 entries.iter().rev().find(|(key, _)| key.str_value() == Some(k.as_str())).map(|(_, v)| v)
             }
@@ -300,10 +300,9 @@ impl Parser<'_> {
             }
             c if c.is_ascii_digit() || matches!(c, b'-' | b'+' | b'.') => {
                 self.i += 1;
-                while self
-                    .peek()
-                    .is_some_and(|c| c.is_ascii_alphanumeric() || matches!(c, b'.' | b'_' | b'-' | b'+'))
-                {
+                while self.peek().is_some_and(|c| {
+                    c.is_ascii_alphanumeric() || matches!(c, b'.' | b'_' | b'-' | b'+')
+                }) {
                     // `-` and `+` only after an exponent marker.
                     if matches!(self.peek(), Some(b'-' | b'+'))
                         && !matches!(self.s.get(self.i - 1), Some(b'e' | b'E'))
@@ -420,11 +419,7 @@ impl Parser<'_> {
         let contents = cstart..self.i;
         self.i += 1;
         let value = unescape(self.text.get(contents.clone())?);
-        Some(Node {
-            span: start..self.i,
-            head: start..self.i,
-            kind: Kind::Str { value, contents, raw: false },
-        })
+        Some(Node { span: start..self.i, head: start..self.i, kind: Kind::Str { value, contents, raw: false } })
     }
 }
 
