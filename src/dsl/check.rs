@@ -149,12 +149,23 @@ pub fn reserved_names() -> impl Iterator<Item = &'static str> {
 
 /// The closest candidate to `name`, if one is close enough to suggest.
 pub fn suggest<'a>(name: &str, candidates: impl IntoIterator<Item = &'a str>) -> Option<&'a str> {
+    let len = name.chars().count();
     candidates
         .into_iter()
-        .map(|c| (c, strsim::jaro_winkler(name, c), strsim::damerau_levenshtein(name, c)))
-        .filter(|&(c, jw, d)| jw >= 0.85 || d <= 2.min(c.chars().count().saturating_sub(1).max(1)))
-        .max_by(|a, b| a.1.total_cmp(&b.1).then(b.2.cmp(&a.2)))
-        .map(|(c, _, _)| c)
+        .filter(|c| *c != name)
+        .map(|c| (c, strsim::damerau_levenshtein(name, c)))
+        .filter(|&(c, d)| {
+            let n = len.max(c.chars().count());
+            let allowed = match n {
+                0..=1 => 0,
+                2..=5 => 1,
+                6..=11 => 2,
+                _ => 3,
+            };
+            d <= allowed
+        })
+        .min_by_key(|&(_, d)| d)
+        .map(|(c, _)| c)
 }
 
 fn err(span: &Span, message: impl Into<String>) -> DslError {
@@ -326,14 +337,6 @@ impl<'e> Checker<'e> {
             msg.push_str(&format!("; did you mean \"{s}\"?"));
         }
         Err(err(span, msg).with_help(format!("areas: {}", quoted_list(&self.env.areas))))
-    }
-
-    fn team_mask_known(&self, span: &Span, name: &str) -> Result<(), DslError> {
-        if self.env.teams.len() == self.env.roles.len() && !self.env.roles.is_empty() {
-            Ok(())
-        } else {
-            Err(err(span, format!("`{name}` needs each role's team, which this scenario does not give")))
-        }
     }
 
     /// The robots of a named role, with an error naming the roles otherwise.
@@ -563,13 +566,10 @@ impl<'e> Checker<'e> {
             "linked" => rel(Relation::Linked, false),
             "group" => rel(Relation::Group, group_nonempty),
             "jamming" => rel(Relation::Jamming, false),
-            "teammates" | "opponents" => {
-                self.team_mask_known(span, name)?;
-                Ok(Val::Robots {
-                    set: SetE::Team { of: r, same: name == "teammates", roles },
-                    nonempty: false,
-                })
-            }
+            "teammates" | "opponents" => Ok(Val::Robots {
+                set: SetE::Team { of: r, same: name == "teammates", roles },
+                nonempty: false,
+            }),
             "comm_dist" => Ok(Val::Numbers {
                 from: r,
                 set: SetE::Rel { rel: Relation::Linked, of: r, roles },
@@ -586,10 +586,7 @@ impl<'e> Checker<'e> {
                 })?;
                 Ok(num(nearest(r, SetE::Roles(1u64 << jammer.min(63))), METRE))
             }
-            "nearest_teammate_dist" => {
-                self.team_mask_known(span, name)?;
-                Ok(num(nearest(r, SetE::Team { of: r, same: true, roles }), METRE))
-            }
+            "nearest_teammate_dist" => Ok(num(nearest(r, SetE::Team { of: r, same: true, roles }), METRE)),
             "hit_obstacle" => Ok(Val::Bool(BoolE::Robot(RobotBool::HitObstacle, r))),
             "group_scope_hits_obstacle" => Ok(Val::Bool(BoolE::Robot(RobotBool::GroupScopeHitsObstacle, r))),
             "destroyed" => Ok(Val::Bool(BoolE::Robot(RobotBool::Destroyed, r))),

@@ -2,7 +2,7 @@
 //!
 //! Merge rules (a derived file reads as "its base plus what it changes"):
 //! - `world`, `obstacles`, and each role and outcome are merged field by field;
-//! - `areas` and `constants` are merged by key, roles, outcomes and reward terms by `name`
+//! - `areas`, `constants` and an outcome's terminal `rewards` are merged by key, roles, outcomes and reward terms by `name`
 //!   (a matching entry is overridden in place, a new one is appended);
 //! - every other list (`comm_modes`, `captures`, `fixed`, `random`, `avoid_areas`) is replaced whole.
 
@@ -58,6 +58,12 @@ fn unknown(kind: &str, name: &str, known: &[String]) -> (String, Option<String>)
     let known_list = if known.is_empty() { "none are declared".to_string() } else { list(known) };
     let msg = format!("unknown {kind} `{name}`; expected one of: {known_list}");
     (msg, suggest(name, known))
+}
+
+/// Whether `name` can be written in an expression: ASCII letters, digits and `_`, not starting with a digit.
+fn is_identifier(name: &str) -> bool {
+    name.chars().next().is_some_and(|c| c.is_ascii_alphabetic() || c == '_')
+        && name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
 }
 
 /// Converts ron's 1-based line/column (in characters) to a byte offset.
@@ -129,6 +135,22 @@ fn ron_message(code: &ron::Error) -> (String, String, Option<String>) {
         ),
         E::ExpectedDifferentStructName { expected, found } => {
             (format!("expected `{expected}(...)`, found `{found}(...)`"), "wrong name".into(), None)
+        }
+        E::ExpectedInteger
+        | E::ExpectedFloat
+        | E::ExpectedBoolean
+        | E::ExpectedString
+        | E::ExpectedChar
+        | E::ExpectedArray
+        | E::ExpectedMap
+        | E::ExpectedStructLike
+        | E::ExpectedNamedStructLike(_)
+        | E::ExpectedOption
+        | E::ExpectedUnit
+        | E::ExpectedIdentifier => {
+            let what = code.to_string();
+            let what = what.strip_prefix("Expected ").unwrap_or(&what).to_string();
+            (format!("wrong type or malformed value: expected {what}"), format!("expected {what}"), None)
         }
         other => (format!("RON syntax error: {other}"), "here".into(), None),
     }
@@ -318,7 +340,10 @@ fn merge(acc: &mut FileScenario, layer: &Source) -> R<()> {
                     merge_opt(&mut a.when, o.when);
                     merge_opt(&mut a.winner, o.winner);
                     merge_opt(&mut a.truncation, o.truncation);
-                    merge_opt(&mut a.rewards, o.rewards);
+                    if let Some(rw) = o.rewards {
+                        let acc_rw = a.rewards.get_or_insert_with(Default::default);
+                        merge_keyed(&mut acc_rw.0, rw.0, layer, "rewards")?;
+                    }
                 }
                 None => acc_out.push(o),
             }
@@ -421,10 +446,10 @@ impl Lower<'_> {
 
     fn scenario(&self) -> R<ir::Scenario> {
         let top = &self.chain.files[0];
-        let name = self.file.name.clone().unwrap_or_else(|| {
+        // The name is not inherited: it is the most derived file's `name`, else its file stem.
+        let name = top.file.name.clone().unwrap_or_else(|| {
             top.path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default()
         });
-        let name = top.file.name.clone().unwrap_or(name);
         let world = self.world()?;
         let constants = self.constants(&world)?;
         let areas = self.areas(&world)?;
@@ -507,9 +532,7 @@ impl Lower<'_> {
                     "choose another name",
                 ));
             }
-            let ident = k.chars().next().is_some_and(|c| c.is_ascii_alphabetic() || c == '_')
-                && k.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
-            if !ident {
+            if !is_identifier(k) {
                 return Err(self.chain.at(
                     &p,
                     format!("constant name `{k}` is not an identifier"),
@@ -595,6 +618,14 @@ impl Lower<'_> {
         Ok(out)
     }
 
+    /// Where the value of a number is written: the constant's definition when it names one.
+    fn value_path(&self, n: Option<&Num>, path: Vec<Seg>) -> Vec<Seg> {
+        match n {
+            Some(Num::Const(c)) => vec![f("constants"), key(c)],
+            _ => path,
+        }
+    }
+
     /// A number, or a constant's value.
     fn num(&self, n: &Num, path: &[Seg], env: &DslEnv) -> R<f32> {
         match n {
@@ -649,6 +680,13 @@ impl Lower<'_> {
         let base = vec![f("roles"), named(&name)];
         let p = |extra: &[Seg]| -> Vec<Seg> { base.iter().cloned().chain(extra.iter().cloned()).collect() };
         let what = format!("role `{name}`");
+        if !is_identifier(&name) {
+            return Err(self.chain.at(
+                &p(&[f("name")]),
+                format!("role name `{name}` is not an identifier (expressions refer to roles by name)"),
+                "expected letters, digits and `_`, starting with a letter",
+            ));
+        }
         let team = r.team.clone().ok_or_else(|| self.missing(&base, &what, "team", "\"predators\""))?;
         let count = r.count.ok_or_else(|| self.missing(&base, &what, "count", "4"))?;
         if count == 0 {
@@ -719,6 +757,7 @@ impl Lower<'_> {
             ));
         }
         let mut comm_modes = Vec::new();
+        let mut mode_radius_paths = Vec::new();
         for (i, m) in r.comm_modes.as_deref().unwrap_or(&[]).iter().enumerate() {
             let mp = p(&[f("comm_modes"), Seg::Index(i)]);
             let mwhat = format!("comm mode {} of {what}", i + 1);
@@ -743,16 +782,17 @@ impl Lower<'_> {
                 && radius > 0.0
                 && rs >= radius
             {
+                let spath = self.value_path(r.sensing_radius.as_ref(), p(&[f("sensing_radius")]));
                 return Err(self
                     .chain
                     .at(
-                        &rpath,
+                        &spath,
                         format!(
                             "{mwhat}: sensing radius r_s = {rs} must be smaller than the comm radius r_c = {radius}"
                         ),
-                        "expected r_c > r_s",
+                        "expected r_s < r_c",
                     )
-                    .with_help("the model requires r_s < r_c (Sect. 6); raise this radius or lower `sensing_radius`"));
+                    .with_help("the model requires r_s < r_c (Sect. 6); lower `sensing_radius` or raise the radius of this comm mode"));
             }
             let when_src = m.when.clone().ok_or_else(|| self.missing(&mp, &mwhat, "when", "\"true\""))?;
             let when = self.expr(
@@ -763,6 +803,7 @@ impl Lower<'_> {
                 &p(&[f("comm_modes"), Seg::Index(i), f("when")]),
                 &format!("the condition of {mwhat}"),
             )?;
+            mode_radius_paths.push(self.value_path(Some(rn), rpath));
             comm_modes.push(ir::CommMode { name: mname, radius, when });
         }
         // r_h < r_l: the strong (anti-jamming) mode has the shorter range (Sect. 6).
@@ -773,7 +814,7 @@ impl Lower<'_> {
             return Err(self
                 .chain
                 .at(
-                    &p(&[f("comm_modes"), Seg::Index(s), f("radius")]),
+                    &mode_radius_paths[s],
                     format!(
                         "{what}: strong-mode radius r_h = {} must be smaller than conventional radius r_l = {}",
                         comm_modes[s].radius, comm_modes[c].radius
@@ -810,7 +851,7 @@ impl Lower<'_> {
             None => None,
         };
         let mut rewards = Vec::new();
-        for (i, t) in r.rewards.as_deref().unwrap_or(&[]).iter().enumerate() {
+        for t in r.rewards.as_deref().unwrap_or(&[]) {
             let tname = t.name.clone().unwrap_or_default();
             let tp = p(&[f("rewards"), named(&tname)]);
             let twhat = format!("reward term `{tname}` of {what}");
@@ -818,7 +859,6 @@ impl Lower<'_> {
                 .expr
                 .clone()
                 .ok_or_else(|| self.missing(&tp, &twhat, "expr", "\"if hit_obstacle then -a else 0\""))?;
-            let _ = i;
             let expr = self.expr(
                 &src,
                 Ty::Number,

@@ -91,16 +91,17 @@ impl Node {
         }
     }
 
-    /// Follows `path` as far as it leads; returns the deepest node reached and how many steps matched.
+    /// Follows `path` as far as it leads; returns the deepest node reached (`Some(x)` as `x`) and how
+    /// many steps matched.
     pub fn walk(&self, path: &[Seg]) -> (&Node, usize) {
         let mut node = self;
         for (i, seg) in path.iter().enumerate() {
             match node.step(seg) {
                 Some(next) => node = next,
-                None => return (node, i),
+                None => return (node.unwrap_some(), i),
             }
         }
-        (node, path.len())
+        (node.unwrap_some(), path.len())
     }
 
     /// The byte offset in the file of byte `offset` of this string literal's decoded value.
@@ -465,7 +466,7 @@ Scenario(
         let root = index(TEXT).expect("index");
         let (n, k) = root.walk(&[Seg::Field("roles"), Seg::Named("b".into()), Seg::Field("y")]);
         assert_eq!(k, 3);
-        assert_eq!(&TEXT[n.label_span()], "Some(2.5e-3)");
+        assert_eq!(&TEXT[n.label_span()], "2.5e-3");
         let (n, _) = root.walk(&[Seg::Field("m"), Seg::Key("j".into()), Seg::Index(1)]);
         assert_eq!(&TEXT[n.span.clone()], "2");
         let (n, _) = root.walk(&[Seg::Field("t"), Seg::Index(1)]);
