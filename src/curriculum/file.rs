@@ -153,6 +153,7 @@ pub fn parse_str(path: &Path, text: &str) -> Result<Curriculum, UserError> {
             scenario_span: ctx.span(&at("scenario")),
             budget: s.budget,
             replay: s.replay,
+            replay_span: ctx.span(&at("replay")),
             trainer,
             trainer_span,
             until,
@@ -329,6 +330,11 @@ impl Ctx<'_> {
             scenario,
             budget,
             replay,
+            replay_span: if base.replay.is_some() {
+                self.span(&bat("replay"))
+            } else {
+                last.replay_span.clone()
+            },
             trainer,
             trainer_span,
             until: None,

@@ -55,6 +55,8 @@ pub struct Stage {
     pub budget: Budget,
     /// Replay buffer size in transitions (per stage, not carried over).
     pub replay: u64,
+    /// Where the curriculum file sets it (or the stage, when it is inherited).
+    pub replay_span: Range<usize>,
     /// Trainer overrides as RON text (a partial trainer config), if any.
     pub trainer: Option<String>,
     pub trainer_span: Option<Range<usize>>,

@@ -99,7 +99,7 @@ pub fn stage_config(r: &Resolved, stage: &Stage, flags: &ConfigFlags) -> Result<
     config.buffer_size = stage.replay as usize;
     config.validate().map_err(|m| {
         let span = if m.contains("buffer_size") {
-            super::locate::span_of(&c.text, &[super::locate::Seg::Field("stages")])
+            stage.replay_span.clone()
         } else {
             stage.trainer_span.clone().unwrap_or(stage.scenario_span.clone())
         };
