@@ -61,6 +61,7 @@ fn stage_two_starts_from_stage_one_and_the_new_role_is_fresh() {
         algo: mrs::rl::Algo::Maddpg,
         device: tch::Device::Cpu,
         progress: false,
+        abort_after_steps: None,
         flags: Default::default(),
     };
     let report = run::run(&resolved, &opts).unwrap();

@@ -78,6 +78,7 @@ impl Args {
             algo: self.algo,
             device,
             progress: !self.quiet,
+            abort_after_steps: None,
             flags: self.config,
         };
         let report = curriculum::run::run(&resolved, &opts)?;

@@ -28,6 +28,8 @@ pub struct Options {
     pub device: tch::Device,
     /// Draw the indicatif progress bar.
     pub progress: bool,
+    /// Stop the first unfinished stage abruptly after this many env steps, like a kill (for tests).
+    pub abort_after_steps: Option<u64>,
     /// Trainer flags from the command line: they beat the curriculum file's overrides.
     pub flags: ConfigFlags,
 }
@@ -215,10 +217,23 @@ fn run_stage(
     job.init = if resume { None } else { init.clone() };
     job.resume = resume;
     job.device = opts.device;
+    job.abort_after_steps = opts.abort_after_steps;
     let watch = bar.watch(dir, label, stage.budget, done_before);
     let summary = rl::train(&job).with_context(|| format!("{label}: training failed"));
     watch.stop();
     let summary = summary?;
+    let reached = match stage.budget {
+        Budget::Episodes(n) => summary.episodes >= n,
+        Budget::Steps(n) => summary.env_steps >= n,
+    };
+    if !reached {
+        anyhow::bail!(
+            "{label}: stopped after {} episodes, {} env steps, before its budget of {}; resume with --resume",
+            summary.episodes,
+            summary.env_steps,
+            stage.budget
+        );
+    }
     if evaluate {
         let rounds = r.curriculum.eval_rounds as u64;
         let records =
