@@ -32,7 +32,7 @@ pub struct Args {
     pub quiet: bool,
     /// Trainer settings for every stage; they beat the curriculum file's `trainer` overrides.
     #[command(flatten)]
-    pub config: ConfigFlags,
+    pub config: Box<ConfigFlags>,
 }
 
 impl Args {
@@ -79,7 +79,7 @@ impl Args {
             device,
             progress: !self.quiet,
             abort_after_steps: None,
-            flags: self.config,
+            flags: *self.config,
         };
         let report = curriculum::run::run(&resolved, &opts)?;
         println!("{}", report.display());

@@ -181,7 +181,7 @@ impl Scanner<'_> {
                     self.i += 1;
                     break;
                 }
-                Some(c) if matches!(c, b')' | b']' | b'}') => {
+                Some(b')' | b']' | b'}') => {
                     self.i += 1;
                     break;
                 }
