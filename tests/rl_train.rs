@@ -15,6 +15,7 @@ fn small_config() -> Config {
         explore_noise_final: 0.1,
         explore_decay_steps: 20_000,
         checkpoint_every: 2_000,
+        torch_threads: 1,
         ..Config::default()
     }
 }

@@ -126,3 +126,29 @@ pub fn run(args: &crate::cli::bench::Args) -> anyhow::Result<()> {
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod prof {
+    #[test]
+    #[ignore]
+    fn prof_update() {
+        let cfg = super::Config::default();
+        let cpu = || {
+            let s = std::fs::read_to_string("/proc/thread-self/stat").unwrap();
+            let f: Vec<&str> = s.rsplit(')').next().unwrap().split_whitespace().collect();
+            (f[11].parse::<f64>().unwrap() + f[12].parse::<f64>().unwrap()) / 100.0
+        };
+        tch::set_num_threads(1);
+        for obs in [12, 40] {
+            let c0 = cpu();
+            let t0 = std::time::Instant::now();
+            let r = super::update_rounds_per_s(super::Algo::Maddpg, &cfg, 6, obs, 2, 4.0);
+            let (c, w) = (cpu() - c0, t0.elapsed().as_secs_f64());
+            eprintln!(
+                "obs {obs}: {r:.1} rounds/s wall; cpu share {:.2}; per cpu-second {:.1}",
+                c / w,
+                r * w / c
+            );
+        }
+    }
+}

@@ -70,12 +70,14 @@ config! {
     grad_clip: f64 = 0.5,
     /// Weight of the squared pre-tanh actor output in the actor loss (openai/maddpg: 1e-3).
     actor_reg: f64 = 1e-3,
-    /// Agents of one role share one actor and one critic (their gradients are summed).
+    /// Agents of one role share one actor (gradients summed); critics stay one per agent.
     share_params: bool = false,
     /// Environments stepped together during collection (one batched actor forward per step for all).
     num_envs: usize = 16,
     /// Env steps between checkpoints (a final checkpoint is always written).
     checkpoint_every: u64 = 100_000,
+    /// libtorch intra-op threads (0: libtorch's default, one per core). 1 is faster on a busy machine.
+    torch_threads: i32 = 0,
     /// Episodes averaged for the progress bar's returns and win rate.
     stats_window: usize = 100,
 }

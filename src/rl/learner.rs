@@ -39,11 +39,11 @@ pub struct Learner {
     pub target_critic: BatchedMlp,
     pub actor_opt: Adam,
     pub critic_opt: Adam,
-    /// `[N]` agent → network index.
+    /// `[N]` agent → actor network index (critics are always one per agent).
     pub group_of: Vec<usize>,
     /// `[N]` 1.0 where the agent is trained.
     trained: Tensor,
-    /// `[G]` 1.0 where the network is trained.
+    /// `[G]` 1.0 where the actor network is trained.
     trained_groups: Tensor,
     /// `[N, 1, 1]` true where the agent acts through its actor (trained or frozen), false where its actions
     /// come from elsewhere (scripted, random); TD targets then use the stored next actions.
@@ -92,9 +92,10 @@ impl Learner {
                 .chain(std::iter::once(output))
                 .collect::<Vec<_>>()
         };
-        let actor = BatchedMlp::new(groups, &dims(obs_dim, act_dim), index.clone(), rng, device);
-        let critic =
-            BatchedMlp::new(groups, &dims(critic_width(algo, n, obs_dim, act_dim), 1), index, rng, device);
+        let actor = BatchedMlp::new(groups, &dims(obs_dim, act_dim), index, rng, device);
+        // Critics stay one per agent even with parameter sharing: a MADDPG critic sees the joint state
+        // and could not tell which agent it evaluates.
+        let critic = BatchedMlp::new(n, &dims(critic_width(algo, n, obs_dim, act_dim), 1), None, rng, device);
         let actor_opt = Adam::new(&actor, cfg.actor_lr, cfg.adam_eps);
         let critic_opt = Adam::new(&critic, cfg.critic_lr, cfg.adam_eps);
         let trained_v: Vec<f32> = kinds.iter().map(|k| f32::from(*k == AgentKind::Trained)).collect();
@@ -131,9 +132,9 @@ impl Learner {
         tch::no_grad(|| self.actor.forward(&obs.transpose(0, 1)).tanh().transpose(0, 1))
     }
 
-    /// The critic's input per agent, `[N, B, in]`: own observation and action, and for MADDPG also every
-    /// agent's observation `joint_obs: [B, N·O]` and action `joint_act: [1 or N, B, N·A]`.
-    /// This is the only place where MADDPG and DDPG differ.
+    /// The critic's input per agent, `[N, B, in]`: DDPG sees the agent's own observation and action;
+    /// MADDPG sees every agent's observation `joint_obs: [B, N·O]` and action `joint_act: [1 or N, B, N·A]`
+    /// (own ones included, at the agent's slot). This is the only place where MADDPG and DDPG differ.
     fn critic_input(
         &self,
         own_obs: &Tensor,
@@ -147,7 +148,7 @@ impl Learner {
                 let (n, b) = (self.n as i64, own_obs.size()[1]);
                 let jo = joint_obs.unsqueeze(0).expand([n, b, -1], false);
                 let ja = joint_act.expand([n, b, -1], false);
-                Tensor::cat(&[own_obs, own_act, &jo, &ja], 2)
+                Tensor::cat(&[&jo, &ja], 2)
             }
         }
     }
@@ -155,9 +156,9 @@ impl Learner {
     /// One update round for every trained agent on `batch`: critic then actor (Eq. 15), then soft targets.
     pub fn update(&mut self, batch: &Batch) -> Result<UpdateStats, NonFinite> {
         let b = batch.obs.size()[0];
-        let obs_t = batch.obs.transpose(0, 1);
-        let act_t = batch.act.transpose(0, 1);
-        let next_obs_t = batch.next_obs.transpose(0, 1);
+        let obs_t = batch.obs.transpose(0, 1).contiguous();
+        let act_t = batch.act.transpose(0, 1).contiguous();
+        let next_obs_t = batch.next_obs.transpose(0, 1).contiguous();
         let mask_t = batch.mask.transpose(0, 1);
         let next_mask_t = batch.next_mask.transpose(0, 1);
         let joint_obs = batch.obs.reshape([b, -1]);
@@ -190,7 +191,7 @@ impl Learner {
             false,
         );
         clip_per_network(&mut grads, self.grad_clip);
-        self.critic_opt.step(&mut self.critic, &grads, &self.trained_groups);
+        self.critic_opt.step(&mut self.critic, &grads, &self.trained);
 
         // Actor: maximise Q_i with agent i's action from its actor and the others' from the batch.
         let pre = self.actor.forward(&obs_t);
@@ -328,11 +329,11 @@ impl Learner {
     }
 }
 
-/// Critic input width: own obs + own action, plus (MADDPG) all observations and actions.
+/// Critic input width: own observation and action (DDPG) or all of them (MADDPG).
 pub fn critic_width(algo: Algo, n: usize, obs_dim: usize, act_dim: usize) -> usize {
     match algo {
         Algo::Ddpg => obs_dim + act_dim,
-        Algo::Maddpg => (n + 1) * (obs_dim + act_dim),
+        Algo::Maddpg => n * (obs_dim + act_dim),
     }
 }
 
@@ -432,7 +433,7 @@ mod tests {
     #[test]
     fn critic_widths_differ_only_by_joint_part() {
         assert_eq!(critic_width(Algo::Ddpg, 6, 10, 2), 12);
-        assert_eq!(critic_width(Algo::Maddpg, 6, 10, 2), 12 + 6 * 12);
+        assert_eq!(critic_width(Algo::Maddpg, 6, 10, 2), 6 * 12);
     }
 
     /// Saving the state and loading it into a fresh learner gives bit-identical next updates.
