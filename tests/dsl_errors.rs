@@ -187,6 +187,14 @@ fn syntax_errors() {
     let deep = format!("{}1{}", "(".repeat(200), ")".repeat(200));
     let e = error(&deep, Ty::Number, Scope::Robot);
     assert!(e.message.contains("nested too deeply"), "{}", e.message);
+    // `??` does not chain (its fallback is a primary), so a long run of them is a syntax error, not a
+    // deep recursion.
+    let chain = format!("max(comm_dist){}", " ?? 1".repeat(5000));
+    let e = error(&chain, Ty::Number, Scope::Robot);
+    assert_eq!(
+        (e.message.as_str(), e.span.start),
+        ("syntax error: expected an operator or end of expression, found `?`", 20)
+    );
     let long = vec!["1"; 1000].join(" + ");
     let e = error(&long, Ty::Number, Scope::Robot);
     assert!(e.message.contains("too deep"), "{}", e.message);

@@ -196,6 +196,10 @@ fn number_aggregates() {
     close(num("mean(comm_dist) ?? 0", 0), 17.5);
     close(num("min(comm_dist) ?? 0", 0), 5.0);
     close(num("max(comm_dist) ?? -1", 3), -1.0);
+    // A fallback that is an aggregate: robot 3 has no links, so the farthest prey counts: prey 4 at sqrt(30² + 60²).
+    close(num("max(comm_dist) ?? (max(dist(prey)) ?? 0)", 3), (900.0f32 + 3600.0).sqrt());
+    close(num("max(comm_dist) ?? (max(dist(prey)) ?? 0)", 0), 30.0);
+    close(num("-max(comm_dist) ?? 1", 3), -1.0);
     close(num("sum(comm_dist)", 3), 0.0);
     // The group always holds self, so no `??` is needed: distances 0, 5, 30.
     close(num("max(p in group: dist(p))", 0), 30.0);
