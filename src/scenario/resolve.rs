@@ -457,13 +457,21 @@ impl Lower<'_> {
         if roles_file.is_empty() {
             return Err(self.missing(&[], "the scenario", "roles", "[(name: \"predator\", ...)]"));
         }
+        // Every role's team first: expressions of any role may refer to teammates of every other.
+        let mut teams: Vec<String> = Vec::new();
+        for r in roles_file {
+            let name = r.name.clone().unwrap_or_default();
+            let team = r.team.clone().ok_or_else(|| {
+                self.missing(&[f("roles"), named(&name)], &format!("role `{name}`"), "team", "\"predators\"")
+            })?;
+            teams.push(team);
+        }
         let env = DslEnv {
             roles: roles_file.iter().filter_map(|r| r.name.clone()).collect(),
             areas: areas.iter().map(|a| a.name.clone()).collect(),
             constants: constants.clone(),
-            teams: roles_file.iter().map(|r| r.team.clone().unwrap_or_default()).collect(),
+            teams: teams.clone(),
         };
-        let teams: Vec<String> = roles_file.iter().filter_map(|r| r.team.clone()).collect();
         let mut roles = Vec::new();
         for r in roles_file {
             roles.push(self.role(r, &world, &areas, &env)?);
