@@ -40,16 +40,17 @@ impl Args {
 
 /// The table a person reads: one row per robot, a column per reward term headed with its equation label.
 pub fn render_text(report: &AuditReport, scenario: &crate::scenario::ir::Scenario) -> String {
-    // Reward columns: term names in first-appearance order over roles, headed `name (Eq. N)`.
-    let mut columns: Vec<(String, String)> = Vec::new();
+    // Reward columns: one per (term name, equation label), in first-appearance order over roles, headed
+    // `name (Eq. N)`; a robot fills the columns of its role's terms.
+    let head = |t: &crate::scenario::ir::RewardTerm| match &t.eq {
+        Some(eq) => format!("{} (Eq. {eq})", t.name),
+        None => t.name.clone(),
+    };
+    let mut columns: Vec<String> = Vec::new();
     for role in &scenario.roles {
         for t in &role.rewards {
-            if !columns.iter().any(|(n, _)| *n == t.name) {
-                let head = match &t.eq {
-                    Some(eq) => format!("{} (Eq. {eq})", t.name),
-                    None => t.name.clone(),
-                };
-                columns.push((t.name.clone(), head));
+            if !columns.contains(&head(t)) {
+                columns.push(head(t));
             }
         }
     }
@@ -59,7 +60,7 @@ pub fn render_text(report: &AuditReport, scenario: &crate::scenario::ir::Scenari
             .iter()
             .map(|s| s.to_string())
             .collect();
-    header.extend(columns.iter().map(|(_, h)| h.clone()));
+    header.extend(columns.iter().cloned());
     header.push("total".into());
     let mut rows = vec![header];
     for r in &report.robots {
@@ -74,10 +75,10 @@ pub fn render_text(report: &AuditReport, scenario: &crate::scenario::ir::Scenari
             list(&r.joint_sensed),
             list(&r.jamming),
         ];
-        for (name, _) in &columns {
-            row.push(
-                r.rewards.iter().find(|(n, _)| n == name).map_or(String::new(), |(_, v)| format!("{v:.4}")),
-            );
+        let role = scenario.role_id(&r.role).map(|k| &scenario.roles[k]);
+        for column in &columns {
+            let term = role.and_then(|role| role.rewards.iter().position(|t| head(t) == *column));
+            row.push(term.and_then(|k| r.rewards.get(k)).map_or(String::new(), |(_, v)| format!("{v:.4}")));
         }
         row.push(format!("{:.4}", r.reward_total));
         rows.push(row);

@@ -372,7 +372,8 @@ pub fn rewards(m: &Model, s: &mut EnvState) {
             } else {
                 0.0
             };
-            s.terms[r * t + k] = v;
+            // `+ 0.0` turns a negative zero (e.g. `k2 · 0`) into 0.
+            s.terms[r * t + k] = v + 0.0;
             total += v;
         }
         s.total[r] = total;

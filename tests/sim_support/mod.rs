@@ -17,7 +17,7 @@ fn env() -> DslEnv {
             ("rho1".into(), 0.01),
             ("r_o".into(), 40.0),
         ],
-        ..Default::default()
+        teams: vec!["defenders".into(), "intruders".into(), "intruders".into()],
     }
 }
 
