@@ -60,6 +60,47 @@ fn layout_and_state_of_a_shipped_scenario() {
 }
 
 #[test]
+fn layout_shows_the_random_obstacles_the_simulator_places_for_the_seed() {
+    let d = dir("layout4");
+    // Scenario 4's obstacles, free to land anywhere outside the protected band (the shipped file also
+    // keeps them off the spawn regions, which together with `protected` cover the whole world).
+    let scenario3 = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/scenario3.ron");
+    let file = d.join("obstacles.ron");
+    std::fs::write(
+        &file,
+        format!(
+            "Scenario(extends: {:?}, obstacles: (random: [(count: 4, shape: Circle(radius: (6, 12)), \
+             avoid_areas: [\"protected\"], avoid_spawns: false, min_gap: 10)], block_links: true))",
+            scenario3.display().to_string()
+        ),
+    )
+    .unwrap();
+    let scenario4 = s(&file);
+    let layout = |seed: &str, name: &str| {
+        let (code, err) = mrs(&["render", &scenario4, "--seed", seed, "-o", &s(&d.join(name))]);
+        assert_eq!(code, 0, "{err}");
+        std::fs::read_to_string(d.join(name)).unwrap()
+    };
+    let (a, b, c) = (layout("2", "a.svg"), layout("2", "b.svg"), layout("3", "c.svg"));
+    assert_eq!(a, b, "same seed, same placement");
+    assert_ne!(a, c, "another seed, another placement");
+    let t = svg_texts(&d.join("a.svg"));
+    assert!(t.iter().any(|x| x.ends_with("random obstacles as placed for seed 2")), "{t:?}");
+    // The sampled obstacles are the simulator's: the same shapes an audit of that episode lists.
+    let scenario = mrs::scenario::load(Path::new(&scenario4)).unwrap();
+    let sample =
+        mrs::render::sample_obstacles(&scenario, 2).unwrap().expect("scenario 4 has random obstacles");
+    let count: u32 = scenario.obstacles.random.iter().map(|r| r.count).sum();
+    assert_eq!(sample.obstacles.len() as u32, count);
+    let light = roxmltree::Document::parse(&a)
+        .unwrap()
+        .descendants()
+        .filter(|n| n.has_tag_name("circle") && n.attribute("opacity") == Some("0.35"))
+        .count();
+    assert_eq!(light as u32, count, "one light disc per sampled obstacle (scenario 4 places circles)");
+}
+
+#[test]
 fn state_from_audit_json_round_trips_the_simulators_report() {
     let d = dir("json");
     let state = d.join("state.ron");

@@ -326,8 +326,8 @@ fn state_png_has_the_svg_size_and_shows_the_robots_and_text() {
 fn layout_png_and_svg_write_files() {
     let scenario = paper_scenario();
     let dir = out_dir();
-    render::write_layout(&scenario, &dir.join("layout.svg"), &Options::default()).unwrap();
-    render::write_layout(&scenario, &dir.join("layout.png"), &Options::default()).unwrap();
+    render::write_layout(&scenario, None, &dir.join("layout.svg"), &Options::default()).unwrap();
+    render::write_layout(&scenario, None, &dir.join("layout.png"), &Options::default()).unwrap();
     let svg = std::fs::read_to_string(dir.join("layout.svg")).unwrap();
     let doc = roxmltree::Document::parse(&svg).unwrap();
     let t = texts(&doc);
@@ -335,7 +335,7 @@ fn layout_png_and_svg_write_files() {
         "spawn predator",
         "spawn prey, jammer",
         "patrol area of predator (sensitive, Eq. 10)",
-        "+ 3 random circles r 4–10",
+        "3 random circles r 4–10 per episode",
     ] {
         assert!(t.iter().any(|s| s.contains(needle)), "`{needle}` missing: {t:?}");
     }
@@ -348,7 +348,8 @@ fn layout_png_and_svg_write_files() {
         (w.to_string(), h.to_string()),
         (attr(doc.root_element(), "width"), attr(doc.root_element(), "height"))
     );
-    let err = render::write_layout(&scenario, &dir.join("nope/layout.svg"), &Options::default()).unwrap_err();
+    let err =
+        render::write_layout(&scenario, None, &dir.join("nope/layout.svg"), &Options::default()).unwrap_err();
     assert!(err.to_string().contains("does not exist"), "{err}");
 }
 
@@ -371,7 +372,7 @@ fn small_layout_svg_snapshot() {
     scenario.roles[0].spawn = rect(2.0, 2.0, 8.0, 18.0);
     scenario.roles[0].patrol_area = Some(0);
     scenario.roles[1].spawn = Shape::Circle { center: Vec2::new(32.0, 10.0), radius: 4.0 };
-    let svg = render::layout_svg(&scenario, &Options { plot_px: 120, fps: 5.0 }).unwrap();
+    let svg = render::layout_svg(&scenario, None, &Options { plot_px: 120, fps: 5.0 }).unwrap();
     roxmltree::Document::parse(&svg).expect("well-formed");
     insta::with_settings!({snapshot_path => "../snapshots"}, {
         insta::assert_snapshot!("render_tiny_layout_svg", svg);

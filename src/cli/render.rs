@@ -36,7 +36,7 @@ pub struct Args {
     /// Actions for an episode rendered from a scenario file.
     #[arg(long, value_enum, default_value_t = PolicyKind::Scripted)]
     pub policy: PolicyKind,
-    /// Episode seed.
+    /// Episode seed (for a layout: the placement of random obstacles shown).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Pixels along the world's longer side.
@@ -86,7 +86,8 @@ impl Args {
             };
             episode::write(&scenario, &ep, &self.output, &opts)?;
         } else {
-            render::write_layout(&scenario, &self.output, &opts)?;
+            let sample = render::sample_obstacles(&scenario, self.seed)?;
+            render::write_layout(&scenario, sample.as_ref(), &self.output, &opts)?;
         }
         eprintln!("wrote {}", self.output.display());
         Ok(())

@@ -204,6 +204,7 @@ enum Swatch {
     JammingDisc,
     Link,
     Obstacle,
+    SampleObstacle,
     Area(RGBColor),
     Spawn(RGBColor),
     Patrol(RGBColor),
@@ -278,7 +279,7 @@ fn legend(scenario: &Scenario, view: View) -> Vec<(Swatch, String)> {
                     format!("rects {}–{} × {}–{}", width.0, width.1, height.0, height.1)
                 }
             };
-            rows.push((Swatch::Obstacle, format!("+ {} random {what} per episode", r.count)));
+            rows.push((Swatch::SampleObstacle, format!("{} random {what} per episode", r.count)));
         }
     }
     rows
@@ -576,6 +577,32 @@ fn top_left(s: &Shape) -> [f32; 2] {
     }
 }
 
+/// Bottom-left world corner of a shape's bounding box, for labels.
+fn bottom_left(s: &Shape) -> [f32; 2] {
+    match s {
+        Shape::Circle { center, radius } => [center.x - radius, center.y - radius],
+        Shape::Rect { min, .. } => [min.x, min.y],
+        Shape::Polygon { points } => {
+            let x = points.iter().map(|p| p.x).fold(f32::INFINITY, f32::min);
+            let y = points.iter().map(|p| p.y).fold(f32::INFINITY, f32::min);
+            [x, y]
+        }
+    }
+}
+
+/// One placement of a scenario's random obstacles, drawn light with a dashed edge in the layout view.
+pub(crate) fn draw_sampled_obstacles<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    geo: &Geometry,
+    obstacles: &[Shape],
+) -> anyhow::Result<()> {
+    for o in obstacles {
+        shape(area, geo, o, Some(OBSTACLE.mix(0.35)), None)?;
+        dashed_shape(area, geo, o, 3, 2, BLACK.stroke_width(1))?;
+    }
+    Ok(())
+}
+
 fn draw_marker<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     c: (i32, i32),
@@ -656,6 +683,12 @@ fn draw_swatch<DB: DrawingBackend>(
         Swatch::Obstacle => area
             .draw(&Rectangle::new([(at.0 + 2, at.1 + 1), (at.0 + 22, at.1 + 15)], OBSTACLE.filled()))
             .drawn(),
+        Swatch::SampleObstacle => {
+            let corners = [(at.0 + 2, at.1 + 1), (at.0 + 22, at.1 + 15)];
+            area.draw(&Rectangle::new(corners, OBSTACLE.mix(0.35).filled())).drawn()?;
+            let (a, b) = (corners[0], corners[1]);
+            dashed(area, vec![a, (b.0, a.1), b, (a.0, b.1), a], 3, 2, BLACK.stroke_width(1))
+        }
         Swatch::Area(tint) => {
             area.draw(&Rectangle::new([(at.0 + 2, at.1 + 1), (at.0 + 22, at.1 + 15)], tint.filled()))
                 .drawn()?;
@@ -745,14 +778,10 @@ pub(crate) fn draw_background<DB: DrawingBackend>(
             let names: Vec<&str> =
                 scenario.roles.iter().filter(|r| r.spawn == role.spawn).map(|r| r.name.as_str()).collect();
             let colour = team_colour(scenario, &role.team);
-            let (x, y) = geo.px(top_left(&role.spawn));
-            text(
-                area,
-                geo,
-                &format!("spawn {}", names.join(", ")),
-                (x + 3, y + 3),
-                &font(12).color(&colour),
-            )?;
+            // Bottom-left, so that a spawn region equal to an area does not cover the area's name.
+            let (x, y) = geo.px(bottom_left(&role.spawn));
+            let label = format!("spawn {}", names.join(", "));
+            text(area, geo, &label, (x + 4, y - 18), &font(12).color(&colour))?;
         }
     }
     // Legend panel.

@@ -16,7 +16,7 @@ mod font;
 
 use crate::audit::AuditReport;
 use crate::diagnostic::UserError;
-use crate::scenario::ir::Scenario;
+use crate::scenario::ir::{Scenario, Shape};
 use draw::{Drawn, Geometry, View};
 use plotters::prelude::*;
 use std::path::Path;
@@ -115,13 +115,38 @@ pub fn state_svg(scenario: &Scenario, state: &AuditReport, opts: &Options) -> an
     Ok(out)
 }
 
-/// The scenario's layout (areas, fixed obstacles, spawn regions, patrol areas) as an SVG document.
-pub fn layout_svg(scenario: &Scenario, opts: &Options) -> anyhow::Result<String> {
+/// One placement of a scenario's random obstacles (Sect. 5.4), as the simulator draws them for `seed`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ObstacleSample {
+    pub seed: u64,
+    pub obstacles: Vec<Shape>,
+}
+
+/// The random obstacles the simulator places in its first episode for `seed` (the obstacles in force
+/// minus the fixed ones); `None` when the scenario has no random obstacles.
+pub fn sample_obstacles(scenario: &Scenario, seed: u64) -> anyhow::Result<Option<ObstacleSample>> {
+    if scenario.obstacles.random.is_empty() {
+        return Ok(None);
+    }
+    let mut env = crate::sim::SimEnv::new(scenario, None, 1)?;
+    crate::env::VecEnv::reset(&mut env, seed);
+    let obstacles =
+        env.audit(0).obstacles.into_iter().filter(|o| !scenario.obstacles.fixed.contains(o)).collect();
+    Ok(Some(ObstacleSample { seed, obstacles }))
+}
+
+/// The scenario's layout (areas, fixed obstacles, spawn regions, patrol areas, and optionally one
+/// placement of its random obstacles) as an SVG document.
+pub fn layout_svg(
+    scenario: &Scenario,
+    sample: Option<&ObstacleSample>,
+    opts: &Options,
+) -> anyhow::Result<String> {
     let geo = Geometry::new(scenario, View::Layout, opts.plot_px, 0, false);
     let mut out = String::new();
     {
         let area = SVGBackend::with_string(&mut out, (geo.width, geo.height)).into_drawing_area();
-        draw_layout(&area, scenario, &geo)?;
+        draw_layout(&area, scenario, sample, &geo)?;
         area.present().drawn()?;
     }
     Ok(out)
@@ -130,16 +155,21 @@ pub fn layout_svg(scenario: &Scenario, opts: &Options) -> anyhow::Result<String>
 fn draw_layout<DB: DrawingBackend>(
     area: &DrawingArea<DB, plotters::coord::Shift>,
     scenario: &Scenario,
+    sample: Option<&ObstacleSample>,
     geo: &Geometry,
 ) -> anyhow::Result<()> {
     draw::draw_background(area, scenario, geo, View::Layout, &scenario.obstacles.fixed)?;
-    let title = format!(
+    let mut title = format!(
         "{} — layout ({} × {} m, {} robots)",
         scenario.name,
         scenario.world.size.x,
         scenario.world.size.y,
         scenario.robot_count()
     );
+    if let Some(sample) = sample {
+        draw::draw_sampled_obstacles(area, geo, &sample.obstacles)?;
+        title.push_str(&format!(" — random obstacles as placed for seed {}", sample.seed));
+    }
     draw::text(area, geo, &title, (16, 12), &("sans-serif", 16).into_font().color(&BLACK))
 }
 
@@ -188,15 +218,20 @@ pub fn write_state(
 }
 
 /// Writes the scenario's layout as SVG or PNG (by `path`'s extension).
-pub fn write_layout(scenario: &Scenario, path: &Path, opts: &Options) -> anyhow::Result<()> {
+pub fn write_layout(
+    scenario: &Scenario,
+    sample: Option<&ObstacleSample>,
+    path: &Path,
+    opts: &Options,
+) -> anyhow::Result<()> {
     check_output_dir(path)?;
     match Format::from_path(path)? {
-        Format::Svg => write_text(path, &layout_svg(scenario, opts)?),
+        Format::Svg => write_text(path, &layout_svg(scenario, sample, opts)?),
         Format::Png => {
             font::fonts()?;
             let geo = Geometry::new(scenario, View::Layout, opts.plot_px, 0, true);
             let area = BitMapBackend::new(path, (geo.width, geo.height)).into_drawing_area();
-            draw_layout(&area, scenario, &geo)?;
+            draw_layout(&area, scenario, sample, &geo)?;
             area.present().drawn()
         }
         Format::Gif | Format::Html => Err(UserError::plain(format!(
