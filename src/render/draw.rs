@@ -661,7 +661,7 @@ fn draw_swatch<DB: DrawingBackend>(
             area.draw(&Circle::new(c, 8, colour.stroke_width(1))).drawn()
         }
         Swatch::SensingDisc(colour) => {
-            dashed(area, circle_points(c, 8), 2, 2, colour.mix(0.8).stroke_width(1))
+            area.draw(&Circle::new(c, 8, colour.mix(0.45).stroke_width(1))).drawn()
         }
         Swatch::Comm(CommStyle::Solid) | Swatch::Comm(CommStyle::None) => {
             area.draw(&PathElement::new(vec![(at.0, c.1), (at.0 + 24, c.1)], COMM.stroke_width(2))).drawn()
@@ -849,7 +849,8 @@ pub(crate) fn draw_state<DB: DrawingBackend>(
             disc(area, geo, c, geo.len(r), Some(colour.mix(0.28)), Some(outline))?;
         }
         if let Some(r_s) = role.sensing_radius {
-            disc(area, geo, c, geo.len(r_s), None, Some(dash(colour.mix(0.7).stroke_width(1), 2, 3)))?;
+            // Thin and light in the team colour; solid, because a dashed circle costs one SVG element a dash.
+            disc(area, geo, c, geo.len(r_s), None, Some(solid(colour.mix(0.45).stroke_width(1))))?;
         }
         match comm_style(role, robot) {
             CommStyle::Solid => {

@@ -95,7 +95,7 @@ fn state_header(scenario: &Scenario, state: &AuditReport) -> Vec<String> {
     vec![
         format!("{} — state — {}", scenario.name, state.outcome),
         format!(
-            "{} robots · {linked} linked groups · {} obstacles",
+            "robots: {} · linked groups: {linked} · obstacles: {}",
             state.robots.len(),
             state.obstacles.len()
         ),
