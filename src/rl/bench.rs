@@ -82,14 +82,22 @@ pub fn run(args: &crate::cli::bench::Args) -> anyhow::Result<()> {
         (env.spec().clone(), Some(scenario))
     };
     let (n, o, a) = (spec.agents.len(), spec.obs_dim, spec.act_dim);
-    let rounds = update_rounds_per_s(Algo::Maddpg, &cfg, n, o, a, 5.0);
+    // libtorch's default (one thread per core) and a single thread: on a busy machine the second wins.
+    let default_threads = tch::get_num_threads();
+    let rounds_default = update_rounds_per_s(Algo::Maddpg, &cfg, n, o, a, 5.0);
+    tch::set_num_threads(1);
+    let rounds_single = update_rounds_per_s(Algo::Maddpg, &cfg, n, o, a, 5.0);
+    let (rounds, threads) =
+        if rounds_single > rounds_default { (rounds_single, 1) } else { (rounds_default, default_threads) };
+    tch::set_num_threads(threads);
 
     // A whole training run (collection + updates) with the default config, scripted opponents if present.
-    let steps = 20_000u64;
+    let steps = 8_192u64;
     let dir = std::env::temp_dir().join(format!("mrs-bench-train-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let mut job = TrainJob::new(scenario.clone(), Algo::Maddpg, Budget::Steps(steps), args.seed, dir.clone());
-    job.config.learning_starts = 4_096;
+    job.config.learning_starts = 2_048;
+    job.config.torch_threads = threads;
     job.config.checkpoint_every = u64::MAX;
     let summary = if toy {
         job.policies.insert("prey".into(), RolePolicy::Scripted);
@@ -100,7 +108,6 @@ pub fn run(args: &crate::cli::bench::Args) -> anyhow::Result<()> {
         super::train(&job)?
     };
     let _ = std::fs::remove_dir_all(&dir);
-    let threads = tch::get_num_threads();
     if args.json {
         println!(
             "{}",
@@ -109,6 +116,9 @@ pub fn run(args: &crate::cli::bench::Args) -> anyhow::Result<()> {
                 "agents": n, "obs_dim": o, "act_dim": a, "batch_size": cfg.batch_size, "hidden": cfg.hidden,
                 "torch_threads": threads,
                 "update_rounds_per_s": rounds,
+                "update_rounds_per_s_default_threads": rounds_default,
+                "default_threads": default_threads,
+                "update_rounds_per_s_one_thread": rounds_single,
                 "train_env_steps": summary.env_steps,
                 "train_update_rounds": summary.update_rounds,
                 "env_steps_per_s": summary.env_steps_per_s,
@@ -116,7 +126,8 @@ pub fn run(args: &crate::cli::bench::Args) -> anyhow::Result<()> {
         );
     } else {
         println!(
-            "MADDPG update rounds/s: {rounds:.1} ({n} agents, obs {o}, batch {}, hidden {:?}, {threads} torch threads)",
+            "MADDPG update rounds/s: {rounds:.1} ({n} agents, obs {o}, batch {}, hidden {:?}, {threads} torch threads; \
+             {rounds_default:.1} with {default_threads} threads, {rounds_single:.1} with 1)",
             cfg.batch_size, cfg.hidden
         );
         println!(
@@ -125,30 +136,4 @@ pub fn run(args: &crate::cli::bench::Args) -> anyhow::Result<()> {
         );
     }
     Ok(())
-}
-
-#[cfg(test)]
-mod prof {
-    #[test]
-    #[ignore]
-    fn prof_update() {
-        let cfg = super::Config::default();
-        let cpu = || {
-            let s = std::fs::read_to_string("/proc/thread-self/stat").unwrap();
-            let f: Vec<&str> = s.rsplit(')').next().unwrap().split_whitespace().collect();
-            (f[11].parse::<f64>().unwrap() + f[12].parse::<f64>().unwrap()) / 100.0
-        };
-        tch::set_num_threads(1);
-        for obs in [12, 40] {
-            let c0 = cpu();
-            let t0 = std::time::Instant::now();
-            let r = super::update_rounds_per_s(super::Algo::Maddpg, &cfg, 6, obs, 2, 4.0);
-            let (c, w) = (cpu() - c0, t0.elapsed().as_secs_f64());
-            eprintln!(
-                "obs {obs}: {r:.1} rounds/s wall; cpu share {:.2}; per cpu-second {:.1}",
-                c / w,
-                r * w / c
-            );
-        }
-    }
 }
