@@ -73,7 +73,7 @@ impl Node {
             Kind::Call { args, .. } => args.iter().map(|a| a.depth).max().unwrap_or(0),
             Kind::Binder { set, body, .. } => set.depth.max(body.depth),
             Kind::Unary(_, a) => a.depth,
-            Kind::Binary(_, _, a, b) | Kind::Coalesce(a, b) => a.depth.max(b.depth),
+            Kind::Binary(_, a, b) | Kind::Coalesce(a, b) => a.depth.max(b.depth),
             Kind::If(a, b, c) => a.depth.max(b.depth).max(c.depth),
         };
         Node { kind, span, depth: child + 1 }
@@ -107,7 +107,7 @@ pub enum Kind {
         body: Box<Node>,
     },
     Unary(UnOp, Box<Node>),
-    Binary(BinOp, Span, Box<Node>, Box<Node>),
+    Binary(BinOp, Box<Node>, Box<Node>),
     If(Box<Node>, Box<Node>, Box<Node>),
     /// `aggregate ?? default`.
     Coalesce(Box<Node>, Box<Node>),

@@ -376,7 +376,7 @@ impl<'e> Checker<'e> {
                     b => BoolE::Not(Box::new(b)),
                 }))
             }
-            Kind::Binary(op, op_span, a, b) => self.binary(*op, op_span, a, b, n),
+            Kind::Binary(op, a, b) => self.binary(*op, a, b, n),
             Kind::If(c, a, b) => {
                 let c = self.bool_of(c)?;
                 let va = self.check(a)?;
@@ -409,8 +409,8 @@ impl<'e> Checker<'e> {
                 }
             }
             Kind::Coalesce(agg, default) => match &agg.kind {
-                Kind::Call { name, name_span, args } if is_aggregate(name) => {
-                    self.aggregate_call(name, name_span, args, &agg.span, Some(default))
+                Kind::Call { name, args, .. } if is_aggregate(name) => {
+                    self.aggregate_call(name, args, &agg.span, Some(default))
                 }
                 Kind::Binder { name, name_span, var, var_span, set, body } if is_aggregate(name) => {
                     self.binder(name, name_span, var, var_span, set, body, &agg.span, Some(default))
@@ -428,7 +428,7 @@ impl<'e> Checker<'e> {
         }
     }
 
-    fn binary(&mut self, op: BinOp, op_span: &Span, a: &Node, b: &Node, n: &Node) -> Result<Val, DslError> {
+    fn binary(&mut self, op: BinOp, a: &Node, b: &Node, n: &Node) -> Result<Val, DslError> {
         match op {
             BinOp::And | BinOp::Or => {
                 let x = self.bool_of(a)?;
@@ -460,7 +460,6 @@ impl<'e> Checker<'e> {
                     BinOp::Mul => (Arith::Mul, product(da, pa, db, pb, 1)),
                     _ => (Arith::Div, product(da, pa, db, pb, -1)),
                 };
-                let _ = op_span;
                 Ok(Val::Num { e: arith(aop, ea, eb), dim, plain: pa && pb })
             }
             BinOp::Eq | BinOp::Ne | BinOp::Lt | BinOp::Le | BinOp::Gt | BinOp::Ge => {
@@ -604,7 +603,7 @@ impl<'e> Checker<'e> {
 
     fn call(&mut self, name: &str, name_span: &Span, args: &[Node], span: &Span) -> Result<Val, DslError> {
         if is_aggregate(name) {
-            return self.aggregate_call(name, name_span, args, span, None);
+            return self.aggregate_call(name, args, span, None);
         }
         match name {
             "exp" | "ln" | "sqrt" | "abs" => {
@@ -770,7 +769,6 @@ impl<'e> Checker<'e> {
     fn aggregate_call(
         &mut self,
         name: &str,
-        name_span: &Span,
         args: &[Node],
         span: &Span,
         default: Option<&Node>,
@@ -813,7 +811,7 @@ impl<'e> Checker<'e> {
             }
             ("min" | "max" | "sum" | "mean", Val::Numbers { from, set, dim, nonempty }) => {
                 let op = agg_op(name);
-                let empty = self.agg_default(name, op, nonempty, default, dim, span, name_span)?;
+                let empty = self.agg_default(name, op, nonempty, default, dim, span)?;
                 Ok(num(NumE::Agg { op, src: NumSrc::Dist { from, set }, empty: Box::new(empty) }, dim))
             }
             (_, Val::Num { .. }) if matches!(name, "min" | "max") => Err(err(
@@ -891,7 +889,7 @@ impl<'e> Checker<'e> {
             _ => {
                 let (e, dim) = self.expect_num(body_val, body)?;
                 let op = agg_op(name);
-                let empty = self.agg_default(name, op, nonempty, default, dim, span, name_span)?;
+                let empty = self.agg_default(name, op, nonempty, default, dim, span)?;
                 Ok(num(
                     NumE::Agg {
                         op,
@@ -922,7 +920,6 @@ impl<'e> Checker<'e> {
         }
     }
 
-    #[allow(clippy::too_many_arguments)]
     fn agg_default(
         &mut self,
         name: &str,
@@ -931,7 +928,6 @@ impl<'e> Checker<'e> {
         default: Option<&Node>,
         dim: Dim,
         span: &Span,
-        name_span: &Span,
     ) -> Result<NumE, DslError> {
         match (op, default) {
             (NumAgg::Sum, None) => Ok(NumE::Const(0.0)),
@@ -944,7 +940,6 @@ impl<'e> Checker<'e> {
                 "e.g. `{name}(comm_dist) ?? -1`; `??` binds tighter than arithmetic, so `k * {name}(S) ?? 0` is `k * ({name}(S) ?? 0)`"
             ))),
             (_, Some(d)) => {
-                let _ = name_span;
                 let (e, dd) = self.num_of(d)?;
                 self.unify(dim, dd, span, "`??`")?;
                 Ok(e)

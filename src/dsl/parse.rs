@@ -102,7 +102,6 @@ fn build(pair: Pair<'_, Rule>) -> Node {
             let Some(first) = inner.next() else { return unreachable_node(span) };
             let mut acc = build(first);
             while let (Some(op), Some(rhs)) = (inner.next(), inner.next()) {
-                let op_span = span_of(&op);
                 let bin = match op.as_rule() {
                     Rule::kw_or => BinOp::Or,
                     Rule::kw_and => BinOp::And,
@@ -115,7 +114,7 @@ fn build(pair: Pair<'_, Rule>) -> Node {
                 };
                 let rhs = build(rhs);
                 let span = acc.span.start..rhs.span.end;
-                acc = Node::new(Kind::Binary(bin, op_span, Box::new(acc), Box::new(rhs)), span);
+                acc = Node::new(Kind::Binary(bin, Box::new(acc), Box::new(rhs)), span);
             }
             acc
         }
@@ -144,8 +143,7 @@ fn build(pair: Pair<'_, Rule>) -> Node {
                         "<" => BinOp::Lt,
                         _ => BinOp::Gt,
                     };
-                    let op_span = span_of(&op);
-                    Node::new(Kind::Binary(bin, op_span, Box::new(lhs), Box::new(build(rhs))), span)
+                    Node::new(Kind::Binary(bin, Box::new(lhs), Box::new(build(rhs))), span)
                 }
                 _ => lhs,
             }
