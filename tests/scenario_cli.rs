@@ -84,14 +84,30 @@ fn invalid_scenarios_give_their_pinned_diagnostics() {
         std::fs::read_dir(&dir).expect("tests/invalid").filter_map(|e| e.ok()).map(|e| e.path()).collect();
     files.sort();
     assert!(files.len() >= 20, "want at least 20 invalid scenarios, have {}", files.len());
+    // Run the binary on every case (in a few threads: each start links libtorch), then check in order.
+    let outputs: Vec<(String, String, Output)> = std::thread::scope(|scope| {
+        let workers: Vec<_> = files
+            .chunks(files.len().div_ceil(4))
+            .map(|chunk| {
+                scope.spawn(move || {
+                    chunk
+                        .iter()
+                        .map(|path| {
+                            let name = path.file_stem().and_then(|s| s.to_str()).expect("name").to_string();
+                            let src = std::fs::read_to_string(path).expect("read");
+                            let out = mrs(&["check", &format!("tests/invalid/{name}.ron")]);
+                            (name, src, out)
+                        })
+                        .collect::<Vec<_>>()
+                })
+            })
+            .collect();
+        workers.into_iter().flat_map(|w| w.join().expect("worker")).collect()
+    });
     let mut checked = 0;
-    for path in files {
-        let name = path.file_stem().and_then(|s| s.to_str()).expect("name").to_string();
-        let src = std::fs::read_to_string(&path).expect("read");
+    for (name, src, out) in outputs {
         let expected =
             expectation(&src).unwrap_or_else(|| panic!("{name}: first line must be `// expect: ...`"));
-        let rel = format!("tests/invalid/{name}.ron");
-        let out = mrs(&["check", &rel]);
         let err = text(&out.stderr);
         assert_eq!(out.status.code(), Some(2), "{name}: exit code\n{err}");
         assert!(err.contains(&expected), "{name}: expected `{expected}` in\n{err}");

@@ -60,6 +60,22 @@ fn unknown(kind: &str, name: &str, known: &[String]) -> (String, Option<String>)
     (msg, suggest(name, known))
 }
 
+/// `a/b/../c` → `a/c` (lexically, for readable paths in messages; `..` at the start is kept).
+fn normalize(path: &Path) -> PathBuf {
+    use std::path::Component;
+    let mut out: Vec<Component> = Vec::new();
+    for c in path.components() {
+        match c {
+            Component::CurDir => {}
+            Component::ParentDir if matches!(out.last(), Some(Component::Normal(_))) => {
+                out.pop();
+            }
+            other => out.push(other),
+        }
+    }
+    out.iter().collect()
+}
+
 /// Whether `name` can be written in an expression: ASCII letters, digits and `_`, not starting with a digit.
 fn is_identifier(name: &str) -> bool {
     name.chars().next().is_some_and(|c| c.is_ascii_alphabetic() || c == '_')
@@ -194,7 +210,7 @@ impl Chain {
             let dir = next.parent().map(Path::to_path_buf).unwrap_or_default();
             files.push(source);
             match ext {
-                Some(e) => next = dir.join(e),
+                Some(e) => next = normalize(&dir.join(e)),
                 None => break,
             }
         }
