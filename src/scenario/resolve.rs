@@ -622,13 +622,20 @@ impl Lower<'_> {
             return bad(format!("{what}: coordinates must be finite"), "not finite");
         }
         if inside && (lo.x < 0.0 || lo.y < 0.0 || hi.x > world.size.x || hi.y > world.size.y) {
-            return bad(
-                format!(
-                    "{what} lies outside the world [0, {}] × [0, {}] (its bounds are {lo} to {hi})",
-                    world.size.x, world.size.y
-                ),
-                "outside the world",
-            );
+            let (src, node) = self.chain.find(&[f("world"), f("size")]);
+            let (line, col) = crate::diagnostic::line_col(&src.text, node.map_or(0, |n| n.span.start));
+            let help = format!("the world size is set at {}:{line}:{col}", src.path.display());
+            return Err(self
+                .chain
+                .at(
+                    path,
+                    format!(
+                        "{what} lies outside the world [0, {}] × [0, {}] (its bounds are {lo} to {hi})",
+                        world.size.x, world.size.y
+                    ),
+                    "outside the world",
+                )
+                .with_help(help));
         }
         Ok(shape)
     }
