@@ -60,6 +60,22 @@ fn unknown(kind: &str, name: &str, known: &[String]) -> (String, Option<String>)
     (msg, suggest(name, known))
 }
 
+/// `a/b/../c` → `a/c` (lexically, for readable paths in messages; `..` at the start is kept).
+fn normalize(path: &Path) -> PathBuf {
+    use std::path::Component;
+    let mut out: Vec<Component> = Vec::new();
+    for c in path.components() {
+        match c {
+            Component::CurDir => {}
+            Component::ParentDir if matches!(out.last(), Some(Component::Normal(_))) => {
+                out.pop();
+            }
+            other => out.push(other),
+        }
+    }
+    out.iter().collect()
+}
+
 /// Whether `name` can be written in an expression: ASCII letters, digits and `_`, not starting with a digit.
 fn is_identifier(name: &str) -> bool {
     name.chars().next().is_some_and(|c| c.is_ascii_alphabetic() || c == '_')
@@ -194,7 +210,7 @@ impl Chain {
             let dir = next.parent().map(Path::to_path_buf).unwrap_or_default();
             files.push(source);
             match ext {
-                Some(e) => next = dir.join(e),
+                Some(e) => next = normalize(&dir.join(e)),
                 None => break,
             }
         }
@@ -606,13 +622,20 @@ impl Lower<'_> {
             return bad(format!("{what}: coordinates must be finite"), "not finite");
         }
         if inside && (lo.x < 0.0 || lo.y < 0.0 || hi.x > world.size.x || hi.y > world.size.y) {
-            return bad(
-                format!(
-                    "{what} lies outside the world [0, {}] × [0, {}] (its bounds are {lo} to {hi})",
-                    world.size.x, world.size.y
-                ),
-                "outside the world",
-            );
+            let (src, node) = self.chain.find(&[f("world"), f("size")]);
+            let (line, col) = crate::diagnostic::line_col(&src.text, node.map_or(0, |n| n.span.start));
+            let help = format!("the world size is set at {}:{line}:{col}", src.path.display());
+            return Err(self
+                .chain
+                .at(
+                    path,
+                    format!(
+                        "{what} lies outside the world [0, {}] × [0, {}] (its bounds are {lo} to {hi})",
+                        world.size.x, world.size.y
+                    ),
+                    "outside the world",
+                )
+                .with_help(help));
         }
         Ok(shape)
     }
