@@ -195,8 +195,17 @@ fn state_svg_draws_every_disc_link_and_label_where_the_audit_says() {
         );
     }
     assert!(clipped.iter().any(|pts| pts.contains(",662")), "runs end on the lower edge: {clipped:?}");
-    // Jamming disc (40 m → 120 px): fill + outline around the jammer.
-    assert_eq!(circles_with_r(&doc, "120"), vec![px(145.0, 125.0), px(145.0, 125.0)]);
+    // Jamming disc (r_o 40 m → 120 px, purple): fill + outline around the jammer. Sensing discs
+    // (r_s 40 m, red): predators #0–#2; #3's crosses the lower edge and is clipped.
+    let r120 = |colour: &str| -> Vec<(String, String)> {
+        doc.descendants()
+            .filter(|n| n.has_tag_name("circle") && n.attribute("r") == Some("120"))
+            .filter(|n| n.attribute("fill") == Some(colour) || n.attribute("stroke") == Some(colour))
+            .map(|n| (attr(n, "cx"), attr(n, "cy")))
+            .collect()
+    };
+    assert_eq!(r120("#9467BD"), vec![px(145.0, 125.0), px(145.0, 125.0)]);
+    assert_eq!(r120("#D62728"), vec![px(80.0, 100.0), px(120.0, 110.0), px(140.0, 150.0)]);
     // The one link predator#0–predator#1, drawn once.
     let (a, b) = (px(80.0, 100.0), px(120.0, 110.0));
     let link = format!("{},{} {},{}", a.0, a.1, b.0, b.1);
