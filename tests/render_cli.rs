@@ -192,7 +192,7 @@ fn bad_input_exits_2_naming_what_was_expected() {
     assert!(err.contains("not .png"), "{err}");
     let (code, err) = mrs(&["render", &s(&d), "-o", &s(&d.join("out.svg"))]);
     assert_eq!(code, 2, "a folder that is not a run directory");
-    assert!(err.contains("job.json"), "{err}");
+    assert!(err.contains("not a run directory"), "{err}");
 }
 
 #[test]

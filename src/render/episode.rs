@@ -9,13 +9,11 @@ use crate::compile::{RoleSlots, SlotLayout};
 use crate::diagnostic::UserError;
 use crate::env::VecEnv;
 use crate::rl::RolePolicy;
-use crate::run;
 use crate::scenario::ir::Scenario;
 use crate::sim::SimEnv;
 use plotters::prelude::*;
 use rand::{Rng, SeedableRng};
-use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// One recorded step.
 #[derive(Debug, Clone, PartialEq)]
@@ -92,14 +90,6 @@ pub struct Run {
     pub policy: Trained,
 }
 
-/// The part of a run directory's `job.json` render needs.
-#[derive(Debug, serde::Deserialize)]
-struct JobFile {
-    scenario_path: PathBuf,
-    #[serde(default)]
-    policies: BTreeMap<String, RolePolicy>,
-}
-
 /// Opens a run directory (or a checkpoint inside one): its `job.json` names the scenario file, the
 /// checkpoint holds the actors and the agent slots they were trained with.
 pub fn open_run(path: &Path, seed: u64) -> anyhow::Result<Run> {
@@ -108,15 +98,7 @@ pub fn open_run(path: &Path, seed: u64) -> anyhow::Result<Run> {
     } else {
         path.parent().unwrap_or(Path::new(".")).to_path_buf()
     };
-    let job_path = dir.join(run::JOB);
-    let text = std::fs::read_to_string(&job_path).map_err(|e| {
-        UserError::plain(format!(
-            "{}: cannot read the run's job record ({e}); expected a run directory written by `mrs train`",
-            job_path.display()
-        ))
-    })?;
-    let job: JobFile = serde_json::from_str(&text)
-        .map_err(|e| UserError::plain(format!("{}: unreadable job record: {e}", job_path.display())))?;
+    let job = crate::rl::read_job_record(&dir)?;
     let scenario = crate::scenario::load(&job.scenario_path)?;
     let policy = crate::rl::Policy::load(path, tch::Device::Cpu)?;
     let meta = &policy.meta;
