@@ -80,3 +80,13 @@ fn check(scenario: &Scenario) {
 fn b1_and_b64_identical_built_scenario_with_random_obstacles() {
     check(&sim_support::scenario(4));
 }
+
+#[test]
+fn b1_and_b64_identical_shipped_scenarios() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    for name in ["scenario1", "scenario2", "scenario3", "scenario4", "iras"] {
+        let path = root.join("scenarios").join(format!("{name}.ron"));
+        let scenario = mrs::scenario::load(&path).unwrap_or_else(|e| panic!("{name}: {e}"));
+        check(&scenario);
+    }
+}

@@ -138,3 +138,30 @@ fn capture_and_intrusion_outcomes() {
     let terms: f32 = prey.rewards.iter().map(|(_, v)| v).sum();
     close(prey.reward_total, terms + 10.0);
 }
+
+#[test]
+fn blocked_move_counts_as_obstacle_hit() {
+    // predator#0 at (100,100) moves at full speed (10 m/s, dt 1) along θ = 0 into the circle at (110,100)
+    // r 5: the move is blocked (it stays at (100,100)) and Eq. 6 gives -a = -1. predator#1 moves the same
+    // way from (100,150) with a clear path: it reaches (110,150) and its obstacle term is 0.
+    use mrs::env::VecEnv;
+    let scenario = sim_support::scenario(0);
+    let mut env = SimEnv::new(&scenario, None, 1).expect("sim builds");
+    let pos: Vec<Vec2> =
+        [(100.0, 100.0), (100.0, 150.0), (20.0, 20.0), (20.0, 180.0), (190.0, 100.0), (190.0, 190.0)]
+            .iter()
+            .map(|&(x, y)| Vec2::new(x, y))
+            .collect();
+    let circle = Solid::new(&Shape::Circle { center: Vec2::new(110.0, 100.0), radius: 5.0 });
+    env.set_state(0, &pos, Some(&[circle]), 0);
+    // Speed −1 → v_min = 0 (stay) for everyone but predators 0 and 1 (speed 1, heading −1 → θ = 0).
+    let mut actions = vec![-1.0f32; 6 * 2];
+    actions[0] = 1.0;
+    actions[2] = 1.0;
+    env.step(&actions);
+    let r = env.audit(0);
+    assert_eq!(robot(&r, "predator#0").position, [100.0, 100.0]);
+    close(term(robot(&r, "predator#0"), "obstacle"), -1.0);
+    assert_eq!(robot(&r, "predator#1").position, [110.0, 150.0]);
+    close(term(robot(&r, "predator#1"), "obstacle"), 0.0);
+}

@@ -10,11 +10,17 @@ pub fn run(args: &crate::cli::bench::Args) -> anyhow::Result<()> {
     anyhow::ensure!(args.envs >= 1 && args.steps >= 1, "--envs and --steps must be at least 1");
     let mut env = super::SimEnv::new(&scenario, None, args.envs)?;
     let spec = env.spec().clone();
+    for (k, count) in env.model().infeasible_generators() {
+        eprintln!(
+            "warning: {}: random obstacles #{k} ({count}): no placement satisfies the constraints \
+             (avoid_areas, avoid_spawns, min_gap); none are placed",
+            args.scenario.display()
+        );
+    }
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(args.seed ^ 0x5EED);
     let mut actions = vec![0.0f32; spec.num_envs * spec.agents.len() * spec.act_dim];
     env.reset(args.seed);
     let mut episodes = 0u64;
-    // Warm-up (first episodes allocate lazily nowhere, but caches warm up).
     let start = Instant::now();
     for _ in 0..args.steps {
         for a in actions.iter_mut() {

@@ -28,6 +28,11 @@ pub struct Model {
     pub observation: Vec<ObservationKind>,
     /// Per robot: number of reward terms of its role.
     pub term_count: Vec<usize>,
+    /// Per robot: its destruction radius and the bit mask of roles it captures (0: captures nothing).
+    pub capture: Vec<(f32, u64)>,
+    /// Random obstacle generators (by index) whose constraints admitted a placement in a trial run;
+    /// the others are skipped at every reset instead of failing their tries again.
+    pub feasible_generators: Vec<bool>,
     /// Areas prepared for queries, by [`AreaId`].
     pub areas: Vec<Solid>,
     /// Spawn regions by role.
@@ -53,6 +58,7 @@ impl Model {
         let mut teams: Vec<String> = Vec::new();
         let (mut role_of, mut team_of, mut index_in_role, mut has_comm, mut observation, mut term_count) =
             (vec![], vec![], vec![], vec![], vec![], vec![]);
+        let mut capture = vec![];
         for (rid, role) in scenario.roles.iter().enumerate() {
             let team = match teams.iter().position(|t| *t == role.team) {
                 Some(t) => t,
@@ -68,6 +74,11 @@ impl Model {
                 has_comm.push(!role.comm_modes.is_empty());
                 observation.push(role.observation);
                 term_count.push(role.rewards.len());
+                let mask = role.captures.iter().filter(|&&c| c < 64).fold(0u64, |m, &c| m | 1 << c);
+                capture.push((
+                    role.capture_radius.unwrap_or(0.0),
+                    if role.capture_radius.is_some() { mask } else { 0 },
+                ));
             }
         }
         let n = role_of.len();
@@ -84,8 +95,10 @@ impl Model {
             }
             agent_robot.push(robot);
         }
-        Ok(Model {
+        let mut model = Model {
             n,
+            capture,
+            feasible_generators: vec![true; scenario.obstacles.random.len()],
             role_of,
             team_of,
             teams,
@@ -103,7 +116,20 @@ impl Model {
             robot_agent,
             plan,
             scenario: scenario.clone(),
-        })
+        };
+        model.feasible_generators = super::spawn::feasible_generators(&model);
+        Ok(model)
+    }
+
+    /// Random obstacle generators that could not place a single obstacle (their constraints leave no
+    /// room), as `(index, count)`: the simulator places none of them.
+    pub fn infeasible_generators(&self) -> Vec<(usize, u32)> {
+        self.feasible_generators
+            .iter()
+            .enumerate()
+            .filter(|(_, ok)| !**ok)
+            .map(|(k, _)| (k, self.scenario.obstacles.random[k].count))
+            .collect()
     }
 
     /// `role#index` of robot `r`.
@@ -118,11 +144,22 @@ impl Model {
 }
 
 /// Fixed-capacity rows of robot indices (one row per robot or role), without allocation per step.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Default)]
 pub struct Sets {
     width: usize,
     data: Vec<RobotIx>,
     len: Vec<u32>,
+}
+
+impl Clone for Sets {
+    fn clone(&self) -> Self {
+        Sets { width: self.width, data: self.data.clone(), len: self.len.clone() }
+    }
+    fn clone_from(&mut self, source: &Self) {
+        self.width = source.width;
+        self.data.clone_from(&source.data);
+        self.len.clone_from(&source.len);
+    }
 }
 
 impl Sets {
@@ -150,8 +187,8 @@ impl Sets {
 }
 
 /// The state of one environment: positions and every derived quantity of the last step.
-/// One ECS entity per environment carries it (with its [`EnvId`]).
-#[derive(Debug, Clone, Component)]
+/// One ECS entity per environment carries it (with its [`EnvId`]). `clone_from` reuses allocations.
+#[derive(Debug, Component)]
 pub struct EnvState {
     pub pos: Vec<Vec2>,
     /// Velocity of the last move (m/s), from the action.
@@ -173,6 +210,8 @@ pub struct EnvState {
     pub group: Sets,
     /// For jammers: robots with comm modes within the jamming radius (Eq. 13).
     pub jamming: Sets,
+    /// Per robot: bit mask of the robots it sees in its observation (see `systems::visible`).
+    pub visible: Vec<u64>,
     /// Group index per robot (groups numbered by their smallest member).
     pub group_id: Vec<u32>,
     /// Index of the comm mode in the role's list, −1 for none (Eq. 3).
@@ -197,6 +236,38 @@ pub struct EnvState {
     pub truncated: bool,
 }
 
+/// Calls `$m!(dst, src; fields...)` with every field of [`EnvState`].
+macro_rules! env_state_fields {
+    ($m:ident, $dst:ident, $src:ident) => {
+        $m!($dst, $src; pos, vel, destroyed, live_at_start, hit, role_live, sensed, joint_sensed, linked,
+            group, jamming, visible, group_id, comm_mode, comm_radius, scope_hits, step, seed, episode,
+            obstacles, terms, total, outcome, terminated, truncated)
+    };
+}
+
+macro_rules! cloned {
+    ($dst:ident, $src:ident; $($f:ident),*) => {
+        EnvState { $($f: $src.$f.clone()),* }
+    };
+}
+
+macro_rules! cloned_from {
+    ($dst:ident, $src:ident; $($f:ident),*) => {
+        $($dst.$f.clone_from(&$src.$f);)*
+    };
+}
+
+impl Clone for EnvState {
+    fn clone(&self) -> Self {
+        let src = self;
+        env_state_fields!(cloned, dst, src)
+    }
+    fn clone_from(&mut self, source: &Self) {
+        let dst = self;
+        env_state_fields!(cloned_from, dst, source);
+    }
+}
+
 impl EnvState {
     /// An empty state sized for `m`.
     pub fn new(m: &Model) -> EnvState {
@@ -213,6 +284,7 @@ impl EnvState {
             linked: Sets::new(n, n),
             group: Sets::new(n, n),
             jamming: Sets::new(n, n),
+            visible: vec![0; n],
             group_id: vec![0; n],
             comm_mode: vec![-1; n],
             comm_radius: vec![0.0; n],

@@ -62,33 +62,62 @@ pub fn start_episode(m: &Model, s: &mut EnvState) {
 fn place_obstacles(m: &Model, rng: &mut ChaCha8Rng, out: &mut Vec<Solid>) {
     out.clear();
     out.extend(m.fixed_obstacles.iter().cloned());
-    for spec in &m.scenario.obstacles.random {
+    for (k, spec) in m.scenario.obstacles.random.iter().enumerate() {
+        if !m.feasible_generators[k] {
+            continue;
+        }
         for _ in 0..spec.count {
-            for _ in 0..MAX_TRIES {
-                let shape = match spec.kind {
-                    RandomShape::Circle { radius } => {
-                        let r = uniform(rng, radius);
-                        let c = Vec2::new(uniform(rng, (r, m.world.x - r)), uniform(rng, (r, m.world.y - r)));
-                        Shape::Circle { center: c, radius: r }
-                    }
-                    RandomShape::Rect { width, height } => {
-                        let (w, h) = (uniform(rng, width), uniform(rng, height));
-                        let min =
-                            Vec2::new(uniform(rng, (0.0, m.world.x - w)), uniform(rng, (0.0, m.world.y - h)));
-                        Shape::Rect { min, max: min + Vec2::new(w, h) }
-                    }
-                };
-                let solid = Solid::new(&shape);
-                let clear_of_areas = spec.avoid_areas.iter().all(|&a| !m.areas[a].overlaps(&solid));
-                let clear_of_spawns = !spec.avoid_spawns || m.spawns.iter().all(|sp| !sp.overlaps(&solid));
-                let gap_ok = out.iter().all(|o| o.gap(&solid) >= spec.min_gap && !o.overlaps(&solid));
-                if clear_of_areas && clear_of_spawns && gap_ok {
-                    out.push(solid);
-                    break;
-                }
+            if let Some(solid) = try_place(m, spec, rng, out) {
+                out.push(solid);
             }
         }
     }
+}
+
+/// Which random obstacle generators admit a placement: a trial placement of one obstacle each (fixed
+/// seed, `MAX_TRIES` attempts per obstacle, up to its count).
+pub fn feasible_generators(m: &Model) -> Vec<bool> {
+    let mut rng = episode_rng(0, 0, 0);
+    // Each generator alone, against the fixed obstacles.
+    m.scenario
+        .obstacles
+        .random
+        .iter()
+        .map(|spec| {
+            (0..spec.count.max(1)).any(|_| try_place(m, spec, &mut rng, &m.fixed_obstacles).is_some())
+        })
+        .collect()
+}
+
+/// One obstacle of `spec` satisfying its constraints against `placed`, or `None` after `MAX_TRIES`.
+fn try_place(
+    m: &Model,
+    spec: &crate::scenario::ir::RandomObstacles,
+    rng: &mut ChaCha8Rng,
+    placed: &[Solid],
+) -> Option<Solid> {
+    for _ in 0..MAX_TRIES {
+        let shape = match spec.kind {
+            RandomShape::Circle { radius } => {
+                let r = uniform(rng, radius);
+                let c = Vec2::new(uniform(rng, (r, m.world.x - r)), uniform(rng, (r, m.world.y - r)));
+                Shape::Circle { center: c, radius: r }
+            }
+            RandomShape::Rect { width, height } => {
+                let (w, h) = (uniform(rng, width), uniform(rng, height));
+                let min = Vec2::new(uniform(rng, (0.0, m.world.x - w)), uniform(rng, (0.0, m.world.y - h)));
+                Shape::Rect { min, max: min + Vec2::new(w, h) }
+            }
+        };
+        let solid = Solid::new(&shape);
+        let clear_of_areas = spec.avoid_areas.iter().all(|&a| !m.areas[a].overlaps(&solid));
+        let clear_of_spawns = !spec.avoid_spawns || m.spawns.iter().all(|sp| !sp.overlaps(&solid));
+        let gap_ok = placed.iter().all(|o| !o.overlaps(&solid) && o.gap(&solid) >= spec.min_gap);
+        if clear_of_areas && clear_of_spawns && gap_ok {
+            return Some(solid);
+        }
+    }
+    None
 }
 
 fn uniform(rng: &mut ChaCha8Rng, (lo, hi): (f32, f32)) -> f32 {

@@ -184,16 +184,12 @@ pub fn motion(m: &Model, s: &mut EnvState) {
 /// they leave the world (masked, excluded from every set). Refreshes the live robots per role.
 pub fn capture(m: &Model, s: &mut EnvState) {
     for r in 0..m.n {
-        if s.destroyed[r] {
+        let (radius, roles) = m.capture[r];
+        if roles == 0 || s.destroyed[r] {
             continue;
         }
-        let role = &m.scenario.roles[m.role_of[r]];
-        let Some(radius) = role.capture_radius else { continue };
         for v in 0..m.n {
-            if !s.destroyed[v]
-                && role.captures.contains(&m.role_of[v])
-                && s.pos[r].distance(s.pos[v]) <= radius
-            {
+            if !s.destroyed[v] && roles & (1 << m.role_of[v]) != 0 && s.pos[r].distance(s.pos[v]) <= radius {
                 s.destroyed[v] = true;
             }
         }
@@ -357,6 +353,9 @@ pub fn links(m: &Model, s: &mut EnvState) {
             s.scope_hits[v] = scope_hits;
         }
     }
+    for r in 0..n {
+        s.visible[r] = (0..n).filter(|&k| visible(m, s, r, k)).fold(0u64, |acc, k| acc | 1 << k);
+    }
 }
 
 /// Reward: each role's reward terms (compiled DSL) for every robot live at the start of the step;
@@ -456,10 +455,11 @@ pub fn observe(m: &Model, s: &EnvState, obs: &mut [f32], mask: &mut [f32]) {
         row[3] = s.vel[r].y / vmax;
         row[4] = s.comm_radius[r] / side;
         row[5] = s.step as f32 / horizon;
+        let linked = s.linked.row(r).iter().fold(0u64, |acc, &k| acc | 1 << k);
         for (b, other) in m.agent_robot.iter().enumerate() {
             let Some(k) = *other else { continue };
             let k = k as usize;
-            if !visible(m, s, r, k) {
+            if s.visible[r] & (1 << k) == 0 {
                 continue;
             }
             let o = crate::compile::SELF_BLOCK + b * crate::compile::SLOT_BLOCK;
@@ -467,7 +467,7 @@ pub fn observe(m: &Model, s: &EnvState, obs: &mut [f32], mask: &mut [f32]) {
             row[o] = rel.x;
             row[o + 1] = rel.y;
             row[o + 2] = 1.0;
-            row[o + 3] = if s.linked.contains(r, k as RobotIx) { 1.0 } else { 0.0 };
+            row[o + 3] = if linked & (1 << k) != 0 { 1.0 } else { 0.0 };
         }
     }
 }
