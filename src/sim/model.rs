@@ -212,6 +212,10 @@ pub struct EnvState {
     pub jamming: Sets,
     /// Per robot: bit mask of the robots it sees in its observation (see `systems::visible`).
     pub visible: Vec<u64>,
+    /// Per robot: `linked` as a bit mask.
+    pub link_mask: Vec<u64>,
+    /// Per robot: `sensed` as a bit mask.
+    pub sensed_mask: Vec<u64>,
     /// Group index per robot (groups numbered by their smallest member).
     pub group_id: Vec<u32>,
     /// Index of the comm mode in the role's list, −1 for none (Eq. 3).
@@ -240,7 +244,7 @@ pub struct EnvState {
 macro_rules! env_state_fields {
     ($m:ident, $dst:ident, $src:ident) => {
         $m!($dst, $src; pos, vel, destroyed, live_at_start, hit, role_live, sensed, joint_sensed, linked,
-            group, jamming, visible, group_id, comm_mode, comm_radius, scope_hits, step, seed, episode,
+            group, jamming, visible, link_mask, sensed_mask, group_id, comm_mode, comm_radius, scope_hits, step, seed, episode,
             obstacles, terms, total, outcome, terminated, truncated)
     };
 }
@@ -285,6 +289,8 @@ impl EnvState {
             group: Sets::new(n, n),
             jamming: Sets::new(n, n),
             visible: vec![0; n],
+            link_mask: vec![0; n],
+            sensed_mask: vec![0; n],
             group_id: vec![0; n],
             comm_mode: vec![-1; n],
             comm_radius: vec![0.0; n],

@@ -208,6 +208,7 @@ pub fn capture(m: &Model, s: &mut EnvState) {
 pub fn perception(m: &Model, s: &mut EnvState) {
     for r in 0..m.n {
         s.sensed.clear(r);
+        s.sensed_mask[r] = 0;
         if s.destroyed[r] {
             continue;
         }
@@ -220,6 +221,7 @@ pub fn perception(m: &Model, s: &mut EnvState) {
             }
             if global || s.pos[r].distance(s.pos[o]) <= rs {
                 s.sensed.push(r, o as RobotIx);
+                s.sensed_mask[r] |= 1 << o;
             }
         }
     }
@@ -291,70 +293,72 @@ pub fn links(m: &Model, s: &mut EnvState) {
             s.linked.push(k, i as RobotIx);
         }
     }
-    // Groups: DFS over links from each not-yet-grouped robot, in index order (Eq. 4).
-    const UNSET: u32 = u32::MAX;
-    s.group_id.fill(UNSET);
+    for r in 0..n {
+        s.link_mask[r] = s.linked.row(r).iter().fold(0u64, |acc, &k| acc | 1 << k);
+    }
+    // Groups: DFS over links (on bit masks) from each not-yet-grouped robot, in index order (Eq. 4).
+    let all = if n == 64 { u64::MAX } else { (1u64 << n) - 1 };
+    let mut unassigned = all;
     let mut next_group = 0u32;
-    let mut stack: [RobotIx; 64] = [0; 64];
-    for start in 0..n {
-        if s.group_id[start] != UNSET {
-            continue;
+    while unassigned != 0 {
+        let start = unassigned.trailing_zeros() as usize;
+        let mut members = 0u64;
+        let mut frontier = 1u64 << start;
+        while frontier != 0 {
+            let v = frontier.trailing_zeros() as usize;
+            frontier &= frontier - 1;
+            members |= 1 << v;
+            frontier |= s.link_mask[v] & !members;
         }
-        let g = next_group;
-        next_group += 1;
-        s.group_id[start] = g;
-        // The group's members are collected into `start`'s row, then copied to each member.
-        s.group.clear(start);
-        let mut top = 1;
-        stack[0] = start as RobotIx;
-        while top > 0 {
-            top -= 1;
-            let v = stack[top] as usize;
-            s.group.push(start, v as RobotIx);
-            for j in 0..s.linked.row(v).len() {
-                let w = s.linked.row(v)[j] as usize;
-                if s.group_id[w] == UNSET {
-                    s.group_id[w] = g;
-                    if top < stack.len() {
-                        stack[top] = w as RobotIx;
-                        top += 1;
-                    }
-                }
-            }
-        }
-        let len = s.group.row(start).len();
-        let mut members: [RobotIx; 64] = [0; 64];
-        members[..len].copy_from_slice(s.group.row(start));
-        members[..len].sort_unstable();
+        unassigned &= !members;
         // Joint sensing (Eq. 5) and joint comm scope (Eq. 7) of this group.
-        let scope_hits = members[..len].iter().any(|&v| {
-            let (c, rc) = (s.pos[v as usize], s.comm_radius[v as usize]);
-            s.obstacles.iter().any(|o| o.intersects_disc(c, rc))
-        });
-        let mut joint: u64 = 0;
-        for &v in &members[..len] {
-            for &o in s.sensed.row(v as usize) {
-                joint |= 1u64 << o;
-            }
+        let mut joint = 0u64;
+        let mut scope_hits = false;
+        let mut bits = members;
+        while bits != 0 {
+            let v = bits.trailing_zeros() as usize;
+            bits &= bits - 1;
+            joint |= s.sensed_mask[v];
+            let (c, rc) = (s.pos[v], s.comm_radius[v]);
+            scope_hits = scope_hits || s.obstacles.iter().any(|o| o.intersects_disc(c, rc));
         }
-        for &v in &members[..len] {
-            let v = v as usize;
-            s.group.clear(v);
-            for &w in &members[..len] {
-                s.group.push(v, w);
-            }
-            s.joint_sensed.clear(v);
-            let mut bits = joint;
-            while bits != 0 {
-                let o = bits.trailing_zeros();
-                s.joint_sensed.push(v, o);
-                bits &= bits - 1;
-            }
+        let mut bits = members;
+        while bits != 0 {
+            let v = bits.trailing_zeros() as usize;
+            bits &= bits - 1;
+            s.group_id[v] = next_group;
             s.scope_hits[v] = scope_hits;
+            s.group.clear(v);
+            s.joint_sensed.clear(v);
+            push_bits(&mut s.group, v, members);
+            push_bits(&mut s.joint_sensed, v, joint);
+        }
+        next_group += 1;
+    }
+    // What each robot sees in its observation ([`visible`]), as bit masks.
+    let mut live = 0u64;
+    for k in 0..n {
+        if !s.destroyed[k] {
+            live |= 1 << k;
         }
     }
     for r in 0..n {
-        s.visible[r] = (0..n).filter(|&k| visible(m, s, r, k)).fold(0u64, |acc, k| acc | 1 << k);
+        let seen = if m.observation[r] == crate::scenario::ir::ObservationKind::Global {
+            live
+        } else {
+            // Group members are teammates by construction; joint-sensed robots are opponents.
+            let group = s.group.row(r).iter().fold(0u64, |acc, &k| acc | 1 << k);
+            (group | s.joint_sensed.row(r).iter().fold(0u64, |acc, &k| acc | 1 << k)) & live
+        };
+        s.visible[r] = seen | 1 << r;
+    }
+}
+
+/// Appends the robots of bit mask `bits` to row `row`, in index order.
+fn push_bits(sets: &mut super::model::Sets, row: usize, mut bits: u64) {
+    while bits != 0 {
+        sets.push(row, bits.trailing_zeros());
+        bits &= bits - 1;
     }
 }
 
@@ -412,22 +416,9 @@ pub fn outcome(m: &Model, s: &mut EnvState) {
 
 /// Whether robot `r` sees robot `k` in its observation: itself always; otherwise not when `k` is
 /// destroyed; every robot under global observation; under local observation teammates in its group
-/// (Eq. 4) and joint-sensed opponents (Eq. 5).
-pub fn visible(m: &Model, s: &EnvState, r: usize, k: usize) -> bool {
-    if k == r {
-        return true;
-    }
-    if s.destroyed[k] {
-        return false;
-    }
-    if m.observation[r] == crate::scenario::ir::ObservationKind::Global {
-        return true;
-    }
-    if m.teammates(r, k) {
-        s.group.contains(r, k as RobotIx)
-    } else {
-        s.joint_sensed.contains(r, k as RobotIx)
-    }
+/// (Eq. 4) and joint-sensed opponents (Eq. 5). Computed as bit masks at the end of [`links`].
+pub fn visible(s: &EnvState, r: usize, k: usize) -> bool {
+    s.visible[r] & (1 << k) != 0
 }
 
 /// Observe: writes environment `s`'s observation rows `[N][obs_dim]` in the plan's layout and its mask row.
@@ -455,11 +446,11 @@ pub fn observe(m: &Model, s: &EnvState, obs: &mut [f32], mask: &mut [f32]) {
         row[3] = s.vel[r].y / vmax;
         row[4] = s.comm_radius[r] / side;
         row[5] = s.step as f32 / horizon;
-        let linked = s.linked.row(r).iter().fold(0u64, |acc, &k| acc | 1 << k);
+        let linked = s.link_mask[r];
         for (b, other) in m.agent_robot.iter().enumerate() {
             let Some(k) = *other else { continue };
             let k = k as usize;
-            if s.visible[r] & (1 << k) == 0 {
+            if !visible(s, r, k) {
                 continue;
             }
             let o = crate::compile::SELF_BLOCK + b * crate::compile::SLOT_BLOCK;
