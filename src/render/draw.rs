@@ -204,6 +204,7 @@ enum Swatch {
     JammingDisc,
     Link,
     Obstacle,
+    SampleObstacle,
     Area(RGBColor),
     Spawn(RGBColor),
     Patrol(RGBColor),
@@ -278,7 +279,7 @@ fn legend(scenario: &Scenario, view: View) -> Vec<(Swatch, String)> {
                     format!("rects {}–{} × {}–{}", width.0, width.1, height.0, height.1)
                 }
             };
-            rows.push((Swatch::Obstacle, format!("+ {} random {what} per episode", r.count)));
+            rows.push((Swatch::SampleObstacle, format!("{} random {what} per episode", r.count)));
         }
     }
     rows
@@ -576,6 +577,32 @@ fn top_left(s: &Shape) -> [f32; 2] {
     }
 }
 
+/// Bottom-left world corner of a shape's bounding box, for labels.
+fn bottom_left(s: &Shape) -> [f32; 2] {
+    match s {
+        Shape::Circle { center, radius } => [center.x - radius, center.y - radius],
+        Shape::Rect { min, .. } => [min.x, min.y],
+        Shape::Polygon { points } => {
+            let x = points.iter().map(|p| p.x).fold(f32::INFINITY, f32::min);
+            let y = points.iter().map(|p| p.y).fold(f32::INFINITY, f32::min);
+            [x, y]
+        }
+    }
+}
+
+/// One placement of a scenario's random obstacles, drawn light with a dashed edge in the layout view.
+pub(crate) fn draw_sampled_obstacles<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    geo: &Geometry,
+    obstacles: &[Shape],
+) -> anyhow::Result<()> {
+    for o in obstacles {
+        shape(area, geo, o, Some(OBSTACLE.mix(0.35)), None)?;
+        dashed_shape(area, geo, o, 3, 2, BLACK.stroke_width(1))?;
+    }
+    Ok(())
+}
+
 fn draw_marker<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     c: (i32, i32),
@@ -634,7 +661,7 @@ fn draw_swatch<DB: DrawingBackend>(
             area.draw(&Circle::new(c, 8, colour.stroke_width(1))).drawn()
         }
         Swatch::SensingDisc(colour) => {
-            dashed(area, circle_points(c, 8), 2, 2, colour.mix(0.8).stroke_width(1))
+            area.draw(&Circle::new(c, 8, colour.mix(0.45).stroke_width(1))).drawn()
         }
         Swatch::Comm(CommStyle::Solid) | Swatch::Comm(CommStyle::None) => {
             area.draw(&PathElement::new(vec![(at.0, c.1), (at.0 + 24, c.1)], COMM.stroke_width(2))).drawn()
@@ -656,6 +683,12 @@ fn draw_swatch<DB: DrawingBackend>(
         Swatch::Obstacle => area
             .draw(&Rectangle::new([(at.0 + 2, at.1 + 1), (at.0 + 22, at.1 + 15)], OBSTACLE.filled()))
             .drawn(),
+        Swatch::SampleObstacle => {
+            let corners = [(at.0 + 2, at.1 + 1), (at.0 + 22, at.1 + 15)];
+            area.draw(&Rectangle::new(corners, OBSTACLE.mix(0.35).filled())).drawn()?;
+            let (a, b) = (corners[0], corners[1]);
+            dashed(area, vec![a, (b.0, a.1), b, (a.0, b.1), a], 3, 2, BLACK.stroke_width(1))
+        }
         Swatch::Area(tint) => {
             area.draw(&Rectangle::new([(at.0 + 2, at.1 + 1), (at.0 + 22, at.1 + 15)], tint.filled()))
                 .drawn()?;
@@ -745,14 +778,10 @@ pub(crate) fn draw_background<DB: DrawingBackend>(
             let names: Vec<&str> =
                 scenario.roles.iter().filter(|r| r.spawn == role.spawn).map(|r| r.name.as_str()).collect();
             let colour = team_colour(scenario, &role.team);
-            let (x, y) = geo.px(top_left(&role.spawn));
-            text(
-                area,
-                geo,
-                &format!("spawn {}", names.join(", ")),
-                (x + 3, y + 3),
-                &font(12).color(&colour),
-            )?;
+            // Bottom-left, so that a spawn region equal to an area does not cover the area's name.
+            let (x, y) = geo.px(bottom_left(&role.spawn));
+            let label = format!("spawn {}", names.join(", "));
+            text(area, geo, &label, (x + 4, y - 18), &font(12).color(&colour))?;
         }
     }
     // Legend panel.
@@ -820,7 +849,8 @@ pub(crate) fn draw_state<DB: DrawingBackend>(
             disc(area, geo, c, geo.len(r), Some(colour.mix(0.28)), Some(outline))?;
         }
         if let Some(r_s) = role.sensing_radius {
-            disc(area, geo, c, geo.len(r_s), None, Some(dash(colour.mix(0.7).stroke_width(1), 2, 3)))?;
+            // Thin and light in the team colour; solid, because a dashed circle costs one SVG element a dash.
+            disc(area, geo, c, geo.len(r_s), None, Some(solid(colour.mix(0.45).stroke_width(1))))?;
         }
         match comm_style(role, robot) {
             CommStyle::Solid => {
@@ -929,4 +959,85 @@ fn draw_table<DB: DrawingBackend>(
         y += TABLE_ROW;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const RECT: (f64, f64, f64, f64) = (0.0, 0.0, 10.0, 10.0);
+
+    #[test]
+    fn segments_are_cut_at_the_rectangle() {
+        assert_eq!(clip_segment((-5.0, 5.0), (5.0, 5.0), RECT), Some(((0.0, 5.0), (5.0, 5.0))));
+        assert_eq!(clip_segment((2.0, 2.0), (3.0, 3.0), RECT), Some(((2.0, 2.0), (3.0, 3.0))));
+        assert_eq!(clip_segment((-5.0, -1.0), (15.0, -1.0), RECT), None);
+        // A diagonal through the corner region: from (-2, 8) to (4, 14) crosses x = 0 at y = 10 only.
+        assert_eq!(clip_segment((-2.0, 8.0), (4.0, 14.0), RECT), Some(((0.0, 10.0), (0.0, 10.0))));
+    }
+
+    #[test]
+    fn polylines_split_into_the_runs_inside() {
+        // In, out, back in: two runs, each ending on the boundary.
+        let pts = [(2.0, 5.0), (8.0, 5.0), (12.0, 5.0), (12.0, 8.0), (8.0, 8.0), (6.0, 8.0)];
+        let runs = clip_polyline(&pts, RECT);
+        assert_eq!(runs, vec![vec![(2, 5), (8, 5), (10, 5)], vec![(10, 8), (8, 8), (6, 8)]]);
+    }
+
+    #[test]
+    fn a_polygon_over_a_corner_keeps_the_part_inside() {
+        // Square (5,5)–(15,15) over the corner (10,10): the inside part is the square (5,5)–(10,10).
+        let square = [(5.0, 5.0), (15.0, 5.0), (15.0, 15.0), (5.0, 15.0)];
+        let mut clipped = clip_polygon(&square, RECT);
+        clipped.sort();
+        clipped.dedup();
+        assert_eq!(clipped, vec![(5, 5), (5, 10), (10, 5), (10, 10)]);
+        assert!(clip_polygon(&[(20.0, 20.0), (30.0, 20.0), (30.0, 30.0)], RECT).is_empty());
+    }
+
+    #[test]
+    fn comm_style_follows_the_audited_mode() {
+        let cond =
+            crate::dsl::compile("true", crate::dsl::Ty::Bool, crate::dsl::Scope::Robot, &Default::default())
+                .expect("`true` compiles");
+        let mode = |name: &str, radius: f32| crate::scenario::ir::CommMode {
+            name: name.into(),
+            radius,
+            when: cond.clone(),
+        };
+        let role = Role {
+            name: "predator".into(),
+            team: "predators".into(),
+            count: 1,
+            speed: (0.0, 1.0),
+            sensing_radius: None,
+            capture_radius: None,
+            captures: vec![],
+            jamming_radius: None,
+            comm_modes: vec![mode("conventional", 80.0), mode("strong", 60.0), mode("jammed", 0.0)],
+            observation: crate::scenario::ir::ObservationKind::Local,
+            spawn: Shape::Circle { center: glam::Vec2::ZERO, radius: 1.0 },
+            patrol_area: None,
+            rewards: vec![],
+        };
+        let robot = |m: &str, r: f32| RobotAudit {
+            id: "predator#0".into(),
+            role: "predator".into(),
+            position: [0.0, 0.0],
+            comm_mode: m.into(),
+            comm_radius: r,
+            group: 0,
+            linked: vec![],
+            sensed: vec![],
+            joint_sensed: vec![],
+            jamming: vec![],
+            destroyed: false,
+            rewards: vec![],
+            reward_total: 0.0,
+        };
+        assert_eq!(comm_style(&role, &robot("conventional", 80.0)), CommStyle::Solid);
+        assert_eq!(comm_style(&role, &robot("strong", 60.0)), CommStyle::Dashed);
+        assert_eq!(comm_style(&role, &robot("jammed", 0.0)), CommStyle::Jammed);
+        assert_eq!(comm_style(&role, &robot("none", 0.0)), CommStyle::None);
+    }
 }
