@@ -22,13 +22,19 @@ pub struct Solid {
 }
 
 #[derive(Debug, Clone)]
+struct PolygonData {
+    points: Vec<Vec2>,
+    boundary: Polyline,
+}
+
+#[derive(Debug, Clone)]
 enum SolidKind {
     /// Ball centred at the origin, queried in local coordinates around `center`.
     Circle { center: Vec2, ball: Ball },
     /// Axis-aligned rectangle: the bounding box is the shape.
     Rect,
-    /// Closed polygon (convex or not): vertices plus the closed boundary polyline.
-    Polygon { points: Vec<Vec2>, boundary: Polyline },
+    /// Closed polygon (convex or not): vertices plus the closed boundary polyline (boxed: rare and large).
+    Polygon(Box<PolygonData>),
 }
 
 impl Solid {
@@ -52,10 +58,10 @@ impl Solid {
                 Solid {
                     shape: shape.clone(),
                     aabb,
-                    kind: SolidKind::Polygon {
+                    kind: SolidKind::Polygon(Box::new(PolygonData {
                         points: points.clone(),
                         boundary: Polyline::new(points.clone(), Some(indices)),
-                    },
+                    })),
                 }
             }
         }
@@ -69,7 +75,7 @@ impl Solid {
         match &self.kind {
             SolidKind::Circle { center, ball } => ball.contains_local_point(p - *center),
             SolidKind::Rect => true,
-            SolidKind::Polygon { points, .. } => parry2d::utils::point_in_poly2d(p, points),
+            SolidKind::Polygon(poly) => parry2d::utils::point_in_poly2d(p, &poly.points),
         }
     }
 
@@ -81,8 +87,8 @@ impl Solid {
                 let proj = self.aabb.project_local_point(p, false);
                 (proj.point - p).length()
             }
-            SolidKind::Polygon { boundary, .. } => {
-                let proj = boundary.project_local_point(p, false);
+            SolidKind::Polygon(poly) => {
+                let proj = poly.boundary.project_local_point(p, false);
                 (proj.point - p).length()
             }
         }
@@ -106,10 +112,10 @@ impl Solid {
                 segment.distance_to_local_point(*center, true) <= ball.radius
             }
             SolidKind::Rect => intersection_test_aabb_segment(&self.aabb, &segment),
-            SolidKind::Polygon { boundary, .. } => {
+            SolidKind::Polygon(poly) => {
                 // Inside, or crossing the boundary.
                 self.contains(a)
-                    || boundary.segments().any(|edge| {
+                    || poly.boundary.segments().any(|edge| {
                         parry2d::utils::segments_intersection2d(edge.a, edge.b, a, b, 1e-6).is_some()
                     })
             }
@@ -182,14 +188,10 @@ impl Solid {
             SolidKind::Rect => {
                 (Box::new(parry2d::shape::Cuboid::new(self.aabb.half_extents())), self.aabb.center())
             }
-            SolidKind::Polygon { points, .. } => {
-                match parry2d::shape::ConvexPolygon::from_convex_hull(points) {
-                    Some(poly) => (Box::new(poly), Vec2::ZERO),
-                    None => {
-                        (Box::new(parry2d::shape::Cuboid::new(self.aabb.half_extents())), self.aabb.center())
-                    }
-                }
-            }
+            SolidKind::Polygon(data) => match parry2d::shape::ConvexPolygon::from_convex_hull(&data.points) {
+                Some(poly) => (Box::new(poly), Vec2::ZERO),
+                None => (Box::new(parry2d::shape::Cuboid::new(self.aabb.half_extents())), self.aabb.center()),
+            },
         }
     }
 
