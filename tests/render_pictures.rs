@@ -195,8 +195,17 @@ fn state_svg_draws_every_disc_link_and_label_where_the_audit_says() {
         );
     }
     assert!(clipped.iter().any(|pts| pts.contains(",662")), "runs end on the lower edge: {clipped:?}");
-    // Jamming disc (40 m → 120 px): fill + outline around the jammer.
-    assert_eq!(circles_with_r(&doc, "120"), vec![px(145.0, 125.0), px(145.0, 125.0)]);
+    // Jamming disc (r_o 40 m → 120 px, purple): fill + outline around the jammer. Sensing discs
+    // (r_s 40 m, red): predators #0–#2; #3's crosses the lower edge and is clipped.
+    let r120 = |colour: &str| -> Vec<(String, String)> {
+        doc.descendants()
+            .filter(|n| n.has_tag_name("circle") && n.attribute("r") == Some("120"))
+            .filter(|n| n.attribute("fill") == Some(colour) || n.attribute("stroke") == Some(colour))
+            .map(|n| (attr(n, "cx"), attr(n, "cy")))
+            .collect()
+    };
+    assert_eq!(r120("#9467BD"), vec![px(145.0, 125.0), px(145.0, 125.0)]);
+    assert_eq!(r120("#D62728"), vec![px(80.0, 100.0), px(120.0, 110.0), px(140.0, 150.0)]);
     // The one link predator#0–predator#1, drawn once.
     let (a, b) = (px(80.0, 100.0), px(120.0, 110.0));
     let link = format!("{},{} {},{}", a.0, a.1, b.0, b.1);
@@ -326,8 +335,8 @@ fn state_png_has_the_svg_size_and_shows_the_robots_and_text() {
 fn layout_png_and_svg_write_files() {
     let scenario = paper_scenario();
     let dir = out_dir();
-    render::write_layout(&scenario, &dir.join("layout.svg"), &Options::default()).unwrap();
-    render::write_layout(&scenario, &dir.join("layout.png"), &Options::default()).unwrap();
+    render::write_layout(&scenario, None, &dir.join("layout.svg"), &Options::default()).unwrap();
+    render::write_layout(&scenario, None, &dir.join("layout.png"), &Options::default()).unwrap();
     let svg = std::fs::read_to_string(dir.join("layout.svg")).unwrap();
     let doc = roxmltree::Document::parse(&svg).unwrap();
     let t = texts(&doc);
@@ -335,7 +344,7 @@ fn layout_png_and_svg_write_files() {
         "spawn predator",
         "spawn prey, jammer",
         "patrol area of predator (sensitive, Eq. 10)",
-        "+ 3 random circles r 4–10",
+        "3 random circles r 4–10 per episode",
     ] {
         assert!(t.iter().any(|s| s.contains(needle)), "`{needle}` missing: {t:?}");
     }
@@ -348,7 +357,8 @@ fn layout_png_and_svg_write_files() {
         (w.to_string(), h.to_string()),
         (attr(doc.root_element(), "width"), attr(doc.root_element(), "height"))
     );
-    let err = render::write_layout(&scenario, &dir.join("nope/layout.svg"), &Options::default()).unwrap_err();
+    let err =
+        render::write_layout(&scenario, None, &dir.join("nope/layout.svg"), &Options::default()).unwrap_err();
     assert!(err.to_string().contains("does not exist"), "{err}");
 }
 
@@ -371,7 +381,7 @@ fn small_layout_svg_snapshot() {
     scenario.roles[0].spawn = rect(2.0, 2.0, 8.0, 18.0);
     scenario.roles[0].patrol_area = Some(0);
     scenario.roles[1].spawn = Shape::Circle { center: Vec2::new(32.0, 10.0), radius: 4.0 };
-    let svg = render::layout_svg(&scenario, &Options { plot_px: 120, fps: 5.0 }).unwrap();
+    let svg = render::layout_svg(&scenario, None, &Options { plot_px: 120, fps: 5.0 }).unwrap();
     roxmltree::Document::parse(&svg).expect("well-formed");
     insta::with_settings!({snapshot_path => "../snapshots"}, {
         insta::assert_snapshot!("render_tiny_layout_svg", svg);
