@@ -15,35 +15,22 @@ const SIZE_BARS: (u32, u32) = (520, 420);
 const SCL: RGBColor = RGBColor(31, 119, 180);
 const STRAIGHT: RGBColor = RGBColor(214, 39, 40);
 
-/// Registers a TrueType font for text in bitmaps (`MRS_FONT`, else common system locations).
+/// Registers the font for text in bitmaps: `MRS_FONT` when set, else Ubuntu Light as shipped inside the
+/// `epaint_default_fonts` crate (the one `render` uses), so no system font is needed.
 fn ensure_font() -> Result<()> {
     static FONT_READY: OnceLock<Result<(), String>> = OnceLock::new();
     FONT_READY
         .get_or_init(|| {
-            let mut candidates: Vec<String> = std::env::var("MRS_FONT").into_iter().collect();
-            candidates.extend(
-                [
-                    "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
-                    "/usr/share/fonts/TTF/DejaVuSans.ttf",
-                    "/usr/share/fonts/dejavu/DejaVuSans.ttf",
-                    "/usr/share/fonts/dejavu-sans-fonts/DejaVuSans.ttf",
-                    "/usr/share/fonts/truetype/liberation/LiberationSans-Regular.ttf",
-                    "/usr/share/fonts/liberation/LiberationSans-Regular.ttf",
-                    "/System/Library/Fonts/Supplemental/Arial.ttf",
-                    "C:\\Windows\\Fonts\\arial.ttf",
-                ]
-                .map(String::from),
-            );
-            for path in candidates {
-                if let Ok(bytes) = std::fs::read(&path) {
+            let bytes: &'static [u8] = match std::env::var("MRS_FONT") {
+                Ok(path) => match std::fs::read(&path) {
                     // The font registry wants 'static bytes; one font per process, loaded once.
-                    let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
-                    if plotters::style::register_font(FONT, FontStyle::Normal, bytes).is_ok() {
-                        return Ok(());
-                    }
-                }
-            }
-            Err("no TrueType font found for plot text; set MRS_FONT=/path/to/font.ttf".to_string())
+                    Ok(bytes) => Box::leak(bytes.into_boxed_slice()),
+                    Err(e) => return Err(format!("MRS_FONT={path}: {e}")),
+                },
+                Err(_) => epaint_default_fonts::UBUNTU_LIGHT,
+            };
+            plotters::style::register_font(FONT, FontStyle::Normal, bytes)
+                .map_err(|_| "the plot font could not be parsed".to_string())
         })
         .clone()
         .map_err(|e| anyhow!(e))
