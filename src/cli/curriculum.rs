@@ -32,7 +32,7 @@ pub struct Args {
     pub quiet: bool,
     /// Trainer settings for every stage; they beat the curriculum file's `trainer` overrides.
     #[command(flatten)]
-    pub config: ConfigFlags,
+    pub config: Box<ConfigFlags>,
 }
 
 impl Args {
@@ -78,7 +78,8 @@ impl Args {
             algo: self.algo,
             device,
             progress: !self.quiet,
-            flags: self.config,
+            abort_after_steps: None,
+            flags: *self.config,
         };
         let report = curriculum::run::run(&resolved, &opts)?;
         println!("{}", report.display());
