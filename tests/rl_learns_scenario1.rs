@@ -2,10 +2,13 @@
 //! scripted prey win clearly more evaluation rounds than random predators against the same prey, for two
 //! seeds: the trained Wilson 95% interval lies wholly above the random one, and above a stated margin.
 //!
-//! Budget and settings (measured on the 2-core CI machine, `torch_threads: 1`): 20 000 env steps per seed
-//! (16 envs), one update round every 4 env steps (4 500 rounds at batch 256), Adam 3e-3, one shared actor
-//! per role. The scenario's defaults (batch 1024, learning_starts 25 600, 1 round / 100 steps) need
-//! ~10^6 steps, far beyond a CI budget; a 30 000-step run at those settings wins 3.5% vs 0.5%.
+//! Budget and settings (`torch_threads: 1`): 20 000 env steps per seed (16 envs), one update round every
+//! 4 env steps (4 500 rounds at batch 256), Adam 3e-3, one shared actor per role. Measured on the 2-core
+//! machine (512 rounds each, vs random predators 0.6% [0.2, 1.7]): seed 1 8.8% [6.6, 11.6], seed 2 5.9%
+//! [4.1, 8.2]; ~85-120 s wall for the whole test. Seeds 3 and 4 (not run here) gave 7.2% and 3.7%, and
+//! 30 000 steps gave 3.5-24% depending on the seed: the win rate is noisy along training, so the budget
+//! is fixed rather than "more is better". The defaults (batch 1024, learning_starts 25 600, one round per
+//! 100 steps) need far more steps than a CI budget allows.
 
 use mrs::rl::eval::{EvalReport, Source, evaluate_env};
 use mrs::rl::{Algo, Budget, Config, RolePolicy, TrainJob, train};
