@@ -90,3 +90,58 @@ fn b1_and_b64_identical_shipped_scenarios() {
         check(&scenario);
     }
 }
+
+/// Runs `num_envs` environments with `threads` worker threads and returns every step's buffers as raw bits.
+fn run_threads(scenario: &Scenario, num_envs: usize, threads: usize, steps: usize) -> (usize, Vec<Vec<u32>>) {
+    let mut env = SimEnv::with_threads(scenario, None, num_envs, threads).expect("sim builds");
+    let spec = env.spec().clone();
+    let (na, ad) = (spec.agents.len(), spec.act_dim);
+    let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    let mut out = vec![bits(env.reset(3)), bits(env.mask())];
+    let mut actions = vec![0.0; num_envs * na * ad];
+    for step in 0..steps {
+        for (i, a) in actions.iter_mut().enumerate() {
+            let (b, rest) = (i / (na * ad), i % (na * ad));
+            *a = action(b, rest / ad, step, rest % ad);
+        }
+        let s = env.step(&actions);
+        out.extend([bits(s.obs), bits(s.final_obs), bits(s.rewards), bits(s.term_rewards), bits(s.mask)]);
+        out.push(
+            s.terminated.iter().zip(s.truncated).map(|(&t, &u)| u32::from(t) | u32::from(u) << 1).collect(),
+        );
+        out.push(s.outcome.iter().map(|&o| o as u32).collect());
+    }
+    (env.shards(), out)
+}
+
+#[test]
+fn one_shard_and_several_shards_identical() {
+    let scenario = sim_support::scenario(4);
+    let steps = 3 * scenario.world.horizon as usize / 2;
+    // 200 envs: one shard on one thread against 2 threads (6 shards of 33–34 envs, uneven).
+    let (one_shards, one) = run_threads(&scenario, 200, 1, steps);
+    let (many_shards, many) = run_threads(&scenario, 200, 2, steps);
+    assert_eq!(one_shards, 1);
+    assert!(many_shards > 2, "2 threads over 200 envs should give several shards, got {many_shards}");
+    assert_eq!(one.len(), many.len());
+    for (k, (a, b)) in one.iter().zip(&many).enumerate() {
+        assert!(a == b, "buffer {k} differs between 1 shard and {many_shards} shards");
+    }
+    // Audits and states read through the shards agree too (env 150 lives in a later shard).
+    let mut a = SimEnv::with_threads(&scenario, None, 200, 1).expect("sim");
+    let mut b = SimEnv::with_threads(&scenario, None, 200, 2).expect("sim");
+    a.reset(3);
+    b.reset(3);
+    let (mut sa, mut sb) =
+        (vec![0.0; 200 * a.spec().agents.len() * 2], vec![0.0; 200 * b.spec().agents.len() * 2]);
+    for _ in 0..steps {
+        a.scripted_actions(&mut sa);
+        b.scripted_actions(&mut sb);
+        assert_eq!(sa, sb, "scripted actions differ between shard counts");
+        a.step(&sa);
+        b.step(&sb);
+    }
+    for env in [0, 67, 150, 199] {
+        assert_eq!(a.audit(env), b.audit(env), "audit of env {env} differs");
+    }
+}

@@ -1,4 +1,5 @@
-//! `mrs bench` for the simulator: random actions through the full pipeline, env-steps/s.
+//! `mrs bench` for the simulator: random actions through the full pipeline, env-steps/s (and threads used;
+//! `MRS_SIM_THREADS` sets the thread count).
 
 use crate::env::VecEnv;
 use rand::{Rng, SeedableRng};
@@ -38,6 +39,8 @@ pub fn run(args: &crate::cli::bench::Args) -> anyhow::Result<()> {
             serde_json::json!({
                 "scenario": scenario.name,
                 "envs": args.envs,
+                "threads": env.threads(),
+                "shards": env.shards(),
                 "steps": args.steps,
                 "seconds": secs,
                 "episodes": episodes,
@@ -46,8 +49,11 @@ pub fn run(args: &crate::cli::bench::Args) -> anyhow::Result<()> {
         );
     } else {
         println!(
-            "{}: {} envs × {} steps in {secs:.3} s ({episodes} episodes): {rate:.0} env-steps/s",
-            scenario.name, args.envs, args.steps
+            "{}: {} envs × {} steps on {} thread(s) in {secs:.3} s ({episodes} episodes): {rate:.0} env-steps/s",
+            scenario.name,
+            args.envs,
+            args.steps,
+            env.threads()
         );
     }
     Ok(())

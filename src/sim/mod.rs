@@ -19,26 +19,75 @@ use crate::scenario::ir::Scenario;
 use bevy_ecs::prelude::*;
 use glam::Vec2;
 use model::{EnvId, EnvState, Finished, Model};
-use std::sync::Arc;
-use systems::{Actions, ModelRes, Outputs};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
+use systems::{Actions, ModelRes, Outputs, ShardStart};
 
 /// Most robots one environment may hold (sets are bit masks of this width).
 pub const MAX_ROBOTS: usize = 64;
 
-/// CONTRACT: the simulator as a [`VecEnv`] of `num_envs` environments of `scenario`, laid out per
-/// `slots` (default: the scenario's own counts). Also: `audit(b)` and `scripted_actions`.
-pub struct SimEnv {
-    spec: EnvSpec,
-    model: Arc<Model>,
+/// Fewest environments per shard: smaller batches are not split across threads (a thread start per
+/// step would cost more than it saves).
+pub const MIN_ENVS_PER_SHARD: usize = 32;
+
+/// Most worker threads a [`SimEnv`] uses.
+pub const MAX_THREADS: usize = 16;
+
+/// Shards per worker thread, so that workers balance the load when some cores are busy elsewhere.
+pub const SHARDS_PER_THREAD: usize = 4;
+
+/// The number of threads [`SimEnv::new`] uses: `MRS_SIM_THREADS` when set to a positive integer, else the
+/// machine's available parallelism, capped at [`MAX_THREADS`].
+pub fn default_threads() -> usize {
+    std::env::var("MRS_SIM_THREADS")
+        .ok()
+        .and_then(|v| v.trim().parse::<usize>().ok())
+        .filter(|&t| t >= 1)
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+        .min(MAX_THREADS)
+}
+
+/// A contiguous run of environments `start..start + len` in their own World and Schedule, stepped by
+/// one thread at a time.
+struct Shard {
     world: World,
     schedule: Schedule,
-    /// Entity of each environment, by index.
+    start: usize,
+    /// Entity of each of the shard's environments, by index within the shard.
     entities: Vec<Entity>,
 }
 
+/// CONTRACT: the simulator as a [`VecEnv`] of `num_envs` environments of `scenario`, laid out per
+/// `slots` (default: the scenario's own counts). Also: `audit(b)` and `scripted_actions`.
+///
+/// The environments are split into contiguous shards, each a bevy_ecs World with its own schedule,
+/// stepped in parallel by worker threads that take shards one at a time. Environment `b` is seeded from `(seed, b, episode)`
+/// whatever the shard count, so trajectories are bit-identical for any `B` and any number of threads.
+pub struct SimEnv {
+    spec: EnvSpec,
+    model: Arc<Model>,
+    shards: Vec<Shard>,
+    /// Worker threads stepping the shards.
+    threads: usize,
+    /// The whole batch's buffers, filled from the shards' own when there are several.
+    out: Outputs,
+}
+
 impl SimEnv {
-    /// Builds `num_envs` environments of `scenario` in one bevy_ecs World.
+    /// Builds `num_envs` environments of `scenario`, sharded over [`default_threads`] threads.
     pub fn new(scenario: &Scenario, slots: Option<&SlotLayout>, num_envs: usize) -> anyhow::Result<Self> {
+        Self::with_threads(scenario, slots, num_envs, default_threads())
+    }
+
+    /// Builds `num_envs` environments of `scenario` stepped by at most `threads` threads: with more than
+    /// one, the batch is split into up to [`SHARDS_PER_THREAD`] shards per thread of at least
+    /// [`MIN_ENVS_PER_SHARD`] environments each (one shard, one thread when the batch is smaller).
+    pub fn with_threads(
+        scenario: &Scenario,
+        slots: Option<&SlotLayout>,
+        num_envs: usize,
+        threads: usize,
+    ) -> anyhow::Result<Self> {
         let model = Model::new(scenario, slots)?;
         if model.n > MAX_ROBOTS {
             anyhow::bail!(crate::diagnostic::UserError::plain(format!(
@@ -72,30 +121,45 @@ impl SimEnv {
             outcome_winners: scenario.outcomes.iter().map(|o| o.winner.clone()).collect(),
             horizon: scenario.world.horizon,
         };
-        let mut world = World::new();
         let (na, d, t) = (spec.agents.len(), spec.obs_dim, spec.max_terms);
-        world.insert_resource(ModelRes(model.clone()));
-        world.insert_resource(Actions(vec![0.0; num_envs * na * crate::compile::ACT_DIM]));
-        world.insert_resource(Outputs {
-            obs: vec![0.0; num_envs * na * d],
-            final_obs: vec![0.0; num_envs * na * d],
-            rewards: vec![0.0; num_envs * na],
-            term_rewards: vec![0.0; num_envs * na * t],
-            step_mask: vec![0.0; num_envs * na],
-            mask: vec![0.0; num_envs * na],
-            terminated: vec![false; num_envs],
-            truncated: vec![false; num_envs],
-            outcome: vec![-1; num_envs],
-        });
-        let entities = (0..num_envs)
-            .map(|b| {
-                let state = EnvState::new(&model);
-                world.spawn((EnvId(b), Finished { state: state.clone(), fresh: false }, state)).id()
-            })
-            .collect();
-        let mut env = SimEnv { spec, model, world, schedule: systems::schedule(), entities };
+        let threads = threads.clamp(1, MAX_THREADS).min((num_envs / MIN_ENVS_PER_SHARD).max(1));
+        let count = if threads > 1 {
+            (threads * SHARDS_PER_THREAD).min(num_envs / MIN_ENVS_PER_SHARD).max(threads)
+        } else {
+            1
+        };
+        let mut shards = Vec::with_capacity(count);
+        let mut start = 0;
+        for k in 0..count {
+            let len = num_envs / count + usize::from(k < num_envs % count);
+            let mut world = World::new();
+            world.insert_resource(ModelRes(model.clone()));
+            world.insert_resource(ShardStart(start));
+            world.insert_resource(Actions(vec![0.0; len * na * crate::compile::ACT_DIM]));
+            world.insert_resource(Outputs::new(len, na, d, t));
+            let entities = (start..start + len)
+                .map(|b| {
+                    let state = EnvState::new(&model);
+                    world.spawn((EnvId(b), Finished { state: state.clone(), fresh: false }, state)).id()
+                })
+                .collect();
+            shards.push(Shard { world, schedule: systems::schedule(), start, entities });
+            start += len;
+        }
+        let out = if count > 1 { Outputs::new(num_envs, na, d, t) } else { Outputs::default() };
+        let mut env = SimEnv { spec, model, shards, threads, out };
         env.reset(0);
         Ok(env)
+    }
+
+    /// The number of worker threads stepping the environments.
+    pub fn threads(&self) -> usize {
+        self.threads
+    }
+
+    /// The number of shards (Worlds) the environments are split into.
+    pub fn shards(&self) -> usize {
+        self.shards.len()
     }
 
     /// The static model (scenario, plan, per-robot lookups).
@@ -103,14 +167,28 @@ impl SimEnv {
         &self.model
     }
 
+    /// The shard holding environment `b`, and `b`'s index within it.
+    fn shard_of(&self, b: usize) -> (usize, usize) {
+        let k = self.shards.partition_point(|sh| sh.start <= b) - 1;
+        (k, b - self.shards[k].start)
+    }
+
+    /// The World and entity of environment `b`.
+    fn entity(&self, b: usize) -> (&World, Entity) {
+        let (k, i) = self.shard_of(b);
+        (&self.shards[k].world, self.shards[k].entities[i])
+    }
+
     /// The current state of environment `b`.
     pub fn state(&self, b: usize) -> &EnvState {
-        self.world.get::<EnvState>(self.entities[b]).expect("every env entity has a state")
+        let (world, e) = self.entity(b);
+        world.get::<EnvState>(e).expect("every env entity has a state")
     }
 
     /// The state after the last step's move: the pre-reset copy when `b` finished on the last step.
     fn audited_state(&self, b: usize) -> &EnvState {
-        let fin = self.world.get::<Finished>(self.entities[b]).expect("every env entity has a Finished");
+        let (world, e) = self.entity(b);
+        let fin = world.get::<Finished>(e).expect("every env entity has a Finished");
         if fin.fresh { &fin.state } else { self.state(b) }
     }
 
@@ -124,11 +202,13 @@ impl SimEnv {
         step: u32,
     ) {
         let model = self.model.clone();
-        let entity = self.entities[b];
-        if let Some(mut fin) = self.world.get_mut::<Finished>(entity) {
+        let (k, i) = self.shard_of(b);
+        let shard = &mut self.shards[k];
+        let entity = shard.entities[i];
+        if let Some(mut fin) = shard.world.get_mut::<Finished>(entity) {
             fin.fresh = false;
         }
-        let mut s = self.world.get_mut::<EnvState>(entity).expect("every env entity has a state");
+        let mut s = shard.world.get_mut::<EnvState>(entity).expect("every env entity has a state");
         s.pos.copy_from_slice(positions);
         if let Some(obs) = obstacles {
             s.obstacles = obs.to_vec();
@@ -150,9 +230,63 @@ impl SimEnv {
     /// chase the nearest joint-sensed prey, else patrol.
     pub fn scripted_actions(&self, out: &mut [f32]) {
         let per_env = self.spec.agents.len() * crate::compile::ACT_DIM;
-        for (b, &e) in self.entities.iter().enumerate() {
-            let s = self.world.get::<EnvState>(e).expect("every env entity has a state");
-            scripted(&self.model, s, &mut out[b * per_env..(b + 1) * per_env]);
+        for shard in &self.shards {
+            for (i, &e) in shard.entities.iter().enumerate() {
+                let b = shard.start + i;
+                let s = shard.world.get::<EnvState>(e).expect("every env entity has a state");
+                scripted(&self.model, s, &mut out[b * per_env..(b + 1) * per_env]);
+            }
+        }
+    }
+
+    /// The whole batch's buffers: the single shard's own, or the gathered copy.
+    fn outputs(&self) -> &Outputs {
+        match self.shards.as_slice() {
+            [one] => one.world.resource::<Outputs>(),
+            _ => &self.out,
+        }
+    }
+
+    /// Copies every shard's buffers into the batch buffers (nothing to do for a single shard).
+    fn gather(&mut self) {
+        if self.shards.len() > 1 {
+            let (na, d, t) = (self.spec.agents.len(), self.spec.obs_dim, self.spec.max_terms);
+            let lens: Vec<usize> = self.shards.iter().map(|sh| sh.entities.len()).collect();
+            for (view, shard) in self.out.split_mut(&lens, na, d, t).iter_mut().zip(&self.shards) {
+                view.copy_from(shard.world.resource::<Outputs>());
+            }
+        }
+    }
+}
+
+impl Shard {
+    /// Resets every environment of the shard (see [`VecEnv::reset`]).
+    fn reset(&mut self, model: &Model, seed: u64, na: usize, d: usize) {
+        let mut q = self.world.query::<(&EnvId, &mut EnvState, &mut Finished)>();
+        let mut out = std::mem::take(&mut *self.world.resource_mut::<Outputs>());
+        for (id, mut s, mut fin) in q.iter_mut(&mut self.world) {
+            spawn::reset_env(model, &mut s, seed, id.0, 0);
+            fin.fresh = false;
+            let b = id.0 - self.start;
+            let rows = b * na * d..(b + 1) * na * d;
+            systems::observe(model, &s, &mut out.obs[rows.clone()], &mut out.mask[b * na..(b + 1) * na]);
+            out.final_obs[rows.clone()].copy_from_slice(&out.obs[rows]);
+        }
+        out.rewards.fill(0.0);
+        out.term_rewards.fill(0.0);
+        out.terminated.fill(false);
+        out.truncated.fill(false);
+        out.outcome.fill(-1);
+        *self.world.resource_mut::<Outputs>() = out;
+    }
+
+    /// Runs one step of the shard's schedule on `actions` (its environments' rows), and copies its
+    /// buffers into `view` when given.
+    fn step(&mut self, actions: &[f32], view: Option<&mut systems::OutputsMut<'_>>) {
+        self.world.resource_mut::<Actions>().0.copy_from_slice(actions);
+        self.schedule.run(&mut self.world);
+        if let Some(view) = view {
+            view.copy_from(self.world.resource::<Outputs>());
         }
     }
 }
@@ -292,38 +426,55 @@ impl VecEnv for SimEnv {
     }
 
     fn reset(&mut self, seed: u64) -> &[f32] {
-        let model = self.model.clone();
         let (na, d) = (self.spec.agents.len(), self.spec.obs_dim);
-        let mut q = self.world.query::<(&EnvId, &mut EnvState, &mut Finished)>();
-        let mut out = std::mem::take(&mut *self.world.resource_mut::<Outputs>());
-        for (id, mut s, mut fin) in q.iter_mut(&mut self.world) {
-            let b = id.0;
-            spawn::reset_env(&model, &mut s, seed, b, 0);
-            fin.fresh = false;
-            let rows = b * na * d..(b + 1) * na * d;
-            systems::observe(&model, &s, &mut out.obs[rows.clone()], &mut out.mask[b * na..(b + 1) * na]);
-            out.final_obs[rows.clone()].copy_from_slice(&out.obs[rows]);
+        for shard in &mut self.shards {
+            shard.reset(&self.model, seed, na, d);
         }
-        out.rewards.fill(0.0);
-        out.term_rewards.fill(0.0);
-        out.terminated.fill(false);
-        out.truncated.fill(false);
-        out.outcome.fill(-1);
-        *self.world.resource_mut::<Outputs>() = out;
-        &self.world.resource::<Outputs>().obs
+        self.gather();
+        &self.outputs().obs
     }
 
     fn mask(&self) -> &[f32] {
-        &self.world.resource::<Outputs>().mask
+        &self.outputs().mask
     }
 
     fn step(&mut self, actions: &[f32]) -> Step<'_> {
-        {
-            let mut a = self.world.resource_mut::<Actions>();
-            a.0.copy_from_slice(actions);
+        let per_env = self.spec.agents.len() * self.spec.act_dim;
+        let workers = self.threads;
+        match self.shards.as_mut_slice() {
+            [one] => one.step(actions, None),
+            shards => {
+                let (na, d, t) = (self.spec.agents.len(), self.spec.obs_dim, self.spec.max_terms);
+                let lens: Vec<usize> = shards.iter().map(|sh| sh.entities.len()).collect();
+                // Each shard is a job; workers take the next job until none is left, so a worker
+                // slowed by other processes on its core takes fewer shards.
+                let jobs: Vec<Mutex<Option<_>>> = shards
+                    .iter_mut()
+                    .zip(self.out.split_mut(&lens, na, d, t))
+                    .map(|(shard, view)| {
+                        let rows =
+                            &actions[shard.start * per_env..(shard.start + shard.entities.len()) * per_env];
+                        Mutex::new(Some((shard, view, rows)))
+                    })
+                    .collect();
+                let next = AtomicUsize::new(0);
+                let work = || {
+                    while let Some(job) = jobs.get(next.fetch_add(1, Ordering::Relaxed)) {
+                        let taken = job.lock().unwrap_or_else(std::sync::PoisonError::into_inner).take();
+                        if let Some((shard, mut view, rows)) = taken {
+                            shard.step(rows, Some(&mut view));
+                        }
+                    }
+                };
+                std::thread::scope(|scope| {
+                    for _ in 1..workers.min(jobs.len()) {
+                        scope.spawn(work);
+                    }
+                    work();
+                });
+            }
         }
-        self.schedule.run(&mut self.world);
-        let out = self.world.resource::<Outputs>();
+        let out = self.outputs();
         Step {
             obs: &out.obs,
             final_obs: &out.final_obs,

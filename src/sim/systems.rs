@@ -44,11 +44,17 @@ struct Named(&'static str);
 #[derive(Resource, Clone)]
 pub struct ModelRes(pub Arc<Model>);
 
-/// The batch of actions `[B][N][2]` for the next step.
+/// The batch of actions `[B][N][2]` for the next step (this shard's environments only).
 #[derive(Resource, Default)]
 pub struct Actions(pub Vec<f32>);
 
-/// The batch buffers a step returns (see [`crate::env::Step`]).
+/// The global index of the first environment a shard's World holds: batch buffers of the shard are
+/// indexed by `EnvId - start`, while seeding uses the global [`EnvId`].
+#[derive(Resource, Clone, Copy, Default)]
+pub struct ShardStart(pub usize);
+
+/// The batch buffers a step returns (see [`crate::env::Step`]), for the environments of one shard or,
+/// in [`crate::sim::SimEnv`], of the whole batch.
 #[derive(Resource, Default)]
 pub struct Outputs {
     pub obs: Vec<f32>,
@@ -62,6 +68,80 @@ pub struct Outputs {
     pub terminated: Vec<bool>,
     pub truncated: Vec<bool>,
     pub outcome: Vec<i32>,
+}
+
+impl Outputs {
+    /// Zeroed buffers for `envs` environments of `na` agents, observation width `d`, `t` reward terms.
+    pub fn new(envs: usize, na: usize, d: usize, t: usize) -> Outputs {
+        Outputs {
+            obs: vec![0.0; envs * na * d],
+            final_obs: vec![0.0; envs * na * d],
+            rewards: vec![0.0; envs * na],
+            term_rewards: vec![0.0; envs * na * t],
+            step_mask: vec![0.0; envs * na],
+            mask: vec![0.0; envs * na],
+            terminated: vec![false; envs],
+            truncated: vec![false; envs],
+            outcome: vec![-1; envs],
+        }
+    }
+
+    /// Splits the buffers into disjoint views of consecutive runs of `lens[k]` environments.
+    pub fn split_mut(&mut self, lens: &[usize], na: usize, d: usize, t: usize) -> Vec<OutputsMut<'_>> {
+        let (mut obs, mut final_obs) = (&mut self.obs[..], &mut self.final_obs[..]);
+        let (mut rewards, mut term_rewards) = (&mut self.rewards[..], &mut self.term_rewards[..]);
+        let (mut step_mask, mut mask) = (&mut self.step_mask[..], &mut self.mask[..]);
+        let (mut terminated, mut truncated) = (&mut self.terminated[..], &mut self.truncated[..]);
+        let mut outcome = &mut self.outcome[..];
+        lens.iter()
+            .map(|&n| OutputsMut {
+                obs: take(&mut obs, n * na * d),
+                final_obs: take(&mut final_obs, n * na * d),
+                rewards: take(&mut rewards, n * na),
+                term_rewards: take(&mut term_rewards, n * na * t),
+                step_mask: take(&mut step_mask, n * na),
+                mask: take(&mut mask, n * na),
+                terminated: take(&mut terminated, n),
+                truncated: take(&mut truncated, n),
+                outcome: take(&mut outcome, n),
+            })
+            .collect()
+    }
+}
+
+/// Cuts the first `n` items off `rest`.
+fn take<'a, T>(rest: &mut &'a mut [T], n: usize) -> &'a mut [T] {
+    let (head, tail) = std::mem::take(rest).split_at_mut(n);
+    *rest = tail;
+    head
+}
+
+/// A mutable view of some consecutive environments' rows of [`Outputs`].
+pub struct OutputsMut<'a> {
+    pub obs: &'a mut [f32],
+    pub final_obs: &'a mut [f32],
+    pub rewards: &'a mut [f32],
+    pub term_rewards: &'a mut [f32],
+    pub step_mask: &'a mut [f32],
+    pub mask: &'a mut [f32],
+    pub terminated: &'a mut [bool],
+    pub truncated: &'a mut [bool],
+    pub outcome: &'a mut [i32],
+}
+
+impl OutputsMut<'_> {
+    /// Copies a shard's buffers (of exactly this view's size) into the view.
+    pub fn copy_from(&mut self, src: &Outputs) {
+        self.obs.copy_from_slice(&src.obs);
+        self.final_obs.copy_from_slice(&src.final_obs);
+        self.rewards.copy_from_slice(&src.rewards);
+        self.term_rewards.copy_from_slice(&src.term_rewards);
+        self.step_mask.copy_from_slice(&src.step_mask);
+        self.mask.copy_from_slice(&src.mask);
+        self.terminated.copy_from_slice(&src.terminated);
+        self.truncated.copy_from_slice(&src.truncated);
+        self.outcome.copy_from_slice(&src.outcome);
+    }
 }
 
 /// A per-environment computation of the pipeline.
@@ -137,11 +217,17 @@ pub fn schedule() -> Schedule {
     schedule
 }
 
-fn act_system(model: Res<ModelRes>, actions: Res<Actions>, mut q: Query<(&EnvId, &mut EnvState)>) {
+fn act_system(
+    model: Res<ModelRes>,
+    actions: Res<Actions>,
+    start: Res<ShardStart>,
+    mut q: Query<(&EnvId, &mut EnvState)>,
+) {
     let m = &*model.0;
     let per_env = m.agent_robot.len() * crate::compile::ACT_DIM;
     for (id, mut s) in &mut q {
-        let row = &actions.0[id.0 * per_env..(id.0 + 1) * per_env];
+        let b = id.0 - start.0;
+        let row = &actions.0[b * per_env..(b + 1) * per_env];
         act(m, &mut s, row);
     }
 }
@@ -466,6 +552,7 @@ pub fn observe(m: &Model, s: &EnvState, obs: &mut [f32], mask: &mut [f32]) {
 #[allow(clippy::type_complexity)]
 fn observe_system(
     model: Res<ModelRes>,
+    start: Res<ShardStart>,
     mut out: ResMut<Outputs>,
     mut q: Query<(&EnvId, &mut EnvState, &mut Finished)>,
 ) {
@@ -473,7 +560,8 @@ fn observe_system(
     let (na, d, t) = (m.agent_robot.len(), m.obs_dim, m.max_terms);
     let out = &mut *out;
     for (id, mut s, mut fin) in &mut q {
-        let b = id.0;
+        // `b` indexes this shard's buffers; the global `id.0` seeds the next episode.
+        let b = id.0 - start.0;
         let s = &mut *s;
         for (a, robot) in m.agent_robot.iter().enumerate() {
             let i = b * na + a;
@@ -496,7 +584,7 @@ fn observe_system(
         if fin.fresh {
             fin.state.clone_from(s);
             let (seed, episode) = (s.seed, s.episode + 1);
-            super::spawn::reset_env(m, s, seed, b, episode);
+            super::spawn::reset_env(m, s, seed, id.0, episode);
             observe(m, s, &mut out.obs[rows], &mut out.mask[mask]);
         } else {
             let (obs, fin_obs) = (&mut out.obs, &out.final_obs);
