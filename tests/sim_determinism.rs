@@ -118,22 +118,22 @@ fn run_threads(scenario: &Scenario, num_envs: usize, threads: usize, steps: usiz
 fn one_shard_and_several_shards_identical() {
     let scenario = sim_support::scenario(4);
     let steps = 3 * scenario.world.horizon as usize / 2;
-    // 200 envs: one shard on one thread against 2 threads (6 shards of 33–34 envs, uneven).
-    let (one_shards, one) = run_threads(&scenario, 200, 1, steps);
-    let (many_shards, many) = run_threads(&scenario, 200, 2, steps);
+    // 643 envs: one shard on one thread against 2 threads (5 shards of 128–129 envs, uneven).
+    let (one_shards, one) = run_threads(&scenario, 643, 1, steps);
+    let (many_shards, many) = run_threads(&scenario, 643, 2, steps);
     assert_eq!(one_shards, 1);
-    assert!(many_shards > 2, "2 threads over 200 envs should give several shards, got {many_shards}");
+    assert!(many_shards > 2, "2 threads over 643 envs should give several shards, got {many_shards}");
     assert_eq!(one.len(), many.len());
     for (k, (a, b)) in one.iter().zip(&many).enumerate() {
         assert!(a == b, "buffer {k} differs between 1 shard and {many_shards} shards");
     }
-    // Audits and states read through the shards agree too (env 150 lives in a later shard).
-    let mut a = SimEnv::with_threads(&scenario, None, 200, 1).expect("sim");
-    let mut b = SimEnv::with_threads(&scenario, None, 200, 2).expect("sim");
+    // Audits and states read through the shards agree too (envs 200, 400, 642 live in later shards).
+    let mut a = SimEnv::with_threads(&scenario, None, 643, 1).expect("sim");
+    let mut b = SimEnv::with_threads(&scenario, None, 643, 2).expect("sim");
     a.reset(3);
     b.reset(3);
     let (mut sa, mut sb) =
-        (vec![0.0; 200 * a.spec().agents.len() * 2], vec![0.0; 200 * b.spec().agents.len() * 2]);
+        (vec![0.0; 643 * a.spec().agents.len() * 2], vec![0.0; 643 * b.spec().agents.len() * 2]);
     for _ in 0..steps {
         a.scripted_actions(&mut sa);
         b.scripted_actions(&mut sb);
@@ -141,7 +141,7 @@ fn one_shard_and_several_shards_identical() {
         a.step(&sa);
         b.step(&sb);
     }
-    for env in [0, 67, 150, 199] {
+    for env in [0, 200, 400, 642] {
         assert_eq!(a.audit(env), b.audit(env), "audit of env {env} differs");
     }
 }

@@ -28,7 +28,7 @@ pub const MAX_ROBOTS: usize = 64;
 
 /// Fewest environments per shard: smaller batches are not split across threads (a thread start per
 /// step would cost more than it saves).
-pub const MIN_ENVS_PER_SHARD: usize = 32;
+pub const MIN_ENVS_PER_SHARD: usize = 128;
 
 /// Most worker threads a [`SimEnv`] uses.
 pub const MAX_THREADS: usize = 16;
