@@ -58,14 +58,19 @@ fn train_kill_resume_eval() {
         assert!(run.join(f).exists(), "{f} missing");
     }
 
-    let out = mrs().args(["train", "--resume"]).arg(&run).args(["--steps", "4000"]).output().unwrap();
+    // Resume to 2000 steps past the last checkpoint the killed run left (however far it got: the machine's
+    // speed decides that), a multiple of the 8 environments.
+    let killed_at = mrs::rl::Policy::load(&run, tch::Device::Cpu).unwrap().meta.env_steps;
+    let target = killed_at + 2000;
+    let out =
+        mrs().args(["train", "--resume"]).arg(&run).args(["--steps", &target.to_string()]).output().unwrap();
     assert!(out.status.success(), "resume failed: {}", String::from_utf8_lossy(&out.stderr));
     let records = mrs::run::read_metrics(&run).unwrap();
     let episodes: Vec<u64> = records.iter().map(|r| r.episode).collect();
     assert_eq!(episodes, (1..=records.len() as u64).collect::<Vec<_>>(), "no lost or repeated episodes");
-    assert!(records.last().unwrap().env_steps <= 4000);
+    assert!(records.last().unwrap().env_steps <= target);
     let meta = mrs::rl::Policy::load(&run, tch::Device::Cpu).unwrap().meta;
-    assert_eq!(meta.env_steps, 4000);
+    assert_eq!(meta.env_steps, target);
     assert_eq!(meta.episodes, records.len() as u64);
     assert_eq!(meta.agents, ["predator#0", "predator#1", "predator#2", "predator#3", "prey#0"]);
 
