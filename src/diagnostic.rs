@@ -73,6 +73,19 @@ pub fn line_col(text: &str, at: usize) -> (usize, usize) {
     (line, col)
 }
 
+/// Byte offset of 1-based `line` and `col` (in characters) in `text`: the inverse of [`line_col`], for
+/// parsers (ron) that report positions as line and column. Past the end it gives the last byte.
+pub fn byte_offset(text: &str, line: usize, col: usize) -> usize {
+    let mut offset = 0;
+    for (i, l) in text.split_inclusive('\n').enumerate() {
+        if i + 1 == line {
+            return offset + l.char_indices().nth(col.saturating_sub(1)).map_or(l.len(), |(b, _)| b);
+        }
+        offset += l.len();
+    }
+    text.len().saturating_sub(1)
+}
+
 /// Prints an error (with source excerpt when it is a located [`UserError`]) and returns the exit code.
 pub fn report(err: &anyhow::Error) -> i32 {
     if let Some(user) = err.chain().find_map(|e| e.downcast_ref::<UserError>()) {

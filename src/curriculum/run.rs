@@ -84,7 +84,7 @@ pub fn stage_config(r: &Resolved, stage: &Stage, flags: &ConfigFlags) -> Result<
     let mut config = Config::default();
     if let (Some(text), Some(span)) = (&stage.trainer, &stage.trainer_span) {
         config = ron::from_str(text).map_err(|e| {
-            let at = span.start + offset_in(text, e.span.start.line, e.span.start.col);
+            let at = span.start + crate::diagnostic::byte_offset(text, e.span.start.line, e.span.start.col);
             UserError::at(
                 &c.source,
                 &c.text,
@@ -111,17 +111,6 @@ pub fn stage_config(r: &Resolved, stage: &Stage, flags: &ConfigFlags) -> Result<
             )
     })?;
     Ok(config)
-}
-
-fn offset_in(text: &str, line: usize, col: usize) -> usize {
-    let mut offset = 0;
-    for (i, l) in text.split_inclusive('\n').enumerate() {
-        if i + 1 == line {
-            return offset + l.char_indices().nth(col.saturating_sub(1)).map_or(l.len(), |(b, _)| b);
-        }
-        offset += l.len();
-    }
-    text.len().saturating_sub(1)
 }
 
 /// The trainer seed of stage `index` for curriculum seed `seed`: `seed + 1000·index`, so a role new in a

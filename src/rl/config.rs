@@ -93,7 +93,7 @@ impl Config {
     /// Parses RON config text that came from `path` (used for locations in errors).
     pub fn parse(path: &Path, text: &str) -> Result<Config, UserError> {
         let config: Config = ron::from_str(text).map_err(|e| {
-            let offset = byte_offset(text, e.span.start.line, e.span.start.col);
+            let offset = crate::diagnostic::byte_offset(text, e.span.start.line, e.span.start.col);
             UserError::at(path, text, offset..offset + 1, format!("invalid config: {}", e.code), "here")
                 .with_help("fields are those of `mrs::rl::Config`; see `mrs train --help`")
         })?;
@@ -133,18 +133,6 @@ impl Config {
     pub fn to_ron(&self) -> anyhow::Result<String> {
         Ok(ron::ser::to_string_pretty(self, ron::ser::PrettyConfig::default())?)
     }
-}
-
-/// Byte offset of 1-based (line, column) in `text`.
-fn byte_offset(text: &str, line: usize, col: usize) -> usize {
-    let mut offset = 0;
-    for (i, l) in text.split_inclusive('\n').enumerate() {
-        if i + 1 == line {
-            return offset + l.char_indices().nth(col.saturating_sub(1)).map_or(l.len(), |(b, _)| b);
-        }
-        offset += l.len();
-    }
-    text.len().saturating_sub(1)
 }
 
 #[cfg(test)]
