@@ -47,6 +47,7 @@ pub enum Command {
 
 /// Parses arguments, runs the subcommand, prints any error, and returns the process exit code.
 pub fn main() -> i32 {
+    keep_freed_memory();
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
         Err(e) => {
@@ -58,6 +59,19 @@ pub fn main() -> i32 {
     match run(cli) {
         Ok(()) => 0,
         Err(e) => crate::diagnostic::report(&e),
+    }
+}
+
+/// Tells glibc's allocator to keep freed memory in the process. libtorch allocates and frees multi-MB
+/// tensors many times per update round; by default glibc serves them with fresh `mmap`s and trims the heap
+/// on free, so every round page-faults its working set back in (`perf`: ~20% of training time in the
+/// kernel, clearing pages). With both thresholds at 1 GiB the memory is reused instead.
+fn keep_freed_memory() {
+    // SAFETY: mallopt only changes allocator tuning parameters; called once, before any other thread runs.
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    unsafe {
+        libc::mallopt(libc::M_MMAP_THRESHOLD, 1 << 30);
+        libc::mallopt(libc::M_TRIM_THRESHOLD, 1 << 30);
     }
 }
 

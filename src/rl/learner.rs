@@ -4,7 +4,7 @@
 //! Read top to bottom: critic input, TD target, critic step, actor step, soft updates. The two algorithms
 //! differ only in [`Learner::critic_input`].
 
-use super::nets::{Adam, BatchedMlp, clip_per_network};
+use super::nets::{Adam, BatchedMlp, Layers, clip_per_network, flat_grad};
 use super::replay::Batch;
 use super::{Algo, Config};
 use rand_chacha::ChaCha8Rng;
@@ -48,6 +48,8 @@ pub struct Learner {
     /// `[N, 1, 1]` true where the agent acts through its actor (trained or frozen), false where its actions
     /// come from elsewhere (scripted, random); TD targets then use the stored next actions.
     uses_actor: Tensor,
+    /// [`Learner::own_action_rows`], computed once.
+    own_action_rows: Tensor,
     gamma: f64,
     tau: f64,
     grad_clip: f64,
@@ -119,6 +121,7 @@ impl Learner {
             trained: Tensor::from_slice(&trained_v).to(device),
             trained_groups: Tensor::from_slice(&trained_g).to(device),
             uses_actor: Tensor::from_slice(&uses).to_kind(Kind::Bool).reshape([n as i64, 1, 1]).to(device),
+            own_action_rows: Learner::own_action_rows(algo, n, obs_dim, act_dim, device),
             gamma: cfg.gamma,
             tau: cfg.tau,
             grad_clip: cfg.grad_clip,
@@ -132,147 +135,160 @@ impl Learner {
         tch::no_grad(|| self.actor.forward(&obs.transpose(0, 1)).tanh().transpose(0, 1))
     }
 
-    /// The critic's input per agent, `[N, B, in]`: DDPG sees the agent's own observation and action;
-    /// MADDPG sees every agent's observation `joint_obs: [B, N·O]` and action `joint_act: [1 or N, B, N·A]`
-    /// (own ones included, at the agent's slot). This is the only place where MADDPG and DDPG differ.
-    fn critic_input(
+    /// The pre-activation of the critics' first layer, feature-major `[N, H, B]` (see
+    /// [`Layers::forward_t`]). DDPG: agent `i`'s own observation and action (`[N, O, B]`, `[N, A, B]`)
+    /// through its own weights (one `baddbmm`). MADDPG: every critic reads the same joint input
+    /// `[S, a_1..a_N]` (`joint_obs: [N·O, B]`, `joint_act: [N·A, B]`), so all `N` first layers are one
+    /// `[N·H, K] × [K, B]` matrix product instead of `N` copies of the joint input. This and
+    /// [`Learner::own_action_rows`] are the only places where MADDPG and DDPG differ.
+    fn critic_pre(
         &self,
+        net: &Layers,
         own_obs: &Tensor,
         own_act: &Tensor,
         joint_obs: &Tensor,
         joint_act: &Tensor,
     ) -> Tensor {
+        let (w, b) = net.layer(0);
+        let (wt, bt) = (w.transpose(1, 2), b.transpose(1, 2));
         match self.algo {
-            Algo::Ddpg => Tensor::cat(&[own_obs, own_act], 2),
+            Algo::Ddpg => bt.baddbmm(&wt, &Tensor::cat(&[own_obs, own_act], 1), 1.0, 1.0),
             Algo::Maddpg => {
-                let (n, b) = (self.n as i64, own_obs.size()[1]);
-                let jo = joint_obs.unsqueeze(0).expand([n, b, -1], false);
-                let ja = joint_act.expand([n, b, -1], false);
-                Tensor::cat(&[&jo, &ja], 2)
+                let (n, h, k) = (self.n as i64, wt.size()[1], wt.size()[2]);
+                let x = Tensor::cat(&[joint_obs, joint_act], 0);
+                bt.reshape([n * h, 1]).addmm(&wt.reshape([n * h, k]), &x).view([n, h, -1])
             }
         }
     }
 
+    /// Rows of the critics' first-layer weights (flattened to `[N·K, H]`) that multiply agent `i`'s own
+    /// action in critic `i`'s input, `[N·A]`: at `N·O + i·A` in the joint input (MADDPG), at `O` (DDPG).
+    fn own_action_rows(algo: Algo, n: usize, o: usize, a: usize, device: Device) -> Tensor {
+        let k = critic_width(algo, n, o, a);
+        let rows: Vec<i64> = (0..n)
+            .flat_map(|i| {
+                let at = match algo {
+                    Algo::Maddpg => n * o + i * a,
+                    Algo::Ddpg => o,
+                };
+                (0..a).map(move |c| (i * k + at + c) as i64)
+            })
+            .collect();
+        Tensor::from_slice(&rows).to(device)
+    }
+
     /// One update round for every trained agent on `batch`: critic then actor (Eq. 15), then soft targets.
+    /// Computed feature-major (`[N, features, B]`, see [`Layers::forward_t`]).
     pub fn update(&mut self, batch: &Batch) -> Result<UpdateStats, NonFinite> {
-        let b = batch.obs.size()[0];
-        let obs_t = batch.obs.transpose(0, 1).contiguous();
-        let act_t = batch.act.transpose(0, 1).contiguous();
-        let next_obs_t = batch.next_obs.transpose(0, 1).contiguous();
-        let mask_t = batch.mask.transpose(0, 1);
-        let next_mask_t = batch.next_mask.transpose(0, 1);
-        let joint_obs = batch.obs.reshape([b, -1]);
-        let joint_next_obs = batch.next_obs.reshape([b, -1]);
-        let live = mask_t.sum_dim_intlist(1, false, Kind::Float).clamp_min(1.0);
+        let n = self.n as i64;
+        let agent_major = |t: &Tensor| t.permute([1, 2, 0]).contiguous();
+        let (obs, act, next_obs) =
+            (agent_major(&batch.obs), agent_major(&batch.act), agent_major(&batch.next_obs));
+        let joint = |t: &Tensor| t.reshape([n * t.size()[1], -1]);
+        let (joint_obs, joint_act, joint_next_obs) = (joint(&obs), joint(&act), joint(&next_obs));
+        let mask = batch.mask.transpose(0, 1);
+        let next_mask = batch.next_mask.transpose(0, 1);
+        let live = mask.sum_dim_intlist(1, false, Kind::Float).clamp_min(1.0);
 
         // TD target y = r + γ (1 − terminated) m' Q'(S', a') (Eq. 16), a' from the target actors.
         let y = tch::no_grad(|| {
-            let own_next = self.target_actor.forward(&next_obs_t).tanh();
-            let stored_next = batch.next_act.transpose(0, 1);
-            let a_next = own_next.where_self(&self.uses_actor, &stored_next) * next_mask_t.unsqueeze(-1);
-            let joint_next_act = a_next.transpose(0, 1).reshape([1, b, -1]);
-            let q_next = self
-                .target_critic
-                .forward(&self.critic_input(&next_obs_t, &a_next, &joint_next_obs, &joint_next_act))
-                .squeeze_dim(-1);
-            td_target(&batch.rew.transpose(0, 1), &q_next, &batch.terminated, &next_mask_t, self.gamma)
+            let own_next = self.target_actor.layers().forward_t(&next_obs).tanh();
+            let stored_next = agent_major(&batch.next_act);
+            let a_next = own_next.where_self(&self.uses_actor, &stored_next) * next_mask.unsqueeze(1);
+            let target = self.target_critic.layers();
+            let pre = self.critic_pre(&target, &next_obs, &a_next, &joint_next_obs, &joint(&a_next));
+            let q_next = target.forward_from_t(1, pre).squeeze_dim(1);
+            td_target(&batch.rew.transpose(0, 1), &q_next, &batch.terminated, &next_mask, self.gamma)
         });
 
         // Critic: masked mean squared TD error per agent.
-        let joint_act = batch.act.reshape([1, b, -1]);
-        let q =
-            self.critic.forward(&self.critic_input(&obs_t, &act_t, &joint_obs, &joint_act)).squeeze_dim(-1);
-        let critic_loss = ((q - &y).square() * &mask_t).sum_dim_intlist(1, false, Kind::Float) / &live;
+        let critic = self.critic.layers();
+        let pre = self.critic_pre(&critic, &obs, &act, &joint_obs, &joint_act);
+        let q = critic.forward_from_t(1, pre).squeeze_dim(1);
+        let critic_loss = ((q - &y).square() * &mask).sum_dim_intlist(1, false, Kind::Float) / &live;
         let critic_values = check_finite(&critic_loss, "critic")?;
-        let mut grads = Tensor::run_backward(
+        let grads = Tensor::run_backward(
             &[(&critic_loss * &self.trained).sum(Kind::Float)],
-            &self.critic.params(),
+            &critic.params(),
             false,
             false,
         );
-        clip_per_network(&mut grads, self.grad_clip);
-        self.critic_opt.step(&mut self.critic, &grads, &self.trained);
+        let grad = clip_per_network(&flat_grad(&grads), self.grad_clip);
+        self.critic_opt.step(&mut self.critic, &grad, &self.trained);
 
-        // Actor: maximise Q_i with agent i's action from its actor and the others' from the batch.
-        let pre = self.actor.forward(&obs_t);
-        let pi = pre.tanh() * mask_t.unsqueeze(-1);
-        let n = self.n as i64;
-        let eye = Tensor::eye(n, (Kind::Float, self.device)).reshape([n, 1, n, 1]);
-        let others = batch.act.unsqueeze(0);
-        let joint_pi = (others * (eye.ones_like() - &eye) + pi.unsqueeze(2) * &eye).reshape([n, b, -1]);
-        let q_pi =
-            self.critic.forward(&self.critic_input(&obs_t, &pi, &joint_obs, &joint_pi)).squeeze_dim(-1);
+        // Actor: maximise Q_i with agent i's action from its actor and the others' from the batch. Critic i's
+        // first layer on that input is its first layer on the batch plus (π_i − a_i) through the rows that
+        // read agent i's own action: the joint part is computed once, without gradient.
+        let actor = self.actor.layers();
+        let pre = actor.forward_t(&obs);
+        let pi = pre.tanh() * mask.unsqueeze(1);
+        let critic = self.critic.layers();
+        let (batch_pre, own_wt) = tch::no_grad(|| {
+            let h = critic.w[0].size()[2];
+            let own_w = critic.w[0].reshape([-1, h]).index_select(0, &self.own_action_rows);
+            let batch_pre = self.critic_pre(&critic, &obs, &act, &joint_obs, &joint_act);
+            (batch_pre, own_w.view([n, self.act_dim as i64, h]).transpose(1, 2))
+        });
+        let q_pi = critic.forward_from_t(1, batch_pre + own_wt.bmm(&(&pi - &act))).squeeze_dim(1);
         let reg =
-            (pre.square().mean_dim(-1, false, Kind::Float) * &mask_t).sum_dim_intlist(1, false, Kind::Float);
+            (pre.square().mean_dim(1, false, Kind::Float) * &mask).sum_dim_intlist(1, false, Kind::Float);
         let actor_loss =
-            (-(q_pi * &mask_t).sum_dim_intlist(1, false, Kind::Float) + reg * self.actor_reg) / &live;
+            (-(q_pi * &mask).sum_dim_intlist(1, false, Kind::Float) + reg * self.actor_reg) / &live;
         let actor_values = check_finite(&actor_loss, "actor")?;
-        let mut grads = Tensor::run_backward(
+        let grads = Tensor::run_backward(
             &[(&actor_loss * &self.trained).sum(Kind::Float)],
-            &self.actor.params(),
+            &actor.params(),
             false,
             false,
         );
-        clip_per_network(&mut grads, self.grad_clip);
-        self.actor_opt.step(&mut self.actor, &grads, &self.trained_groups);
+        let grad = clip_per_network(&flat_grad(&grads), self.grad_clip);
+        self.actor_opt.step(&mut self.actor, &grad, &self.trained_groups);
 
         self.target_critic.soft_update(&self.critic, self.tau);
         self.target_actor.soft_update(&self.actor, self.tau);
         Ok(UpdateStats { critic_loss: critic_values, actor_loss: actor_values })
     }
 
-    /// Every tensor of the learner by name (networks, targets, optimiser state), for checkpoints.
-    pub fn state(&self) -> Vec<(String, Tensor)> {
+    /// Every tensor of the learner by name (networks, targets, optimiser state), for checkpoints: per
+    /// layer `{net}.w{l}` `[G, in, out]` and `{net}.b{l}` `[G, 1, out]`, Adam moments `{opt}.m{i}` and
+    /// `{opt}.v{i}` per parameter (weights then biases) and `{opt}.step` `[G]`. The tensors are views
+    /// sharing the learner's storage.
+    fn views(&self) -> Vec<(String, Tensor)> {
         let mut out = Vec::new();
-        let mut nets = |prefix: &str, net: &BatchedMlp| {
-            for (l, (w, b)) in net.w.iter().zip(&net.b).enumerate() {
-                out.push((format!("{prefix}.w{l}"), w.detach().shallow_clone()));
-                out.push((format!("{prefix}.b{l}"), b.detach().shallow_clone()));
+        for (prefix, net) in [
+            ("actor", &self.actor),
+            ("critic", &self.critic),
+            ("target_actor", &self.target_actor),
+            ("target_critic", &self.target_critic),
+        ] {
+            let layers = net.layers();
+            for (l, (w, b)) in layers.w.iter().zip(&layers.b).enumerate() {
+                out.push((format!("{prefix}.w{l}"), w.detach()));
+                out.push((format!("{prefix}.b{l}"), b.detach()));
             }
-        };
-        nets("actor", &self.actor);
-        nets("critic", &self.critic);
-        nets("target_actor", &self.target_actor);
-        nets("target_critic", &self.target_critic);
-        for (prefix, opt) in [("actor_opt", &self.actor_opt), ("critic_opt", &self.critic_opt)] {
-            for (i, (m, v)) in opt.m.iter().zip(&opt.v).enumerate() {
-                out.push((format!("{prefix}.m{i}"), m.shallow_clone()));
-                out.push((format!("{prefix}.v{i}"), v.shallow_clone()));
+        }
+        for (prefix, opt, net) in
+            [("actor_opt", &self.actor_opt, &self.actor), ("critic_opt", &self.critic_opt, &self.critic)]
+        {
+            for (i, (m, v)) in opt.moments(net).into_iter().enumerate() {
+                out.push((format!("{prefix}.m{i}"), m));
+                out.push((format!("{prefix}.v{i}"), v));
             }
             out.push((format!("{prefix}.step"), opt.step.shallow_clone()));
         }
         out
     }
 
-    /// Mutable views of the same tensors as [`Learner::state`], in the same order.
-    fn state_mut(&mut self) -> Vec<(String, &mut Tensor)> {
-        let mut out: Vec<(String, &mut Tensor)> = Vec::new();
-        for (prefix, net) in [
-            ("actor", &mut self.actor),
-            ("critic", &mut self.critic),
-            ("target_actor", &mut self.target_actor),
-            ("target_critic", &mut self.target_critic),
-        ] {
-            for (l, (w, b)) in net.w.iter_mut().zip(net.b.iter_mut()).enumerate() {
-                out.push((format!("{prefix}.w{l}"), w));
-                out.push((format!("{prefix}.b{l}"), b));
-            }
-        }
-        for (prefix, opt) in [("actor_opt", &mut self.actor_opt), ("critic_opt", &mut self.critic_opt)] {
-            for (i, (m, v)) in opt.m.iter_mut().zip(opt.v.iter_mut()).enumerate() {
-                out.push((format!("{prefix}.m{i}"), m));
-                out.push((format!("{prefix}.v{i}"), v));
-            }
-            out.push((format!("{prefix}.step"), &mut opt.step));
-        }
-        out
+    /// Every tensor of the learner by name (see [`Learner::views`]), as contiguous copies for checkpoints.
+    pub fn state(&self) -> Vec<(String, Tensor)> {
+        self.views().into_iter().map(|(k, t)| (k, t.contiguous())).collect()
     }
 
     /// Restores every tensor from `state` (exact resume). Shapes must match.
     pub fn load_state(&mut self, state: &HashMap<String, Tensor>) -> anyhow::Result<()> {
         let device = self.device;
         tch::no_grad(|| {
-            for (name, t) in self.state_mut() {
+            for (name, mut t) in self.views() {
                 let src =
                     state.get(&name).ok_or_else(|| anyhow::anyhow!("checkpoint lacks tensor `{name}`"))?;
                 if src.size() != t.size() {
@@ -302,7 +318,7 @@ impl Learner {
         let group_of = self.group_of.clone();
         let device = self.device;
         tch::no_grad(|| {
-            for (name, t) in self.state_mut() {
+            for (name, t) in self.views() {
                 if only_actor && !(name.starts_with("actor.") || name.starts_with("target_actor.")) {
                     continue;
                 }
@@ -427,6 +443,112 @@ mod tests {
             assert_ne!(before[0], after[0], "{algo:?}: trained agent 0 must change");
             assert_eq!(before[1], after[1], "{algo:?}: external agent 1 must not change");
             assert_eq!(before[2], after[2], "{algo:?}: masked agent 2 must not change");
+        }
+    }
+
+    /// One network of a checkpoint-style state, `x: [B, in]` → `[B, out]`, written the plain way.
+    fn naive_mlp(state: &HashMap<String, Tensor>, net: &str, g: i64, x: &Tensor) -> Tensor {
+        let mut h = x.shallow_clone();
+        let layers = (0..).take_while(|l| state.contains_key(&format!("{net}.w{l}"))).count();
+        for l in 0..layers {
+            let (w, b) = (&state[&format!("{net}.w{l}")], &state[&format!("{net}.b{l}")]);
+            h = h.matmul(&w.get(g)) + b.get(g);
+            if l + 1 < layers {
+                h = h.relu();
+            }
+        }
+        h
+    }
+
+    /// The update's losses equal the equations evaluated the plain way, agent by agent: critic input by
+    /// concatenation (Eq. 15 with the joint or own input), y from Eq. 16, the actor loss on the critic after
+    /// its step with agent i's action from its actor and the others' from the batch. Guards the batched,
+    /// feature-major computation in [`Learner::update`].
+    #[test]
+    fn update_losses_match_a_per_agent_reference() {
+        // Own actors, then agents 0 and 2 sharing one actor (parameter sharing within a role).
+        for (algo, group_of) in [
+            (Algo::Maddpg, [0, 1, 2]),
+            (Algo::Ddpg, [0, 1, 2]),
+            (Algo::Maddpg, [0, 1, 0]),
+            (Algo::Ddpg, [0, 1, 0]),
+        ] {
+            let cfg = Config { hidden: vec![8, 8], ..Config::default() };
+            let (n, o, a) = (3usize, 3usize, 2usize);
+            let kinds = [AgentKind::Trained, AgentKind::External, AgentKind::Trained];
+            let mask = [1.0, 1.0, 0.0];
+            let mut l = Learner::new(
+                algo,
+                &cfg,
+                o,
+                a,
+                group_of.to_vec(),
+                &kinds,
+                &mut ChaCha8Rng::seed_from_u64(2),
+                Device::Cpu,
+            );
+            let replay = replay_with(n, &mask, 6);
+            let batch = replay.sample(32, &mut ChaCha8Rng::seed_from_u64(8), Device::Cpu);
+            let s0: HashMap<String, Tensor> = l.state().into_iter().map(|(k, v)| (k, v.copy())).collect();
+            let stats = l.update(&batch).unwrap();
+            let s1: HashMap<String, Tensor> = l.state().into_iter().map(|(k, v)| (k, v.copy())).collect();
+
+            let b = batch.obs.size()[0];
+            let joint = |t: &Tensor| t.reshape([b, -1]);
+            let critic_in = |i: i64, obs: &Tensor, act: &Tensor| match algo {
+                Algo::Ddpg => Tensor::cat(&[obs.select(1, i), act.select(1, i)], 1),
+                Algo::Maddpg => Tensor::cat(&[joint(obs), joint(act)], 1),
+            };
+            // a' per agent: target actor for agents acting through an actor, the stored action otherwise.
+            let a_next = Tensor::stack(
+                &(0..n as i64)
+                    .map(|j| {
+                        let own = if kinds[j as usize] == AgentKind::External {
+                            batch.next_act.select(1, j)
+                        } else {
+                            naive_mlp(
+                                &s0,
+                                "target_actor",
+                                group_of[j as usize] as i64,
+                                &batch.next_obs.select(1, j),
+                            )
+                            .tanh()
+                        };
+                        own * batch.next_mask.select(1, j).unsqueeze(1)
+                    })
+                    .collect::<Vec<_>>(),
+                1,
+            );
+            for i in 0..n as i64 {
+                let m = batch.mask.select(1, i);
+                let live = f64::max(m.sum(Kind::Float).double_value(&[]), 1.0);
+                let q_next = naive_mlp(&s0, "target_critic", i, &critic_in(i, &batch.next_obs, &a_next))
+                    .squeeze_dim(1);
+                let cont = (batch.terminated.ones_like() - &batch.terminated) * batch.next_mask.select(1, i);
+                let y = batch.rew.select(1, i) + cont * q_next * cfg.gamma;
+                let q = naive_mlp(&s0, "critic", i, &critic_in(i, &batch.obs, &batch.act)).squeeze_dim(1);
+                let critic = ((q - y).square() * &m).sum(Kind::Float).double_value(&[]) / live;
+
+                let pre = naive_mlp(&s0, "actor", group_of[i as usize] as i64, &batch.obs.select(1, i));
+                let pi = pre.tanh() * m.unsqueeze(1);
+                let acts = batch.act.copy();
+                acts.select(1, i).copy_(&pi);
+                let q_pi = naive_mlp(&s1, "critic", i, &critic_in(i, &batch.obs, &acts)).squeeze_dim(1);
+                let reg =
+                    (pre.square().mean_dim(1, false, Kind::Float) * &m).sum(Kind::Float).double_value(&[]);
+                let actor = (-(q_pi * &m).sum(Kind::Float).double_value(&[]) + reg * cfg.actor_reg) / live;
+
+                let (got_c, got_a) =
+                    (stats.critic_loss[i as usize] as f64, stats.actor_loss[i as usize] as f64);
+                assert!(
+                    (got_c - critic).abs() <= 1e-5 * (1.0 + critic.abs()),
+                    "{algo:?} agent {i}: critic {got_c} vs {critic}"
+                );
+                assert!(
+                    (got_a - actor).abs() <= 1e-5 * (1.0 + actor.abs()),
+                    "{algo:?} agent {i}: actor {got_a} vs {actor}"
+                );
+            }
         }
     }
 

@@ -8,15 +8,69 @@ use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use tch::{Device, Kind, Tensor};
 
-/// An MLP per network, all `G` networks in one set of `[G, in, out]` weights.
+/// An MLP per network, all `G` networks in one `[G, P]` tensor: row `g` holds every parameter of network
+/// `g` (all weights layer by layer, then all biases), so optimiser steps, clipping and soft updates are a
+/// handful of tensor operations whatever the depth.
 #[derive(Debug)]
 pub struct BatchedMlp {
+    /// `[G, P]`, requiring gradients for online networks.
+    pub flat: Tensor,
+    /// `(in_l, out_l)` per layer.
+    dims: Vec<(i64, i64)>,
+    /// `[N]` agent → network, `None` when `G == N` and agent `i` uses network `i`.
+    pub index: Option<Tensor>,
+}
+
+/// Views of one [`BatchedMlp`]'s layers (sharing its storage), taken once per computation so that
+/// gradients can be asked for these exact tensors.
+#[derive(Debug)]
+pub struct Layers {
     /// `w[l]`: `[G, in_l, out_l]`.
     pub w: Vec<Tensor>,
     /// `b[l]`: `[G, 1, out_l]`.
     pub b: Vec<Tensor>,
-    /// `[N]` agent → network, `None` when `G == N` and agent `i` uses network `i`.
-    pub index: Option<Tensor>,
+    index: Option<Tensor>,
+}
+
+impl Layers {
+    /// All parameters, weights then biases (the order of [`BatchedMlp::params`]).
+    pub fn params(&self) -> Vec<&Tensor> {
+        self.w.iter().chain(self.b.iter()).collect()
+    }
+
+    /// Layer `l`'s weights `[N, in, out]` and biases `[N, 1, out]`, one per agent.
+    pub fn layer(&self, l: usize) -> (Tensor, Tensor) {
+        match &self.index {
+            Some(i) => (self.w[l].index_select(0, i), self.b[l].index_select(0, i)),
+            None => (self.w[l].shallow_clone(), self.b[l].shallow_clone()),
+        }
+    }
+
+    /// `x: [N, B, in]` → `[N, B, out]`, ReLU between layers, none after the last.
+    pub fn forward(&self, x: &Tensor) -> Tensor {
+        self.forward_t(&x.transpose(1, 2)).transpose(1, 2)
+    }
+
+    /// The same in feature-major layout, `xᵀ: [N, in, B]` → `[N, out, B]`: each layer is `Wᵀ·h + b`,
+    /// one `baddbmm` whose long dimension is the batch. libtorch's CPU batched product is several times
+    /// slower for a narrow output (`[B, 64] × [64, 1]`, the critics' Q) than for the transposed shape
+    /// (`[1, 64] × [64, B]`), and feature-major lets the MADDPG first layer come out of one plain matrix
+    /// product without a copy; so the learner computes in this layout throughout.
+    pub fn forward_t(&self, xt: &Tensor) -> Tensor {
+        let (w, b) = self.layer(0);
+        self.forward_from_t(1, b.transpose(1, 2).baddbmm(&w.transpose(1, 2), xt, 1.0, 1.0))
+    }
+
+    /// The rest of [`Layers::forward_t`] from layer `from` on, given `pre: [N, width, B]`, the
+    /// pre-activation output of layer `from − 1` (so a caller can compute the first layer its own way).
+    pub fn forward_from_t(&self, from: usize, pre: Tensor) -> Tensor {
+        let mut h = pre;
+        for l in from..self.w.len() {
+            let (w, b) = self.layer(l);
+            h = b.transpose(1, 2).baddbmm(&w.transpose(1, 2), &h.relu(), 1.0, 1.0);
+        }
+        h
+    }
 }
 
 impl BatchedMlp {
@@ -38,60 +92,65 @@ impl BatchedMlp {
                 |n: usize| -> Vec<f32> { (0..n).map(|_| rng.random_range(-bound..bound)).collect() };
             let wv = uniform(groups * fan_in * fan_out);
             let bv = uniform(groups * fan_out);
-            w.push(
-                Tensor::from_slice(&wv).reshape([groups as i64, fan_in as i64, fan_out as i64]).to(device),
-            );
-            b.push(Tensor::from_slice(&bv).reshape([groups as i64, 1, fan_out as i64]).to(device));
+            w.push(Tensor::from_slice(&wv).reshape([groups as i64, fan_in as i64, fan_out as i64]));
+            b.push(Tensor::from_slice(&bv).reshape([groups as i64, 1, fan_out as i64]));
         }
         let index = index.map(|i| Tensor::from_slice(&i).to(device));
-        let mut net = BatchedMlp { w, b, index };
-        net.set_requires_grad(true);
+        let mut net = BatchedMlp::from_layers(&w, &b, index, device);
+        net.flat = net.flat.set_requires_grad(true);
         net
+    }
+
+    /// Networks from per-layer weights `[G, in, out]` and biases `[G, 1, out]` (as checkpoints store them),
+    /// not requiring gradients.
+    pub fn from_layers(w: &[Tensor], b: &[Tensor], index: Option<Tensor>, device: Device) -> Self {
+        let g = w[0].size()[0];
+        let dims = w.iter().map(|t| (t.size()[1], t.size()[2])).collect();
+        let rows: Vec<Tensor> = w.iter().chain(b).map(|t| t.detach().reshape([g, -1])).collect();
+        BatchedMlp { flat: Tensor::cat(&rows, 1).to(device), dims, index }
     }
 
     /// Number of networks `G`.
     pub fn groups(&self) -> i64 {
-        self.w[0].size()[0]
+        self.flat.size()[0]
     }
 
-    /// All parameters, weights then biases.
-    pub fn params(&self) -> Vec<&Tensor> {
-        self.w.iter().chain(self.b.iter()).collect()
+    /// Views of every layer into [`BatchedMlp::flat`].
+    pub fn layers(&self) -> Layers {
+        let g = self.groups();
+        let mut at = 0;
+        let mut take = |shape: [i64; 3]| {
+            let len = shape[1] * shape[2];
+            let v = self.flat.narrow(1, at, len).view(shape);
+            at += len;
+            v
+        };
+        let w = self.dims.iter().map(|&(i, o)| take([g, i, o])).collect();
+        let b = self.dims.iter().map(|&(_, o)| take([g, 1, o])).collect();
+        Layers { w, b, index: self.index.as_ref().map(|i| i.shallow_clone()) }
     }
 
-    /// All parameters, mutable.
-    pub fn params_mut(&mut self) -> Vec<&mut Tensor> {
-        self.w.iter_mut().chain(self.b.iter_mut()).collect()
+    /// All parameters as views, weights then biases (the order checkpoints name them in).
+    pub fn params(&self) -> Vec<Tensor> {
+        let Layers { w, b, .. } = self.layers();
+        w.into_iter().chain(b).collect()
     }
 
-    fn set_requires_grad(&mut self, on: bool) {
-        for p in self.params_mut() {
-            *p = p.detach().set_requires_grad(on);
-        }
+    /// Layer `l`'s weights `[G, in, out]` (a view).
+    pub fn w(&self, l: usize) -> Tensor {
+        self.layers().w.swap_remove(l)
     }
 
     /// `x: [N, B, in]` → `[N, B, out]`, ReLU between layers, none after the last.
     pub fn forward(&self, x: &Tensor) -> Tensor {
-        let last = self.w.len() - 1;
-        let mut h = x.shallow_clone();
-        for (l, (w, b)) in self.w.iter().zip(&self.b).enumerate() {
-            let (w, b) = match &self.index {
-                Some(i) => (w.index_select(0, i), b.index_select(0, i)),
-                None => (w.shallow_clone(), b.shallow_clone()),
-            };
-            h = b.baddbmm(&h, &w, 1.0, 1.0);
-            if l < last {
-                h = h.relu();
-            }
-        }
-        h
+        self.layers().forward(x)
     }
 
     /// A detached copy (target network), not requiring gradients.
     pub fn detached_copy(&self) -> BatchedMlp {
         BatchedMlp {
-            w: self.w.iter().map(|t| t.detach().copy()).collect(),
-            b: self.b.iter().map(|t| t.detach().copy()).collect(),
+            flat: self.flat.detach().copy(),
+            dims: self.dims.clone(),
             index: self.index.as_ref().map(|i| i.shallow_clone()),
         }
     }
@@ -99,43 +158,31 @@ impl BatchedMlp {
     /// Soft update of `self` (a target) towards `online`: θ' ← (1 − τ) θ' + τ θ.
     pub fn soft_update(&mut self, online: &BatchedMlp, tau: f64) {
         tch::no_grad(|| {
-            for (t, o) in self.params_mut().into_iter().zip(online.params()) {
-                let _ = t.g_mul_scalar_(1.0 - tau).g_add_(&(o * tau));
-            }
+            let _ = self.flat.lerp_(&online.flat, tau);
         });
     }
 
     /// Copies network `src` of `from` into network `dst` of `self` (all layers), without gradients.
     pub fn copy_group(&mut self, dst: i64, from: &BatchedMlp, src: i64) {
-        tch::no_grad(|| {
-            for (t, o) in self.params_mut().into_iter().zip(from.params()) {
-                t.get(dst).copy_(&o.get(src));
-            }
-        });
+        tch::no_grad(|| self.flat.get(dst).copy_(&from.flat.get(src)));
     }
 }
 
-/// Scales each network's gradients so that its global norm (over all its layers) is at most `clip`.
-pub fn clip_per_network(grads: &mut [Tensor], clip: f64) {
-    if clip <= 0.0 || grads.is_empty() {
-        return;
-    }
+/// Gradients of a network's [`Layers::params`] gathered into one `[G, P]` tensor laid out like
+/// [`BatchedMlp::flat`].
+pub fn flat_grad(grads: &[Tensor]) -> Tensor {
     let g = grads[0].size()[0];
-    let sq = grads.iter().map(|t| t.square().reshape([g, -1]).sum_dim_intlist(1, false, Kind::Float)).fold(
-        None::<Tensor>,
-        |acc, s| {
-            Some(match acc {
-                Some(a) => a + s,
-                None => s,
-            })
-        },
-    );
-    let Some(sq) = sq else { return };
-    let scale = (sq.sqrt() + 1e-6).reciprocal().g_mul_scalar(clip).clamp_max(1.0);
-    for t in grads.iter_mut() {
-        let shape: Vec<i64> = std::iter::once(g).chain(std::iter::repeat_n(1, t.dim() - 1)).collect();
-        *t = &*t * scale.reshape(&shape);
+    Tensor::cat(&grads.iter().map(|t| t.reshape([g, -1])).collect::<Vec<_>>(), 1)
+}
+
+/// Scales each network's gradient `[G, P]` so that its global norm (over all its layers) is at most `clip`.
+pub fn clip_per_network(grad: &Tensor, clip: f64) -> Tensor {
+    if clip <= 0.0 {
+        return grad.shallow_clone();
     }
+    let norm = grad.square().sum_dim_intlist(1, true, Kind::Float).sqrt();
+    let scale = (norm + 1e-6).reciprocal().g_mul_scalar(clip).clamp_max(1.0);
+    grad * scale
 }
 
 /// Adam with one step count per network, so networks can be frozen (`active` = 0) or transferred
@@ -146,10 +193,10 @@ pub struct Adam {
     pub beta1: f64,
     pub beta2: f64,
     pub eps: f64,
-    /// First moments, one per parameter.
-    pub m: Vec<Tensor>,
-    /// Second moments, one per parameter.
-    pub v: Vec<Tensor>,
+    /// First moments, `[G, P]` like the network's parameters.
+    pub m: Tensor,
+    /// Second moments, `[G, P]`.
+    pub v: Tensor,
     /// `[G]` steps taken by each network.
     pub step: Tensor,
 }
@@ -157,43 +204,41 @@ pub struct Adam {
 impl Adam {
     /// Zero state for the parameters of `net`.
     pub fn new(net: &BatchedMlp, lr: f64, eps: f64) -> Adam {
-        let zeros = |t: &Tensor| t.zeros_like().detach();
-        let params = net.params();
         Adam {
             lr,
             beta1: 0.9,
             beta2: 0.999,
             eps,
-            m: params.iter().map(|p| zeros(p)).collect(),
-            v: params.iter().map(|p| zeros(p)).collect(),
-            step: Tensor::zeros([net.groups()], (Kind::Float, params[0].device())),
+            m: net.flat.detach().zeros_like(),
+            v: net.flat.detach().zeros_like(),
+            step: Tensor::zeros([net.groups()], (Kind::Float, net.flat.device())),
         }
     }
 
-    /// One Adam step on the networks where `active[g] == 1` (`[G]` of 0/1); the others are left as they are.
-    pub fn step(&mut self, net: &mut BatchedMlp, grads: &[Tensor], active: &Tensor) {
+    /// One Adam step with gradient `grad: [G, P]` on the networks where `active[g] == 1` (`[G]` of 0/1);
+    /// the others are left as they are.
+    pub fn step(&mut self, net: &mut BatchedMlp, grad: &Tensor, active: &Tensor) {
         tch::no_grad(|| {
             self.step += active;
             let t = self.step.clamp_min(1.0);
+            let a = active.unsqueeze(1);
             // Bias corrections 1 − β^t per network.
-            let bc1 = (t_pow(&t, self.beta1) * -1.0) + 1.0;
-            let bc2 = (t_pow(&t, self.beta2) * -1.0) + 1.0;
-            for (i, p) in net.params_mut().into_iter().enumerate() {
-                let g = &grads[i];
-                let shape: Vec<i64> =
-                    std::iter::once(-1).chain(std::iter::repeat_n(1, g.dim() - 1)).collect();
-                let a = active.reshape(&shape);
-                // m ← m + a(1 − β1)(g − m); v likewise: unchanged where a = 0.
-                let dm = (g - &self.m[i]) * &a * (1.0 - self.beta1);
-                self.m[i] += dm;
-                let dv = (g.square() - &self.v[i]) * &a * (1.0 - self.beta2);
-                self.v[i] += dv;
-                let mhat = &self.m[i] / bc1.reshape(&shape);
-                let vhat = &self.v[i] / bc2.reshape(&shape);
-                let upd = mhat / (vhat.sqrt() + self.eps) * &a * self.lr;
-                let _ = p.g_sub_(&upd);
-            }
+            let bc1 = ((t_pow(&t, self.beta1) * -1.0) + 1.0).unsqueeze(1);
+            let bc2 = ((t_pow(&t, self.beta2) * -1.0) + 1.0).unsqueeze(1);
+            // m ← m + a(1 − β1)(g − m); v likewise: unchanged where a = 0.
+            let _ = self.m.g_add_(&((grad - &self.m) * &a * (1.0 - self.beta1)));
+            let _ = self.v.g_add_(&((grad.square() - &self.v) * &a * (1.0 - self.beta2)));
+            // θ ← θ − a·lr·m̂ / (√v̂ + ε), m̂ = m / bc1, v̂ = v / bc2.
+            let denom = (&self.v / bc2).sqrt() + self.eps;
+            let _ = net.flat.g_sub_(&(&self.m / denom * (a * self.lr / bc1)));
         });
+    }
+
+    /// The moments as per-parameter views in [`BatchedMlp::params`] order (checkpoint names `m{i}`, `v{i}`).
+    pub fn moments(&self, net: &BatchedMlp) -> Vec<(Tensor, Tensor)> {
+        let view =
+            |flat: &Tensor| BatchedMlp { flat: flat.shallow_clone(), dims: net.dims.clone(), index: None };
+        view(&self.m).params().into_iter().zip(view(&self.v).params()).collect()
     }
 }
 

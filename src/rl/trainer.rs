@@ -102,7 +102,7 @@ impl Policy {
         }
         let index =
             Some(Tensor::from_slice(&meta.group_of.iter().map(|&g| g as i64).collect::<Vec<_>>()).to(device));
-        Ok(Policy { meta, actor: super::nets::BatchedMlp { w, b, index }, device })
+        Ok(Policy { meta, actor: super::nets::BatchedMlp::from_layers(&w, &b, index, device), device })
     }
 
     /// Actions `[B][N][act_dim]` in −1..1 for observations `[B][N][obs_dim]` (all of the checkpoint's agents).
