@@ -82,14 +82,21 @@ pub fn run(args: &crate::cli::bench::Args) -> anyhow::Result<()> {
         (env.spec().clone(), Some(scenario))
     };
     let (n, o, a) = (spec.agents.len(), spec.obs_dim, spec.act_dim);
-    // libtorch's default (one thread per core) and a single thread: on a busy machine the second wins.
+    // The default (agents' gradients in parallel parts, one libtorch thread each) against one batched
+    // computation for all agents on libtorch's default threads (one per core) and on a single thread.
     let default_threads = tch::get_num_threads();
-    let rounds_default = update_rounds_per_s(Algo::Maddpg, &cfg, n, o, a, 5.0);
+    let parts = cfg.update_parts(n);
+    if let Some(t) = cfg.intra_op_threads(n) {
+        tch::set_num_threads(t);
+    }
+    let rounds = update_rounds_per_s(Algo::Maddpg, &cfg, n, o, a, 5.0);
+    tch::set_num_threads(default_threads);
+    let batched = Config { update_threads: 1, ..cfg.clone() };
+    let rounds_batched = update_rounds_per_s(Algo::Maddpg, &batched, n, o, a, 5.0);
     tch::set_num_threads(1);
-    let rounds_single = update_rounds_per_s(Algo::Maddpg, &cfg, n, o, a, 5.0);
-    let (rounds, threads) =
-        if rounds_single > rounds_default { (rounds_single, 1) } else { (rounds_default, default_threads) };
-    tch::set_num_threads(threads);
+    let rounds_single = update_rounds_per_s(Algo::Maddpg, &batched, n, o, a, 5.0);
+    tch::set_num_threads(default_threads);
+    let threads = default_threads;
 
     // A whole training run (collection + updates) with the default config, scripted opponents if present.
     let steps = 8_192u64;
@@ -97,7 +104,6 @@ pub fn run(args: &crate::cli::bench::Args) -> anyhow::Result<()> {
     let _ = std::fs::remove_dir_all(&dir);
     let mut job = TrainJob::new(scenario.clone(), Algo::Maddpg, Budget::Steps(steps), args.seed, dir.clone());
     job.config.learning_starts = 2_048;
-    job.config.torch_threads = threads;
     job.config.checkpoint_every = u64::MAX;
     let summary = if toy {
         job.policies.insert("prey".into(), RolePolicy::Scripted);
@@ -115,10 +121,10 @@ pub fn run(args: &crate::cli::bench::Args) -> anyhow::Result<()> {
                 "scenario": args.scenario.display().to_string(),
                 "agents": n, "obs_dim": o, "act_dim": a, "batch_size": cfg.batch_size, "hidden": cfg.hidden,
                 "torch_threads": threads,
+                "update_parts": parts,
                 "update_rounds_per_s": rounds,
-                "update_rounds_per_s_default_threads": rounds_default,
-                "default_threads": default_threads,
-                "update_rounds_per_s_one_thread": rounds_single,
+                "update_rounds_per_s_batched": rounds_batched,
+                "update_rounds_per_s_batched_one_thread": rounds_single,
                 "train_env_steps": summary.env_steps,
                 "train_update_rounds": summary.update_rounds,
                 "env_steps_per_s": summary.env_steps_per_s,
@@ -126,8 +132,8 @@ pub fn run(args: &crate::cli::bench::Args) -> anyhow::Result<()> {
         );
     } else {
         println!(
-            "MADDPG update rounds/s: {rounds:.1} ({n} agents, obs {o}, batch {}, hidden {:?}, {threads} torch threads; \
-             {rounds_default:.1} with {default_threads} threads, {rounds_single:.1} with 1)",
+            "MADDPG update rounds/s: {rounds:.1} ({n} agents in {parts} parallel parts, obs {o}, batch {}, hidden {:?}; \
+             one batched computation: {rounds_batched:.1} on {threads} torch threads, {rounds_single:.1} on 1)",
             cfg.batch_size, cfg.hidden
         );
         println!(

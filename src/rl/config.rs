@@ -76,13 +76,38 @@ config! {
     num_envs: usize = 16,
     /// Env steps between checkpoints (a final checkpoint is always written).
     checkpoint_every: u64 = 100_000,
-    /// libtorch intra-op threads (0: libtorch's default, one per core). 1 is faster on a busy machine.
+    /// libtorch intra-op threads of the training thread (0: one when updates run in parallel parts, see
+    /// `update_threads`, else libtorch's default of one per core).
     torch_threads: i32 = 0,
+    /// Threads of one update round: agents are split into this many parts (agents sharing an actor stay
+    /// together), whose gradients are computed in parallel with one libtorch thread each (0: one per
+    /// core). 1: one batched computation for all agents, on `torch_threads` intra-op threads.
+    update_threads: usize = 0,
     /// Episodes averaged for the progress bar's returns and win rate.
     stats_window: usize = 100,
 }
 
 impl Config {
+    /// Parts an update round of `agents` agents is split into ([`Config::update_threads`]).
+    pub fn update_parts(&self, agents: usize) -> usize {
+        let threads = match self.update_threads {
+            0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
+            t => t,
+        };
+        threads.clamp(1, agents.max(1))
+    }
+
+    /// The intra-op threads to set for a run with `agents` agents, `None` for libtorch's default
+    /// ([`Config::torch_threads`]): with parallel update parts the training thread stays on one, since a
+    /// second OpenMP thread would spin against the parts' threads.
+    pub fn intra_op_threads(&self, agents: usize) -> Option<i32> {
+        match self.torch_threads {
+            0 if self.update_parts(agents) > 1 => Some(1),
+            0 => None,
+            t => Some(t),
+        }
+    }
+
     /// Reads a RON config file; missing fields keep their defaults, unknown ones are errors.
     pub fn load(path: &Path) -> Result<Config, UserError> {
         let text = std::fs::read_to_string(path)

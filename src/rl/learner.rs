@@ -48,8 +48,8 @@ pub struct Learner {
     /// `[N, 1, 1]` true where the agent acts through its actor (trained or frozen), false where its actions
     /// come from elsewhere (scripted, random); TD targets then use the stored next actions.
     uses_actor: Tensor,
-    /// [`Learner::own_action_rows`], computed once.
-    own_action_rows: Tensor,
+    /// Agents whose gradients are computed together (one thread each), from [`Config::update_threads`].
+    parts: Vec<Part>,
     gamma: f64,
     tau: f64,
     grad_clip: f64,
@@ -106,6 +106,7 @@ impl Learner {
             trained_g[g] = trained_g[g].max(trained_v[i]);
         }
         let uses: Vec<u8> = kinds.iter().map(|k| u8::from(*k != AgentKind::External)).collect();
+        let parts = partition(&group_of, cfg.update_parts(n));
         Learner {
             algo,
             n,
@@ -121,7 +122,7 @@ impl Learner {
             trained: Tensor::from_slice(&trained_v).to(device),
             trained_groups: Tensor::from_slice(&trained_g).to(device),
             uses_actor: Tensor::from_slice(&uses).to_kind(Kind::Bool).reshape([n as i64, 1, 1]).to(device),
-            own_action_rows: Learner::own_action_rows(algo, n, obs_dim, act_dim, device),
+            parts,
             gamma: cfg.gamma,
             tau: cfg.tau,
             grad_clip: cfg.grad_clip,
@@ -135,118 +136,89 @@ impl Learner {
         tch::no_grad(|| self.actor.forward(&obs.transpose(0, 1)).tanh().transpose(0, 1))
     }
 
-    /// The pre-activation of the critics' first layer, feature-major `[N, H, B]` (see
-    /// [`Layers::forward_t`]). DDPG: agent `i`'s own observation and action (`[N, O, B]`, `[N, A, B]`)
-    /// through its own weights (one `baddbmm`). MADDPG: every critic reads the same joint input
-    /// `[S, a_1..a_N]` (`joint_obs: [N·O, B]`, `joint_act: [N·A, B]`), so all `N` first layers are one
-    /// `[N·H, K] × [K, B]` matrix product instead of `N` copies of the joint input. This and
-    /// [`Learner::own_action_rows`] are the only places where MADDPG and DDPG differ.
-    fn critic_pre(
-        &self,
-        net: &Layers,
-        own_obs: &Tensor,
-        own_act: &Tensor,
-        joint_obs: &Tensor,
-        joint_act: &Tensor,
-    ) -> Tensor {
-        let (w, b) = net.layer(0);
-        let (wt, bt) = (w.transpose(1, 2), b.transpose(1, 2));
-        match self.algo {
-            Algo::Ddpg => bt.baddbmm(&wt, &Tensor::cat(&[own_obs, own_act], 1), 1.0, 1.0),
-            Algo::Maddpg => {
-                let (n, h, k) = (self.n as i64, wt.size()[1], wt.size()[2]);
-                let x = Tensor::cat(&[joint_obs, joint_act], 0);
-                bt.reshape([n * h, 1]).addmm(&wt.reshape([n * h, k]), &x).view([n, h, -1])
-            }
-        }
-    }
-
-    /// Rows of the critics' first-layer weights (flattened to `[N·K, H]`) that multiply agent `i`'s own
-    /// action in critic `i`'s input, `[N·A]`: at `N·O + i·A` in the joint input (MADDPG), at `O` (DDPG).
-    fn own_action_rows(algo: Algo, n: usize, o: usize, a: usize, device: Device) -> Tensor {
-        let k = critic_width(algo, n, o, a);
-        let rows: Vec<i64> = (0..n)
-            .flat_map(|i| {
-                let at = match algo {
-                    Algo::Maddpg => n * o + i * a,
-                    Algo::Ddpg => o,
-                };
-                (0..a).map(move |c| (i * k + at + c) as i64)
-            })
-            .collect();
-        Tensor::from_slice(&rows).to(device)
-    }
-
-    /// One update round for every trained agent on `batch`: critic then actor (Eq. 15), then soft targets.
-    /// Computed feature-major (`[N, features, B]`, see [`Layers::forward_t`]).
+    /// One update round for every trained agent on `batch`: critics, then actors on the stepped critics
+    /// (Eq. 15), then soft targets. The agents' gradients are computed per [`Part`], each part on its own
+    /// thread (one libtorch thread each) when there are several; optimiser steps and soft updates then run
+    /// once over all networks, so no tensor is modified while another thread's graph still needs it.
     pub fn update(&mut self, batch: &Batch) -> Result<UpdateStats, NonFinite> {
-        let n = self.n as i64;
-        let agent_major = |t: &Tensor| t.permute([1, 2, 0]).contiguous();
-        let (obs, act, next_obs) =
-            (agent_major(&batch.obs), agent_major(&batch.act), agent_major(&batch.next_obs));
-        let joint = |t: &Tensor| t.reshape([n * t.size()[1], -1]);
-        let (joint_obs, joint_act, joint_next_obs) = (joint(&obs), joint(&act), joint(&next_obs));
-        let mask = batch.mask.transpose(0, 1);
-        let next_mask = batch.next_mask.transpose(0, 1);
-        let live = mask.sum_dim_intlist(1, false, Kind::Float).clamp_min(1.0);
-
-        // TD target y = r + γ (1 − terminated) m' Q'(S', a') (Eq. 16), a' from the target actors.
-        let y = tch::no_grad(|| {
-            let own_next = self.target_actor.layers().forward_t(&next_obs).tanh();
-            let stored_next = agent_major(&batch.next_act);
-            let a_next = own_next.where_self(&self.uses_actor, &stored_next) * next_mask.unsqueeze(1);
-            let target = self.target_critic.layers();
-            let pre = self.critic_pre(&target, &next_obs, &a_next, &joint_next_obs, &joint(&a_next));
-            let q_next = target.forward_from_t(1, pre).squeeze_dim(1);
-            td_target(&batch.rew.transpose(0, 1), &q_next, &batch.terminated, &next_mask, self.gamma)
-        });
-
-        // Critic: masked mean squared TD error per agent.
-        let critic = self.critic.layers();
-        let pre = self.critic_pre(&critic, &obs, &act, &joint_obs, &joint_act);
-        let q = critic.forward_from_t(1, pre).squeeze_dim(1);
-        let critic_loss = ((q - &y).square() * &mask).sum_dim_intlist(1, false, Kind::Float) / &live;
-        let critic_values = check_finite(&critic_loss, "critic")?;
-        let grads = Tensor::run_backward(
-            &[(&critic_loss * &self.trained).sum(Kind::Float)],
-            &critic.params(),
-            false,
-            false,
-        );
-        let grad = clip_per_network(&flat_grad(&grads), self.grad_clip);
+        let slices = |l: &Learner| l.parts.iter().map(|p| l.slice(p)).collect::<Vec<_>>();
+        let batch = Inputs::new(batch);
+        let critic = self.in_parts(slices(self), &batch, Slice::critic_grads)?;
+        let grad = clip_per_network(&Tensor::cat(&critic.grads, 0), self.grad_clip);
         self.critic_opt.step(&mut self.critic, &grad, &self.trained);
 
-        // Actor: maximise Q_i with agent i's action from its actor and the others' from the batch. Critic i's
-        // first layer on that input is its first layer on the batch plus (π_i − a_i) through the rows that
-        // read agent i's own action: the joint part is computed once, without gradient.
-        let actor = self.actor.layers();
-        let pre = actor.forward_t(&obs);
-        let pi = pre.tanh() * mask.unsqueeze(1);
-        let critic = self.critic.layers();
-        let (batch_pre, own_wt) = tch::no_grad(|| {
-            let h = critic.w[0].size()[2];
-            let own_w = critic.w[0].reshape([-1, h]).index_select(0, &self.own_action_rows);
-            let batch_pre = self.critic_pre(&critic, &obs, &act, &joint_obs, &joint_act);
-            (batch_pre, own_w.view([n, self.act_dim as i64, h]).transpose(1, 2))
-        });
-        let q_pi = critic.forward_from_t(1, batch_pre + own_wt.bmm(&(&pi - &act))).squeeze_dim(1);
-        let reg =
-            (pre.square().mean_dim(1, false, Kind::Float) * &mask).sum_dim_intlist(1, false, Kind::Float);
-        let actor_loss =
-            (-(q_pi * &mask).sum_dim_intlist(1, false, Kind::Float) + reg * self.actor_reg) / &live;
-        let actor_values = check_finite(&actor_loss, "actor")?;
-        let grads = Tensor::run_backward(
-            &[(&actor_loss * &self.trained).sum(Kind::Float)],
-            &actor.params(),
-            false,
-            false,
-        );
-        let grad = clip_per_network(&flat_grad(&grads), self.grad_clip);
+        let actor = self.in_parts(slices(self), &batch, Slice::actor_grads)?;
+        let grad = clip_per_network(&Tensor::cat(&actor.grads, 0), self.grad_clip);
         self.actor_opt.step(&mut self.actor, &grad, &self.trained_groups);
 
         self.target_critic.soft_update(&self.critic, self.tau);
         self.target_actor.soft_update(&self.actor, self.tau);
-        Ok(UpdateStats { critic_loss: critic_values, actor_loss: actor_values })
+        Ok(UpdateStats { critic_loss: critic.losses, actor_loss: actor.losses })
+    }
+
+    /// Runs `step` for every part (in parallel when there are several) and gathers gradients and losses
+    /// in agent order.
+    fn in_parts(&self, slices: Vec<Slice>, batch: &Inputs, step: PartStep) -> Result<Gathered, NonFinite> {
+        let results: Vec<Result<(Tensor, Vec<f32>), NonFinite>> = if slices.len() == 1 {
+            vec![step(&slices[0], batch)]
+        } else {
+            std::thread::scope(|scope| {
+                let handles: Vec<_> = slices
+                    .into_iter()
+                    .map(|slice| {
+                        let batch = batch.shallow_clone();
+                        scope.spawn(move || {
+                            tch::set_num_threads(1);
+                            step(&slice, &batch)
+                        })
+                    })
+                    .collect();
+                handles.into_iter().map(|h| h.join().expect("update thread panicked")).collect()
+            })
+        };
+        let mut out = Gathered { grads: Vec::new(), losses: Vec::new() };
+        for r in results {
+            let (grad, losses) = r?;
+            out.grads.push(grad);
+            out.losses.extend(losses);
+        }
+        Ok(out)
+    }
+
+    /// Views of everything one part's update reads (Send: plain tensor handles sharing this learner's
+    /// storage).
+    fn slice(&self, part: &Part) -> Slice {
+        let (a0, na) = (part.agents.start, part.agents.len());
+        let (g0, ng) = (part.groups.start, part.groups.len());
+        let local: Vec<i64> = self.group_of[part.agents.clone()].iter().map(|&g| (g - g0) as i64).collect();
+        let index = (!local.iter().enumerate().all(|(i, &g)| i as i64 == g))
+            .then(|| Tensor::from_slice(&local).to(self.device));
+        Slice {
+            algo: self.algo,
+            a0,
+            n: na,
+            act_dim: self.act_dim,
+            actor: self.actor.narrow(g0, ng, index),
+            critic: self.critic.narrow(a0, na, None),
+            target_actor_all: self.target_actor.narrow(
+                0,
+                self.target_actor.groups() as usize,
+                self.target_actor.index.as_ref().map(|i| i.shallow_clone()),
+            ),
+            target_critic: self.target_critic.narrow(a0, na, None),
+            trained: self.trained.narrow(0, a0 as i64, na as i64),
+            uses_actor_all: self.uses_actor.shallow_clone(),
+            own_action_rows: own_action_rows(
+                self.algo,
+                self.n,
+                part.agents.clone(),
+                self.obs_dim,
+                self.act_dim,
+                self.device,
+            ),
+            gamma: self.gamma,
+            actor_reg: self.actor_reg,
+        }
     }
 
     /// Every tensor of the learner by name (networks, targets, optimiser state), for checkpoints: per
@@ -345,6 +317,241 @@ impl Learner {
     }
 }
 
+/// A contiguous range of agents updated together, on one thread: their critics, and exactly the actor
+/// networks `groups` they use (agents sharing an actor are never split).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Part {
+    pub agents: std::ops::Range<usize>,
+    pub groups: std::ops::Range<usize>,
+}
+
+/// Splits agents (`group_of[i]`: agent `i`'s actor network) into at most `k` contiguous parts of
+/// near-equal size, cutting only where every network before the cut is below every network after it.
+pub fn partition(group_of: &[usize], k: usize) -> Vec<Part> {
+    let n = group_of.len();
+    let valid = |c: usize| group_of[..c].iter().max() < group_of[c..].iter().min();
+    let mut cuts = vec![0];
+    for p in 1..k.max(1) {
+        let last = *cuts.last().unwrap_or(&0);
+        let ideal = p * n / k;
+        if let Some(c) = (last + 1..n).filter(|&c| valid(c)).min_by_key(|&c| c.abs_diff(ideal)) {
+            cuts.push(c);
+        }
+    }
+    cuts.push(n);
+    cuts.windows(2)
+        .filter(|w| w[0] < w[1])
+        .map(|w| {
+            let gs = &group_of[w[0]..w[1]];
+            let (lo, hi) = (gs.iter().min().copied().unwrap_or(0), gs.iter().max().map_or(0, |g| g + 1));
+            Part { agents: w[0]..w[1], groups: lo..hi }
+        })
+        .collect()
+}
+
+/// Rows of a part's critics' first-layer weights (flattened to `[n·K, H]`, `n` = agents in the part)
+/// that multiply agent `i`'s own action in critic `i`'s input, `[n·A]`: at `N·O + i·A` in the joint input
+/// (MADDPG), at `O` (DDPG).
+fn own_action_rows(
+    algo: Algo,
+    n: usize,
+    agents: std::ops::Range<usize>,
+    o: usize,
+    a: usize,
+    device: Device,
+) -> Tensor {
+    let k = critic_width(algo, n, o, a);
+    let a0 = agents.start;
+    let rows: Vec<i64> = agents
+        .flat_map(|i| {
+            let at = match algo {
+                Algo::Maddpg => n * o + i * a,
+                Algo::Ddpg => o,
+            };
+            (0..a).map(move |c| ((i - a0) * k + at + c) as i64)
+        })
+        .collect();
+    Tensor::from_slice(&rows).to(device)
+}
+
+/// One part's gradient computation: gradients `[networks, P]` and per-agent losses.
+type PartStep = fn(&Slice, &Inputs) -> Result<(Tensor, Vec<f32>), NonFinite>;
+
+/// Gradients (`[networks, P]` per part) and per-agent losses, in agent order.
+struct Gathered {
+    grads: Vec<Tensor>,
+    losses: Vec<f32>,
+}
+
+/// What one part's gradient computation reads: views of the learner's networks for agents
+/// `a0..a0 + n` (all target actors, whose actions every critic needs).
+struct Slice {
+    algo: Algo,
+    a0: usize,
+    n: usize,
+    act_dim: usize,
+    actor: BatchedMlp,
+    critic: BatchedMlp,
+    target_actor_all: BatchedMlp,
+    target_critic: BatchedMlp,
+    /// `[n]` 1.0 where the agent is trained.
+    trained: Tensor,
+    /// `[N, 1, 1]`, see [`Learner`].
+    uses_actor_all: Tensor,
+    own_action_rows: Tensor,
+    gamma: f64,
+    actor_reg: f64,
+}
+
+/// A batch in the learner's feature-major layout (see [`Layers::forward_t`]), computed once per round
+/// and shared by all parts.
+struct Inputs {
+    /// `[N, O, B]`, `[N, A, B]`, `[N, O, B]`, `[N, A, B]`.
+    obs: Tensor,
+    act: Tensor,
+    next_obs: Tensor,
+    next_act: Tensor,
+    /// `[N·O, B]`, `[N·A, B]`, `[N·O, B]`: the joint input of MADDPG critics.
+    joint_obs: Tensor,
+    joint_act: Tensor,
+    joint_next_obs: Tensor,
+    /// `[N, B]`.
+    rew: Tensor,
+    mask: Tensor,
+    next_mask: Tensor,
+    /// `[B]` 1.0 where terminated.
+    terminated: Tensor,
+}
+
+impl Inputs {
+    fn new(batch: &Batch) -> Inputs {
+        let agent_major = |t: &Tensor| t.permute([1, 2, 0]).contiguous();
+        let (obs, act, next_obs) =
+            (agent_major(&batch.obs), agent_major(&batch.act), agent_major(&batch.next_obs));
+        let joint = |t: &Tensor| t.reshape([-1, t.size()[2]]);
+        Inputs {
+            joint_obs: joint(&obs),
+            joint_act: joint(&act),
+            joint_next_obs: joint(&next_obs),
+            obs,
+            act,
+            next_obs,
+            next_act: batch.next_act.permute([1, 2, 0]),
+            rew: batch.rew.transpose(0, 1),
+            mask: batch.mask.transpose(0, 1),
+            next_mask: batch.next_mask.transpose(0, 1),
+            terminated: batch.terminated.shallow_clone(),
+        }
+    }
+
+    /// Another handle on the same tensors (to hand to another thread).
+    fn shallow_clone(&self) -> Inputs {
+        Inputs {
+            obs: self.obs.shallow_clone(),
+            act: self.act.shallow_clone(),
+            next_obs: self.next_obs.shallow_clone(),
+            next_act: self.next_act.shallow_clone(),
+            joint_obs: self.joint_obs.shallow_clone(),
+            joint_act: self.joint_act.shallow_clone(),
+            joint_next_obs: self.joint_next_obs.shallow_clone(),
+            rew: self.rew.shallow_clone(),
+            mask: self.mask.shallow_clone(),
+            next_mask: self.next_mask.shallow_clone(),
+            terminated: self.terminated.shallow_clone(),
+        }
+    }
+}
+
+impl Slice {
+    fn part(&self, t: &Tensor) -> Tensor {
+        t.narrow(0, self.a0 as i64, self.n as i64)
+    }
+
+    /// The pre-activation of the part's critics' first layer, feature-major `[n, H, B]`. DDPG: agent `i`'s
+    /// own observation and action (`[n, O, B]`, `[n, A, B]`) through its own weights (one `baddbmm`).
+    /// MADDPG: every critic reads the same joint input `[S, a_1..a_N]` (`joint_obs: [N·O, B]`,
+    /// `joint_act: [N·A, B]`), so all first layers are one `[n·H, K] × [K, B]` matrix product instead of
+    /// `n` copies of the joint input. This and [`own_action_rows`] are the only places where MADDPG and
+    /// DDPG differ.
+    fn critic_pre(
+        &self,
+        net: &Layers,
+        own_obs: &Tensor,
+        own_act: &Tensor,
+        joint_obs: &Tensor,
+        joint_act: &Tensor,
+    ) -> Tensor {
+        let (w, b) = net.layer(0);
+        let (wt, bt) = (w.transpose(1, 2), b.transpose(1, 2));
+        match self.algo {
+            Algo::Ddpg => bt.baddbmm(&wt, &Tensor::cat(&[own_obs, own_act], 1), 1.0, 1.0),
+            Algo::Maddpg => {
+                let (n, h, k) = (self.n as i64, wt.size()[1], wt.size()[2]);
+                let x = Tensor::cat(&[joint_obs, joint_act], 0);
+                bt.reshape([n * h, 1]).addmm(&wt.reshape([n * h, k]), &x).view([n, h, -1])
+            }
+        }
+    }
+
+    /// Critic gradients `[n, P]` and losses: masked mean squared TD error per agent against
+    /// y = r + γ (1 − terminated) m' Q'(S', a') (Eq. 16), a' from the target actors.
+    fn critic_grads(&self, x: &Inputs) -> Result<(Tensor, Vec<f32>), NonFinite> {
+        let mask = self.part(&x.mask);
+        let live = mask.sum_dim_intlist(1, false, Kind::Float).clamp_min(1.0);
+        let y = tch::no_grad(|| {
+            let own_next = self.target_actor_all.layers().forward_t(&x.next_obs).tanh();
+            let a_next = own_next.where_self(&self.uses_actor_all, &x.next_act) * x.next_mask.unsqueeze(1);
+            let joint_next_act = a_next.reshape([-1, a_next.size()[2]]);
+            let target = self.target_critic.layers();
+            let pre = self.critic_pre(
+                &target,
+                &self.part(&x.next_obs),
+                &self.part(&a_next),
+                &x.joint_next_obs,
+                &joint_next_act,
+            );
+            let q_next = target.forward_from_t(1, pre).squeeze_dim(1);
+            td_target(&self.part(&x.rew), &q_next, &x.terminated, &self.part(&x.next_mask), self.gamma)
+        });
+        let critic = self.critic.layers();
+        let pre =
+            self.critic_pre(&critic, &self.part(&x.obs), &self.part(&x.act), &x.joint_obs, &x.joint_act);
+        let q = critic.forward_from_t(1, pre).squeeze_dim(1);
+        let loss = ((q - &y).square() * &mask).sum_dim_intlist(1, false, Kind::Float) / &live;
+        let values = check_finite(&loss, "critic", self.a0)?;
+        let grads =
+            Tensor::run_backward(&[(&loss * &self.trained).sum(Kind::Float)], &critic.params(), false, false);
+        Ok((flat_grad(&grads), values))
+    }
+
+    /// Actor gradients `[networks, P]` and losses: maximise Q_i with agent i's action from its actor and
+    /// the others' from the batch. Critic i's first layer on that input is its first layer on the batch
+    /// plus (π_i − a_i) through the rows that read agent i's own action: the joint part is computed once,
+    /// without gradient.
+    fn actor_grads(&self, x: &Inputs) -> Result<(Tensor, Vec<f32>), NonFinite> {
+        let (obs, act, mask) = (self.part(&x.obs), self.part(&x.act), self.part(&x.mask));
+        let live = mask.sum_dim_intlist(1, false, Kind::Float).clamp_min(1.0);
+        let actor = self.actor.layers();
+        let pre = actor.forward_t(&obs);
+        let pi = pre.tanh() * mask.unsqueeze(1);
+        let critic = self.critic.layers();
+        let (batch_pre, own_wt) = tch::no_grad(|| {
+            let h = critic.w[0].size()[2];
+            let own_w = critic.w[0].reshape([-1, h]).index_select(0, &self.own_action_rows);
+            let batch_pre = self.critic_pre(&critic, &obs, &act, &x.joint_obs, &x.joint_act);
+            (batch_pre, own_w.view([self.n as i64, self.act_dim as i64, h]).transpose(1, 2))
+        });
+        let q_pi = critic.forward_from_t(1, batch_pre + own_wt.bmm(&(&pi - &act))).squeeze_dim(1);
+        let reg =
+            (pre.square().mean_dim(1, false, Kind::Float) * &mask).sum_dim_intlist(1, false, Kind::Float);
+        let loss = (-(q_pi * &mask).sum_dim_intlist(1, false, Kind::Float) + reg * self.actor_reg) / &live;
+        let values = check_finite(&loss, "actor", self.a0)?;
+        let grads =
+            Tensor::run_backward(&[(&loss * &self.trained).sum(Kind::Float)], &actor.params(), false, false);
+        Ok((flat_grad(&grads), values))
+    }
+}
+
 /// Critic input width: own observation and action (DDPG) or all of them (MADDPG).
 pub fn critic_width(algo: Algo, n: usize, obs_dim: usize, act_dim: usize) -> usize {
     match algo {
@@ -367,10 +574,11 @@ pub fn td_target(
     rew + cont * q_next * gamma
 }
 
-fn check_finite(loss: &Tensor, network: &'static str) -> Result<Vec<f32>, NonFinite> {
+/// The per-agent loss values; agent `first + i` for entry `i`.
+fn check_finite(loss: &Tensor, network: &'static str, first: usize) -> Result<Vec<f32>, NonFinite> {
     let values: Vec<f32> = Vec::try_from(&loss.detach().to(Device::Cpu)).unwrap_or_default();
     match values.iter().position(|v| !v.is_finite()) {
-        Some(agent) => Err(NonFinite { agent, network, value: values[agent] }),
+        Some(i) => Err(NonFinite { agent: first + i, network, value: values[i] }),
         None => Ok(values),
     }
 }
@@ -466,14 +674,16 @@ mod tests {
     /// feature-major computation in [`Learner::update`].
     #[test]
     fn update_losses_match_a_per_agent_reference() {
-        // Own actors, then agents 0 and 2 sharing one actor (parameter sharing within a role).
-        for (algo, group_of) in [
+        // Own actors, then agents 0 and 2 sharing one actor (parameter sharing within a role); gradients in
+        // one part or in parallel parts.
+        let cases = [
             (Algo::Maddpg, [0, 1, 2]),
             (Algo::Ddpg, [0, 1, 2]),
             (Algo::Maddpg, [0, 1, 0]),
             (Algo::Ddpg, [0, 1, 0]),
-        ] {
-            let cfg = Config { hidden: vec![8, 8], ..Config::default() };
+        ];
+        for ((algo, group_of), update_threads) in cases.into_iter().flat_map(|c| [(c, 1), (c, 3)]) {
+            let cfg = Config { hidden: vec![8, 8], update_threads, ..Config::default() };
             let (n, o, a) = (3usize, 3usize, 2usize);
             let kinds = [AgentKind::Trained, AgentKind::External, AgentKind::Trained];
             let mask = [1.0, 1.0, 0.0];
@@ -542,14 +752,28 @@ mod tests {
                     (stats.critic_loss[i as usize] as f64, stats.actor_loss[i as usize] as f64);
                 assert!(
                     (got_c - critic).abs() <= 1e-5 * (1.0 + critic.abs()),
-                    "{algo:?} agent {i}: critic {got_c} vs {critic}"
+                    "{algo:?} {update_threads} threads, agent {i}: critic {got_c} vs {critic}"
                 );
                 assert!(
                     (got_a - actor).abs() <= 1e-5 * (1.0 + actor.abs()),
-                    "{algo:?} agent {i}: actor {got_a} vs {actor}"
+                    "{algo:?} {update_threads} threads, agent {i}: actor {got_a} vs {actor}"
                 );
             }
         }
+    }
+
+    /// Parts are contiguous, near-equal, and never split agents that share an actor.
+    #[test]
+    fn partition_keeps_shared_actors_together() {
+        let ranges =
+            |g: &[usize], k| partition(g, k).into_iter().map(|p| (p.agents, p.groups)).collect::<Vec<_>>();
+        assert_eq!(ranges(&[0, 1, 2, 3, 4, 5], 2), vec![(0..3, 0..3), (3..6, 3..6)]);
+        assert_eq!(ranges(&[0, 1, 2, 3, 4, 5], 3), vec![(0..2, 0..2), (2..4, 2..4), (4..6, 4..6)]);
+        // Four predators sharing network 0, prey 1, jammer 2: the only cuts are after the predators and
+        // after the prey.
+        assert_eq!(ranges(&[0, 0, 0, 0, 1, 2], 2), vec![(0..4, 0..1), (4..6, 1..3)]);
+        assert_eq!(ranges(&[0, 1, 0], 2), vec![(0..3, 0..2)]);
+        assert_eq!(ranges(&[0, 1, 2], 1), vec![(0..3, 0..3)]);
     }
 
     #[test]

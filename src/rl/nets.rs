@@ -146,6 +146,12 @@ impl BatchedMlp {
         self.layers().forward(x)
     }
 
+    /// Networks `start..start + len` as a view sharing this storage (gradients flow back to `self`), with
+    /// `index` mapping the view's agents to its networks.
+    pub fn narrow(&self, start: usize, len: usize, index: Option<Tensor>) -> BatchedMlp {
+        BatchedMlp { flat: self.flat.narrow(0, start as i64, len as i64), dims: self.dims.clone(), index }
+    }
+
     /// A detached copy (target network), not requiring gradients.
     pub fn detached_copy(&self) -> BatchedMlp {
         BatchedMlp {

@@ -145,10 +145,10 @@ pub fn train_env(job: &TrainJob, env: &mut dyn TrainEnv) -> anyhow::Result<Train
     let started = Instant::now();
     let cfg = &job.config;
     cfg.validate().map_err(UserError::plain)?;
-    if cfg.torch_threads > 0 {
-        tch::set_num_threads(cfg.torch_threads);
-    }
     let spec = env.spec().clone();
+    if let Some(threads) = cfg.intra_op_threads(spec.agents.len()) {
+        tch::set_num_threads(threads);
+    }
     let (nb, n, o, a) = (spec.num_envs, spec.agents.len(), spec.obs_dim, spec.act_dim);
     let roles: Vec<String> = spec.agents.iter().map(|s| s.role.clone()).collect();
     for role in job.policies.keys() {
