@@ -86,6 +86,14 @@ pub fn byte_offset(text: &str, line: usize, col: usize) -> usize {
     text.len().saturating_sub(1)
 }
 
+/// A serde_json error in `file` (contents `text`) as a [`UserError`] at its line and column, saying
+/// what the file should hold (`what`, e.g. "audit JSON"). serde_json counts columns in bytes, which is
+/// [`byte_offset`]'s character count for ASCII text (what `mrs` writes).
+pub fn json_error(file: &Path, text: &str, err: &serde_json::Error, what: &str) -> UserError {
+    let at = byte_offset(text, err.line(), err.column());
+    UserError::at(file, text, at..at, format!("invalid {what}: {err}"), "here")
+}
+
 /// Prints an error (with source excerpt when it is a located [`UserError`]) and returns the exit code.
 pub fn report(err: &anyhow::Error) -> i32 {
     if let Some(user) = err.chain().find_map(|e| e.downcast_ref::<UserError>()) {

@@ -1,16 +1,10 @@
 //! `mrs audit`: evaluates one hand-written state as the simulator sees it after a move (sensing, comms,
 //! groups, rewards, outcome), without stepping.
 
+use super::Format;
 use crate::audit::AuditReport;
 use std::fmt::Write as _;
 use std::path::PathBuf;
-
-/// Output format of `mrs audit`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum Format {
-    Text,
-    Json,
-}
 
 /// Arguments of `mrs audit`.
 #[derive(Debug, clap::Args)]

@@ -1,22 +1,14 @@
 //! `mrs compile`: prints the resolved scenario (after `extends`) and the plan it compiles to.
 
+use super::Format;
 use std::path::PathBuf;
-
-/// Output format of `mrs compile`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum Format {
-    /// For people.
-    Text,
-    /// Stable JSON for other tools: `{"scenario": ..., "plan": ...}`.
-    Json,
-}
 
 /// Arguments of `mrs compile`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// The scenario file (RON).
     pub file: PathBuf,
-    /// Output format.
+    /// Output format (json: `{"scenario": ..., "plan": ...}`).
     #[arg(long, value_enum, default_value_t = Format::Text)]
     pub format: Format,
 }

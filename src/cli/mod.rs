@@ -15,6 +15,15 @@ mod render;
 mod report;
 mod train;
 
+/// Output format of the commands that print either a table for people or JSON (`mrs audit`, `mrs compile`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Format {
+    /// For people.
+    Text,
+    /// Stable JSON for other tools.
+    Json,
+}
+
 /// Declarative cooperative–competitive multi-robot scenarios: compile, simulate, train, curricula.
 #[derive(Debug, Parser)]
 #[command(name = "mrs", version, about)]

@@ -111,17 +111,9 @@ fn read_state(scenario: &crate::scenario::ir::Scenario, path: &Path) -> anyhow::
         Some("json") => {
             let text = std::fs::read_to_string(path)
                 .map_err(|e| UserError::plain(format!("{}: cannot read state: {e}", path.display())))?;
-            serde_json::from_str(&text).map_err(|e| {
-                let offset = byte_offset(&text, e.line(), e.column());
-                UserError::at(path, &text, offset..offset, format!("invalid audit JSON: {e}"), "here").into()
-            })
+            serde_json::from_str(&text)
+                .map_err(|e| crate::diagnostic::json_error(path, &text, &e, "audit JSON").into())
         }
         _ => Ok(crate::sim::state::load_env(scenario, path)?.audit(0)),
     }
-}
-
-/// Byte offset of 1-based `line`, `column` in `text` (serde_json's error position).
-fn byte_offset(text: &str, line: usize, column: usize) -> usize {
-    let start: usize = text.split_inclusive('\n').take(line.saturating_sub(1)).map(str::len).sum();
-    (start + column.saturating_sub(1)).min(text.len())
 }

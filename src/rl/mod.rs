@@ -234,10 +234,12 @@ pub fn parse_device(s: &str) -> Result<tch::Device, UserError> {
     Ok(device)
 }
 
-/// Reads `job.json` of a run directory (algorithm, seed, budget, policies, scenario file).
+/// Reads `job.json` of a run directory (algorithm, seed, budget, policies, scenario file); a malformed
+/// file is a [`UserError`] at its line and column.
 pub fn read_job_record(dir: &std::path::Path) -> anyhow::Result<JobRecordFile> {
     let path = dir.join(crate::run::JOB);
     let text = std::fs::read_to_string(&path)
         .map_err(|e| UserError::plain(format!("{}: not a run directory ({e})", dir.display())))?;
-    serde_json::from_str(&text).with_context(|| format!("reading {}", path.display()))
+    serde_json::from_str(&text)
+        .map_err(|e| crate::diagnostic::json_error(&path, &text, &e, "job record").into())
 }
