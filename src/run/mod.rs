@@ -115,15 +115,33 @@ pub fn append_metrics(dir: &Path, records: &[EpisodeRecord]) -> anyhow::Result<(
     Ok(())
 }
 
-/// Reads every record of a run's `metrics.jsonl` (a torn last line from a kill is skipped).
-pub fn read_metrics(dir: &Path) -> anyhow::Result<Vec<EpisodeRecord>> {
-    let path = dir.join(METRICS);
-    let text = match std::fs::read_to_string(&path) {
+/// Reads a JSON-lines file of [`EpisodeRecord`]s (`metrics.jsonl`, a curriculum stage's `eval.jsonl`);
+/// a missing file is no records. A torn last line (a run killed mid-write) is ignored; any other
+/// malformed line is an error naming file and line.
+pub fn read_records(path: &Path) -> anyhow::Result<Vec<EpisodeRecord>> {
+    let text = match std::fs::read_to_string(path) {
         Ok(t) => t,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
-        Err(e) => return Err(e).with_context(|| format!("reading {}", path.display())),
+        Err(e) => return Err(e).with_context(|| format!("cannot read {}", path.display())),
     };
-    Ok(text.lines().filter_map(|l| serde_json::from_str(l).ok()).collect())
+    let lines: Vec<&str> = text.lines().collect();
+    let mut out = Vec::with_capacity(lines.len());
+    for (i, line) in lines.iter().enumerate() {
+        if line.trim().is_empty() {
+            continue;
+        }
+        match serde_json::from_str(line) {
+            Ok(r) => out.push(r),
+            Err(_) if i + 1 == lines.len() && !text.ends_with('\n') => {}
+            Err(e) => anyhow::bail!("{}:{}: malformed episode record: {e}", path.display(), i + 1),
+        }
+    }
+    Ok(out)
+}
+
+/// Reads every record of a run's `metrics.jsonl` ([`read_records`]).
+pub fn read_metrics(dir: &Path) -> anyhow::Result<Vec<EpisodeRecord>> {
+    read_records(&dir.join(METRICS))
 }
 
 /// Keeps only the records up to episode `episodes` (what the last checkpoint covers), rewriting the file
@@ -136,6 +154,11 @@ pub fn truncate_metrics(dir: &Path, episodes: u64) -> anyhow::Result<()> {
         text.push('\n');
     }
     write_atomic(&dir.join(METRICS), text.as_bytes())
+}
+
+/// The run directory a path names: the directory itself, or the one holding a checkpoint file.
+pub fn run_dir_of(path: &Path) -> PathBuf {
+    if path.is_dir() { path.to_path_buf() } else { path.parent().unwrap_or(Path::new(".")).to_path_buf() }
 }
 
 /// The checkpoint a path names: a run directory's latest checkpoint, or the file itself.
