@@ -112,3 +112,38 @@ fn bad_input_exits_2() {
     let out = mrs().args(["eval", "/nonexistent-run"]).output().unwrap();
     assert_eq!(out.status.code(), Some(2));
 }
+
+/// `mrs eval RUN_DIR` plays the opponents the run trained against: a run trained against the scripted
+/// prey is evaluated against the scripted prey, exactly as with `--opponents scripted`, while its own
+/// predators act through its actors.
+#[test]
+fn eval_defaults_follow_the_run() {
+    let root = runs_root("defaults");
+    let scenario = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/scenario1.ron");
+    let out = mrs()
+        .args(["train", scenario, "--steps", "1600", "--seed", "5", "--policy", "prey=scripted", "--runs"])
+        .arg(&root)
+        .args(FAST)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let run = std::fs::read_dir(&root).unwrap().next().unwrap().unwrap().path();
+    let eval = |extra: &[&str]| -> serde_json::Value {
+        let out = mrs()
+            .arg("eval")
+            .arg(&run)
+            .args(["--rounds", "24", "--envs", "8", "--json"])
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        serde_json::from_slice(&out.stdout).unwrap()
+    };
+    let default = eval(&[]);
+    assert_eq!(default["roles"]["prey"], "scripted", "{default:#}");
+    assert_eq!(default["roles"]["predator"], format!("actor of {}", run.display()));
+    let scripted = eval(&["--opponents", "scripted"]);
+    for k in ["wins", "draws", "losses", "outcomes"] {
+        assert_eq!(default[k], scripted[k], "{k}: default opponents play as --opponents scripted");
+    }
+}

@@ -1,6 +1,10 @@
 //! `mrs eval`: evaluation rounds without exploration; wins/draws/losses with 95% Wilson intervals.
+//!
+//! A side played by a run plays as that run trained (see [`crate::rl::eval`]): by default both sides are
+//! the run's own, so a run trained against the scripted prey is evaluated against the scripted prey.
+//! `--save` keeps the result in the run directory's `evals.json` for `mrs report --compare`.
 
-use crate::rl::eval::Source;
+use crate::rl::eval::{SavedEval, Source};
 use std::path::PathBuf;
 
 /// Arguments of `mrs eval`.
@@ -11,10 +15,11 @@ pub struct Args {
     /// Rounds to play.
     #[arg(long, default_value_t = 1000)]
     pub rounds: u64,
-    /// Predators' policy: RUN_DIR, random or scripted (default: the run's).
+    /// Predators' policy: RUN_DIR, random or scripted (default: the run's, as it trained).
     #[arg(long)]
     pub predators: Option<String>,
-    /// Opponents' (every other team's) policy: RUN_DIR, random or scripted (default: the run's).
+    /// Opponents' (every other team's) policy: RUN_DIR, random or scripted (default: the run's, as it
+    /// trained: the opponents it trained against when they were random or scripted).
     #[arg(long)]
     pub opponents: Option<String>,
     /// Scenario file to play instead of the run's own `scenario.json` source.
@@ -32,16 +37,16 @@ pub struct Args {
     /// Print one JSON object instead of text.
     #[arg(long)]
     pub json: bool,
+    /// Also keep the result in the run directory's `evals.json` (replacing one of the same sides,
+    /// scenario and seed).
+    #[arg(long)]
+    pub save: bool,
 }
 
 impl Args {
     pub fn run(self) -> anyhow::Result<()> {
         let device = crate::rl::parse_device(&self.device)?;
-        let run_dir = if self.run.is_dir() {
-            self.run.clone()
-        } else {
-            self.run.parent().map(PathBuf::from).unwrap_or_default()
-        };
+        let run_dir = crate::run::run_dir_of(&self.run);
         let scenario_path = match &self.scenario {
             Some(p) => p.clone(),
             None => crate::rl::read_job_record(&run_dir)?.scenario_path,
@@ -54,10 +59,14 @@ impl Args {
         let mut env = crate::sim::SimEnv::new(&scenario, None, self.envs.max(1))?;
         let report =
             crate::rl::eval::evaluate_env(&mut env, &predators, &opponents, self.rounds, self.seed, device)?;
+        let saved = SavedEval { scenario: scenario.name.clone(), report };
         if self.json {
-            println!("{}", serde_json::to_string_pretty(&report)?);
+            println!("{}", serde_json::to_string_pretty(&saved)?);
         } else {
-            println!("{report}");
+            println!("{}", saved.report);
+        }
+        if self.save {
+            crate::rl::eval::save(&run_dir, &saved)?;
         }
         Ok(())
     }

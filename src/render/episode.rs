@@ -8,7 +8,7 @@ use crate::audit::AuditReport;
 use crate::compile::{RoleSlots, SlotLayout};
 use crate::diagnostic::UserError;
 use crate::env::VecEnv;
-use crate::rl::RolePolicy;
+use crate::rl::Acting;
 use crate::scenario::ir::Scenario;
 use crate::sim::SimEnv;
 use plotters::prelude::*;
@@ -76,8 +76,8 @@ impl ActionSource for Random {
 /// (or frozen) for; roles the run gave random or scripted opponents keep them, as in training.
 pub struct Trained {
     policy: crate::rl::Policy,
-    /// Per agent slot: `None` = the checkpoint's actor, else the run's random/scripted policy.
-    external: Vec<Option<RolePolicy>>,
+    /// Per agent slot: how its role acted in training ([`crate::rl::JobRecordFile::acting`]).
+    acting: Vec<Acting>,
     rng: rand_chacha::ChaCha8Rng,
 }
 
@@ -93,11 +93,7 @@ pub struct Run {
 /// Opens a run directory (or a checkpoint inside one): its `job.json` names the scenario file, the
 /// checkpoint holds the actors and the agent slots they were trained with.
 pub fn open_run(path: &Path, seed: u64) -> anyhow::Result<Run> {
-    let dir = if path.is_dir() {
-        path.to_path_buf()
-    } else {
-        path.parent().unwrap_or(Path::new(".")).to_path_buf()
-    };
+    let dir = crate::run::run_dir_of(path);
     let job = crate::rl::read_job_record(&dir)?;
     let scenario = crate::scenario::load(&job.scenario_path)?;
     let policy = crate::rl::Policy::load(path, tch::Device::Cpu)?;
@@ -122,17 +118,10 @@ pub fn open_run(path: &Path, seed: u64) -> anyhow::Result<Run> {
             meta.agents.join(", ")
         )));
     }
-    let external = meta
-        .roles
-        .iter()
-        .map(|r| match job.policies.get(r) {
-            Some(p @ (RolePolicy::Random | RolePolicy::Scripted)) => Some(p.clone()),
-            _ => None,
-        })
-        .collect();
+    let acting = meta.roles.iter().map(|r| job.acting(r)).collect();
     let rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
     let name = dir.file_name().map_or_else(|| dir.display().to_string(), |n| n.to_string_lossy().to_string());
-    Ok(Run { name, scenario, slots, policy: Trained { policy, external, rng } })
+    Ok(Run { name, scenario, slots, policy: Trained { policy, acting, rng } })
 }
 
 impl Trained {
@@ -152,7 +141,7 @@ impl ActionSource for Trained {
             "the environment's agents or observation width do not match the checkpoint"
         );
         let net = self.policy.act(obs)?;
-        let scripted = if self.external.iter().any(|e| e == &Some(RolePolicy::Scripted)) {
+        let scripted = if self.acting.contains(&Acting::Scripted) {
             let mut v = vec![0.0f32; actions.len()];
             env.scripted_actions(&mut v);
             v
@@ -160,17 +149,17 @@ impl ActionSource for Trained {
             Vec::new()
         };
         let d = spec.act_dim;
-        for (i, ext) in self.external.iter().enumerate() {
+        for (i, acting) in self.acting.iter().enumerate() {
             let out = &mut actions[i * d..(i + 1) * d];
-            match ext {
+            match acting {
                 _ if mask[i] == 0.0 => out.fill(0.0),
-                None => out.copy_from_slice(&net[i * d..(i + 1) * d]),
-                Some(RolePolicy::Scripted) => {
+                Acting::Actor => out.copy_from_slice(&net[i * d..(i + 1) * d]),
+                Acting::Scripted => {
                     for (o, s) in out.iter_mut().zip(&scripted[i * d..(i + 1) * d]) {
                         *o = s.clamp(-1.0, 1.0);
                     }
                 }
-                Some(_) => out.iter_mut().for_each(|a| *a = self.rng.random_range(-1.0..=1.0)),
+                Acting::Random => out.iter_mut().for_each(|a| *a = self.rng.random_range(-1.0..=1.0)),
             }
         }
         Ok(())

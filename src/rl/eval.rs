@@ -1,4 +1,9 @@
 //! Evaluation: rounds without exploration, wins/draws/losses with 95% Wilson score intervals, cross-play.
+//!
+//! A side played by a run ([`Source::Run`]) plays as that run trained: its trained or frozen roles through
+//! the checkpoint's actors, the roles it trained against random or scripted opponents random or scripted
+//! ([`super::JobRecordFile::acting`], the rule `mrs render` follows too). Results can be kept in the run
+//! directory's `evals.json` ([`save`], [`read_saved`]) for the comparison report.
 
 /// 95% two-sided normal quantile.
 pub const Z95: f64 = 1.959_963_984_540_054;
@@ -16,11 +21,11 @@ pub fn wilson(k: u64, n: u64, z: f64) -> (f64, f64) {
     ((centre - half).max(0.0), (centre + half).min(1.0))
 }
 
-use super::{Policy, TrainEnv};
+use super::{Acting, Policy, TrainEnv};
 use crate::diagnostic::UserError;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// Where one side's actions come from in evaluation.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -44,8 +49,19 @@ impl std::str::FromStr for Source {
     }
 }
 
+impl std::fmt::Display for Source {
+    /// `random`, `scripted`, or the run directory (also for a checkpoint file inside one).
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Source::Run(path) => write!(f, "{}", crate::run::run_dir_of(path).display()),
+            Source::Random => f.write_str("random"),
+            Source::Scripted => f.write_str("scripted"),
+        }
+    }
+}
+
 /// A proportion with its 95% Wilson interval.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Rate {
     pub count: u64,
     pub rate: f64,
@@ -54,14 +70,14 @@ pub struct Rate {
 }
 
 impl Rate {
-    fn of(count: u64, n: u64) -> Rate {
+    pub fn of(count: u64, n: u64) -> Rate {
         let (lo, hi) = wilson(count, n, Z95);
         Rate { count, rate: if n == 0 { 0.0 } else { count as f64 / n as f64 }, lo, hi }
     }
 }
 
 /// Result of `rounds` evaluation rounds, from the point of view of `team`.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EvalReport {
     pub team: String,
     pub rounds: u64,
@@ -70,6 +86,46 @@ pub struct EvalReport {
     pub losses: Rate,
     /// Rounds per outcome name.
     pub outcomes: BTreeMap<String, u64>,
+    /// The primary team's source and every other team's ([`Source`]'s display).
+    pub predators: String,
+    pub opponents: String,
+    /// How each role acted: `actor of RUN_DIR`, `random` or `scripted`.
+    pub roles: BTreeMap<String, String>,
+    /// Seed of the evaluation environments.
+    pub seed: u64,
+}
+
+/// An [`EvalReport`] with the scenario it was played on: what `mrs eval --json` prints and `--save` keeps.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SavedEval {
+    pub scenario: String,
+    #[serde(flatten)]
+    pub report: EvalReport,
+}
+
+/// Keeps `eval` in `RUN_DIR/evals.json` (a JSON array, rewritten atomically), replacing an earlier result
+/// of the same scenario, sides and seed.
+pub fn save(run_dir: &Path, eval: &SavedEval) -> anyhow::Result<()> {
+    let same = |e: &SavedEval| {
+        (&e.scenario, &e.report.predators, &e.report.opponents, e.report.seed)
+            == (&eval.scenario, &eval.report.predators, &eval.report.opponents, eval.report.seed)
+    };
+    let mut all = read_saved(run_dir)?;
+    all.retain(|e| !same(e));
+    all.push(eval.clone());
+    crate::run::write_atomic(&run_dir.join(crate::run::EVALS), serde_json::to_string_pretty(&all)?.as_bytes())
+}
+
+/// The results kept in `RUN_DIR/evals.json`; none when there is no such file.
+pub fn read_saved(run_dir: &Path) -> anyhow::Result<Vec<SavedEval>> {
+    let path = run_dir.join(crate::run::EVALS);
+    let text = match std::fs::read_to_string(&path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+        Err(e) => return Err(UserError::plain(format!("{}: cannot read ({e})", path.display())).into()),
+    };
+    serde_json::from_str(&text)
+        .map_err(|e| crate::diagnostic::json_error(&path, &text, &e, "evaluation results").into())
 }
 
 impl std::fmt::Display for EvalReport {
@@ -86,7 +142,9 @@ impl std::fmt::Display for EvalReport {
             )?;
         }
         let outcomes: Vec<String> = self.outcomes.iter().map(|(k, v)| format!("{k} {v}")).collect();
-        write!(f, "  outcomes: {}", outcomes.join(", "))
+        writeln!(f, "  outcomes: {}", outcomes.join(", "))?;
+        let roles: Vec<String> = self.roles.iter().map(|(k, v)| format!("{k}: {v}")).collect();
+        write!(f, "  played by: {}", roles.join("; "))
     }
 }
 
@@ -121,32 +179,48 @@ pub fn evaluate_env(
     let (nb, n, a) = (spec.num_envs, spec.agents.len(), spec.act_dim);
     let team = primary_team(&spec);
     let mut policies: Vec<Policy> = Vec::new();
-    let mut load = |src: &Source| -> anyhow::Result<AgentAct> {
-        Ok(match src {
-            Source::Random => AgentAct::Random,
-            Source::Scripted => AgentAct::Scripted,
-            Source::Run(path) => {
-                let p = Policy::load(path, device)?;
-                let ids: Vec<&String> = spec.agents.iter().map(|s| &s.id).collect();
-                if p.meta.agents.iter().collect::<Vec<_>>() != ids || p.meta.obs_dim != spec.obs_dim {
-                    return Err(UserError::plain(format!(
-                        "{}: its agents {:?} (obs {}) do not match this scenario's {:?} (obs {})",
-                        path.display(),
-                        p.meta.agents,
-                        p.meta.obs_dim,
-                        ids,
-                        spec.obs_dim
-                    ))
-                    .into());
-                }
-                policies.push(p);
-                AgentAct::Net(policies.len() - 1)
-            }
-        })
+    // A side is random, scripted, or a run's policy with its job record (how each role acts).
+    let mut load = |src: &Source| -> anyhow::Result<Option<(usize, super::JobRecordFile)>> {
+        let Source::Run(path) = src else { return Ok(None) };
+        let job = super::read_job_record(&crate::run::run_dir_of(path))?;
+        let p = Policy::load(path, device)?;
+        let ids: Vec<&String> = spec.agents.iter().map(|s| &s.id).collect();
+        if p.meta.agents.iter().collect::<Vec<_>>() != ids || p.meta.obs_dim != spec.obs_dim {
+            return Err(UserError::plain(format!(
+                "{}: its agents {:?} (obs {}) do not match this scenario's {:?} (obs {})",
+                path.display(),
+                p.meta.agents,
+                p.meta.obs_dim,
+                ids,
+                spec.obs_dim
+            ))
+            .into());
+        }
+        policies.push(p);
+        Ok(Some((policies.len() - 1, job)))
     };
-    let (pred, opp) = (load(predators)?, load(opponents)?);
-    let per_agent: Vec<AgentAct> =
-        spec.agents.iter().map(|s| if s.team == team { pred } else { opp }).collect();
+    let sides = [(predators, load(predators)?), (opponents, load(opponents)?)];
+    let mut roles = BTreeMap::new();
+    let mut per_agent: Vec<AgentAct> = Vec::with_capacity(n);
+    for s in &spec.agents {
+        let (src, run) = &sides[usize::from(s.team != team)];
+        let act = match run {
+            Some((k, job)) => match job.acting(&s.role) {
+                Acting::Actor => AgentAct::Net(*k),
+                Acting::Random => AgentAct::Random,
+                Acting::Scripted => AgentAct::Scripted,
+            },
+            None if **src == Source::Random => AgentAct::Random,
+            None => AgentAct::Scripted,
+        };
+        let how = match act {
+            AgentAct::Net(_) => format!("actor of {src}"),
+            AgentAct::Random => "random".into(),
+            AgentAct::Scripted => "scripted".into(),
+        };
+        roles.insert(s.role.clone(), how);
+        per_agent.push(act);
+    }
 
     let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(seed);
     let quota: Vec<u64> =
@@ -208,6 +282,10 @@ pub fn evaluate_env(
         draws: Rate::of(draws, rounds),
         losses: Rate::of(losses, rounds),
         outcomes,
+        predators: predators.to_string(),
+        opponents: opponents.to_string(),
+        roles,
+        seed,
     })
 }
 

@@ -111,6 +111,18 @@ impl std::str::FromStr for RolePolicy {
     }
 }
 
+/// How one role of a finished run acts when the run is replayed (`mrs eval`, `mrs render`): as it acted
+/// in training. See [`JobRecordFile::acting`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Acting {
+    /// Through the checkpoint's actor (the role was trained, or frozen from another run's actors).
+    Actor,
+    /// Uniform random actions in −1..1.
+    Random,
+    /// The simulator's scripted policy.
+    Scripted,
+}
+
 /// Initial weights from a previous run (Eq. 20 transfer).
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct InitFrom {

@@ -505,6 +505,16 @@ pub struct JobRecord {
 }
 
 impl JobRecord {
+    /// How `role` acts when this run is replayed: the roles it trained or froze through the checkpoint's
+    /// actors, its random and scripted opponents as random and scripted (what it trained against).
+    pub fn acting(&self, role: &str) -> super::Acting {
+        match self.policies.get(role) {
+            Some(RolePolicy::Random) => super::Acting::Random,
+            Some(RolePolicy::Scripted) => super::Acting::Scripted,
+            Some(RolePolicy::Trained | RolePolicy::Frozen(_)) | None => super::Acting::Actor,
+        }
+    }
+
     fn of(job: &TrainJob) -> JobRecord {
         JobRecord {
             scenario: job.scenario.as_ref().map_or_else(|| "env".into(), |s| s.name.clone()),

@@ -5,8 +5,9 @@
 //!
 //! Layout of `runs/<scenario>__<algo>__<seed>__<time>/`:
 //! `scenario.json` (the resolved scenario), `config.ron` (the trainer [`crate::rl::Config`]),
-//! `job.json` (algorithm, seed, budget, role policies), `metrics.jsonl`, and
-//! `checkpoint.safetensors` (the latest checkpoint, replaced atomically).
+//! `job.json` (algorithm, seed, budget, role policies), `metrics.jsonl`,
+//! `checkpoint.safetensors` (the latest checkpoint, replaced atomically) and, once `mrs eval --save` has
+//! run, `evals.json` (evaluation results).
 
 use anyhow::Context;
 use serde::{Deserialize, Serialize};
@@ -39,6 +40,8 @@ pub const CONFIG: &str = "config.ron";
 pub const SCENARIO: &str = "scenario.json";
 pub const JOB: &str = "job.json";
 pub const CHECKPOINT: &str = "checkpoint.safetensors";
+/// Evaluation results kept by `mrs eval --save` (a JSON array of [`crate::rl::eval::SavedEval`]).
+pub const EVALS: &str = "evals.json";
 
 /// `runs/<scenario>__<algo>__<seed>__<time>` under `root`, `time` as UTC `YYYYMMDDTHHMMSSZ`.
 pub fn run_dir_name(root: &Path, scenario: &str, algo: &str, seed: u64) -> PathBuf {
