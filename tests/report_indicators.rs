@@ -131,7 +131,12 @@ fn indicators_match_hand_computation() {
 fn report_is_regenerated_from_the_files_alone() {
     let dir = tempfile::tempdir().unwrap();
     write_run(dir.path());
+    // `mrs report CURRICULUM_DIR` (beside `--compare`) writes the same report.
+    let out =
+        std::process::Command::new(env!("CARGO_BIN_EXE_mrs")).arg("report").arg(dir.path()).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let path = report::write(dir.path()).unwrap();
+    assert_eq!(String::from_utf8_lossy(&out.stdout).trim(), path.display().to_string());
     let md = std::fs::read_to_string(&path).unwrap();
     insta::with_settings!({snapshot_path => "../snapshots"}, {
         insta::assert_snapshot!("report_synthetic", md);

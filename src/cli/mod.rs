@@ -48,7 +48,7 @@ pub enum Command {
     Eval(eval::Args),
     /// Run a scenario curriculum and write its report.
     Curriculum(curriculum::Args),
-    /// Regenerate a curriculum report from its metrics.
+    /// Regenerate a curriculum report from its metrics, or compare training runs (--compare).
     Report(report::Args),
     /// Draw a state, a scenario layout or an evaluation episode.
     Render(render::Args),

@@ -1,4 +1,5 @@
-//! `mrs report`: regenerates a curriculum run's `report.md` and plots from its metrics alone.
+//! `mrs report`: regenerates a curriculum run's `report.md` and plots from its metrics alone, or, with
+//! `--compare`, compares plain training runs (Fig. 8 curves, Fig. 7 win rates) in `compare.md`.
 
 use std::path::PathBuf;
 
@@ -6,12 +7,26 @@ use std::path::PathBuf;
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// A curriculum run directory (holding `curriculum.json`).
-    pub run_dir: PathBuf,
+    #[arg(required_unless_present = "compare", conflicts_with = "compare")]
+    pub run_dir: Option<PathBuf>,
+    /// Compare training runs instead: run directories, or directories with run directories below them;
+    /// grouped by algorithm, a group's runs being its seeds.
+    #[arg(long, num_args = 1.., value_name = "RUN_DIR")]
+    pub compare: Vec<PathBuf>,
+    /// Where `compare.md` and `plots/` go (default: the deepest directory holding every run).
+    #[arg(long, requires = "compare")]
+    pub out: Option<PathBuf>,
+    /// Smoothing window of the compared return curves, in episodes.
+    #[arg(long, default_value_t = 50, requires = "compare")]
+    pub window: usize,
 }
 
 impl Args {
     pub fn run(self) -> anyhow::Result<()> {
-        let path = crate::report::write(&self.run_dir)?;
+        let path = match &self.run_dir {
+            Some(dir) => crate::report::write(dir)?,
+            None => crate::report::compare::write(&self.compare, self.out.as_deref(), self.window)?,
+        };
         println!("{}", path.display());
         Ok(())
     }

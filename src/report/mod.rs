@@ -1,4 +1,5 @@
-//! Curriculum reports: indicator tables and plots (plotters) from metrics alone.
+//! Curriculum reports: indicator tables and plots (plotters) from metrics alone; and, in [`compare`],
+//! the comparison of plain training runs (Fig. 8).
 //!
 //! A curriculum run directory holds `curriculum.json` (the [`Manifest`]: stages, seeds, report settings)
 //! and, per seed, one normal run directory per stage and one for the baseline (see [`stage_dir`]), each
@@ -13,6 +14,7 @@
 //! - computation time: wall seconds of all stages against the baseline, and the reduction in %;
 //! - win rate: the team's wins over the evaluation rounds, with a 95% Wilson interval.
 
+pub mod compare;
 pub mod plots;
 pub mod stats;
 
@@ -171,7 +173,7 @@ pub fn indicators(
     let scl = returns(target, role);
     let base = returns(&runs.baseline, role);
     let first = |xs: &[f64]| mean_of(&xs[..window.min(xs.len())]);
-    let last = |xs: &[f64]| mean_of(&xs[xs.len().saturating_sub(window)..]);
+    let last = |xs: &[f64]| stats::last_window_mean(xs, window).unwrap_or(f64::NAN);
     let (jumpstart_scl, jumpstart_base) = (first(&scl), first(&base));
     let (asymptotic_scl, asymptotic_base) = (last(&scl), last(&base));
     let threshold = threshold.unwrap_or(jumpstart_base + 0.9 * (asymptotic_base - jumpstart_base));
@@ -192,7 +194,7 @@ pub fn indicators(
 }
 
 /// `mean ± sd` (sd left out for one value), or `–` when there is nothing.
-fn mean_sd(xs: &[f64], digits: usize) -> String {
+pub(crate) fn mean_sd(xs: &[f64], digits: usize) -> String {
     let xs: Vec<f64> = xs.iter().copied().filter(|x| x.is_finite()).collect();
     match (stats::mean(&xs), stats::sample_sd(&xs)) {
         (Some(m), Some(sd)) => format!("{m:.digits$} ± {sd:.digits$}"),
@@ -209,13 +211,19 @@ fn speed_cell(xs: &[Option<usize>]) -> String {
     format!("{} ({}/{} seeds reached)", mean_sd(&reached, 1), reached.len(), xs.len())
 }
 
-fn win_cell(seeds: &[(u64, u64)]) -> String {
+/// Wins over rounds pooled over seeds, as [`rate_cell`].
+pub(crate) fn win_cell(seeds: &[(u64, u64)]) -> String {
     let (w, n) = seeds.iter().fold((0, 0), |(w, n), (a, b)| (w + a, n + b));
+    rate_cell(w, n)
+}
+
+/// `rate% [lo, hi] (k/n)` with the 95% Wilson interval, or `–` when there were no rounds.
+pub(crate) fn rate_cell(k: u64, n: u64) -> String {
     if n == 0 {
         return "– (no evaluation rounds)".to_string();
     }
-    let (lo, hi) = crate::rl::eval::wilson(w, n, crate::rl::eval::Z95);
-    format!("{:.1}% [{:.1}, {:.1}] ({w}/{n})", 100.0 * w as f64 / n as f64, 100.0 * lo, 100.0 * hi)
+    let r = crate::rl::eval::Rate::of(k, n);
+    format!("{:.1}% [{:.1}, {:.1}] ({k}/{n})", 100.0 * r.rate, 100.0 * r.lo, 100.0 * r.hi)
 }
 
 /// The report's markdown (indicator tables; plot links when `plots` lists written plot files).
@@ -326,6 +334,12 @@ pub fn markdown(manifest: &Manifest, seeds: &[SeedIndicators], plots: &[String],
          agents). Learning speed counts episodes in the target scenario only; computation time counts every stage. \
          Win rates come from evaluation rounds without exploration noise."
     );
+    plots_and_notes(&mut out, plots, notes);
+    out
+}
+
+/// Appends the plot links (a `## Plots` section when there are any) and the notes, as quotes.
+pub(crate) fn plots_and_notes(out: &mut String, plots: &[String], notes: &[String]) {
     if !plots.is_empty() {
         let _ = writeln!(out, "\n## Plots\n");
         for p in plots {
@@ -335,7 +349,6 @@ pub fn markdown(manifest: &Manifest, seeds: &[SeedIndicators], plots: &[String],
     for n in notes {
         let _ = writeln!(out, "> {n}\n");
     }
-    out
 }
 
 /// Regenerates `report.md` and the plots of a curriculum run directory from its records alone;

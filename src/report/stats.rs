@@ -1,5 +1,5 @@
-//! Small statistics for reports: mean and spread over seeds, moving averages, episodes to a threshold.
-//! (Wilson intervals are [`crate::rl::eval::wilson`].)
+//! Small statistics for reports: mean and spread over seeds, moving averages, episodes to a threshold,
+//! curves of several seeds on one env-step grid. (Wilson intervals are [`crate::rl::eval::wilson`].)
 
 /// Arithmetic mean; `None` for no values.
 pub fn mean(xs: &[f64]) -> Option<f64> {
@@ -31,6 +31,55 @@ pub fn moving_average(xs: &[f64], window: usize) -> Vec<f64> {
     out
 }
 
+/// Mean of the last `window` values (all of them when there are fewer); `None` for no values. This is
+/// the last value of [`moving_average`]: a run's final smoothed return.
+pub fn last_window_mean(xs: &[f64], window: usize) -> Option<f64> {
+    mean(&xs[xs.len().saturating_sub(window.max(1))..])
+}
+
+/// The value at `x` of the step curve through `(xs[i], ys[i])` (`xs` non-decreasing): the `y` of the
+/// last point with `xs[i] <= x`; `None` before the first point.
+pub fn hold_at(xs: &[f64], ys: &[f64], x: f64) -> Option<f64> {
+    let k = xs.partition_point(|&v| v <= x);
+    (k > 0).then(|| ys[k - 1])
+}
+
+/// Several seeds' curves on one grid: the mean and the min–max band at each grid point.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Band {
+    /// Grid points (env steps), increasing.
+    pub x: Vec<f64>,
+    pub mean: Vec<f64>,
+    pub lo: Vec<f64>,
+    pub hi: Vec<f64>,
+    /// Curves the band is made of.
+    pub seeds: usize,
+}
+
+/// The [`Band`] of step curves `(xs, ys)` (each as [`hold_at`] reads it) on `points` evenly spaced grid
+/// points over their common span, from the latest first point to the earliest last point, so every seed
+/// counts at every grid point. `None` without curves or when the spans do not overlap.
+pub fn band(curves: &[(&[f64], &[f64])], points: usize) -> Option<Band> {
+    let curves: Vec<_> = curves.iter().filter(|(xs, ys)| !xs.is_empty() && xs.len() == ys.len()).collect();
+    let start = curves.iter().map(|(xs, _)| xs[0]).fold(f64::NEG_INFINITY, f64::max);
+    let end = curves.iter().map(|(xs, _)| xs[xs.len() - 1]).fold(f64::INFINITY, f64::min);
+    if curves.is_empty() || start > end {
+        return None;
+    }
+    let points = if start == end { 1 } else { points.max(2) };
+    let mut out =
+        Band { x: Vec::new(), mean: Vec::new(), lo: Vec::new(), hi: Vec::new(), seeds: curves.len() };
+    for k in 0..points {
+        let x = if points == 1 { start } else { start + (end - start) * k as f64 / (points - 1) as f64 };
+        let at: Vec<f64> = curves.iter().filter_map(|(xs, ys)| hold_at(xs, ys, x)).collect();
+        out.x.push(x);
+        out.mean.push(mean(&at).unwrap_or(f64::NAN));
+        out.lo.push(at.iter().copied().fold(f64::INFINITY, f64::min));
+        out.hi.push(at.iter().copied().fold(f64::NEG_INFINITY, f64::max));
+    }
+    Some(out)
+}
+
 /// The 1-based index of the first episode at which the mean of the last `window` values (a full
 /// window) reaches `threshold`; `None` when it never does.
 pub fn episodes_to_threshold(xs: &[f64], window: usize, threshold: f64) -> Option<usize> {
@@ -51,5 +100,26 @@ mod tests {
         assert_eq!(episodes_to_threshold(&xs, 2, 9.0), None);
         assert_eq!(sample_sd(&[1.0, 3.0]), Some(2f64.sqrt()));
         assert_eq!(sample_sd(&[1.0]), None);
+        assert_eq!(last_window_mean(&xs, 2), Some(7.0));
+        assert_eq!(last_window_mean(&xs, 9), Some(4.0));
+        assert_eq!(last_window_mean(&[], 2), None);
+    }
+
+    #[test]
+    fn band_over_seeds_on_their_common_span() {
+        let (xa, ya) = ([10.0, 20.0, 30.0], [1.0, 2.0, 3.0]);
+        let (xb, yb) = ([15.0, 25.0, 40.0], [5.0, 6.0, 7.0]);
+        assert_eq!(hold_at(&xa, &ya, 9.0), None);
+        assert_eq!(hold_at(&xa, &ya, 20.0), Some(2.0));
+        assert_eq!(hold_at(&xa, &ya, 29.9), Some(2.0));
+        let b = band(&[(&xa, &ya), (&xb, &yb)], 4).unwrap();
+        // Common span 15..30: at 15 a holds 1, b holds 5; at 20: 2, 5; at 25: 2, 6; at 30: 3, 6.
+        assert_eq!(b.x, [15.0, 20.0, 25.0, 30.0]);
+        assert_eq!(b.lo, [1.0, 2.0, 2.0, 3.0]);
+        assert_eq!(b.hi, [5.0, 5.0, 6.0, 6.0]);
+        assert_eq!(b.mean, [3.0, 3.5, 4.0, 4.5]);
+        assert_eq!(b.seeds, 2);
+        assert_eq!(band(&[(&[1.0], &[1.0]), (&[2.0], &[2.0])], 4), None, "spans that do not overlap");
+        assert_eq!(band(&[], 4), None);
     }
 }
