@@ -139,4 +139,12 @@ fn bad_report_arguments_exit_2() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("no run directory"));
     assert_eq!(code(&["report", "--compare", "/nonexistent-runs"]), Some(2));
+    // A malformed job.json is located at its line and column.
+    let run = empty.path().join("run");
+    std::fs::create_dir_all(&run).unwrap();
+    std::fs::write(run.join("job.json"), "{\n  \"algo\" \"maddpg\"\n}\n").unwrap();
+    let out = Command::new(bin).args(["report", "--compare"]).arg(empty.path()).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("run/job.json:2:10: invalid job record"), "{err}");
 }
