@@ -15,6 +15,15 @@ mod render;
 mod report;
 mod train;
 
+/// Output format of the commands that print either a table for people or JSON (`mrs audit`, `mrs compile`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Format {
+    /// For people.
+    Text,
+    /// Stable JSON for other tools.
+    Json,
+}
+
 /// Declarative cooperative–competitive multi-robot scenarios: compile, simulate, train, curricula.
 #[derive(Debug, Parser)]
 #[command(name = "mrs", version, about)]
@@ -39,7 +48,7 @@ pub enum Command {
     Eval(eval::Args),
     /// Run a scenario curriculum and write its report.
     Curriculum(curriculum::Args),
-    /// Regenerate a curriculum report from its metrics.
+    /// Regenerate a curriculum report from its metrics, or compare training runs (--compare).
     Report(report::Args),
     /// Draw a state, a scenario layout or an evaluation episode.
     Render(render::Args),

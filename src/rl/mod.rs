@@ -111,6 +111,18 @@ impl std::str::FromStr for RolePolicy {
     }
 }
 
+/// How one role of a finished run acts when the run is replayed (`mrs eval`, `mrs render`): as it acted
+/// in training. See [`JobRecordFile::acting`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Acting {
+    /// Through the checkpoint's actor (the role was trained, or frozen from another run's actors).
+    Actor,
+    /// Uniform random actions in −1..1.
+    Random,
+    /// The simulator's scripted policy.
+    Scripted,
+}
+
 /// Initial weights from a previous run (Eq. 20 transfer).
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct InitFrom {
@@ -234,10 +246,12 @@ pub fn parse_device(s: &str) -> Result<tch::Device, UserError> {
     Ok(device)
 }
 
-/// Reads `job.json` of a run directory (algorithm, seed, budget, policies, scenario file).
+/// Reads `job.json` of a run directory (algorithm, seed, budget, policies, scenario file); a malformed
+/// file is a [`UserError`] at its line and column.
 pub fn read_job_record(dir: &std::path::Path) -> anyhow::Result<JobRecordFile> {
     let path = dir.join(crate::run::JOB);
     let text = std::fs::read_to_string(&path)
         .map_err(|e| UserError::plain(format!("{}: not a run directory ({e})", dir.display())))?;
-    serde_json::from_str(&text).with_context(|| format!("reading {}", path.display()))
+    serde_json::from_str(&text)
+        .map_err(|e| crate::diagnostic::json_error(&path, &text, &e, "job record").into())
 }
