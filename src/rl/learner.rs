@@ -50,6 +50,8 @@ pub struct Learner {
     uses_actor: Tensor,
     /// Agents whose gradients are computed together (one thread each), from [`Config::update_threads`].
     parts: Vec<Part>,
+    /// The threads that compute the parts (none with a single part).
+    workers: Workers,
     gamma: f64,
     tau: f64,
     grad_clip: f64,
@@ -122,6 +124,7 @@ impl Learner {
             trained: Tensor::from_slice(&trained_v).to(device),
             trained_groups: Tensor::from_slice(&trained_g).to(device),
             uses_actor: Tensor::from_slice(&uses).to_kind(Kind::Bool).reshape([n as i64, 1, 1]).to(device),
+            workers: Workers::new(if parts.len() > 1 { parts.len() } else { 0 }),
             parts,
             gamma: cfg.gamma,
             tau: cfg.tau,
@@ -159,22 +162,14 @@ impl Learner {
     /// Runs `step` for every part (in parallel when there are several) and gathers gradients and losses
     /// in agent order.
     fn in_parts(&self, slices: Vec<Slice>, batch: &Inputs, step: PartStep) -> Result<Gathered, NonFinite> {
-        let results: Vec<Result<(Tensor, Vec<f32>), NonFinite>> = if slices.len() == 1 {
+        let results: Vec<PartResult> = if slices.len() == 1 {
             vec![step(&slices[0], batch)]
         } else {
-            std::thread::scope(|scope| {
-                let handles: Vec<_> = slices
-                    .into_iter()
-                    .map(|slice| {
-                        let batch = batch.shallow_clone();
-                        scope.spawn(move || {
-                            tch::set_num_threads(1);
-                            step(&slice, &batch)
-                        })
-                    })
-                    .collect();
-                handles.into_iter().map(|h| h.join().expect("update thread panicked")).collect()
-            })
+            let jobs = slices.into_iter().map(|slice| {
+                let batch = batch.shallow_clone();
+                Box::new(move || step(&slice, &batch)) as Job
+            });
+            self.workers.run(jobs.collect())
         };
         let mut out = Gathered { grads: Vec::new(), losses: Vec::new() };
         for r in results {
@@ -375,7 +370,61 @@ fn own_action_rows(
 }
 
 /// One part's gradient computation: gradients `[networks, P]` and per-agent losses.
-type PartStep = fn(&Slice, &Inputs) -> Result<(Tensor, Vec<f32>), NonFinite>;
+type PartStep = fn(&Slice, &Inputs) -> PartResult;
+type PartResult = Result<(Tensor, Vec<f32>), NonFinite>;
+type Job = Box<dyn FnOnce() -> PartResult + Send>;
+
+/// Long-lived threads, one per part, each with one libtorch (OpenMP, MKL) thread: created once per learner,
+/// so the per-thread state libtorch and MKL build on first use is built once, not every round.
+struct Workers {
+    jobs: Vec<std::sync::mpsc::Sender<Job>>,
+    results: Vec<std::sync::mpsc::Receiver<PartResult>>,
+    threads: Vec<std::thread::JoinHandle<()>>,
+}
+
+impl Workers {
+    fn new(n: usize) -> Workers {
+        let mut w = Workers { jobs: Vec::new(), results: Vec::new(), threads: Vec::new() };
+        for _ in 0..n {
+            let (job_tx, job_rx) = std::sync::mpsc::channel::<Job>();
+            let (res_tx, res_rx) = std::sync::mpsc::channel();
+            w.threads.push(std::thread::spawn(move || {
+                tch::set_num_threads(1);
+                for job in job_rx {
+                    if res_tx.send(job()).is_err() {
+                        break;
+                    }
+                }
+            }));
+            w.jobs.push(job_tx);
+            w.results.push(res_rx);
+        }
+        w
+    }
+
+    /// Runs job `i` on thread `i` and returns the results in order.
+    fn run(&self, jobs: Vec<Job>) -> Vec<PartResult> {
+        for (tx, job) in self.jobs.iter().zip(jobs) {
+            tx.send(job).expect("update worker thread is gone");
+        }
+        self.results.iter().map(|rx| rx.recv().expect("update worker thread panicked")).collect()
+    }
+}
+
+impl Drop for Workers {
+    fn drop(&mut self) {
+        self.jobs.clear();
+        for t in self.threads.drain(..) {
+            let _ = t.join();
+        }
+    }
+}
+
+impl std::fmt::Debug for Workers {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Workers({})", self.threads.len())
+    }
+}
 
 /// Gradients (`[networks, P]` per part) and per-agent losses, in agent order.
 struct Gathered {
