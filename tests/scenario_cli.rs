@@ -137,3 +137,23 @@ fn check_reports_every_invalid_file_and_accepts_valid_ones() {
     let missing = mrs(&["check", "no/such/file.ron"]);
     assert_eq!(missing.status.code(), Some(2));
 }
+
+/// A reader that closes the pipe early (`mrs compile … | head -1`) ends `mrs` quietly, never a panic.
+#[test]
+fn closed_stdout_pipe_is_not_a_panic() {
+    use std::io::Read;
+    use std::process::Stdio;
+    let mut child = Command::new(env!("CARGO_BIN_EXE_mrs"))
+        .args(["compile", "scenarios/scenario3.ron", "--format", "json"])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("mrs starts");
+    let mut first = [0u8; 1];
+    child.stdout.take().expect("stdout").read_exact(&mut first).expect("some output");
+    let out = child.wait_with_output().expect("mrs ends");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!stderr.contains("panicked"), "mrs panicked on a closed pipe: {stderr}");
+    assert_eq!(first[0], b'{', "JSON output starts with an object");
+}

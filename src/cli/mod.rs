@@ -57,6 +57,7 @@ pub enum Command {
 /// Parses arguments, runs the subcommand, prints any error, and returns the process exit code.
 pub fn main() -> i32 {
     keep_freed_memory();
+    die_quietly_on_closed_pipe();
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
         Err(e) => {
@@ -81,6 +82,16 @@ fn keep_freed_memory() {
     unsafe {
         libc::mallopt(libc::M_MMAP_THRESHOLD, 1 << 30);
         libc::mallopt(libc::M_TRIM_THRESHOLD, 1 << 30);
+    }
+}
+
+/// `mrs eval … | head`: when the reader closes the pipe, end the process the way Unix tools do (SIGPIPE's
+/// default action) instead of panicking in `println!` (Rust ignores SIGPIPE by default).
+fn die_quietly_on_closed_pipe() {
+    // SAFETY: restores the default disposition of one signal; called once, before any other thread runs.
+    #[cfg(unix)]
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
 }
 
