@@ -1,7 +1,7 @@
 //! `mrs`: declarative cooperative–competitive multi-robot scenarios — compile, simulate, train, curricula.
 //!
 //! Data flows one way (see ARCHITECTURE in the README): `dsl` → `scenario` → `compile` → `sim` → `env`
-//! → `rl` → `curriculum` → `run`/`report`/`render` → `cli`. `diagnostic` sits at the bottom.
+//! → `rl` → `curriculum` → `run`/`report`/`render` → `cli`. `diagnostic` and `spans` sit at the bottom.
 
 // User errors carry their source text for located diagnostics; they are cold paths, so their size is fine.
 #![allow(clippy::result_large_err)]
@@ -19,3 +19,4 @@ pub mod rl;
 pub mod run;
 pub mod scenario;
 pub mod sim;
+pub mod spans;

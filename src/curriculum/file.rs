@@ -13,9 +13,9 @@
 //! ```
 //! Paths are relative to the curriculum file. Every problem is a located [`UserError`].
 
-use super::locate::{self, Seg};
 use super::{Budget, Criterion, Curriculum, Metric, ReportSettings, Stage};
 use crate::diagnostic::UserError;
+use crate::spans::{self, Node, Seg};
 use ron::value::RawValue;
 use serde::Deserialize;
 use std::ops::Range;
@@ -123,7 +123,7 @@ pub fn parse_str(path: &Path, text: &str) -> Result<Curriculum, UserError> {
         UserError::at(path, text, start..end, e.code.to_string(), "here")
             .with_help("see curricula/a-scl.ron for a complete curriculum file")
     })?;
-    let ctx = Ctx { path, text, trainer: file.trainer.as_deref() };
+    let ctx = Ctx { path, text, index: spans::index(text), trainer: file.trainer.as_deref() };
     let dir = path.parent().unwrap_or(Path::new("."));
 
     if file.stages.is_empty() {
@@ -272,13 +272,17 @@ fn offset_of(text: &str, line: usize, col: usize) -> usize {
 struct Ctx<'a> {
     path: &'a Path,
     text: &'a str,
+    /// Where each value of the file sits (`None` only for text `ron` accepts but the index cannot read).
+    index: Option<Node>,
     /// The file's common trainer overrides.
     trainer: Option<&'a RawValue>,
 }
 
 impl Ctx<'_> {
-    fn span(&self, at: &[Seg<'_>]) -> Range<usize> {
-        locate::span_of(self.text, at)
+    /// The span of the value at `at`, or of the nearest enclosing value the file has (the file start
+    /// when it cannot be indexed).
+    fn span(&self, at: &[Seg]) -> Range<usize> {
+        self.index.as_ref().map_or(0..0, |root| root.walk(at).0.span.clone())
     }
 
     fn baseline(&self, base: &BaselineFile, dir: &Path, stages: &[Stage]) -> Result<Stage, UserError> {
@@ -341,11 +345,11 @@ impl Ctx<'_> {
         })
     }
 
-    fn err(&self, at: &[Seg<'_>], message: impl Into<String>, label: impl Into<String>) -> UserError {
+    fn err(&self, at: &[Seg], message: impl Into<String>, label: impl Into<String>) -> UserError {
         UserError::at(self.path, self.text, self.span(at), message, label)
     }
 
-    fn scenario_path(&self, dir: &Path, rel: &str, at: &[Seg<'_>]) -> Result<PathBuf, UserError> {
+    fn scenario_path(&self, dir: &Path, rel: &str, at: &[Seg]) -> Result<PathBuf, UserError> {
         let p = dir.join(rel);
         if p.is_file() {
             return Ok(p);
@@ -370,7 +374,7 @@ impl Ctx<'_> {
         })
     }
 
-    fn check_budget(&self, b: &Budget, at: &[Seg<'_>]) -> Result<(), UserError> {
+    fn check_budget(&self, b: &Budget, at: &[Seg]) -> Result<(), UserError> {
         if b.amount() == 0 {
             return Err(self.err(at, format!("a budget must be at least 1 {}", b.unit()), "expected ≥ 1"));
         }

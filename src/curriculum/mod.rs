@@ -7,7 +7,6 @@
 
 pub mod eval;
 pub mod file;
-pub mod locate;
 pub mod run;
 pub mod transfer;
 

@@ -1,13 +1,12 @@
 //! Scenario files (RON): the serde file format, `extends`, validation → the resolved [`ir::Scenario`].
 //!
 //! The file format is documented in `docs/SCENARIOS.md`; [`format`] holds its serde types, [`resolve`]
-//! the `extends` merge rules and every validation, [`spans`] the positional index that locates errors.
+//! the `extends` merge rules and every validation; [`crate::spans`] is the positional index that locates errors.
 
 mod display;
 pub mod format;
 pub mod ir;
 mod resolve;
-pub mod spans;
 
 use crate::diagnostic::UserError;
 use std::path::Path;

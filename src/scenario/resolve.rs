@@ -8,9 +8,9 @@
 
 use super::format::*;
 use super::ir;
-use super::spans::{self, Node, Seg};
 use crate::diagnostic::UserError;
 use crate::dsl::{self, DslEnv, Scope, Ty};
+use crate::spans::{self, Node, Seg};
 use glam::Vec2;
 use std::path::{Path, PathBuf};
 

@@ -1,8 +1,9 @@
 //! A positional index of a RON file: where every value, field and string literal sits (byte offsets).
 //!
 //! `ron` reports positions for its own errors but its values carry none, so semantic errors (unknown
-//! role, radius constraint, DSL error inside a string) are located by walking this index along the
-//! path of the offending value. The index is built after `ron` accepted the file; on input it cannot
+//! role, radius constraint, DSL error inside a string; an unknown scenario or a bad number in a
+//! curriculum) are located by walking this index along the path of the offending value. Both loaders,
+//! [`crate::scenario`] and [`crate::curriculum`], use it. The index is built after `ron` accepted the file; on input it cannot
 //! read it gives up (returns `None`) rather than guess, and callers fall back to the file start.
 
 use std::ops::Range;
