@@ -1,5 +1,6 @@
 //! The curriculum report from synthetic metrics files: indicator values against hand computation,
-//! and `report::write` producing report.md and the plots from the files alone.
+//! and `report::write` producing report.md and the plots from the files alone; `mrs report` skipping a
+//! truncated last line with a warning and rejecting a corrupt one.
 
 use mrs::curriculum::Budget;
 use mrs::report::{self, Manifest, ManifestStage, SeedIndicators};
@@ -146,13 +147,49 @@ fn report_is_regenerated_from_the_files_alone() {
         assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n", "{name}.png");
         assert!(md.contains(&format!("plots/{name}.svg")));
     }
-    // A torn last line (a killed run) is skipped; a malformed line in the middle is an error.
-    let metrics = report::stage_dir(dir.path(), 1, "baseline").join(report::METRICS);
-    let mut text = std::fs::read_to_string(&metrics).unwrap();
-    text.push_str("{\"episode\": 9, \"env_st");
-    std::fs::write(&metrics, &text).unwrap();
-    assert_eq!(report::read_records(&metrics).unwrap().len(), 8);
-    std::fs::write(&metrics, text.replacen("{", "{oops", 1) + "\n").unwrap();
-    let err = report::read_records(&metrics).unwrap_err().to_string();
-    assert!(err.contains("metrics.jsonl:1: malformed episode record"), "{err}");
+}
+
+/// `mrs report` through the one metrics reader: a truncated last line (a run killed mid-write) is skipped
+/// with a warning naming file:line; a corrupt line elsewhere, or a complete last line that does not
+/// parse, is an error naming file:line:column (exit code 2).
+#[test]
+fn mrs_report_skips_a_torn_last_line_and_rejects_corrupt_lines() {
+    let tmp = tempfile::tempdir().unwrap();
+    write_run(&tmp.path().join("r"));
+    // Paths relative to the temporary directory keep messages short of miette's line wrapping; words
+    // are compared with whitespace and the continuation bars collapsed anyway.
+    let metrics = report::stage_dir(Path::new("r"), 1, "baseline").join(report::METRICS);
+    let good = std::fs::read_to_string(tmp.path().join(&metrics)).unwrap();
+    let write = |text: String| std::fs::write(tmp.path().join(&metrics), text).unwrap();
+    let mrs_report = || {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_mrs"))
+            .args(["report", "r"])
+            .current_dir(tmp.path())
+            .output()
+            .unwrap();
+        let words = String::from_utf8_lossy(&out.stderr).replace('│', " ");
+        (out.status, words.split_whitespace().collect::<Vec<_>>().join(" "))
+    };
+
+    write(format!("{good}{{\"episode\": 9, \"env_st"));
+    let path = tmp.path().join(&metrics);
+    assert_eq!(report::read_records(&path).unwrap().len(), 8);
+    assert_eq!(mrs::run::load_records(&path).unwrap().torn_line, Some(9));
+    let (status, stderr) = mrs_report();
+    assert!(status.success(), "{stderr}");
+    let warning = format!("warning: {}:9: skipped a truncated last line", metrics.display());
+    assert!(stderr.contains(&warning), "{stderr}");
+
+    let mut lines: Vec<String> = good.lines().map(String::from).collect();
+    lines[2] = "{\"episode\": 3 x}".to_string();
+    write(lines.join("\n") + "\n");
+    let (status, stderr) = mrs_report();
+    assert_eq!(status.code(), Some(2), "{stderr}");
+    let error = format!("{}:3:15: malformed episode record: expected `,` or `}}`", metrics.display());
+    assert!(stderr.contains(&error), "{stderr}");
+
+    // A last line that is complete (it has its newline) but corrupt is corruption, not a kill.
+    write(format!("{good}{{\"episode\": 9, \"env_st\n"));
+    let err = report::read_records(&path).unwrap_err().to_string();
+    assert!(err.contains(&format!("{}:9:", path.display())), "{err}");
 }

@@ -35,10 +35,8 @@ fn interrupted_or_failed_write_keeps_previous_checkpoint() {
     assert!(read_checkpoint(&path).unwrap()["x"].equal(&Tensor::from_slice(&[9.0f32])));
 }
 
-#[test]
-fn metrics_truncate_to_checkpoint() {
-    let d = dir("metrics");
-    let rec = |episode| mrs::run::EpisodeRecord {
+fn rec(episode: u64) -> mrs::run::EpisodeRecord {
+    mrs::run::EpisodeRecord {
         episode,
         env_steps: episode * 10,
         wall_s: 0.0,
@@ -46,7 +44,12 @@ fn metrics_truncate_to_checkpoint() {
         term_returns: Default::default(),
         outcome: "timeout".into(),
         winner: None,
-    };
+    }
+}
+
+#[test]
+fn metrics_truncate_to_checkpoint() {
+    let d = dir("metrics");
     mrs::run::append_metrics(&d, &[rec(1), rec(2), rec(3)]).unwrap();
     // A torn last line from a kill is ignored.
     use std::io::Write;
@@ -59,4 +62,30 @@ fn metrics_truncate_to_checkpoint() {
     assert_eq!(mrs::run::read_metrics(&d).unwrap().len(), 3);
     mrs::run::truncate_metrics(&d, 2).unwrap();
     assert_eq!(mrs::run::read_metrics(&d).unwrap(), vec![rec(1), rec(2)]);
+}
+
+/// Resume reads metrics back through the one reader: the f64s are exactly those written (so a rewrite
+/// after truncation changes no byte, and an early-advance rule sees the same values), and a corrupt line
+/// that is not a torn last line stops the resume with file:line:column.
+#[test]
+fn metrics_read_back_exactly_and_corruption_is_an_error() {
+    let d = dir("exact");
+    let mut r = rec(1);
+    // serde_json without `float_roundtrip` reads this back one ulp off (…943).
+    r.returns.insert("predator".into(), -127.131_545_014_679_45);
+    mrs::run::append_metrics(&d, &[r.clone(), rec(2), rec(3)]).unwrap();
+    let before = std::fs::read(d.join("metrics.jsonl")).unwrap();
+    assert_eq!(mrs::run::read_metrics(&d).unwrap()[0], r);
+    mrs::run::truncate_metrics(&d, 3).unwrap();
+    assert_eq!(std::fs::read(d.join("metrics.jsonl")).unwrap(), before, "a no-op truncation rewrote bytes");
+
+    let text = String::from_utf8(before).unwrap().replacen("\"episode\":2", "\"episode\":2x", 1);
+    std::fs::write(d.join("metrics.jsonl"), text).unwrap();
+    let err = mrs::run::truncate_metrics(&d, 3).unwrap_err();
+    let msg = format!("{err:#}");
+    assert!(msg.contains("metrics.jsonl:2:13: malformed episode record"), "{msg}");
+    assert!(
+        err.chain().any(|e| e.downcast_ref::<mrs::diagnostic::UserError>().is_some()),
+        "not a user error"
+    );
 }

@@ -19,6 +19,7 @@ use std::ops::Range;
 use std::path::{Path, PathBuf};
 use transfer::{SlotTransfer, Source, StageRole};
 
+pub use crate::rl::Budget;
 pub use file::{parse, parse_str};
 
 /// A validated curriculum file.
@@ -61,43 +62,6 @@ pub struct Stage {
     pub trainer_span: Option<Range<usize>>,
     /// Move on to the next stage early when this holds.
     pub until: Option<Criterion>,
-}
-
-/// A training budget.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-pub enum Budget {
-    /// Finished episodes (the paper's "training iterations").
-    Episodes(u64),
-    /// Environment steps, summed over environments.
-    Steps(u64),
-}
-
-impl Budget {
-    pub fn amount(&self) -> u64 {
-        match self {
-            Budget::Episodes(n) | Budget::Steps(n) => *n,
-        }
-    }
-    pub fn unit(&self) -> &'static str {
-        match self {
-            Budget::Episodes(_) => "episode",
-            Budget::Steps(_) => "step",
-        }
-    }
-    /// The budget scaled by `factor`, rounded up, never below 1.
-    pub fn scaled(&self, factor: f64) -> Budget {
-        let f = |n: u64| ((n as f64 * factor).ceil() as u64).max(1);
-        match self {
-            Budget::Episodes(n) => Budget::Episodes(f(*n)),
-            Budget::Steps(n) => Budget::Steps(f(*n)),
-        }
-    }
-}
-
-impl std::fmt::Display for Budget {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{} {}s", self.amount(), self.unit())
-    }
 }
 
 /// What an early-advance rule measures.

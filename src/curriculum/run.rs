@@ -44,15 +44,6 @@ pub struct StageDone {
     pub agent_map: Option<Vec<Option<usize>>>,
 }
 
-impl From<Budget> for rl::Budget {
-    fn from(b: Budget) -> rl::Budget {
-        match b {
-            Budget::Episodes(n) => rl::Budget::Episodes(n),
-            Budget::Steps(n) => rl::Budget::Steps(n),
-        }
-    }
-}
-
 /// The manifest of a resolved curriculum.
 pub fn manifest(r: &Resolved) -> Manifest {
     let c = &r.curriculum;
@@ -199,8 +190,7 @@ fn run_stage(
         return Ok(());
     }
     let resume = dir.join(crate::run::CHECKPOINT).exists();
-    let mut job =
-        TrainJob::new(Some(scenario.clone()), opts.algo, stage.budget.into(), seed, dir.to_path_buf());
+    let mut job = TrainJob::new(Some(scenario.clone()), opts.algo, stage.budget, seed, dir.to_path_buf());
     job.config = config.clone();
     job.slots = Some(r.layout.clone());
     job.init = if resume { None } else { init.clone() };
@@ -211,10 +201,7 @@ fn run_stage(
     let summary = rl::train(&job).with_context(|| format!("{label}: training failed"));
     watch.stop();
     let summary = summary?;
-    let reached = match stage.budget {
-        Budget::Episodes(n) => summary.episodes >= n,
-        Budget::Steps(n) => summary.env_steps >= n,
-    };
+    let reached = stage.budget.reached(summary.episodes, summary.env_steps);
     if !reached {
         anyhow::bail!(
             "{label}: stopped after {} episodes, {} env steps, before its budget of {}; resume with --resume",
@@ -280,14 +267,12 @@ impl Progress {
         let (bar, dir, label, flag) = (self.bar.clone(), dir.to_path_buf(), label.to_string(), stop.clone());
         let handle = std::thread::spawn(move || {
             loop {
-                let last = crate::report::read_records(&dir.join(report::METRICS))
+                // The trainer is appending: a half-written last line is expected here, so no warning.
+                let last = crate::run::load_records(&dir.join(report::METRICS))
                     .ok()
-                    .and_then(|r| r.last().cloned());
+                    .and_then(|r| r.records.last().cloned());
                 let (episode, steps) = last.map_or((0, 0), |r| (r.episode, r.env_steps));
-                let at = match budget {
-                    Budget::Episodes(n) => episode.min(n),
-                    Budget::Steps(n) => steps.min(n),
-                };
+                let at = budget.progress(episode, steps).min(budget.amount());
                 bar.set_position(done_before + at);
                 bar.set_message(format!("{label} · episode {episode}"));
                 if flag.load(Ordering::Relaxed) {

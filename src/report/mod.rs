@@ -16,7 +16,7 @@
 pub mod plots;
 pub mod stats;
 
-use crate::curriculum::Budget;
+use crate::rl::Budget;
 use crate::run::EpisodeRecord;
 use anyhow::{Context, Result};
 use serde::{Deserialize, Serialize};
@@ -80,28 +80,8 @@ impl Manifest {
     }
 }
 
-/// Reads a JSON-lines file of [`EpisodeRecord`]s; a missing file is no records. A torn last line
-/// (a run killed mid-write) is ignored; any other malformed line is an error naming file and line.
-pub fn read_records(path: &Path) -> Result<Vec<EpisodeRecord>> {
-    let text = match std::fs::read_to_string(path) {
-        Ok(t) => t,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
-        Err(e) => return Err(e).with_context(|| format!("cannot read {}", path.display())),
-    };
-    let lines: Vec<&str> = text.lines().collect();
-    let mut out = Vec::with_capacity(lines.len());
-    for (i, line) in lines.iter().enumerate() {
-        if line.trim().is_empty() {
-            continue;
-        }
-        match serde_json::from_str(line) {
-            Ok(r) => out.push(r),
-            Err(_) if i + 1 == lines.len() && !text.ends_with('\n') => {}
-            Err(e) => anyhow::bail!("{}:{}: malformed episode record: {e}", path.display(), i + 1),
-        }
-    }
-    Ok(out)
-}
+/// Reads a JSON-lines file of [`EpisodeRecord`]s (the run module's one reader, [`crate::run::read_records`]).
+pub use crate::run::read_records;
 
 /// Everything recorded for one seed.
 #[derive(Debug, Clone, Default)]

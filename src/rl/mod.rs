@@ -74,14 +74,65 @@ impl Algo {
     }
 }
 
-/// How long to train.
+/// How long to train: a training run's budget, and a curriculum stage's (`budget: Episodes(300)` in a
+/// curriculum file). Serialized as `Episodes`/`Steps`; the lowercase names older `job.json` files hold
+/// are read too.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
 pub enum Budget {
-    /// Finished episodes (over all environments).
+    /// Finished episodes (over all environments; the paper's "training iterations").
+    #[serde(alias = "episodes")]
     Episodes(u64),
     /// Env steps (summed over all environments).
+    #[serde(alias = "steps")]
     Steps(u64),
+}
+
+impl Budget {
+    /// The number of episodes or steps.
+    pub fn amount(&self) -> u64 {
+        match self {
+            Budget::Episodes(n) | Budget::Steps(n) => *n,
+        }
+    }
+
+    /// `episode` or `step`.
+    pub fn unit(&self) -> &'static str {
+        match self {
+            Budget::Episodes(_) => "episode",
+            Budget::Steps(_) => "step",
+        }
+    }
+
+    /// Whether a run with these counters has used the budget up.
+    pub fn reached(&self, episodes: u64, env_steps: u64) -> bool {
+        match self {
+            Budget::Episodes(n) => episodes >= *n,
+            Budget::Steps(n) => env_steps >= *n,
+        }
+    }
+
+    /// The counter the budget is measured in: `episodes` or `env_steps`.
+    pub fn progress(&self, episodes: u64, env_steps: u64) -> u64 {
+        match self {
+            Budget::Episodes(_) => episodes,
+            Budget::Steps(_) => env_steps,
+        }
+    }
+
+    /// The budget scaled by `factor`, rounded up, never below 1.
+    pub fn scaled(&self, factor: f64) -> Budget {
+        let f = |n: u64| ((n as f64 * factor).ceil() as u64).max(1);
+        match self {
+            Budget::Episodes(n) => Budget::Episodes(f(*n)),
+            Budget::Steps(n) => Budget::Steps(f(*n)),
+        }
+    }
+}
+
+impl std::fmt::Display for Budget {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{} {}s", self.amount(), self.unit())
+    }
 }
 
 /// How the agents of one role act.
@@ -240,4 +291,22 @@ pub fn read_job_record(dir: &std::path::Path) -> anyhow::Result<JobRecordFile> {
     let text = std::fs::read_to_string(&path)
         .map_err(|e| UserError::plain(format!("{}: not a run directory ({e})", dir.display())))?;
     serde_json::from_str(&text).with_context(|| format!("reading {}", path.display()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Budget;
+
+    /// One budget type for runs and curricula: curriculum files write `Episodes(300)`, and `job.json`
+    /// files written before the types were merged (`{"episodes": 300}`) still read.
+    #[test]
+    fn budget_spellings() {
+        assert_eq!(serde_json::to_string(&Budget::Steps(5)).unwrap(), r#"{"Steps":5}"#);
+        assert_eq!(serde_json::from_str::<Budget>(r#"{"episodes":7}"#).unwrap(), Budget::Episodes(7));
+        assert_eq!(serde_json::from_str::<Budget>(r#"{"Steps":7}"#).unwrap(), Budget::Steps(7));
+        assert_eq!(ron::from_str::<Budget>("Episodes(300)").unwrap(), Budget::Episodes(300));
+        assert_eq!(Budget::Episodes(10).scaled(0.25), Budget::Episodes(3));
+        assert!(Budget::Steps(100).reached(0, 100) && !Budget::Episodes(2).reached(1, 1000));
+        assert_eq!(Budget::Episodes(150).to_string(), "150 episodes");
+    }
 }

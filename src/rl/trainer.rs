@@ -302,10 +302,7 @@ pub fn train_env(job: &TrainJob, env: &mut dyn TrainEnv) -> anyhow::Result<Train
     let mut next_ckpt = (meta.env_steps / cfg.checkpoint_every.max(1) + 1) * cfg.checkpoint_every.max(1);
     let mut last_flush = Instant::now();
 
-    let done_budget = |m: &CheckpointMeta| match job.budget {
-        Budget::Episodes(e) => m.episodes >= e,
-        Budget::Steps(s) => m.env_steps >= s,
-    };
+    let done_budget = |m: &CheckpointMeta| job.budget.reached(m.episodes, m.env_steps);
 
     while !done_budget(&meta) {
         // Act: one batched actor forward for all environments and agents, then each role's own policy.
@@ -616,13 +613,10 @@ fn progress_bar(job: &TrainJob) -> indicatif::ProgressBar {
     if !job.progress {
         return indicatif::ProgressBar::hidden();
     }
-    let (len, unit) = match job.budget {
-        Budget::Episodes(e) => (e, "episodes"),
-        Budget::Steps(s) => (s, "steps"),
-    };
-    let bar = indicatif::ProgressBar::new(len);
+    let bar = indicatif::ProgressBar::new(job.budget.amount());
+    let unit = job.budget.unit();
     let style =
-        indicatif::ProgressStyle::with_template(&format!("{{bar:30}} {{pos}}/{{len}} {unit} {{msg}}"))
+        indicatif::ProgressStyle::with_template(&format!("{{bar:30}} {{pos}}/{{len}} {unit}s {{msg}}"))
             .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar());
     bar.set_style(style);
     bar
@@ -640,10 +634,7 @@ fn update_bar(
     if bar.is_hidden() {
         return;
     }
-    bar.set_position(match job.budget {
-        Budget::Episodes(_) => meta.episodes,
-        Budget::Steps(_) => meta.env_steps,
-    });
+    bar.set_position(job.budget.progress(meta.episodes, meta.env_steps));
     let (win, returns) = window_stats(window, team);
     let rets: Vec<String> = returns.iter().map(|(k, v)| format!("{k} {v:.2}")).collect();
     let sps = (meta.env_steps - steps_before) as f64 / started.elapsed().as_secs_f64().max(1e-9);

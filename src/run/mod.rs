@@ -115,15 +115,67 @@ pub fn append_metrics(dir: &Path, records: &[EpisodeRecord]) -> anyhow::Result<(
     Ok(())
 }
 
-/// Reads every record of a run's `metrics.jsonl` (a torn last line from a kill is skipped).
-pub fn read_metrics(dir: &Path) -> anyhow::Result<Vec<EpisodeRecord>> {
-    let path = dir.join(METRICS);
-    let text = match std::fs::read_to_string(&path) {
+/// The records of a JSON-lines file of [`EpisodeRecord`]s, as [`load_records`] found them.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Records {
+    pub records: Vec<EpisodeRecord>,
+    /// The 1-based line number of a truncated last line that was skipped (a run killed mid-write).
+    pub torn_line: Option<usize>,
+}
+
+/// Parses a JSON-lines file of [`EpisodeRecord`]s (`metrics.jsonl`, `eval.jsonl`): the one place that
+/// decides what a damaged file means. A missing file is no records; blank lines are skipped. A last
+/// line that does not parse and lacks its newline is a write cut short by a kill: it is skipped and
+/// reported in [`Records::torn_line`]. Any other line that does not parse is an error naming
+/// `file:line:column`.
+pub fn load_records(path: &Path) -> anyhow::Result<Records> {
+    let text = match std::fs::read_to_string(path) {
         Ok(t) => t,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
-        Err(e) => return Err(e).with_context(|| format!("reading {}", path.display())),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Records::default()),
+        Err(e) => return Err(e).with_context(|| format!("cannot read {}", path.display())),
     };
-    Ok(text.lines().filter_map(|l| serde_json::from_str(l).ok()).collect())
+    let lines: Vec<&str> = text.lines().collect();
+    let mut out = Records { records: Vec::with_capacity(lines.len()), torn_line: None };
+    for (i, line) in lines.iter().enumerate() {
+        if line.trim().is_empty() {
+            continue;
+        }
+        match serde_json::from_str(line) {
+            Ok(r) => out.records.push(r),
+            Err(_) if i + 1 == lines.len() && !text.ends_with('\n') => out.torn_line = Some(i + 1),
+            Err(e) => {
+                // serde_json appends " at line 1 column N"; the position is given in front instead.
+                let what = e.to_string();
+                let what = what.rsplit_once(" at line ").map_or(what.as_str(), |(w, _)| w).to_string();
+                return Err(crate::diagnostic::UserError::plain(format!(
+                    "{}:{}:{}: malformed episode record: {what}",
+                    path.display(),
+                    i + 1,
+                    e.column().max(1)
+                ))
+                .with_help("each line must be one JSON episode record as `mrs train` writes it")
+                .into());
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// [`load_records`], warning on stderr about a skipped truncated last line.
+pub fn read_records(path: &Path) -> anyhow::Result<Vec<EpisodeRecord>> {
+    let r = load_records(path)?;
+    if let Some(line) = r.torn_line {
+        eprintln!(
+            "warning: {}:{line}: skipped a truncated last line (the run was killed while writing it)",
+            path.display()
+        );
+    }
+    Ok(r.records)
+}
+
+/// Every record of a run's `metrics.jsonl` ([`read_records`]).
+pub fn read_metrics(dir: &Path) -> anyhow::Result<Vec<EpisodeRecord>> {
+    read_records(&dir.join(METRICS))
 }
 
 /// Keeps only the records up to episode `episodes` (what the last checkpoint covers), rewriting the file
