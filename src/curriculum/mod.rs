@@ -5,7 +5,6 @@
 //! and evaluation rounds. [`resolve`] loads every stage's scenario and computes the [`SlotLayout`] they
 //! share and, per stage, where each agent's weights come from ([`transfer`]).
 
-pub mod eval;
 pub mod file;
 pub mod run;
 pub mod transfer;

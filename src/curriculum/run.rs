@@ -211,10 +211,8 @@ fn run_stage(
         );
     }
     if evaluate {
-        let rounds = r.curriculum.eval_rounds as u64;
-        let records =
-            super::eval::evaluate(scenario, &r.layout, dir, rounds, seed, config.num_envs, opts.device)
-                .with_context(|| format!("{label}: evaluation failed"))?;
+        let records = evaluate_stage(r, scenario, dir, seed, config.num_envs, opts.device)
+            .with_context(|| format!("{label}: evaluation failed"))?;
         let text: String =
             records.iter().map(|e| serde_json::to_string(e).map(|s| s + "\n")).collect::<Result<_, _>>()?;
         crate::run::write_atomic(&dir.join(report::EVAL), text.as_bytes())?;
@@ -227,6 +225,29 @@ fn run_stage(
     };
     crate::run::write_atomic(&dir.join(STAGE_DONE), serde_json::to_string_pretty(&done)?.as_bytes())
 }
+
+/// The evaluation rounds of a stage's final policy (the trainer's evaluation, [`rl::eval::evaluate_team`]):
+/// every agent acts through the stage's checkpoint without exploration, rounds are counted for the
+/// report role's team, on the shared layout with `num_envs` environments. The environments are reset
+/// with `seed ^ EVAL_SEED` so the rounds do not replay the starts of the stage's first training episodes.
+fn evaluate_stage(
+    r: &Resolved,
+    scenario: &Scenario,
+    dir: &Path,
+    seed: u64,
+    num_envs: usize,
+    device: tch::Device,
+) -> Result<Vec<crate::run::EpisodeRecord>> {
+    let mut env = crate::sim::SimEnv::new(scenario, Some(&r.layout), num_envs.max(1))?;
+    let policy = rl::eval::Source::Run(dir.to_path_buf());
+    let rounds = u64::from(r.curriculum.eval_rounds);
+    let report =
+        rl::eval::evaluate_team(&mut env, &r.team, &policy, &policy, rounds, seed ^ EVAL_SEED, device)?;
+    Ok(report.records)
+}
+
+/// Mixed into a stage's seed for its evaluation environments.
+const EVAL_SEED: u64 = 0x5eed_e7a1;
 
 /// The curriculum's progress bar: one bar over every stage of every seed, its position the finished
 /// episodes (or steps) so far, read from the running stage's `metrics.jsonl`.

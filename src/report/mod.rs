@@ -215,8 +215,8 @@ fn win_cell(seeds: &[(u64, u64)]) -> String {
     if n == 0 {
         return "– (no evaluation rounds)".to_string();
     }
-    let (lo, hi) = crate::rl::eval::wilson(w, n, crate::rl::eval::Z95);
-    format!("{:.1}% [{:.1}, {:.1}] ({w}/{n})", 100.0 * w as f64 / n as f64, 100.0 * lo, 100.0 * hi)
+    let r = crate::rl::eval::Rate::of(w, n);
+    format!("{:.1}% [{:.1}, {:.1}] ({w}/{n})", 100.0 * r.rate, 100.0 * r.lo, 100.0 * r.hi)
 }
 
 /// The report's markdown (indicator tables; plot links when `plots` lists written plot files).

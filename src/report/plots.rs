@@ -210,8 +210,8 @@ where
         .draw()?;
     for (i, (name, (w, n), color)) in bars.iter().enumerate() {
         let x = i as f64;
-        let rate = if *n == 0 { 0.0 } else { 100.0 * *w as f64 / *n as f64 };
-        let (lo, hi) = crate::rl::eval::wilson(*w, *n, crate::rl::eval::Z95);
+        let r = crate::rl::eval::Rate::of(*w, *n);
+        let (rate, lo, hi) = (100.0 * r.rate, r.lo, r.hi);
         chart.draw_series([Rectangle::new([(x + 0.2, 0.0), (x + 0.8, rate)], color.filled())])?;
         chart.draw_series([
             PathElement::new([(x + 0.5, 100.0 * lo), (x + 0.5, 100.0 * hi)], BLACK.stroke_width(2)),

@@ -1,5 +1,5 @@
 //! Small statistics for reports: mean and spread over seeds, moving averages, episodes to a threshold.
-//! (Wilson intervals are [`crate::rl::eval::wilson`].)
+//! (Rates with Wilson intervals are [`crate::rl::eval::Rate`].)
 
 /// Arithmetic mean; `None` for no values.
 pub fn mean(xs: &[f64]) -> Option<f64> {

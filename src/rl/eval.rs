@@ -1,4 +1,5 @@
 //! Evaluation: rounds without exploration, wins/draws/losses with 95% Wilson score intervals, cross-play.
+//! `mrs eval` and a curriculum's evaluation rounds both play them here ([`evaluate_team`]).
 
 /// 95% two-sided normal quantile.
 pub const Z95: f64 = 1.959_963_984_540_054;
@@ -16,8 +17,10 @@ pub fn wilson(k: u64, n: u64, z: f64) -> (f64, f64) {
     ((centre - half).max(0.0), (centre + half).min(1.0))
 }
 
+use super::trainer::{EpisodeAcc, episode_record};
 use super::{Policy, TrainEnv};
 use crate::diagnostic::UserError;
+use crate::run::EpisodeRecord;
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -54,7 +57,8 @@ pub struct Rate {
 }
 
 impl Rate {
-    fn of(count: u64, n: u64) -> Rate {
+    /// `count` of `n` with its 95% Wilson interval (the one place rates and their intervals are computed).
+    pub fn of(count: u64, n: u64) -> Rate {
         let (lo, hi) = wilson(count, n, Z95);
         Rate { count, rate: if n == 0 { 0.0 } else { count as f64 / n as f64 }, lo, hi }
     }
@@ -70,6 +74,10 @@ pub struct EvalReport {
     pub losses: Rate,
     /// Rounds per outcome name.
     pub outcomes: BTreeMap<String, u64>,
+    /// Every counted round as an episode record (in the order they finished; `wall_s` is 0: rounds are
+    /// not timed), for files such as a curriculum stage's `eval.jsonl`.
+    #[serde(skip)]
+    pub records: Vec<EpisodeRecord>,
 }
 
 impl std::fmt::Display for EvalReport {
@@ -106,9 +114,8 @@ enum AgentAct {
     Scripted,
 }
 
-/// Plays `rounds` rounds without exploration: the primary team's agents act from `predators`, every other
-/// agent from `opponents`. Environment `b` plays its own fixed share of the rounds, so short outcomes are
-/// not over-counted.
+/// Plays `rounds` rounds without exploration: the primary team's agents ([`primary_team`]) act from
+/// `predators`, every other agent from `opponents` ([`evaluate_team`]).
 pub fn evaluate_env(
     env: &mut dyn TrainEnv,
     predators: &Source,
@@ -117,14 +124,33 @@ pub fn evaluate_env(
     seed: u64,
     device: tch::Device,
 ) -> anyhow::Result<EvalReport> {
+    let team = primary_team(env.spec());
+    evaluate_team(env, &team, predators, opponents, rounds, seed, device)
+}
+
+/// Plays `rounds` rounds without exploration, counted from the point of view of `team`: its agents act
+/// from `own`, every other agent from `others` (the same run directory for both loads it once).
+/// Environment `b` plays its own fixed share of the rounds, so short outcomes are not over-counted.
+pub fn evaluate_team(
+    env: &mut dyn TrainEnv,
+    team: &str,
+    own: &Source,
+    others: &Source,
+    rounds: u64,
+    seed: u64,
+    device: tch::Device,
+) -> anyhow::Result<EvalReport> {
     let spec = env.spec().clone();
     let (nb, n, a) = (spec.num_envs, spec.agents.len(), spec.act_dim);
-    let team = primary_team(&spec);
-    let mut policies: Vec<Policy> = Vec::new();
+    let team = team.to_string();
+    let mut policies: Vec<(PathBuf, Policy)> = Vec::new();
     let mut load = |src: &Source| -> anyhow::Result<AgentAct> {
         Ok(match src {
             Source::Random => AgentAct::Random,
             Source::Scripted => AgentAct::Scripted,
+            Source::Run(path) if policies.iter().any(|(p, _)| p == path) => {
+                AgentAct::Net(policies.iter().position(|(p, _)| p == path).unwrap_or(0))
+            }
             Source::Run(path) => {
                 let p = Policy::load(path, device)?;
                 let ids: Vec<&String> = spec.agents.iter().map(|s| &s.id).collect();
@@ -139,12 +165,12 @@ pub fn evaluate_env(
                     ))
                     .into());
                 }
-                policies.push(p);
+                policies.push((path.clone(), p));
                 AgentAct::Net(policies.len() - 1)
             }
         })
     };
-    let (pred, opp) = (load(predators)?, load(opponents)?);
+    let (pred, opp) = (load(own)?, load(others)?);
     let per_agent: Vec<AgentAct> =
         spec.agents.iter().map(|s| if s.team == team { pred } else { opp }).collect();
 
@@ -154,6 +180,8 @@ pub fn evaluate_env(
     let mut played = vec![0u64; nb];
     let (mut wins, mut draws, mut losses) = (0u64, 0u64, 0u64);
     let mut outcomes: BTreeMap<String, u64> = BTreeMap::new();
+    let mut accs = vec![EpisodeAcc::new(n, spec.max_terms); nb];
+    let mut records: Vec<EpisodeRecord> = Vec::new();
     let mut obs = env.reset(seed).to_vec();
     let mut mask = env.mask().to_vec();
     let mut actions = vec![0f32; nb * n * a];
@@ -162,7 +190,7 @@ pub fn evaluate_env(
     let mut guard = 0u64;
     while played.iter().zip(&quota).any(|(p, q)| p < q) {
         let net_actions: Vec<Vec<f32>> =
-            policies.iter().map(|p| p.act(&obs)).collect::<anyhow::Result<_>>()?;
+            policies.iter().map(|(_, p)| p.act(&obs)).collect::<anyhow::Result<_>>()?;
         if needs_script {
             env.scripted_actions(&mut scripted)?;
         }
@@ -181,16 +209,23 @@ pub fn evaluate_env(
         }
         let step = env.step(&actions);
         for b in 0..nb {
-            if (step.terminated[b] || step.truncated[b]) && played[b] < quota[b] {
+            accs[b].add(b, step.rewards, step.term_rewards, step.mask);
+            if !(step.terminated[b] || step.truncated[b]) {
+                continue;
+            }
+            let acc = std::mem::replace(&mut accs[b], EpisodeAcc::new(n, spec.max_terms));
+            if played[b] < quota[b] {
                 played[b] += 1;
-                let o = usize::try_from(step.outcome[b]).ok();
-                let name = o.and_then(|o| spec.outcomes.get(o).cloned()).unwrap_or_else(|| "timeout".into());
-                *outcomes.entry(name).or_default() += 1;
-                match o.and_then(|o| spec.outcome_winners.get(o).cloned().flatten()) {
+                let steps = (guard + 1) * nb as u64;
+                let record =
+                    episode_record(&spec, &acc, step.outcome[b], records.len() as u64 + 1, steps, 0.0);
+                *outcomes.entry(record.outcome.clone()).or_default() += 1;
+                match &record.winner {
                     None => draws += 1,
-                    Some(w) if w == team => wins += 1,
+                    Some(w) if *w == team => wins += 1,
                     Some(_) => losses += 1,
                 }
+                records.push(record);
             }
         }
         obs = step.obs.to_vec();
@@ -208,6 +243,7 @@ pub fn evaluate_env(
         draws: Rate::of(draws, rounds),
         losses: Rate::of(losses, rounds),
         outcomes,
+        records,
     })
 }
 

@@ -132,12 +132,36 @@ enum Actor {
     Scripted,
 }
 
-/// Running statistics of one environment's current episode.
+/// Running statistics of one environment's current episode (training and evaluation).
 #[derive(Debug, Clone)]
-struct EpisodeAcc {
+pub(crate) struct EpisodeAcc {
     returns: Vec<f64>,
     term_returns: Vec<f64>,
     ever_live: Vec<bool>,
+}
+
+impl EpisodeAcc {
+    /// An empty episode of `n` agents with up to `max_terms` reward terms each.
+    pub(crate) fn new(n: usize, max_terms: usize) -> EpisodeAcc {
+        EpisodeAcc {
+            returns: vec![0.0; n],
+            term_returns: vec![0.0; n * max_terms],
+            ever_live: vec![false; n],
+        }
+    }
+
+    /// Adds environment `b`'s share of one step: `rewards` and `mask` are `[B][N]`, `term_rewards`
+    /// `[B][N][max_terms]`; an agent counts as live when its mask during the step was set.
+    pub(crate) fn add(&mut self, b: usize, rewards: &[f32], term_rewards: &[f32], mask: &[f32]) {
+        let (n, tw) = (self.returns.len(), self.term_returns.len());
+        for i in 0..n {
+            self.returns[i] += f64::from(rewards[b * n + i]);
+            self.ever_live[i] |= mask[b * n + i] > 0.0;
+        }
+        for (x, r) in self.term_returns.iter_mut().zip(&term_rewards[b * tw..(b + 1) * tw]) {
+            *x += f64::from(*r);
+        }
+    }
 }
 
 /// Trains on any [`TrainEnv`]; see the module docs of [`crate::rl`] for what is saved and resumed.
@@ -287,11 +311,7 @@ pub fn train_env(job: &TrainJob, env: &mut dyn TrainEnv) -> anyhow::Result<Train
     meta.resets += 1;
     let mut obs = env.reset(reset_seed).to_vec();
     let mut mask = env.mask().to_vec();
-    let acc0 = EpisodeAcc {
-        returns: vec![0.0; n],
-        term_returns: vec![0.0; n * spec.max_terms],
-        ever_live: vec![false; n],
-    };
+    let acc0 = EpisodeAcc::new(n, spec.max_terms);
     let mut accs = vec![acc0.clone(); nb];
     let mut pending: Vec<Option<PendingTransition>> = (0..nb).map(|_| None).collect();
     let mut actions = vec![0f32; nb * n * a];
@@ -353,14 +373,7 @@ pub fn train_env(job: &TrainJob, env: &mut dyn TrainEnv) -> anyhow::Result<Train
 
         for b in 0..nb {
             let acc = &mut accs[b];
-            for i in 0..n {
-                acc.returns[i] += f64::from(rewards[b * n + i]);
-                acc.ever_live[i] |= step_mask[b * n + i] > 0.0;
-            }
-            let tw = n * spec.max_terms;
-            for (x, r) in acc.term_returns.iter_mut().zip(&term_rewards[b * tw..(b + 1) * tw]) {
-                *x += f64::from(*r);
-            }
+            acc.add(b, &rewards, &term_rewards, &step_mask);
             let done = terminated[b] || truncated[b];
             let rows = |v: &[f32], w: usize| v[b * n * w..(b + 1) * n * w].to_vec();
             let t = PendingTransition {
@@ -532,7 +545,7 @@ fn trained_team(spec: &EnvSpec, actors: &[Actor]) -> String {
 
 /// The record of one finished episode: returns per role (mean over the role's agents that were live at
 /// some point), per `role/term`, outcome and winner.
-fn episode_record(
+pub(crate) fn episode_record(
     spec: &EnvSpec,
     acc: &EpisodeAcc,
     outcome: i32,
