@@ -1,9 +1,10 @@
 //! The curriculum report from synthetic metrics files: indicator values against hand computation,
-//! and `report::write` producing report.md and the plots from the files alone; `mrs report` skipping a
-//! truncated last line with a warning and rejecting a corrupt one.
+//! and `report::write` producing report.md (with where a stage advanced early) and the plots from the
+//! files alone; `mrs report` skipping a truncated last line with a warning and rejecting a corrupt one.
 
-use mrs::curriculum::Budget;
-use mrs::report::{self, Manifest, ManifestStage, SeedIndicators};
+use mrs::curriculum::{Budget, Criterion, Metric};
+use mrs::report::{self, Manifest, ManifestStage, SeedIndicators, StageDone};
+use mrs::rl::stop::EarlyStop;
 use mrs::run::EpisodeRecord;
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -52,11 +53,16 @@ fn manifest() -> Manifest {
         scenario: scenario.into(),
         budget: Budget::Episodes(n),
         replay: 100,
+        until: None,
     };
+    let until = Criterion { metric: Metric::Return, threshold: 0.0, min_episodes: 4, smoothing: 2 };
     Manifest {
         name: "synthetic".into(),
         source: "curricula/synthetic.ron".into(),
-        stages: vec![stage("1-scenario1", "scenario1", 4), stage("2-scenario2", "scenario2", 4)],
+        stages: vec![
+            ManifestStage { until: Some(until), ..stage("1-scenario1", "scenario1", 6) },
+            stage("2-scenario2", "scenario2", 4),
+        ],
         baseline: Some(stage("baseline", "scenario2", 8)),
         seeds: vec![1, 2],
         eval_rounds: 10,
@@ -67,17 +73,34 @@ fn manifest() -> Manifest {
     }
 }
 
-/// Seed 1 and 2 of a two-stage run; the baseline is the same for both.
+/// Seed 1 and 2 of a two-stage run; the baseline is the same for both. Stage 1 (budget 6, until the
+/// 2-episode mean return ≥ 0 after 4 episodes) advanced early after episode 4 for seed 1; seed 2's
+/// returns stayed below 0, so it trained all 6 episodes.
 fn write_run(dir: &Path) {
     let m = manifest();
     m.write(dir).unwrap();
     let baseline = training(&[1.0, 3.0, 4.0, 6.0, 7.0, 8.0, 8.0, 9.0], 20.0);
     let seeds = [
         (1, training(&[0.0; 4], 4.0), training(&[5.0, 7.0, 8.0, 9.0], 6.0), (8, 10), (5, 10)),
-        (2, training(&[0.0; 4], 6.0), training(&[3.0, 5.0, 8.0, 9.0], 6.0), (9, 10), (6, 10)),
+        (2, training(&[-1.0; 6], 6.0), training(&[3.0, 5.0, 8.0, 9.0], 6.0), (9, 10), (6, 10)),
     ];
     for (seed, s1, s2, scl_wins, base_wins) in seeds {
-        write_jsonl(&report::stage_dir(dir, seed, "1-scenario1").join(report::METRICS), &s1);
+        let last = s1.last().unwrap();
+        let done = StageDone {
+            episodes: last.episode,
+            env_steps: last.env_steps,
+            wall_s: last.wall_s,
+            agent_map: None,
+            advanced_early: (s1.len() == 4).then_some(EarlyStop {
+                episode: last.episode,
+                env_steps: last.env_steps,
+                value: 0.0,
+            }),
+        };
+        let d1 = report::stage_dir(dir, seed, "1-scenario1");
+        std::fs::create_dir_all(&d1).unwrap();
+        std::fs::write(d1.join(report::STAGE_DONE), serde_json::to_string(&done).unwrap()).unwrap();
+        write_jsonl(&d1.join(report::METRICS), &s1);
         write_jsonl(&report::stage_dir(dir, seed, "2-scenario2").join(report::METRICS), &s2);
         write_jsonl(
             &report::stage_dir(dir, seed, "2-scenario2").join(report::EVAL),
@@ -120,7 +143,7 @@ fn indicators_match_hand_computation() {
 
     // Over seeds: jumpstart SCL 5 ± √2; reduction 45 ± √50 = 7.07; pooled wins 17/20 = 85%,
     // Wilson [63.96, 94.76]; straight 11/20 = 55%.
-    let md = report::markdown(&m, &got, &[], &[]);
+    let md = report::markdown(&m, &runs, &got, &[], &[]);
     assert!(md.contains("| 5.00 ± 1.41 | 2.00 ± 0.00 | 3.00 ± 1.41 |"), "{md}");
     assert!(md.contains("reduction 45.0 ± 7.1 %"), "{md}");
     assert!(md.contains("85.0% [64.0, 94.8] (17/20)"), "{md}");

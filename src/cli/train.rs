@@ -74,6 +74,7 @@ impl Args {
             );
             job.config = config;
             job.policies = if policies.is_empty() { record.policies } else { policies };
+            job.stop = record.stop;
             job.resume = true;
             job
         } else {

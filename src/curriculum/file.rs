@@ -12,6 +12,12 @@
 //! )
 //! ```
 //! Paths are relative to the curriculum file. Every problem is a located [`UserError`].
+//!
+//! `until` (optional, per stage) ends the stage early, after the first episode where at least
+//! `min_episodes` (default 0) episodes are done and `metric` — `return` of the report role or
+//! `win_rate` of its team — averaged over the last `smoothing` (default 50) episodes is ≥ `threshold`
+//! ([`crate::rl::stop`]). The budget left unused is not carried over to the next stage or the baseline
+//! ([`super::run`]).
 
 use super::{Budget, Criterion, Curriculum, Metric, ReportSettings, Stage};
 use crate::diagnostic::UserError;
@@ -156,6 +162,7 @@ pub fn parse_str(path: &Path, text: &str) -> Result<Curriculum, UserError> {
             replay_span: ctx.span(&at("replay")),
             trainer,
             trainer_span,
+            until_span: until.map(|_| ctx.span(&[Seg::Field("stages"), Seg::Index(i), Seg::Field("until")])),
             until,
         });
     }
@@ -342,6 +349,7 @@ impl Ctx<'_> {
             trainer,
             trainer_span,
             until: None,
+            until_span: None,
         })
     }
 
@@ -420,6 +428,20 @@ impl Ctx<'_> {
                 format!("min_episodes {} exceeds the stage's budget of {n} episodes", c.min_episodes),
                 "larger than the budget",
             ));
+        }
+        if let Budget::Episodes(n) = budget
+            && c.smoothing > *n
+        {
+            return Err(self
+                .err(
+                    &at("smoothing"),
+                    format!(
+                        "smoothing over {} episodes exceeds the stage's budget of {n} episodes: the rule could never hold",
+                        c.smoothing
+                    ),
+                    "larger than the budget",
+                )
+                .with_help("the rule averages the last `smoothing` episodes, so the stage must play that many"));
         }
         Ok(Criterion {
             metric,

@@ -11,7 +11,6 @@ pub mod transfer;
 
 use crate::compile::SlotLayout;
 use crate::diagnostic::UserError;
-use crate::run::EpisodeRecord;
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 use std::ops::Range;
@@ -19,6 +18,7 @@ use std::path::{Path, PathBuf};
 use transfer::{SlotTransfer, Source, StageRole};
 
 pub use crate::rl::Budget;
+pub use crate::rl::stop::{Criterion, Metric};
 pub use file::{parse, parse_str};
 
 /// A validated curriculum file.
@@ -59,49 +59,10 @@ pub struct Stage {
     /// Trainer overrides as RON text (a partial trainer config), if any.
     pub trainer: Option<String>,
     pub trainer_span: Option<Range<usize>>,
-    /// Move on to the next stage early when this holds.
+    /// Move on to the next stage early when this holds (for the report role; see [`run`]).
     pub until: Option<Criterion>,
-}
-
-/// What an early-advance rule measures.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-pub enum Metric {
-    /// Episode return of the report role (mean over its agents).
-    Return,
-    /// Fraction of episodes the report role's team won.
-    WinRate,
-}
-
-/// Move on once the metric, averaged over the last `smoothing` episodes, reaches `threshold`
-/// and at least `min_episodes` episodes were played.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct Criterion {
-    pub metric: Metric,
-    pub threshold: f64,
-    pub min_episodes: u64,
-    pub smoothing: usize,
-}
-
-impl Criterion {
-    /// Whether the stage is complete after `records` (its episodes so far, in order), for the report
-    /// role `role` on team `team`.
-    pub fn met(&self, records: &[EpisodeRecord], role: &str, team: &str) -> bool {
-        if (records.len() as u64) < self.min_episodes.max(1) || records.len() < self.smoothing {
-            return false;
-        }
-        let window = &records[records.len() - self.smoothing..];
-        let value = match self.metric {
-            Metric::Return => {
-                window.iter().map(|r| r.returns.get(role).copied().unwrap_or(0.0)).sum::<f64>()
-                    / window.len() as f64
-            }
-            Metric::WinRate => {
-                window.iter().filter(|r| r.winner.as_deref() == Some(team)).count() as f64
-                    / window.len() as f64
-            }
-        };
-        value >= self.threshold
-    }
+    /// Where the curriculum file writes `until`.
+    pub until_span: Option<Range<usize>>,
 }
 
 /// How the report computes its indicators.
@@ -262,6 +223,21 @@ pub fn resolve(curriculum: Curriculum) -> Result<Resolved, UserError> {
                 .with_help(format!("roles there: {}", names.join(", "))));
         }
     };
+    // An early-advance rule measures the report role: every stage that has one must have the role.
+    for (stage, scenario) in curriculum.stages.iter().zip(&scenarios) {
+        if stage.until.is_some() && !scenario.roles.iter().any(|r| r.name == curriculum.report.role) {
+            return Err(curriculum
+                .err_at(
+                    stage.until_span.clone().unwrap_or(stage.scenario_span.clone()),
+                    format!(
+                        "stage `{}` cannot advance early: its rule measures report role `{}`, which scenario `{}` does not have",
+                        stage.name, curriculum.report.role, scenario.name
+                    ),
+                    "measures the report role",
+                )
+                .with_help("set `report: (role: ...)` to a role every stage with `until` has, or drop this `until`"));
+        }
+    }
     let transfer = transfer::plan(&layout, &roles);
     Ok(Resolved { curriculum, scenarios, baseline_scenario, layout, transfer, team })
 }
@@ -317,16 +293,7 @@ impl Resolved {
                 self.scenarios[i].name,
                 stage.budget,
                 stage.replay,
-                stage.until.map_or(String::new(), |u| format!(
-                    ", until {} ≥ {} over {} episodes after {}",
-                    match u.metric {
-                        Metric::Return => "return",
-                        Metric::WinRate => "win_rate",
-                    },
-                    u.threshold,
-                    u.smoothing,
-                    u.min_episodes
-                ))
+                stage.until.map_or(String::new(), |u| format!(", until {u}"))
             );
             for t in plan {
                 let what = match &t.source {

@@ -1,8 +1,15 @@
 //! Running a curriculum: per seed, every stage (each a normal run directory, initialised from the
 //! previous stage by the transfer plan, Eq. 20), the baseline, evaluation rounds, then the report.
 //!
+//! Early advance: a stage with `until` ends once its criterion holds ([`rl::stop`], checked by the
+//! trainer after every episode, for the report role and its team). The budget it did not use is NOT
+//! carried over: the next stage trains its own declared budget, and the baseline keeps its budget (by
+//! default the sum of the declared stage budgets), so computation time shows what early advance saved.
+//! `stage.json` records where the stage advanced.
+//!
 //! Resume: a stage with `stage.json` is finished and skipped; a stage with a checkpoint but no
-//! `stage.json` is resumed by the trainer (`TrainJob::resume`); anything else starts afresh.
+//! `stage.json` is resumed by the trainer (`TrainJob::resume`; one that had already met its criterion
+//! stops again at once); anything else starts afresh.
 
 use super::{Budget, Resolved, Stage, transfer};
 use crate::diagnostic::UserError;
@@ -10,14 +17,12 @@ use crate::report::{self, Manifest, ManifestStage};
 use crate::rl::{self, Algo, Config, ConfigFlags, InitFrom, TrainJob};
 use crate::scenario::ir::Scenario;
 use anyhow::{Context, Result};
-use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
-/// Marker written atomically into a stage's run directory once it (and its evaluation) finished.
-pub const STAGE_DONE: &str = "stage.json";
+pub use crate::report::{STAGE_DONE, StageDone};
 
 /// How to run a curriculum.
 #[derive(Debug, Clone)]
@@ -34,16 +39,6 @@ pub struct Options {
     pub flags: ConfigFlags,
 }
 
-/// What a finished stage recorded.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct StageDone {
-    pub episodes: u64,
-    pub env_steps: u64,
-    pub wall_s: f64,
-    /// Agent map it started from (`None`: fresh).
-    pub agent_map: Option<Vec<Option<usize>>>,
-}
-
 /// The manifest of a resolved curriculum.
 pub fn manifest(r: &Resolved) -> Manifest {
     let c = &r.curriculum;
@@ -52,6 +47,7 @@ pub fn manifest(r: &Resolved) -> Manifest {
         scenario: scenario.name.clone(),
         budget: s.budget,
         replay: s.replay,
+        until: s.until,
     };
     Manifest {
         name: c.name.clone(),
@@ -197,12 +193,17 @@ fn run_stage(
     job.resume = resume;
     job.device = opts.device;
     job.abort_after_steps = opts.abort_after_steps;
+    job.stop = stage.until.map(|criterion| rl::stop::StopRule {
+        criterion,
+        role: r.curriculum.report.role.clone(),
+        team: r.team.clone(),
+    });
     let watch = bar.watch(dir, label, stage.budget, done_before);
     let summary = rl::train(&job).with_context(|| format!("{label}: training failed"));
     watch.stop();
     let summary = summary?;
     let reached = stage.budget.reached(summary.episodes, summary.env_steps);
-    if !reached {
+    if !reached && summary.stopped_early.is_none() {
         anyhow::bail!(
             "{label}: stopped after {} episodes, {} env steps, before its budget of {}; resume with --resume",
             summary.episodes,
@@ -222,6 +223,7 @@ fn run_stage(
         env_steps: summary.env_steps,
         wall_s: summary.wall_s,
         agent_map: init.and_then(|i| i.agent_map),
+        advanced_early: summary.stopped_early,
     };
     crate::run::write_atomic(&dir.join(STAGE_DONE), serde_json::to_string_pretty(&done)?.as_bytes())
 }

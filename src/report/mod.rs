@@ -3,7 +3,8 @@
 //! A curriculum run directory holds `curriculum.json` (the [`Manifest`]: stages, seeds, report settings)
 //! and, per seed, one normal run directory per stage and one for the baseline (see [`stage_dir`]), each
 //! with `metrics.jsonl` (training episodes, [`EpisodeRecord`]) and, for the target stage and the
-//! baseline, `eval.jsonl` (evaluation rounds, same record format). [`write`] turns these into
+//! baseline, `eval.jsonl` (evaluation rounds, same record format), and once the stage finished
+//! `stage.json` ([`StageDone`]: where an `until` rule made it advance early). [`write`] turns these into
 //! `report.md` and `plots/*.{svg,png}`; `mrs report RUN_DIR` calls it again at any time.
 //!
 //! The five indicators of Sect. 6.2, per seed, for the report role (the predators):
@@ -17,6 +18,7 @@ pub mod plots;
 pub mod stats;
 
 use crate::rl::Budget;
+use crate::rl::stop::{Criterion, EarlyStop};
 use crate::run::EpisodeRecord;
 use anyhow::{Context, Result};
 use serde::{Deserialize, Serialize};
@@ -57,6 +59,39 @@ pub struct ManifestStage {
     pub scenario: String,
     pub budget: Budget,
     pub replay: u64,
+    /// The rule that ends the stage early, if any.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub until: Option<Criterion>,
+}
+
+/// Marker written atomically into a stage's run directory once it (and its evaluation) finished.
+pub const STAGE_DONE: &str = "stage.json";
+
+/// What a finished stage recorded (`stage.json`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StageDone {
+    pub episodes: u64,
+    pub env_steps: u64,
+    pub wall_s: f64,
+    /// Agent map it started from (`None`: fresh).
+    pub agent_map: Option<Vec<Option<usize>>>,
+    /// Where the stage's `until` criterion ended it before its budget; `None`: it trained its budget.
+    #[serde(default)]
+    pub advanced_early: Option<EarlyStop>,
+}
+
+impl StageDone {
+    /// The `stage.json` of a stage's run directory; `None` while the stage is unfinished.
+    pub fn read(dir: &Path) -> Result<Option<StageDone>> {
+        let path = dir.join(STAGE_DONE);
+        match std::fs::read_to_string(&path) {
+            Ok(text) => serde_json::from_str(&text)
+                .map(Some)
+                .with_context(|| format!("{}: malformed stage record", path.display())),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
+            Err(e) => Err(e).with_context(|| format!("cannot read {}", path.display())),
+        }
+    }
 }
 
 /// The run directory of one stage (or `baseline`) for one seed.
@@ -89,6 +124,8 @@ pub struct SeedRuns {
     pub seed: u64,
     /// Training episodes per stage, in stage order.
     pub stages: Vec<Vec<EpisodeRecord>>,
+    /// Per stage, its `stage.json` (`None` while unfinished): whether it advanced early.
+    pub done: Vec<Option<StageDone>>,
     pub baseline: Vec<EpisodeRecord>,
     /// Evaluation rounds of the target stage's and the baseline's final policies.
     pub eval_scl: Vec<EpisodeRecord>,
@@ -101,7 +138,9 @@ pub fn read_runs(run: &Path, manifest: &Manifest) -> Result<Vec<SeedRuns>> {
     for &seed in &manifest.seeds {
         let mut s = SeedRuns { seed, ..SeedRuns::default() };
         for stage in &manifest.stages {
-            s.stages.push(read_records(&stage_dir(run, seed, &stage.name).join(METRICS))?);
+            let dir = stage_dir(run, seed, &stage.name);
+            s.stages.push(read_records(&dir.join(METRICS))?);
+            s.done.push(StageDone::read(&dir)?);
         }
         let last = manifest.stages.last().map(|s| s.name.as_str()).unwrap_or("");
         s.eval_scl = read_records(&stage_dir(run, seed, last).join(EVAL))?;
@@ -219,8 +258,32 @@ fn win_cell(seeds: &[(u64, u64)]) -> String {
     format!("{:.1}% [{:.1}, {:.1}] ({w}/{n})", 100.0 * r.rate, 100.0 * r.lo, 100.0 * r.hi)
 }
 
-/// The report's markdown (indicator tables; plot links when `plots` lists written plot files).
-pub fn markdown(manifest: &Manifest, seeds: &[SeedIndicators], plots: &[String], notes: &[String]) -> String {
+/// The stage table's early-advance cell: the stage's rule and, per seed, where it advanced.
+fn advance_cell(stage: &ManifestStage, index: usize, runs: &[SeedRuns]) -> String {
+    let Some(rule) = &stage.until else { return "–".to_string() };
+    let seeds: Vec<String> = runs
+        .iter()
+        .map(|r| match r.done.get(index).and_then(Option::as_ref) {
+            None => format!("seed {}: unfinished", r.seed),
+            Some(StageDone { advanced_early: Some(e), .. }) => format!(
+                "seed {}: at episode {} (env step {}, smoothed {:.2})",
+                r.seed, e.episode, e.env_steps, e.value
+            ),
+            Some(_) => format!("seed {}: full budget", r.seed),
+        })
+        .collect();
+    format!("until {rule} — {}", seeds.join("; "))
+}
+
+/// The report's markdown: the stage table (with where stages advanced early, from `runs`), the
+/// indicator tables, and plot links when `plots` lists written plot files.
+pub fn markdown(
+    manifest: &Manifest,
+    runs: &[SeedRuns],
+    seeds: &[SeedIndicators],
+    plots: &[String],
+    notes: &[String],
+) -> String {
     let m = manifest;
     let mut out = String::new();
     let _ = writeln!(out, "# Curriculum report: {}\n", m.name);
@@ -233,9 +296,21 @@ pub fn markdown(manifest: &Manifest, seeds: &[SeedIndicators], plots: &[String],
         m.team,
         m.window
     );
-    let _ = writeln!(out, "| run | scenario | budget | replay buffer |\n|---|---|---|---|");
-    for s in m.stages.iter().chain(m.baseline.iter()) {
-        let _ = writeln!(out, "| {} | {} | {} | {} |", s.name, s.scenario, s.budget, s.replay);
+    let _ =
+        writeln!(out, "| run | scenario | budget | replay buffer | early advance |\n|---|---|---|---|---|");
+    for (k, s) in m.stages.iter().enumerate() {
+        let advance = advance_cell(s, k, runs);
+        let _ = writeln!(out, "| {} | {} | {} | {} | {advance} |", s.name, s.scenario, s.budget, s.replay);
+    }
+    if let Some(s) = &m.baseline {
+        let _ = writeln!(out, "| {} | {} | {} | {} | – |", s.name, s.scenario, s.budget, s.replay);
+    }
+    if m.stages.iter().any(|s| s.until.is_some()) {
+        let _ = writeln!(
+            out,
+            "\nA stage that advances early leaves the rest of its budget unused: it is not carried over to the \
+             next stage, and the baseline keeps its own budget."
+        );
     }
     if m.baseline.is_none() {
         let _ = writeln!(
@@ -369,7 +444,7 @@ pub fn write(run: &Path) -> Result<PathBuf> {
             incomplete.join(", ")
         ));
     }
-    let md = markdown(&manifest, &seeds, &plots, &notes);
+    let md = markdown(&manifest, &runs, &seeds, &plots, &notes);
     let path = run.join("report.md");
     crate::run::write_atomic(&path, md.as_bytes())?;
     Ok(path)

@@ -9,7 +9,9 @@
 //!   size is [`Config::buffer_size`]), the exact run directory, a [`RolePolicy`] per role (trained by
 //!   default; frozen from a checkpoint, random or scripted), optional initial weights [`InitFrom`] with an
 //!   agent map (slot `i` takes source agent `j`'s actor, critic, targets and optimiser state; `None` =
-//!   fresh), and whether to resume.
+//!   fresh), whether to resume, and an optional [`stop::StopRule`] that ends the run early once a
+//!   smoothed metric reaches a threshold (a curriculum stage's `until`); the summary says where
+//!   ([`stop::EarlyStop`]).
 //! - The summary names the final checkpoint; [`Policy::load`] reads the actors back from it (or from a run
 //!   directory) for checks and evaluation; [`eval::evaluate`] plays rounds without exploration.
 //!
@@ -39,6 +41,7 @@ pub mod eval;
 pub mod learner;
 pub mod nets;
 pub mod replay;
+pub mod stop;
 pub mod toy;
 mod trainer;
 
@@ -197,6 +200,8 @@ pub struct TrainJob {
     pub progress: bool,
     /// Stop abruptly after this many env steps without a final checkpoint, like a kill (for tests).
     pub abort_after_steps: Option<u64>,
+    /// End before the budget once this rule holds after a finished episode ([`stop`]).
+    pub stop: Option<stop::StopRule>,
 }
 
 impl TrainJob {
@@ -222,6 +227,7 @@ impl TrainJob {
             device: tch::Device::Cpu,
             progress: false,
             abort_after_steps: None,
+            stop: None,
         }
     }
 }
@@ -245,6 +251,9 @@ pub struct TrainSummary {
     pub win_rate: f64,
     /// Mean return per role over the last window.
     pub returns: BTreeMap<String, f64>,
+    /// Where [`TrainJob::stop`] ended the run before its budget; `None`: it ran its budget (or was
+    /// aborted).
+    pub stopped_early: Option<stop::EarlyStop>,
 }
 
 /// An environment the trainer can drive: a [`VecEnv`] that can also write scripted actions.

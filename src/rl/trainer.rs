@@ -3,6 +3,7 @@
 
 use super::learner::{AgentKind, Learner};
 use super::replay::{Replay, Transition};
+use super::stop::{EarlyStop, StopWatch};
 use super::{Algo, Budget, RolePolicy, TrainEnv, TrainJob, TrainSummary};
 use crate::diagnostic::UserError;
 use crate::env::EnvSpec;
@@ -323,8 +324,21 @@ pub fn train_env(job: &TrainJob, env: &mut dyn TrainEnv) -> anyhow::Result<Train
     let mut last_flush = Instant::now();
 
     let done_budget = |m: &CheckpointMeta| job.budget.reached(m.episodes, m.env_steps);
+    // The stop rule sees every episode of the run; on resume, those the checkpoint covers, so a run that
+    // had stopped early (killed before its caller recorded that) stops again without training.
+    let mut stop_watch = job.stop.clone().map(StopWatch::new);
+    let mut stopped: Option<EarlyStop> = None;
+    if let Some(w) = &mut stop_watch
+        && job.resume
+    {
+        let records = run::read_metrics(&job.run_dir)?;
+        let last = records.iter().map(|r| w.push(r)).last().flatten();
+        if let (Some(value), Some(r)) = (last, records.last()) {
+            stopped = Some(EarlyStop { episode: r.episode, env_steps: r.env_steps, value });
+        }
+    }
 
-    while !done_budget(&meta) {
+    while !done_budget(&meta) && stopped.is_none() {
         // Act: one batched actor forward for all environments and agents, then each role's own policy.
         if any_net {
             let x = Tensor::from_slice(&obs).reshape([nb as i64, n as i64, o as i64]).to(job.device);
@@ -388,7 +402,9 @@ pub fn train_env(job: &TrainJob, env: &mut dyn TrainEnv) -> anyhow::Result<Train
             if done {
                 replay.push(&t.as_transition(&zeros_act));
                 let finished = std::mem::replace(acc, acc0.clone());
-                if !done_budget(&meta) || matches!(job.budget, Budget::Steps(_)) {
+                // Episodes finishing in the step that used the budget up (episode budgets) or after the
+                // stop rule held are not counted.
+                if stopped.is_none() && (!done_budget(&meta) || matches!(job.budget, Budget::Steps(_))) {
                     meta.episodes += 1;
                     let rec = episode_record(
                         &spec,
@@ -398,6 +414,9 @@ pub fn train_env(job: &TrainJob, env: &mut dyn TrainEnv) -> anyhow::Result<Train
                         meta.env_steps,
                         wall_before + started.elapsed().as_secs_f64(),
                     );
+                    if let Some(value) = stop_watch.as_mut().and_then(|w| w.push(&rec)) {
+                        stopped = Some(EarlyStop { episode: rec.episode, env_steps: rec.env_steps, value });
+                    }
                     window.push_back(rec.clone());
                     if window.len() > cfg.stats_window.max(1) {
                         window.pop_front();
@@ -434,9 +453,10 @@ pub fn train_env(job: &TrainJob, env: &mut dyn TrainEnv) -> anyhow::Result<Train
         }
 
         if job.abort_after_steps.is_some_and(|s| meta.env_steps >= s) {
+            // Like a kill: no final checkpoint, and nothing reported as finished.
             run::append_metrics(&job.run_dir, &pending_records)?;
             bar.abandon();
-            return Ok(summary(job, &meta, last_ckpt, &team, &window, started, steps_before));
+            return Ok(summary(job, &meta, last_ckpt, &team, &window, started, steps_before, None));
         }
         if meta.env_steps >= next_ckpt {
             next_ckpt += cfg.checkpoint_every.max(1);
@@ -453,7 +473,9 @@ pub fn train_env(job: &TrainJob, env: &mut dyn TrainEnv) -> anyhow::Result<Train
     meta.wall_s = wall_before + started.elapsed().as_secs_f64();
     save(&job.run_dir, &learner, &mut meta, &rng, &mut pending_records)?;
     bar.finish();
-    Ok(summary(job, &meta, Some(ckpt_path), &team, &window, started, steps_before))
+    // A rule that holds just as the budget runs out did not end the run early.
+    let stopped = stopped.filter(|_| !done_budget(&meta));
+    Ok(summary(job, &meta, Some(ckpt_path), &team, &window, started, steps_before, stopped))
 }
 
 /// One environment's transition waiting for the action taken at its `S'`.
@@ -512,6 +534,9 @@ pub struct JobRecord {
     pub seed: u64,
     pub policies: BTreeMap<String, RolePolicy>,
     pub init: Option<super::InitFrom>,
+    /// The early-stop rule, if any (absent in older files).
+    #[serde(default)]
+    pub stop: Option<super::stop::StopRule>,
 }
 
 impl JobRecord {
@@ -524,6 +549,7 @@ impl JobRecord {
             seed: job.seed,
             policies: job.policies.clone(),
             init: job.init.clone(),
+            stop: job.stop.clone(),
         }
     }
 }
@@ -586,6 +612,7 @@ pub(crate) fn episode_record(
     }
 }
 
+#[allow(clippy::too_many_arguments)]
 fn summary(
     job: &TrainJob,
     meta: &CheckpointMeta,
@@ -594,6 +621,7 @@ fn summary(
     window: &VecDeque<EpisodeRecord>,
     started: Instant,
     steps_before: u64,
+    stopped_early: Option<EarlyStop>,
 ) -> TrainSummary {
     let elapsed = started.elapsed().as_secs_f64();
     let (win_rate, returns) = window_stats(window, team);
@@ -608,6 +636,7 @@ fn summary(
         team: team.to_string(),
         win_rate,
         returns,
+        stopped_early,
     }
 }
 
