@@ -1,8 +1,15 @@
 //! Running a curriculum: per seed, every stage (each a normal run directory, initialised from the
 //! previous stage by the transfer plan, Eq. 20), the baseline, evaluation rounds, then the report.
 //!
+//! Early advance: a stage with `until` ends once its criterion holds ([`rl::stop`], checked by the
+//! trainer after every episode, for the report role and its team). The budget it did not use is NOT
+//! carried over: the next stage trains its own declared budget, and the baseline keeps its budget (by
+//! default the sum of the declared stage budgets), so computation time shows what early advance saved.
+//! `stage.json` records where the stage advanced.
+//!
 //! Resume: a stage with `stage.json` is finished and skipped; a stage with a checkpoint but no
-//! `stage.json` is resumed by the trainer (`TrainJob::resume`); anything else starts afresh.
+//! `stage.json` is resumed by the trainer (`TrainJob::resume`; one that had already met its criterion
+//! stops again at once); anything else starts afresh.
 
 use super::{Budget, Resolved, Stage, transfer};
 use crate::diagnostic::UserError;
@@ -10,14 +17,12 @@ use crate::report::{self, Manifest, ManifestStage};
 use crate::rl::{self, Algo, Config, ConfigFlags, InitFrom, TrainJob};
 use crate::scenario::ir::Scenario;
 use anyhow::{Context, Result};
-use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
-/// Marker written atomically into a stage's run directory once it (and its evaluation) finished.
-pub const STAGE_DONE: &str = "stage.json";
+pub use crate::report::{STAGE_DONE, StageDone};
 
 /// How to run a curriculum.
 #[derive(Debug, Clone)]
@@ -34,25 +39,6 @@ pub struct Options {
     pub flags: ConfigFlags,
 }
 
-/// What a finished stage recorded.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct StageDone {
-    pub episodes: u64,
-    pub env_steps: u64,
-    pub wall_s: f64,
-    /// Agent map it started from (`None`: fresh).
-    pub agent_map: Option<Vec<Option<usize>>>,
-}
-
-impl From<Budget> for rl::Budget {
-    fn from(b: Budget) -> rl::Budget {
-        match b {
-            Budget::Episodes(n) => rl::Budget::Episodes(n),
-            Budget::Steps(n) => rl::Budget::Steps(n),
-        }
-    }
-}
-
 /// The manifest of a resolved curriculum.
 pub fn manifest(r: &Resolved) -> Manifest {
     let c = &r.curriculum;
@@ -61,6 +47,7 @@ pub fn manifest(r: &Resolved) -> Manifest {
         scenario: scenario.name.clone(),
         budget: s.budget,
         replay: s.replay,
+        until: s.until,
     };
     Manifest {
         name: c.name.clone(),
@@ -199,23 +186,24 @@ fn run_stage(
         return Ok(());
     }
     let resume = dir.join(crate::run::CHECKPOINT).exists();
-    let mut job =
-        TrainJob::new(Some(scenario.clone()), opts.algo, stage.budget.into(), seed, dir.to_path_buf());
+    let mut job = TrainJob::new(Some(scenario.clone()), opts.algo, stage.budget, seed, dir.to_path_buf());
     job.config = config.clone();
     job.slots = Some(r.layout.clone());
     job.init = if resume { None } else { init.clone() };
     job.resume = resume;
     job.device = opts.device;
     job.abort_after_steps = opts.abort_after_steps;
+    job.stop = stage.until.map(|criterion| rl::stop::StopRule {
+        criterion,
+        role: r.curriculum.report.role.clone(),
+        team: r.team.clone(),
+    });
     let watch = bar.watch(dir, label, stage.budget, done_before);
     let summary = rl::train(&job).with_context(|| format!("{label}: training failed"));
     watch.stop();
     let summary = summary?;
-    let reached = match stage.budget {
-        Budget::Episodes(n) => summary.episodes >= n,
-        Budget::Steps(n) => summary.env_steps >= n,
-    };
-    if !reached {
+    let reached = stage.budget.reached(summary.episodes, summary.env_steps);
+    if !reached && summary.stopped_early.is_none() {
         anyhow::bail!(
             "{label}: stopped after {} episodes, {} env steps, before its budget of {}; resume with --resume",
             summary.episodes,
@@ -224,10 +212,8 @@ fn run_stage(
         );
     }
     if evaluate {
-        let rounds = r.curriculum.eval_rounds as u64;
-        let records =
-            super::eval::evaluate(scenario, &r.layout, dir, rounds, seed, config.num_envs, opts.device)
-                .with_context(|| format!("{label}: evaluation failed"))?;
+        let records = evaluate_stage(r, scenario, dir, seed, config.num_envs, opts.device)
+            .with_context(|| format!("{label}: evaluation failed"))?;
         let text: String =
             records.iter().map(|e| serde_json::to_string(e).map(|s| s + "\n")).collect::<Result<_, _>>()?;
         crate::run::write_atomic(&dir.join(report::EVAL), text.as_bytes())?;
@@ -237,9 +223,33 @@ fn run_stage(
         env_steps: summary.env_steps,
         wall_s: summary.wall_s,
         agent_map: init.and_then(|i| i.agent_map),
+        advanced_early: summary.stopped_early,
     };
     crate::run::write_atomic(&dir.join(STAGE_DONE), serde_json::to_string_pretty(&done)?.as_bytes())
 }
+
+/// The evaluation rounds of a stage's final policy (the trainer's evaluation, [`rl::eval::evaluate_team`]):
+/// every agent acts through the stage's checkpoint without exploration, rounds are counted for the
+/// report role's team, on the shared layout with `num_envs` environments. The environments are reset
+/// with `seed ^ EVAL_SEED` so the rounds do not replay the starts of the stage's first training episodes.
+fn evaluate_stage(
+    r: &Resolved,
+    scenario: &Scenario,
+    dir: &Path,
+    seed: u64,
+    num_envs: usize,
+    device: tch::Device,
+) -> Result<Vec<crate::run::EpisodeRecord>> {
+    let mut env = crate::sim::SimEnv::new(scenario, Some(&r.layout), num_envs.max(1))?;
+    let policy = rl::eval::Source::Run(dir.to_path_buf());
+    let rounds = u64::from(r.curriculum.eval_rounds);
+    let report =
+        rl::eval::evaluate_team(&mut env, &r.team, &policy, &policy, rounds, seed ^ EVAL_SEED, device)?;
+    Ok(report.records)
+}
+
+/// Mixed into a stage's seed for its evaluation environments.
+const EVAL_SEED: u64 = 0x5eed_e7a1;
 
 /// The curriculum's progress bar: one bar over every stage of every seed, its position the finished
 /// episodes (or steps) so far, read from the running stage's `metrics.jsonl`.
@@ -280,14 +290,12 @@ impl Progress {
         let (bar, dir, label, flag) = (self.bar.clone(), dir.to_path_buf(), label.to_string(), stop.clone());
         let handle = std::thread::spawn(move || {
             loop {
-                let last = crate::report::read_records(&dir.join(report::METRICS))
+                // The trainer is appending: a half-written last line is expected here, so no warning.
+                let last = crate::run::load_records(&dir.join(report::METRICS))
                     .ok()
-                    .and_then(|r| r.last().cloned());
+                    .and_then(|r| r.records.last().cloned());
                 let (episode, steps) = last.map_or((0, 0), |r| (r.episode, r.env_steps));
-                let at = match budget {
-                    Budget::Episodes(n) => episode.min(n),
-                    Budget::Steps(n) => steps.min(n),
-                };
+                let at = budget.progress(episode, steps).min(budget.amount());
                 bar.set_position(done_before + at);
                 bar.set_message(format!("{label} · episode {episode}"));
                 if flag.load(Ordering::Relaxed) {

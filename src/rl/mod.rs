@@ -9,7 +9,9 @@
 //!   size is [`Config::buffer_size`]), the exact run directory, a [`RolePolicy`] per role (trained by
 //!   default; frozen from a checkpoint, random or scripted), optional initial weights [`InitFrom`] with an
 //!   agent map (slot `i` takes source agent `j`'s actor, critic, targets and optimiser state; `None` =
-//!   fresh), and whether to resume.
+//!   fresh), whether to resume, and an optional [`stop::StopRule`] that ends the run early once a
+//!   smoothed metric reaches a threshold (a curriculum stage's `until`); the summary says where
+//!   ([`stop::EarlyStop`]).
 //! - The summary names the final checkpoint; [`Policy::load`] reads the actors back from it (or from a run
 //!   directory) for checks and evaluation; [`eval::evaluate`] plays rounds without exploration.
 //!
@@ -39,6 +41,7 @@ pub mod eval;
 pub mod learner;
 pub mod nets;
 pub mod replay;
+pub mod stop;
 pub mod toy;
 mod trainer;
 
@@ -74,14 +77,65 @@ impl Algo {
     }
 }
 
-/// How long to train.
+/// How long to train: a training run's budget, and a curriculum stage's (`budget: Episodes(300)` in a
+/// curriculum file). Serialized as `Episodes`/`Steps`; the lowercase names older `job.json` files hold
+/// are read too.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
 pub enum Budget {
-    /// Finished episodes (over all environments).
+    /// Finished episodes (over all environments; the paper's "training iterations").
+    #[serde(alias = "episodes")]
     Episodes(u64),
     /// Env steps (summed over all environments).
+    #[serde(alias = "steps")]
     Steps(u64),
+}
+
+impl Budget {
+    /// The number of episodes or steps.
+    pub fn amount(&self) -> u64 {
+        match self {
+            Budget::Episodes(n) | Budget::Steps(n) => *n,
+        }
+    }
+
+    /// `episode` or `step`.
+    pub fn unit(&self) -> &'static str {
+        match self {
+            Budget::Episodes(_) => "episode",
+            Budget::Steps(_) => "step",
+        }
+    }
+
+    /// Whether a run with these counters has used the budget up.
+    pub fn reached(&self, episodes: u64, env_steps: u64) -> bool {
+        match self {
+            Budget::Episodes(n) => episodes >= *n,
+            Budget::Steps(n) => env_steps >= *n,
+        }
+    }
+
+    /// The counter the budget is measured in: `episodes` or `env_steps`.
+    pub fn progress(&self, episodes: u64, env_steps: u64) -> u64 {
+        match self {
+            Budget::Episodes(_) => episodes,
+            Budget::Steps(_) => env_steps,
+        }
+    }
+
+    /// The budget scaled by `factor`, rounded up, never below 1.
+    pub fn scaled(&self, factor: f64) -> Budget {
+        let f = |n: u64| ((n as f64 * factor).ceil() as u64).max(1);
+        match self {
+            Budget::Episodes(n) => Budget::Episodes(f(*n)),
+            Budget::Steps(n) => Budget::Steps(f(*n)),
+        }
+    }
+}
+
+impl std::fmt::Display for Budget {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{} {}s", self.amount(), self.unit())
+    }
 }
 
 /// How the agents of one role act.
@@ -158,6 +212,8 @@ pub struct TrainJob {
     pub progress: bool,
     /// Stop abruptly after this many env steps without a final checkpoint, like a kill (for tests).
     pub abort_after_steps: Option<u64>,
+    /// End before the budget once this rule holds after a finished episode ([`stop`]).
+    pub stop: Option<stop::StopRule>,
 }
 
 impl TrainJob {
@@ -183,6 +239,7 @@ impl TrainJob {
             device: tch::Device::Cpu,
             progress: false,
             abort_after_steps: None,
+            stop: None,
         }
     }
 }
@@ -206,6 +263,9 @@ pub struct TrainSummary {
     pub win_rate: f64,
     /// Mean return per role over the last window.
     pub returns: BTreeMap<String, f64>,
+    /// Where [`TrainJob::stop`] ended the run before its budget; `None`: it ran its budget (or was
+    /// aborted).
+    pub stopped_early: Option<stop::EarlyStop>,
 }
 
 /// An environment the trainer can drive: a [`VecEnv`] that can also write scripted actions.
@@ -254,4 +314,22 @@ pub fn read_job_record(dir: &std::path::Path) -> anyhow::Result<JobRecordFile> {
         .map_err(|e| UserError::plain(format!("{}: not a run directory ({e})", dir.display())))?;
     serde_json::from_str(&text)
         .map_err(|e| crate::diagnostic::json_error(&path, &text, &e, "job record").into())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Budget;
+
+    /// One budget type for runs and curricula: curriculum files write `Episodes(300)`, and `job.json`
+    /// files written before the types were merged (`{"episodes": 300}`) still read.
+    #[test]
+    fn budget_spellings() {
+        assert_eq!(serde_json::to_string(&Budget::Steps(5)).unwrap(), r#"{"Steps":5}"#);
+        assert_eq!(serde_json::from_str::<Budget>(r#"{"episodes":7}"#).unwrap(), Budget::Episodes(7));
+        assert_eq!(serde_json::from_str::<Budget>(r#"{"Steps":7}"#).unwrap(), Budget::Steps(7));
+        assert_eq!(ron::from_str::<Budget>("Episodes(300)").unwrap(), Budget::Episodes(300));
+        assert_eq!(Budget::Episodes(10).scaled(0.25), Budget::Episodes(3));
+        assert!(Budget::Steps(100).reached(0, 100) && !Budget::Episodes(2).reached(1, 1000));
+        assert_eq!(Budget::Episodes(150).to_string(), "150 episodes");
+    }
 }

@@ -3,6 +3,7 @@
 
 use super::learner::{AgentKind, Learner};
 use super::replay::{Replay, Transition};
+use super::stop::{EarlyStop, StopWatch};
 use super::{Algo, Budget, RolePolicy, TrainEnv, TrainJob, TrainSummary};
 use crate::diagnostic::UserError;
 use crate::env::EnvSpec;
@@ -132,12 +133,36 @@ enum Actor {
     Scripted,
 }
 
-/// Running statistics of one environment's current episode.
+/// Running statistics of one environment's current episode (training and evaluation).
 #[derive(Debug, Clone)]
-struct EpisodeAcc {
+pub(crate) struct EpisodeAcc {
     returns: Vec<f64>,
     term_returns: Vec<f64>,
     ever_live: Vec<bool>,
+}
+
+impl EpisodeAcc {
+    /// An empty episode of `n` agents with up to `max_terms` reward terms each.
+    pub(crate) fn new(n: usize, max_terms: usize) -> EpisodeAcc {
+        EpisodeAcc {
+            returns: vec![0.0; n],
+            term_returns: vec![0.0; n * max_terms],
+            ever_live: vec![false; n],
+        }
+    }
+
+    /// Adds environment `b`'s share of one step: `rewards` and `mask` are `[B][N]`, `term_rewards`
+    /// `[B][N][max_terms]`; an agent counts as live when its mask during the step was set.
+    pub(crate) fn add(&mut self, b: usize, rewards: &[f32], term_rewards: &[f32], mask: &[f32]) {
+        let (n, tw) = (self.returns.len(), self.term_returns.len());
+        for i in 0..n {
+            self.returns[i] += f64::from(rewards[b * n + i]);
+            self.ever_live[i] |= mask[b * n + i] > 0.0;
+        }
+        for (x, r) in self.term_returns.iter_mut().zip(&term_rewards[b * tw..(b + 1) * tw]) {
+            *x += f64::from(*r);
+        }
+    }
 }
 
 /// Trains on any [`TrainEnv`]; see the module docs of [`crate::rl`] for what is saved and resumed.
@@ -287,11 +312,7 @@ pub fn train_env(job: &TrainJob, env: &mut dyn TrainEnv) -> anyhow::Result<Train
     meta.resets += 1;
     let mut obs = env.reset(reset_seed).to_vec();
     let mut mask = env.mask().to_vec();
-    let acc0 = EpisodeAcc {
-        returns: vec![0.0; n],
-        term_returns: vec![0.0; n * spec.max_terms],
-        ever_live: vec![false; n],
-    };
+    let acc0 = EpisodeAcc::new(n, spec.max_terms);
     let mut accs = vec![acc0.clone(); nb];
     let mut pending: Vec<Option<PendingTransition>> = (0..nb).map(|_| None).collect();
     let mut actions = vec![0f32; nb * n * a];
@@ -302,12 +323,22 @@ pub fn train_env(job: &TrainJob, env: &mut dyn TrainEnv) -> anyhow::Result<Train
     let mut next_ckpt = (meta.env_steps / cfg.checkpoint_every.max(1) + 1) * cfg.checkpoint_every.max(1);
     let mut last_flush = Instant::now();
 
-    let done_budget = |m: &CheckpointMeta| match job.budget {
-        Budget::Episodes(e) => m.episodes >= e,
-        Budget::Steps(s) => m.env_steps >= s,
-    };
+    let done_budget = |m: &CheckpointMeta| job.budget.reached(m.episodes, m.env_steps);
+    // The stop rule sees every episode of the run; on resume, those the checkpoint covers, so a run that
+    // had stopped early (killed before its caller recorded that) stops again without training.
+    let mut stop_watch = job.stop.clone().map(StopWatch::new);
+    let mut stopped: Option<EarlyStop> = None;
+    if let Some(w) = &mut stop_watch
+        && job.resume
+    {
+        let records = run::read_metrics(&job.run_dir)?;
+        let last = records.iter().map(|r| w.push(r)).last().flatten();
+        if let (Some(value), Some(r)) = (last, records.last()) {
+            stopped = Some(EarlyStop { episode: r.episode, env_steps: r.env_steps, value });
+        }
+    }
 
-    while !done_budget(&meta) {
+    while !done_budget(&meta) && stopped.is_none() {
         // Act: one batched actor forward for all environments and agents, then each role's own policy.
         if any_net {
             let x = Tensor::from_slice(&obs).reshape([nb as i64, n as i64, o as i64]).to(job.device);
@@ -356,14 +387,7 @@ pub fn train_env(job: &TrainJob, env: &mut dyn TrainEnv) -> anyhow::Result<Train
 
         for b in 0..nb {
             let acc = &mut accs[b];
-            for i in 0..n {
-                acc.returns[i] += f64::from(rewards[b * n + i]);
-                acc.ever_live[i] |= step_mask[b * n + i] > 0.0;
-            }
-            let tw = n * spec.max_terms;
-            for (x, r) in acc.term_returns.iter_mut().zip(&term_rewards[b * tw..(b + 1) * tw]) {
-                *x += f64::from(*r);
-            }
+            acc.add(b, &rewards, &term_rewards, &step_mask);
             let done = terminated[b] || truncated[b];
             let rows = |v: &[f32], w: usize| v[b * n * w..(b + 1) * n * w].to_vec();
             let t = PendingTransition {
@@ -378,7 +402,9 @@ pub fn train_env(job: &TrainJob, env: &mut dyn TrainEnv) -> anyhow::Result<Train
             if done {
                 replay.push(&t.as_transition(&zeros_act));
                 let finished = std::mem::replace(acc, acc0.clone());
-                if !done_budget(&meta) || matches!(job.budget, Budget::Steps(_)) {
+                // Episodes finishing in the step that used the budget up (episode budgets) or after the
+                // stop rule held are not counted.
+                if stopped.is_none() && (!done_budget(&meta) || matches!(job.budget, Budget::Steps(_))) {
                     meta.episodes += 1;
                     let rec = episode_record(
                         &spec,
@@ -388,6 +414,9 @@ pub fn train_env(job: &TrainJob, env: &mut dyn TrainEnv) -> anyhow::Result<Train
                         meta.env_steps,
                         wall_before + started.elapsed().as_secs_f64(),
                     );
+                    if let Some(value) = stop_watch.as_mut().and_then(|w| w.push(&rec)) {
+                        stopped = Some(EarlyStop { episode: rec.episode, env_steps: rec.env_steps, value });
+                    }
                     window.push_back(rec.clone());
                     if window.len() > cfg.stats_window.max(1) {
                         window.pop_front();
@@ -424,9 +453,10 @@ pub fn train_env(job: &TrainJob, env: &mut dyn TrainEnv) -> anyhow::Result<Train
         }
 
         if job.abort_after_steps.is_some_and(|s| meta.env_steps >= s) {
+            // Like a kill: no final checkpoint, and nothing reported as finished.
             run::append_metrics(&job.run_dir, &pending_records)?;
             bar.abandon();
-            return Ok(summary(job, &meta, last_ckpt, &team, &window, started, steps_before));
+            return Ok(summary(job, &meta, last_ckpt, &team, &window, started, steps_before, None));
         }
         if meta.env_steps >= next_ckpt {
             next_ckpt += cfg.checkpoint_every.max(1);
@@ -443,7 +473,9 @@ pub fn train_env(job: &TrainJob, env: &mut dyn TrainEnv) -> anyhow::Result<Train
     meta.wall_s = wall_before + started.elapsed().as_secs_f64();
     save(&job.run_dir, &learner, &mut meta, &rng, &mut pending_records)?;
     bar.finish();
-    Ok(summary(job, &meta, Some(ckpt_path), &team, &window, started, steps_before))
+    // A rule that holds just as the budget runs out did not end the run early.
+    let stopped = stopped.filter(|_| !done_budget(&meta));
+    Ok(summary(job, &meta, Some(ckpt_path), &team, &window, started, steps_before, stopped))
 }
 
 /// One environment's transition waiting for the action taken at its `S'`.
@@ -502,6 +534,9 @@ pub struct JobRecord {
     pub seed: u64,
     pub policies: BTreeMap<String, RolePolicy>,
     pub init: Option<super::InitFrom>,
+    /// The early-stop rule, if any (absent in older files).
+    #[serde(default)]
+    pub stop: Option<super::stop::StopRule>,
 }
 
 impl JobRecord {
@@ -524,6 +559,7 @@ impl JobRecord {
             seed: job.seed,
             policies: job.policies.clone(),
             init: job.init.clone(),
+            stop: job.stop.clone(),
         }
     }
 }
@@ -545,7 +581,7 @@ fn trained_team(spec: &EnvSpec, actors: &[Actor]) -> String {
 
 /// The record of one finished episode: returns per role (mean over the role's agents that were live at
 /// some point), per `role/term`, outcome and winner.
-fn episode_record(
+pub(crate) fn episode_record(
     spec: &EnvSpec,
     acc: &EpisodeAcc,
     outcome: i32,
@@ -586,6 +622,7 @@ fn episode_record(
     }
 }
 
+#[allow(clippy::too_many_arguments)]
 fn summary(
     job: &TrainJob,
     meta: &CheckpointMeta,
@@ -594,6 +631,7 @@ fn summary(
     window: &VecDeque<EpisodeRecord>,
     started: Instant,
     steps_before: u64,
+    stopped_early: Option<EarlyStop>,
 ) -> TrainSummary {
     let elapsed = started.elapsed().as_secs_f64();
     let (win_rate, returns) = window_stats(window, team);
@@ -608,6 +646,7 @@ fn summary(
         team: team.to_string(),
         win_rate,
         returns,
+        stopped_early,
     }
 }
 
@@ -626,13 +665,10 @@ fn progress_bar(job: &TrainJob) -> indicatif::ProgressBar {
     if !job.progress {
         return indicatif::ProgressBar::hidden();
     }
-    let (len, unit) = match job.budget {
-        Budget::Episodes(e) => (e, "episodes"),
-        Budget::Steps(s) => (s, "steps"),
-    };
-    let bar = indicatif::ProgressBar::new(len);
+    let bar = indicatif::ProgressBar::new(job.budget.amount());
+    let unit = job.budget.unit();
     let style =
-        indicatif::ProgressStyle::with_template(&format!("{{bar:30}} {{pos}}/{{len}} {unit} {{msg}}"))
+        indicatif::ProgressStyle::with_template(&format!("{{bar:30}} {{pos}}/{{len}} {unit}s {{msg}}"))
             .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar());
     bar.set_style(style);
     bar
@@ -650,10 +686,7 @@ fn update_bar(
     if bar.is_hidden() {
         return;
     }
-    bar.set_position(match job.budget {
-        Budget::Episodes(_) => meta.episodes,
-        Budget::Steps(_) => meta.env_steps,
-    });
+    bar.set_position(job.budget.progress(meta.episodes, meta.env_steps));
     let (win, returns) = window_stats(window, team);
     let rets: Vec<String> = returns.iter().map(|(k, v)| format!("{k} {v:.2}")).collect();
     let sps = (meta.env_steps - steps_before) as f64 / started.elapsed().as_secs_f64().max(1e-9);
