@@ -44,6 +44,7 @@ impl UserError {
         message: impl Into<String>,
         label: impl Into<String>,
     ) -> Self {
+        let span = span.start.min(text.len())..span.end.min(text.len());
         let (line, col) = line_col(text, span.start);
         let location = format!("{}:{line}:{col}", file.display());
         let message = format!("{location}: {}", message.into());
@@ -74,16 +75,19 @@ pub fn line_col(text: &str, at: usize) -> (usize, usize) {
 }
 
 /// Byte offset of 1-based `line` and `col` (in characters) in `text`: the inverse of [`line_col`], for
-/// parsers (ron) that report positions as line and column. Past the end it gives the last byte.
+/// parsers (ron, serde_json) that report positions as line and column. A column past the end of its line
+/// gives the line's end (before the newline); a line past the end of the text gives `text.len()`.
 pub fn byte_offset(text: &str, line: usize, col: usize) -> usize {
-    let mut offset = 0;
-    for (i, l) in text.split_inclusive('\n').enumerate() {
-        if i + 1 == line {
-            return offset + l.char_indices().nth(col.saturating_sub(1)).map_or(l.len(), |(b, _)| b);
+    let mut start = 0;
+    for _ in 1..line {
+        match text[start..].find('\n') {
+            Some(i) => start += i + 1,
+            None => return text.len(),
         }
-        offset += l.len();
     }
-    text.len().saturating_sub(1)
+    let rest = &text[start..];
+    let line_end = rest.find('\n').unwrap_or(rest.len());
+    start + rest[..line_end].char_indices().nth(col.saturating_sub(1)).map_or(line_end, |(i, _)| i)
 }
 
 /// A serde_json error in `file` (contents `text`) as a [`UserError`] at its line and column, saying
@@ -107,5 +111,24 @@ pub fn report(err: &anyhow::Error) -> i32 {
     } else {
         eprintln!("error: {err:#}");
         1
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `byte_offset` inverts `line_col`, counts columns in characters, and clamps past a line's or the
+    /// text's end.
+    #[test]
+    fn byte_offset_inverts_line_col() {
+        let text = "ab\nçd\n\nx";
+        for offset in [0, 1, 3, 5, 6, 8] {
+            let (line, col) = line_col(text, offset);
+            assert_eq!(byte_offset(text, line, col), offset, "offset {offset} at {line}:{col}");
+        }
+        assert_eq!(byte_offset(text, 2, 2), 5, "column 2 of line 2 is after the two-byte ç");
+        assert_eq!(byte_offset(text, 1, 9), 2, "past the end of line 1: its end, before the newline");
+        assert_eq!(byte_offset(text, 9, 1), text.len(), "past the last line: the text's end");
     }
 }

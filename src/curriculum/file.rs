@@ -124,8 +124,8 @@ pub fn parse(path: &Path) -> Result<Curriculum, UserError> {
 pub fn parse_str(path: &Path, text: &str) -> Result<Curriculum, UserError> {
     let options = ron::Options::default().with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME);
     let file: CurriculumFile = options.from_str(text).map_err(|e| {
-        let start = offset_of(text, e.span.start.line, e.span.start.col);
-        let end = offset_of(text, e.span.end.line, e.span.end.col).max(start);
+        let start = crate::diagnostic::byte_offset(text, e.span.start.line, e.span.start.col);
+        let end = crate::diagnostic::byte_offset(text, e.span.end.line, e.span.end.col).max(start);
         UserError::at(path, text, start..end, e.code.to_string(), "here")
             .with_help("see curricula/a-scl.ron for a complete curriculum file")
     })?;
@@ -259,21 +259,6 @@ pub fn total_budget(budgets: &[Budget]) -> Option<Budget> {
         (0, s) => Some(Budget::Steps(s)),
         _ => None,
     }
-}
-
-/// Byte offset of 1-based `line` and `col` (characters) in `text`.
-fn offset_of(text: &str, line: usize, col: usize) -> usize {
-    let mut offset = 0;
-    for (i, l) in text.split_inclusive('\n').enumerate() {
-        if i + 1 == line {
-            return offset
-                + l.char_indices()
-                    .nth(col.saturating_sub(1))
-                    .map_or(l.trim_end_matches('\n').len(), |(b, _)| b);
-        }
-        offset += l.len();
-    }
-    text.len()
 }
 
 struct Ctx<'a> {

@@ -82,20 +82,6 @@ fn is_identifier(name: &str) -> bool {
         && name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
 }
 
-/// Converts ron's 1-based line/column (in characters) to a byte offset.
-fn offset_of(text: &str, line: usize, col: usize) -> usize {
-    let mut start = 0usize;
-    for _ in 1..line {
-        match text[start..].find('\n') {
-            Some(i) => start += i + 1,
-            None => return text.len(),
-        }
-    }
-    let rest = &text[start..];
-    let line_end = rest.find('\n').unwrap_or(rest.len());
-    start + rest[..line_end].char_indices().nth(col.saturating_sub(1)).map_or(line_end, |(i, _)| i)
-}
-
 /// Reads one file and parses it as the scenario file format.
 fn parse_file(path: &Path, text: String) -> R<Source> {
     let opts = ron::Options::default().with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME);
@@ -105,8 +91,8 @@ fn parse_file(path: &Path, text: String) -> R<Source> {
             Ok(Source { path: path.to_path_buf(), text, index, file })
         }
         Err(e) => {
-            let start = offset_of(&text, e.span.start.line, e.span.start.col);
-            let mut end = offset_of(&text, e.span.end.line, e.span.end.col).max(start);
+            let start = crate::diagnostic::byte_offset(&text, e.span.start.line, e.span.start.col);
+            let mut end = crate::diagnostic::byte_offset(&text, e.span.end.line, e.span.end.col).max(start);
             if end == start && start < text.len() {
                 end = start + text[start..].chars().next().map_or(1, char::len_utf8);
             }

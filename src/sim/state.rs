@@ -28,21 +28,10 @@ pub struct StateFile {
 pub fn parse(path: &Path, text: &str) -> Result<StateFile, UserError> {
     ron::Options::default().from_str::<StateFile>(text).map_err(|e| {
         let (line, col) = (e.span.start.line, e.span.start.col);
-        let offset = offset_of(text, line, col);
+        let offset = crate::diagnostic::byte_offset(text, line, col);
         UserError::at(path, text, offset..offset, format!("invalid state file: {}", e.code), "here")
             .with_help("expected State(robots: {\"role\": [(x, y), ...]}, obstacles: Some([Circle(center: (x, y), radius: r)]))")
     })
-}
-
-fn offset_of(text: &str, line: usize, col: usize) -> usize {
-    let mut off = 0;
-    for (i, l) in text.split_inclusive('\n').enumerate() {
-        if i + 1 == line {
-            return off + l.char_indices().nth(col.saturating_sub(1)).map_or(l.len(), |(b, _)| b);
-        }
-        off += l.len();
-    }
-    text.len()
 }
 
 /// Builds a one-environment simulator holding the state of `file` (evaluated as after a move).
