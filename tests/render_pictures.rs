@@ -25,6 +25,7 @@ fn role(name: &str, team: &str, count: u32, spawn: Shape) -> Role {
         team: team.into(),
         count,
         speed: (0.0, 10.0),
+        heading_center: 180.0,
         sensing_radius: None,
         capture_radius: None,
         captures: vec![],

@@ -154,10 +154,13 @@ fn blocked_move_counts_as_obstacle_hit() {
             .collect();
     let circle = Solid::new(&Shape::Circle { center: Vec2::new(110.0, 100.0), radius: 5.0 });
     env.set_state(0, &pos, Some(&[circle]), 0);
-    // Speed −1 → v_min = 0 (stay) for everyone but predators 0 and 1 (speed 1, heading −1 → θ = 0).
+    // Speed −1 → v_min = 0 (stay) for everyone but predators 0 and 1 (speed 1, heading 0 → θ = the
+    // predators' heading centre 0°, along +x).
     let mut actions = vec![-1.0f32; 6 * 2];
     actions[0] = 1.0;
+    actions[1] = 0.0;
     actions[2] = 1.0;
+    actions[3] = 0.0;
     env.step(&actions);
     let r = env.audit(0);
     assert_eq!(robot(&r, "predator#0").position, [100.0, 100.0]);

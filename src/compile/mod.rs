@@ -115,7 +115,9 @@ pub struct RoleAction {
     pub role: String,
     /// `action[0]` in −1..1 maps linearly onto `[v_min, v_max]` (m/s).
     pub speed: (f32, f32),
-    /// `action[1]` in −1..1 maps onto the heading `θ = (a + 1)·π ∈ [0, 2π)`.
+    /// Heading centre `c` in degrees: `action[1]` in −1..1 maps onto the heading `θ = c + a·π`.
+    pub heading_center: f32,
+    /// The heading map in words (centre, and where the wrap at `a = ±1` points).
     pub heading: String,
 }
 
@@ -153,7 +155,7 @@ pub struct OutcomePlan {
 /// The schedule's systems, `(phase, name, what it computes)`, in order. The simulator registers exactly
 /// these (see `sim::schedule`).
 pub const SYSTEMS: &[(&str, &str, &str)] = &[
-    ("Act", "act", "policy outputs −1..1 → speed in [v_min, v_max] and heading in [0, 2π) per robot"),
+    ("Act", "act", "policy outputs −1..1 → speed in [v_min, v_max] and heading θ = c + a·π per robot"),
     (
         "Move",
         "motion",
@@ -223,7 +225,8 @@ pub fn plan(scenario: &Scenario, slots: Option<&SlotLayout>) -> Result<Plan, Use
         .map(|r| RoleAction {
             role: r.name.clone(),
             speed: r.speed,
-            heading: "θ = (a + 1)·π ∈ [0, 2π)".to_string(),
+            heading_center: r.heading_center,
+            heading: heading_words(r.heading_center),
         })
         .collect();
     let systems = SYSTEMS
@@ -304,6 +307,13 @@ pub fn check_slots(scenario: &Scenario, slots: &SlotLayout) -> Result<(), UserEr
 }
 
 /// The observation fields of the layout (the same for every role).
+/// The heading map of a role with heading centre `c` degrees, in words ([`Scenario`] role
+/// `heading_center`; the map itself is `scenario::ir::Role::heading`).
+fn heading_words(c: f32) -> String {
+    let wrap = (c + 180.0).rem_euclid(360.0);
+    format!("θ = {c}° + a·180° (a = 0 → {c}°, wrap at a = ±1 → {wrap}°)")
+}
+
 fn observation_fields(slots: &SlotLayout) -> Vec<ObsField> {
     let mut fields = vec![
         ObsField {

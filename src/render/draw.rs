@@ -1010,6 +1010,7 @@ mod tests {
             team: "predators".into(),
             count: 1,
             speed: (0.0, 1.0),
+            heading_center: 180.0,
             sensing_radius: None,
             capture_radius: None,
             captures: vec![],

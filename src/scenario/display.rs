@@ -66,7 +66,8 @@ pub fn to_text(s: &Scenario) -> String {
     let _ = writeln!(o, "roles ({} robots per environment):", s.robot_count());
     for (id, r) in s.roles.iter().enumerate() {
         let _ = writeln!(o, "  [{id}] {} (team {}) × {}", r.name, r.team, r.count);
-        let _ = writeln!(o, "      speed {}..{} m/s", r.speed.0, r.speed.1);
+        let _ =
+            writeln!(o, "      speed {}..{} m/s, heading centre {}°", r.speed.0, r.speed.1, r.heading_center);
         let captures: Vec<&str> = r.captures.iter().map(|&c| s.roles[c].name.as_str()).collect();
         let _ = writeln!(
             o,

@@ -157,6 +157,9 @@ pub struct FileRole {
     pub count: Option<u32>,
     /// `(min, max)` in m/s: the action space of the speed output.
     pub speed: Option<(Num, Num)>,
+    /// Degrees (counter-clockwise from +x) the heading output 0 points along: `θ = center + a·π`, so the
+    /// wrap `a = ±1` lies opposite. Default 180 (`θ = (a + 1)·π ∈ [0, 2π)`).
+    pub heading_center: Option<Num>,
     pub sensing_radius: Option<Num>,
     pub capture_radius: Option<Num>,
     pub captures: Option<Vec<String>>,

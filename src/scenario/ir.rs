@@ -106,6 +106,9 @@ pub struct Role {
     pub count: u32,
     /// Speed range `[v_min, v_max]` in m/s; policy output −1..1 maps linearly onto it.
     pub speed: (f32, f32),
+    /// Heading centre `c` in degrees (counter-clockwise from +x): the heading output `a` maps onto
+    /// `θ = c + a·π` ([`Role::heading`]), so `a = 0` points along `c` and the wrap `a = ±1` lies opposite.
+    pub heading_center: f32,
     /// Perception radius `r_s` (Eq. 1); `None` when the role has none (global observation).
     pub sensing_radius: Option<f32>,
     /// Destruction radius: robots of `captures` roles within it are destroyed (Sect. 3.1 (3)).
@@ -124,6 +127,21 @@ pub struct Role {
     pub patrol_area: Option<AreaId>,
     /// Reward terms summed into the robot's per-step reward (Eqs. 6–13).
     pub rewards: Vec<RewardTerm>,
+}
+
+impl Role {
+    /// The heading `θ` (radians) of heading output `a ∈ [−1, 1]`: `θ = c + a·π`, `c` the role's
+    /// [`heading_center`](Role::heading_center) — the action space of `a = [v, θ]` (MODEL.md, Sect. 2.2).
+    /// Values outside `[−1, 1]` are clamped.
+    pub fn heading(&self, a: f32) -> f32 {
+        self.heading_center.to_radians() + a.clamp(-1.0, 1.0) * std::f32::consts::PI
+    }
+
+    /// The heading output `a ∈ [−1, 1)` that points along `theta` (radians, any value): the inverse of
+    /// [`Role::heading`], `a = ((θ − c)/π + 1) mod 2 − 1`, used by every scripted policy.
+    pub fn heading_action(&self, theta: f32) -> f32 {
+        ((theta - self.heading_center.to_radians()) / std::f32::consts::PI + 1.0).rem_euclid(2.0) - 1.0
+    }
 }
 
 /// A communication mode: name, radius, and the condition selecting it (Eq. 3).
@@ -173,5 +191,70 @@ impl Scenario {
     /// Total robots per environment.
     pub fn robot_count(&self) -> usize {
         self.roles.iter().map(|r| r.count as usize).sum()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f32::consts::{PI, TAU};
+
+    fn role(heading_center: f32) -> Role {
+        Role {
+            name: "r".into(),
+            team: "t".into(),
+            count: 1,
+            speed: (0.0, 1.0),
+            heading_center,
+            sensing_radius: None,
+            capture_radius: None,
+            captures: vec![],
+            jamming_radius: None,
+            comm_modes: vec![],
+            observation: ObservationKind::Global,
+            spawn: Shape::Circle { center: Vec2::ZERO, radius: 1.0 },
+            patrol_area: None,
+            rewards: vec![],
+        }
+    }
+
+    /// The angle between two headings, in [0, π].
+    fn gap(a: f32, b: f32) -> f32 {
+        let d = (a - b).rem_euclid(TAU);
+        d.min(TAU - d)
+    }
+
+    #[test]
+    fn centre_at_zero_output_and_wrap_opposite() {
+        for c in [0.0f32, 90.0, 180.0, -45.0, 270.0] {
+            let r = role(c);
+            assert!(gap(r.heading(0.0), c.to_radians()) < 1e-5, "centre {c}");
+            assert!(gap(r.heading(1.0), c.to_radians() + PI) < 1e-5, "centre {c}: +1 is opposite");
+            assert!(gap(r.heading(-1.0), c.to_radians() + PI) < 1e-5, "centre {c}: −1 is opposite");
+            assert!(gap(r.heading(0.5), c.to_radians() + PI / 2.0) < 1e-5, "centre {c}: +0.5 turns left");
+            assert_eq!(r.heading(7.0), r.heading(1.0), "outputs are clamped");
+        }
+        // Centre 180 is the paper's θ = (a + 1)·π ∈ [0, 2π).
+        let r = role(180.0);
+        for a in [-1.0f32, -0.3, 0.0, 0.6, 1.0] {
+            assert!((r.heading(a) - (a + 1.0) * PI).abs() < 1e-5);
+        }
+    }
+
+    #[test]
+    fn heading_action_inverts_heading() {
+        for c in [0.0f32, 90.0, 180.0, -45.0, 270.0] {
+            let r = role(c);
+            for k in 0..64 {
+                let theta = -3.0 * PI + k as f32 * 0.3;
+                let a = r.heading_action(theta);
+                assert!((-1.0..1.0).contains(&a), "centre {c}, θ {theta}: a = {a}");
+                assert!(gap(r.heading(a), theta) < 1e-4, "centre {c}, θ {theta}: a = {a}");
+            }
+            for k in 0..40 {
+                let a = -1.0 + k as f32 * 0.05; // [−1, 1): the inverse's range
+                assert!((r.heading_action(r.heading(a)) - a).abs() < 1e-5, "centre {c}, a {a}");
+            }
+        }
     }
 }

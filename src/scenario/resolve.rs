@@ -29,6 +29,10 @@ struct Chain {
 
 type R<T> = Result<T, UserError>;
 
+/// A role's `heading_center` (degrees) when its file leaves it out: 180, so that `θ = (a + 1)·π` maps
+/// `a ∈ [−1, 1]` linearly onto the paper's `θ ∈ [0, 2π)` (Sect. 2.2).
+const DEFAULT_HEADING_CENTER: f32 = 180.0;
+
 fn f(name: &'static str) -> Seg {
     Seg::Field(name)
 }
@@ -397,6 +401,7 @@ fn merge_role(a: &mut FileRole, r: FileRole, layer: &Source, role: &str) -> R<()
     merge_opt(&mut a.team, r.team);
     merge_opt(&mut a.count, r.count);
     merge_opt(&mut a.speed, r.speed);
+    merge_opt(&mut a.heading_center, r.heading_center);
     merge_opt(&mut a.sensing_radius, r.sensing_radius);
     merge_opt(&mut a.capture_radius, r.capture_radius);
     merge_opt(&mut a.captures, r.captures);
@@ -744,6 +749,21 @@ impl Lower<'_> {
                 "expected (min, max) with min ≤ max",
             ));
         }
+        let heading_center = match &r.heading_center {
+            Some(n) => {
+                let path = p(&[f("heading_center")]);
+                let c = self.num(n, &path, env)?;
+                if !c.is_finite() {
+                    return Err(self.chain.at(
+                        &path,
+                        format!("{what}: `heading_center` must be a finite angle in degrees, got {c}"),
+                        "expected degrees, e.g. 0 (east) or 180 (west)",
+                    ));
+                }
+                c
+            }
+            None => DEFAULT_HEADING_CENTER,
+        };
         let sensing_radius = self.radius(
             &r.sensing_radius,
             &p(&[f("sensing_radius")]),
@@ -905,6 +925,7 @@ impl Lower<'_> {
             team,
             count,
             speed: (vmin, vmax),
+            heading_center,
             sensing_radius,
             capture_radius,
             captures,

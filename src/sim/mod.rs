@@ -361,9 +361,8 @@ fn scripted(m: &Model, s: &EnvState, out: &mut [f32]) {
             out[a] = -1.0;
             out[a + 1] = 0.0;
         } else {
-            let theta = dir.y.atan2(dir.x).rem_euclid(std::f32::consts::TAU);
             out[a] = 1.0;
-            out[a + 1] = theta / std::f32::consts::PI - 1.0;
+            out[a + 1] = role.heading_action(dir.y.atan2(dir.x));
         }
     }
 }

@@ -58,6 +58,7 @@ pub fn scenario(random_obstacles: u32) -> Scenario {
         team: "defenders".into(),
         count: 4,
         speed: (0.0, 10.0),
+        heading_center: 0.0, // as the shipped scenarios: heading output 0 points along +x (toward the prey)
         sensing_radius: Some(40.0),
         capture_radius: Some(10.0),
         captures: vec![1],
@@ -83,6 +84,7 @@ pub fn scenario(random_obstacles: u32) -> Scenario {
         team: "intruders".into(),
         count: 1,
         speed: (0.0, 12.0),
+        heading_center: 180.0,
         sensing_radius: None,
         capture_radius: None,
         captures: vec![],
@@ -102,6 +104,7 @@ pub fn scenario(random_obstacles: u32) -> Scenario {
         team: "intruders".into(),
         count: 1,
         speed: (0.0, 8.0),
+        heading_center: 180.0,
         sensing_radius: None,
         capture_radius: None,
         captures: vec![],
