@@ -271,6 +271,38 @@ pub fn resolve(curriculum: Curriculum) -> Result<Resolved, UserError> {
     roles.truncate(curriculum.stages.len());
     let stage_spans = curriculum.stages.iter().map(|s| s.scenario_span.clone());
     let baseline_span = curriculum.baseline.iter().map(|b| b.scenario_span.clone());
+    let what = |k: usize| {
+        if k < curriculum.stages.len() { format!("stage {}", k + 1) } else { "the baseline".to_string() }
+    };
+    // Policies transfer as they are (Eq. 20), so a heading output must mean the same heading in every
+    // stage: a role keeps its heading centre.
+    let all: Vec<_> = scenarios.iter().chain(baseline_scenario.iter()).collect();
+    let spans: Vec<_> = stage_spans.clone().chain(baseline_span.clone()).collect();
+    for (k, scenario) in all.iter().enumerate() {
+        for role in &scenario.roles {
+            let first = all[..k].iter().enumerate().find_map(|(j, s)| {
+                s.roles.iter().find(|r| r.name == role.name).map(|r| (j, r.heading_center))
+            });
+            if let Some((j, c)) = first
+                && c != role.heading_center
+            {
+                return Err(curriculum
+                    .err_at(
+                        spans[k].clone(),
+                        format!(
+                            "role `{}` has heading_center {}° in {} but {}° in {}",
+                            role.name,
+                            role.heading_center,
+                            what(k),
+                            c,
+                            what(j)
+                        ),
+                        format!("`{}` turns its heading map here", role.name),
+                    )
+                    .with_help("policies carry over between stages as they are, so a role's heading output must map to the same heading in every stage; give the role one `heading_center`"));
+            }
+        }
+    }
     for (scenario, span) in
         scenarios.iter().chain(baseline_scenario.iter()).zip(stage_spans.chain(baseline_span))
     {
