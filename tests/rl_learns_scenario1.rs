@@ -1,14 +1,22 @@
 //! Does it learn on the real simulator (issue 4): MADDPG predators trained in scenario 1 against the
-//! scripted prey win clearly more evaluation rounds than random predators against the same prey, for two
-//! seeds: the trained Wilson 95% interval lies wholly above the random one, and above a stated margin.
+//! scripted prey win clearly more evaluation rounds than random predators against the same prey, for each
+//! of [`SEEDS`]: per seed, the trained win rate's Wilson 95% interval lies wholly above the random one,
+//! and the trained rate is at least [`MARGIN`] above the random rate.
 //!
-//! Budget and settings (`torch_threads: 1`): 20 000 env steps per seed (16 envs), one update round every
-//! 4 env steps (4 500 rounds at batch 256), Adam 3e-3, one shared actor per role. Measured on the 2-core
-//! machine (512 rounds each, vs random predators 0.6% [0.2, 1.7]): seed 1 8.8% [6.6, 11.6], seed 2 5.9%
-//! [4.1, 8.2]; ~85-120 s wall for the whole test. Seeds 3 and 4 (not run here) gave 7.2% and 3.7%, and
-//! 30 000 steps gave 3.5-24% depending on the seed: the win rate is noisy along training, so the budget
-//! is fixed rather than "more is better". The defaults (batch 1024, learning_starts 25 600, one round per
-//! 100 steps) need far more steps than a CI budget allows.
+//! Budget and settings ([`config`], `torch_threads: 1`; the seeds train concurrently, one thread each):
+//! 40 000 env steps per seed (16 envs), one update round every 4 env steps (9 500 rounds at batch 256),
+//! Adam 1e-3 (actor) and 3e-3 (critic), one shared actor per role, exploration noise 0.3 → 0.05 over the
+//! run. This test on the 2-core machine (1024 rounds; random predators 0.2% [0.05, 0.7]): seed 1 31.1%
+//! [28.3, 34.0], seed 2 69.1% [66.2, 71.9], seed 3 77.1% [74.5, 79.6]; 171 s wall while other jobs held
+//! the cores (195 s user + 33 s sys CPU, so about 2 minutes on two idle cores).
+//!
+//! Seeds 1–8 with the same settings through the command line (`mrs train scenarios/scenario1.ron --steps
+//! 40000 --seed S --config C --policy prey=scripted`, C this file's [`config`] as RON, then `mrs eval RUN
+//! --rounds 512 --envs 32 --seed 99 --opponents scripted`): 31.4, 68.8, 75.0, 84.9, 63.5, 62.5, 50.0,
+//! 82.0% (scripted chase-the-nearest predators: 45.3%). With the actor at 3e-3 seeds 5 and 6 stalled
+//! (3.3%, 1.2%: slow, heading pushed to its wrap); at 20 000 steps about half the seeds had not taken off
+//! yet. With the predators' former heading centre 180° (the wrap a = ±1 at "east", where they mostly
+//! head) the same settings gave seeds 1–4 7.8, 29.3, 4.5, 5.7%.
 
 use mrs::rl::eval::{EvalReport, Source, evaluate_env};
 use mrs::rl::{Algo, Budget, Config, RolePolicy, TrainJob, train};
@@ -16,9 +24,13 @@ use mrs::sim::SimEnv;
 use std::path::{Path, PathBuf};
 
 /// Evaluation rounds per policy (deterministic: eval seed 99, 32 envs).
-const ROUNDS: u64 = 512;
+const ROUNDS: u64 = 1024;
 /// Env steps of training per seed.
-const STEPS: u64 = 20_000;
+const STEPS: u64 = 40_000;
+/// Training seeds; each must clear the bar on its own.
+const SEEDS: [u64; 3] = [1, 2, 3];
+/// Win-rate points a trained seed must gain over random predators, on top of separated intervals.
+const MARGIN: f64 = 0.15;
 
 fn config() -> Config {
     Config {
@@ -27,12 +39,12 @@ fn config() -> Config {
         learning_starts: 2_000,
         update_every: 4,
         num_envs: 16,
-        actor_lr: 3e-3,
+        actor_lr: 1e-3,
         critic_lr: 3e-3,
         share_params: true,
         explore_noise: 0.3,
         explore_noise_final: 0.05,
-        explore_decay_steps: 40_000,
+        explore_decay_steps: STEPS,
         checkpoint_every: 1_000_000,
         torch_threads: 1,
         ..Config::default()
@@ -55,38 +67,53 @@ fn eval(predators: &Source) -> EvalReport {
     evaluate_env(&mut env, predators, &Source::Scripted, ROUNDS, 99, tch::Device::Cpu).expect("eval")
 }
 
+/// Trains predators with `seed` against the scripted prey and evaluates them; also returns wall seconds.
+fn train_and_eval(seed: u64) -> (EvalReport, f64) {
+    let started = std::time::Instant::now();
+    let dir = tmp(&format!("seed{seed}"));
+    let mut job = TrainJob::new(Some(scenario()), Algo::Maddpg, Budget::Steps(STEPS), seed, dir.clone());
+    job.config = config();
+    job.policies.insert("prey".into(), RolePolicy::Scripted);
+    let summary = train(&job).expect("training runs");
+    assert!(summary.update_rounds >= 9_000, "seed {seed}: {} update rounds", summary.update_rounds);
+    let trained = eval(&Source::Run(dir.clone()));
+    let _ = std::fs::remove_dir_all(&dir);
+    (trained, started.elapsed().as_secs_f64())
+}
+
 #[test]
 fn maddpg_predators_beat_random_ones_in_scenario1() {
     let random = eval(&Source::Random);
     eprintln!("random predators: {:?}", random.wins);
-    for seed in [1, 2] {
-        let started = std::time::Instant::now();
-        let dir = tmp(&format!("seed{seed}"));
-        let mut job = TrainJob::new(Some(scenario()), Algo::Maddpg, Budget::Steps(STEPS), seed, dir.clone());
-        job.config = config();
-        job.policies.insert("prey".into(), RolePolicy::Scripted);
-        let summary = train(&job).expect("training runs");
-        assert!(summary.update_rounds >= 4_000, "{} update rounds", summary.update_rounds);
-        let trained = eval(&Source::Run(dir.clone()));
-        eprintln!(
-            "seed {seed}: trained {:?} vs random {:?} ({:.1}s)",
-            trained.wins,
-            random.wins,
-            started.elapsed().as_secs_f64()
-        );
+    // One thread per seed (each libtorch-single-threaded): the seeds share the machine's cores.
+    let results: Vec<(u64, EvalReport, f64)> = std::thread::scope(|s| {
+        let runs: Vec<_> = SEEDS
+            .iter()
+            .map(|&seed| {
+                s.spawn(move || {
+                    let (report, secs) = train_and_eval(seed);
+                    (seed, report, secs)
+                })
+            })
+            .collect();
+        runs.into_iter().map(|h| h.join().expect("training thread")).collect()
+    });
+    for (seed, trained, secs) in &results {
+        eprintln!("seed {seed}: trained {:?} vs random {:?} ({secs:.1}s)", trained.wins, random.wins);
+    }
+    for (seed, trained, _) in &results {
         assert!(
             trained.wins.lo > random.wins.hi,
             "seed {seed}: trained win rate {:?} not clearly above random {:?}",
             trained.wins,
             random.wins
         );
-        // A stated margin on top of separated intervals: at least 4 points more wins than random.
         assert!(
-            trained.wins.rate >= random.wins.rate + 0.04,
-            "seed {seed}: trained {:.3} vs random {:.3}: margin under 4 points",
+            trained.wins.rate >= random.wins.rate + MARGIN,
+            "seed {seed}: trained {:.3} vs random {:.3}: margin under {:.0} points",
             trained.wins.rate,
-            random.wins.rate
+            random.wins.rate,
+            MARGIN * 100.0
         );
-        let _ = std::fs::remove_dir_all(&dir);
     }
 }
