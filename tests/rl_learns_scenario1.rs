@@ -54,6 +54,8 @@ fn config() -> Config {
         explore_decay_steps: STEPS,
         checkpoint_every: 1_000_000,
         torch_threads: 1,
+        // Pinned: the numbers above were measured with the update in two parts (predators | prey).
+        update_threads: 2,
         ..Config::default()
     }
 }

@@ -82,19 +82,15 @@ pub fn run(args: &crate::cli::bench::Args) -> anyhow::Result<()> {
         (env.spec().clone(), Some(scenario))
     };
     let (n, o, a) = (spec.agents.len(), spec.obs_dim, spec.act_dim);
-    // The default (agents' gradients in parallel parts, one libtorch thread each) against one batched
-    // computation for all agents on libtorch's default threads (one per core) and on a single thread.
+    // The default (one batched computation for all agents on libtorch's default threads, one per core)
+    // against the same on one thread and against parallel parts (one thread each, `update_threads: 0`).
     let default_threads = tch::get_num_threads();
-    let parts = cfg.update_parts(n);
-    if let Some(t) = cfg.intra_op_threads(n) {
-        tch::set_num_threads(t);
-    }
     let rounds = update_rounds_per_s(Algo::Maddpg, &cfg, n, o, a, 5.0);
-    tch::set_num_threads(default_threads);
-    let batched = Config { update_threads: 1, ..cfg.clone() };
-    let rounds_batched = update_rounds_per_s(Algo::Maddpg, &batched, n, o, a, 5.0);
     tch::set_num_threads(1);
-    let rounds_single = update_rounds_per_s(Algo::Maddpg, &batched, n, o, a, 5.0);
+    let rounds_single = update_rounds_per_s(Algo::Maddpg, &cfg, n, o, a, 5.0);
+    let parts_cfg = Config { update_threads: 0, ..cfg.clone() };
+    let parts = parts_cfg.update_parts(n);
+    let rounds_parts = update_rounds_per_s(Algo::Maddpg, &parts_cfg, n, o, a, 5.0);
     tch::set_num_threads(default_threads);
     let threads = default_threads;
 
@@ -121,10 +117,10 @@ pub fn run(args: &crate::cli::bench::Args) -> anyhow::Result<()> {
                 "scenario": args.scenario.display().to_string(),
                 "agents": n, "obs_dim": o, "act_dim": a, "batch_size": cfg.batch_size, "hidden": cfg.hidden,
                 "torch_threads": threads,
-                "update_parts": parts,
                 "update_rounds_per_s": rounds,
-                "update_rounds_per_s_batched": rounds_batched,
-                "update_rounds_per_s_batched_one_thread": rounds_single,
+                "update_rounds_per_s_one_thread": rounds_single,
+                "update_parts": parts,
+                "update_rounds_per_s_parts": rounds_parts,
                 "train_env_steps": summary.env_steps,
                 "train_update_rounds": summary.update_rounds,
                 "env_steps_per_s": summary.env_steps_per_s,
@@ -132,8 +128,8 @@ pub fn run(args: &crate::cli::bench::Args) -> anyhow::Result<()> {
         );
     } else {
         println!(
-            "MADDPG update rounds/s: {rounds:.1} ({n} agents in {parts} parallel parts, obs {o}, batch {}, hidden {:?}; \
-             one batched computation: {rounds_batched:.1} on {threads} torch threads, {rounds_single:.1} on 1)",
+            "MADDPG update rounds/s: {rounds:.1} ({n} agents, obs {o}, batch {}, hidden {:?}, {threads} torch threads; \
+             {rounds_single:.1} on 1 thread; {rounds_parts:.1} in {parts} parallel parts)",
             cfg.batch_size, cfg.hidden
         );
         println!(

@@ -81,8 +81,10 @@ config! {
     torch_threads: i32 = 0,
     /// Threads of one update round: agents are split into this many parts (agents sharing an actor stay
     /// together), whose gradients are computed in parallel with one libtorch thread each (0: one per
-    /// core). 1: one batched computation for all agents, on `torch_threads` intra-op threads.
-    update_threads: usize = 0,
+    /// core). 1: one batched computation for all agents on `torch_threads` intra-op threads, the faster on
+    /// an idle 2-core machine (`mrs bench --train`: 64–71 against 51–64 rounds/s); parts hold up better
+    /// while other processes compete for the cores (no OpenMP thread spinning).
+    update_threads: usize = 1,
     /// Episodes averaged for the progress bar's returns and win rate.
     stats_window: usize = 100,
 }
