@@ -45,14 +45,7 @@ fn a_met_criterion_ends_the_stage_at_its_minimum_and_an_unmet_one_runs_the_budge
     std::fs::write(&file, curriculum_text(root)).unwrap();
     let resolved = curriculum::check(&file).unwrap();
     let run_dir = tmp.path().join("run");
-    let opts = run::Options {
-        run_dir: run_dir.clone(),
-        algo: mrs::rl::Algo::Maddpg,
-        device: tch::Device::Cpu,
-        progress: false,
-        abort_after_steps: None,
-        flags: Default::default(),
-    };
+    let opts = run::Options::new(run_dir.clone());
     run::run(&resolved, &opts).unwrap();
     let s1 = mrs::report::stage_dir(&run_dir, 5, "1-scenario1");
     let s2 = mrs::report::stage_dir(&run_dir, 5, "2-iras");

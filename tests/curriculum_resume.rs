@@ -28,14 +28,7 @@ fn killed_curriculum_skips_finished_stages_and_resumes_the_running_one() {
     std::fs::write(&file, text).unwrap();
     let resolved = curriculum::check(&file).unwrap();
     let run_dir = tmp.path().join("run");
-    let mut opts = run::Options {
-        run_dir: run_dir.clone(),
-        algo: mrs::rl::Algo::Maddpg,
-        device: tch::Device::Cpu,
-        progress: false,
-        abort_after_steps: None,
-        flags: Default::default(),
-    };
+    let mut opts = run::Options::new(run_dir.clone());
     let s1 = mrs::report::stage_dir(&run_dir, 3, "1-scenario1");
     let s2 = mrs::report::stage_dir(&run_dir, 3, "2-iras");
 

@@ -56,14 +56,7 @@ fn stage_two_starts_from_stage_one_and_the_new_role_is_fresh() {
     assert_eq!(map, [Some(0), Some(1), Some(2), Some(3), Some(4), None]);
 
     let run_dir = tmp.path().join("run");
-    let opts = run::Options {
-        run_dir: run_dir.clone(),
-        algo: mrs::rl::Algo::Maddpg,
-        device: tch::Device::Cpu,
-        progress: false,
-        abort_after_steps: None,
-        flags: Default::default(),
-    };
+    let opts = run::Options::new(run_dir.clone());
     let report = run::run(&resolved, &opts).unwrap();
     assert!(report.exists());
 

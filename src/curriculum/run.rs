@@ -39,6 +39,20 @@ pub struct Options {
     pub flags: ConfigFlags,
 }
 
+impl Options {
+    /// MADDPG on the CPU into `run_dir`, no progress bar, no abort, no trainer flags.
+    pub fn new(run_dir: PathBuf) -> Options {
+        Options {
+            run_dir,
+            algo: Algo::Maddpg,
+            device: tch::Device::Cpu,
+            progress: false,
+            abort_after_steps: None,
+            flags: ConfigFlags::default(),
+        }
+    }
+}
+
 /// The manifest of a resolved curriculum.
 pub fn manifest(r: &Resolved) -> Manifest {
     let c = &r.curriculum;

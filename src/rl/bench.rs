@@ -92,7 +92,6 @@ pub fn run(args: &crate::cli::bench::Args) -> anyhow::Result<()> {
     let parts = parts_cfg.update_parts(n);
     let rounds_parts = update_rounds_per_s(Algo::Maddpg, &parts_cfg, n, o, a, 5.0);
     tch::set_num_threads(default_threads);
-    let threads = default_threads;
 
     // A whole training run (collection + updates) with the default config, scripted opponents if present.
     let steps = 8_192u64;
@@ -116,7 +115,7 @@ pub fn run(args: &crate::cli::bench::Args) -> anyhow::Result<()> {
             serde_json::json!({
                 "scenario": args.scenario.display().to_string(),
                 "agents": n, "obs_dim": o, "act_dim": a, "batch_size": cfg.batch_size, "hidden": cfg.hidden,
-                "torch_threads": threads,
+                "torch_threads": default_threads,
                 "update_rounds_per_s": rounds,
                 "update_rounds_per_s_one_thread": rounds_single,
                 "update_parts": parts,
@@ -128,7 +127,7 @@ pub fn run(args: &crate::cli::bench::Args) -> anyhow::Result<()> {
         );
     } else {
         println!(
-            "MADDPG update rounds/s: {rounds:.1} ({n} agents, obs {o}, batch {}, hidden {:?}, {threads} torch threads; \
+            "MADDPG update rounds/s: {rounds:.1} ({n} agents, obs {o}, batch {}, hidden {:?}, {default_threads} torch threads; \
              {rounds_single:.1} on 1 thread; {rounds_parts:.1} in {parts} parallel parts)",
             cfg.batch_size, cfg.hidden
         );

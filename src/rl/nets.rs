@@ -136,11 +136,6 @@ impl BatchedMlp {
         w.into_iter().chain(b).collect()
     }
 
-    /// Layer `l`'s weights `[G, in, out]` (a view).
-    pub fn w(&self, l: usize) -> Tensor {
-        self.layers().w.swap_remove(l)
-    }
-
     /// `x: [N, B, in]` → `[N, B, out]`, ReLU between layers, none after the last.
     pub fn forward(&self, x: &Tensor) -> Tensor {
         self.layers().forward(x)

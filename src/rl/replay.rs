@@ -65,22 +65,6 @@ pub struct Batch {
     pub terminated: Tensor,
 }
 
-impl Batch {
-    /// Another handle on the same tensors (to hand to another thread).
-    pub fn shallow_clone(&self) -> Batch {
-        Batch {
-            obs: self.obs.shallow_clone(),
-            act: self.act.shallow_clone(),
-            rew: self.rew.shallow_clone(),
-            next_obs: self.next_obs.shallow_clone(),
-            next_act: self.next_act.shallow_clone(),
-            mask: self.mask.shallow_clone(),
-            next_mask: self.next_mask.shallow_clone(),
-            terminated: self.terminated.shallow_clone(),
-        }
-    }
-}
-
 impl Replay {
     /// An empty buffer for `n` agents (allocated lazily as it fills).
     pub fn new(capacity: usize, n: usize, obs_dim: usize, act_dim: usize) -> Replay {
