@@ -50,6 +50,10 @@ pub struct Learner {
     uses_actor: Tensor,
     /// Agents whose gradients are computed together (one thread each), from [`Config::update_threads`].
     parts: Vec<Part>,
+    /// Per part, computed once: its agents' actor-network index ([`BatchedMlp::index`], relative to the
+    /// part's first network) and [`own_action_rows`].
+    part_index: Vec<Option<Tensor>>,
+    part_rows: Vec<Tensor>,
     /// The threads that compute the parts (none with a single part).
     workers: Workers,
     gamma: f64,
@@ -109,6 +113,19 @@ impl Learner {
         }
         let uses: Vec<u8> = kinds.iter().map(|k| u8::from(*k != AgentKind::External)).collect();
         let parts = partition(&group_of, cfg.update_parts(n));
+        let part_index = parts
+            .iter()
+            .map(|p| {
+                let local: Vec<i64> =
+                    group_of[p.agents.clone()].iter().map(|&g| (g - p.groups.start) as i64).collect();
+                (!local.iter().enumerate().all(|(i, &g)| i as i64 == g))
+                    .then(|| Tensor::from_slice(&local).to(device))
+            })
+            .collect();
+        let part_rows = parts
+            .iter()
+            .map(|p| own_action_rows(algo, n, p.agents.clone(), obs_dim, act_dim, device))
+            .collect();
         Learner {
             algo,
             n,
@@ -126,6 +143,8 @@ impl Learner {
             uses_actor: Tensor::from_slice(&uses).to_kind(Kind::Bool).reshape([n as i64, 1, 1]).to(device),
             workers: Workers::new(if parts.len() > 1 { parts.len() } else { 0 }),
             parts,
+            part_index,
+            part_rows,
             gamma: cfg.gamma,
             tau: cfg.tau,
             grad_clip: cfg.grad_clip,
@@ -144,7 +163,7 @@ impl Learner {
     /// thread (one libtorch thread each) when there are several; optimiser steps and soft updates then run
     /// once over all networks, so no tensor is modified while another thread's graph still needs it.
     pub fn update(&mut self, batch: &Batch) -> Result<UpdateStats, NonFinite> {
-        let slices = |l: &Learner| l.parts.iter().map(|p| l.slice(p)).collect::<Vec<_>>();
+        let slices = |l: &Learner| (0..l.parts.len()).map(|k| l.slice(k)).collect::<Vec<_>>();
         let batch = Inputs::new(batch);
         let critic = self.in_parts(slices(self), &batch, Slice::critic_grads)?;
         let grad = clip_per_network(&Tensor::cat(&critic.grads, 0), self.grad_clip);
@@ -180,20 +199,21 @@ impl Learner {
         Ok(out)
     }
 
-    /// Views of everything one part's update reads (Send: plain tensor handles sharing this learner's
+    /// Views of everything part `k`'s update reads (Send: plain tensor handles sharing this learner's
     /// storage).
-    fn slice(&self, part: &Part) -> Slice {
+    fn slice(&self, k: usize) -> Slice {
+        let part = &self.parts[k];
         let (a0, na) = (part.agents.start, part.agents.len());
-        let (g0, ng) = (part.groups.start, part.groups.len());
-        let local: Vec<i64> = self.group_of[part.agents.clone()].iter().map(|&g| (g - g0) as i64).collect();
-        let index = (!local.iter().enumerate().all(|(i, &g)| i as i64 == g))
-            .then(|| Tensor::from_slice(&local).to(self.device));
         Slice {
             algo: self.algo,
             a0,
             n: na,
             act_dim: self.act_dim,
-            actor: self.actor.narrow(g0, ng, index),
+            actor: self.actor.narrow(
+                part.groups.start,
+                part.groups.len(),
+                self.part_index[k].as_ref().map(|i| i.shallow_clone()),
+            ),
             critic: self.critic.narrow(a0, na, None),
             target_actor_all: self.target_actor.narrow(
                 0,
@@ -203,14 +223,7 @@ impl Learner {
             target_critic: self.target_critic.narrow(a0, na, None),
             trained: self.trained.narrow(0, a0 as i64, na as i64),
             uses_actor_all: self.uses_actor.shallow_clone(),
-            own_action_rows: own_action_rows(
-                self.algo,
-                self.n,
-                part.agents.clone(),
-                self.obs_dim,
-                self.act_dim,
-                self.device,
-            ),
+            own_action_rows: self.part_rows[k].shallow_clone(),
             gamma: self.gamma,
             actor_reg: self.actor_reg,
         }
