@@ -7,6 +7,7 @@
 pub mod bench;
 pub mod geometry;
 pub mod model;
+pub mod scripted;
 pub mod spawn;
 pub mod state;
 pub mod systems;
@@ -234,7 +235,7 @@ impl SimEnv {
             for (i, &e) in shard.entities.iter().enumerate() {
                 let b = shard.start + i;
                 let s = shard.world.get::<EnvState>(e).expect("every env entity has a state");
-                scripted(&self.model, s, &mut out[b * per_env..(b + 1) * per_env]);
+                scripted::actions(&self.model, s, &mut out[b * per_env..(b + 1) * per_env]);
             }
         }
     }
@@ -287,82 +288,6 @@ impl Shard {
         self.schedule.run(&mut self.world);
         if let Some(view) = view {
             view.copy_from(self.world.resource::<Outputs>());
-        }
-    }
-}
-
-/// The scripted policy for one environment (see [`SimEnv::scripted_actions`]).
-fn scripted(m: &Model, s: &EnvState, out: &mut [f32]) {
-    out.fill(0.0);
-    let sc = &m.scenario;
-    let protected = sc.area_id("protected").map(|a| &m.areas[a]);
-    for r in 0..m.n {
-        if s.destroyed[r] {
-            continue;
-        }
-        let role = &sc.roles[m.role_of[r]];
-        let p = s.pos[r];
-        let nearest = |pred: &dyn Fn(usize) -> bool| {
-            (0..m.n)
-                .filter(|&k| k != r && !s.destroyed[k] && pred(k))
-                .min_by(|&a, &b| p.distance(s.pos[a]).total_cmp(&p.distance(s.pos[b])))
-        };
-        let dir = if role.jamming_radius.is_some() {
-            // Toward the centroid of the largest group of comm robots.
-            let mut best: Option<(usize, Vec2)> = None;
-            for k in 0..m.n {
-                if s.destroyed[k] || !m.has_comm[k] || m.teammates(r, k) {
-                    continue;
-                }
-                let g = s.group.row(k);
-                if best.is_none_or(|(len, _)| g.len() > len) {
-                    let c = g.iter().map(|&v| s.pos[v as usize]).sum::<Vec2>() / g.len() as f32;
-                    best = Some((g.len(), c));
-                }
-            }
-            best.map_or(Vec2::ZERO, |(_, c)| c - p)
-        } else if !role.captures.is_empty() {
-            // Chase the nearest joint-sensed capturable robot, else patrol.
-            let target = s
-                .joint_sensed
-                .row(r)
-                .iter()
-                .map(|&k| k as usize)
-                .filter(|&k| role.captures.contains(&m.role_of[k]))
-                .min_by(|&a, &b| p.distance(s.pos[a]).total_cmp(&p.distance(s.pos[b])));
-            match (target, role.patrol_area) {
-                (Some(k), _) => s.pos[k] - p,
-                (None, Some(area)) => {
-                    let (lo, hi) = m.areas[area].bounds();
-                    // Sweep the patrol area vertically around its centre line.
-                    let phase = (s.step as f32 * 0.05 + r as f32).sin();
-                    Vec2::new((lo.x + hi.x) * 0.5, lo.y + (hi.y - lo.y) * (0.5 + 0.4 * phase)) - p
-                }
-                (None, None) => Vec2::ZERO,
-            }
-        } else {
-            // Head for the protected area while evading the nearest opponent capturer.
-            let goal = protected.map_or(Vec2::new(0.0, p.y), |a| {
-                let (lo, hi) = a.bounds();
-                Vec2::new(hi.x.min(m.world.x) * 0.5 + lo.x * 0.5, p.y.clamp(lo.y, hi.y))
-            });
-            let mut d = (goal - p).normalize_or_zero();
-            if let Some(k) =
-                nearest(&|k| !m.teammates(r, k) && sc.roles[m.role_of[k]].capture_radius.is_some())
-            {
-                let away = p - s.pos[k];
-                let dist = away.length().max(1e-3);
-                d += away / dist * (30.0 / dist).min(2.0);
-            }
-            d
-        };
-        let a = m.robot_agent[r] * crate::compile::ACT_DIM;
-        if dir.length_squared() < 1e-9 {
-            out[a] = -1.0;
-            out[a + 1] = 0.0;
-        } else {
-            out[a] = 1.0;
-            out[a + 1] = role.heading_action(dir.y.atan2(dir.x));
         }
     }
 }
