@@ -1011,6 +1011,7 @@ mod tests {
             count: 1,
             speed: (0.0, 1.0),
             heading_center: 180.0,
+            action: Default::default(),
             sensing_radius: None,
             capture_radius: None,
             captures: vec![],

@@ -160,6 +160,9 @@ pub struct FileRole {
     /// Degrees (counter-clockwise from +x) the heading output 0 points along: `θ = center + a·π`, so the
     /// wrap `a = ±1` lies opposite. Default 180 (`θ = (a + 1)·π ∈ [0, 2π)`).
     pub heading_center: Option<Num>,
+    /// How the two policy outputs map onto `a = [v, θ]`: `Polar` (default: speed and heading) or
+    /// `Cartesian` (a direction whose length is the speed).
+    pub action: Option<crate::scenario::ir::ActionSpace>,
     pub sensing_radius: Option<Num>,
     pub capture_radius: Option<Num>,
     pub captures: Option<Vec<String>>,

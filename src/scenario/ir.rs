@@ -109,6 +109,8 @@ pub struct Role {
     /// Heading centre `c` in degrees (counter-clockwise from +x): the heading output `a` maps onto
     /// `θ = c + a·π` ([`Role::heading`]), so `a = 0` points along `c` and the wrap `a = ±1` lies opposite.
     pub heading_center: f32,
+    /// How the two policy outputs map onto the robot action `a = [v, θ]` ([`Role::velocity`]).
+    pub action: ActionSpace,
     /// Perception radius `r_s` (Eq. 1); `None` when the role has none (global observation).
     pub sensing_radius: Option<f32>,
     /// Destruction radius: robots of `captures` roles within it are destroyed (Sect. 3.1 (3)).
@@ -129,7 +131,50 @@ pub struct Role {
     pub rewards: Vec<RewardTerm>,
 }
 
+/// How a role's two policy outputs (each in −1..1) become its action `a = [v, θ]` (MODEL.md, Sect. 2.2).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, serde::Deserialize)]
+pub enum ActionSpace {
+    /// `[speed, heading]`: `v` linear onto `[v_min, v_max]`, `θ = c + a·π` ([`Role::heading`]).
+    #[default]
+    Polar,
+    /// `[x, y]` of a direction: `θ = atan2(y, x)`, `v = v_min + min(|(x, y)|, 1)·(v_max − v_min)`. The
+    /// same robot action without the heading's wrap, and "toward a point" is linear in its offset.
+    Cartesian,
+}
+
 impl Role {
+    /// The velocity the policy outputs `out` (clamped to −1..1) command: the action `a = [v, θ]` of
+    /// [`Role::action`] as a vector, `v·(cos θ, sin θ)`.
+    pub fn velocity(&self, out: [f32; 2]) -> glam::Vec2 {
+        let (a0, a1) = (out[0].clamp(-1.0, 1.0), out[1].clamp(-1.0, 1.0));
+        let (vmin, vmax) = self.speed;
+        match self.action {
+            ActionSpace::Polar => {
+                let v = vmin + (a0 + 1.0) * 0.5 * (vmax - vmin);
+                let (sin, cos) = self.heading(a1).sin_cos();
+                glam::Vec2::new(cos, sin) * v
+            }
+            ActionSpace::Cartesian => {
+                let d = glam::Vec2::new(a0, a1);
+                let len = d.length();
+                let v = vmin + len.min(1.0) * (vmax - vmin);
+                if len < 1e-6 { glam::Vec2::new(v, 0.0) } else { d / len * v }
+            }
+        }
+    }
+
+    /// The policy outputs that move at full speed along `dir` (at `v_min` when `dir` is zero): the
+    /// inverse of [`Role::velocity`], used by every scripted policy.
+    pub fn action_toward(&self, dir: glam::Vec2) -> [f32; 2] {
+        let zero = dir.length_squared() < 1e-9;
+        match (self.action, zero) {
+            (ActionSpace::Polar, true) => [-1.0, 0.0],
+            (ActionSpace::Polar, false) => [1.0, self.heading_action(dir.y.atan2(dir.x))],
+            (ActionSpace::Cartesian, true) => [0.0, 0.0],
+            (ActionSpace::Cartesian, false) => dir.normalize().to_array(),
+        }
+    }
+
     /// The heading `θ` (radians) of heading output `a ∈ [−1, 1]`: `θ = c + a·π`, `c` the role's
     /// [`heading_center`](Role::heading_center) — the action space of `a = [v, θ]` (MODEL.md, Sect. 2.2).
     /// Values outside `[−1, 1]` are clamped.

@@ -388,6 +388,7 @@ fn merge_role(a: &mut FileRole, r: FileRole, layer: &Source, role: &str) -> R<()
     merge_opt(&mut a.count, r.count);
     merge_opt(&mut a.speed, r.speed);
     merge_opt(&mut a.heading_center, r.heading_center);
+    merge_opt(&mut a.action, r.action);
     merge_opt(&mut a.sensing_radius, r.sensing_radius);
     merge_opt(&mut a.capture_radius, r.capture_radius);
     merge_opt(&mut a.captures, r.captures);
@@ -912,6 +913,7 @@ impl Lower<'_> {
             count,
             speed: (vmin, vmax),
             heading_center,
+            action: r.action.unwrap_or_default(),
             sensing_radius,
             capture_radius,
             captures,

@@ -232,18 +232,16 @@ fn act_system(
     }
 }
 
-/// Act: maps each live robot's action (−1..1) to a velocity: speed onto `[v_min, v_max]`, heading
-/// `θ = c + a·π` with the role's heading centre `c` ([`crate::scenario::ir::Role::heading`]). Also
+/// Act: maps each live robot's policy outputs (−1..1) to a velocity through its role's action space
+/// ([`crate::scenario::ir::Role::velocity`]: speed onto `[v_min, v_max]` and heading `θ = c + a·π`, or
+/// a Cartesian direction). Also
 /// records who is live at the start of the step.
 pub fn act(m: &Model, s: &mut EnvState, actions: &[f32]) {
     for r in 0..m.n {
         s.live_at_start[r] = !s.destroyed[r];
         let a = m.robot_agent[r] * crate::compile::ACT_DIM;
         let role = &m.scenario.roles[m.role_of[r]];
-        let sp = actions[a].clamp(-1.0, 1.0);
-        let v = role.speed.0 + (sp + 1.0) * 0.5 * (role.speed.1 - role.speed.0);
-        let (sin, cos) = role.heading(actions[a + 1]).sin_cos();
-        s.vel[r] = if s.destroyed[r] { Vec2::ZERO } else { Vec2::new(cos, sin) * v };
+        s.vel[r] = if s.destroyed[r] { Vec2::ZERO } else { role.velocity([actions[a], actions[a + 1]]) };
     }
 }
 
