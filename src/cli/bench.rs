@@ -1,12 +1,36 @@
-//! `mrs bench`: simulator throughput (env-steps/s) or, with `--train`, MADDPG update rounds/s.
+//! `mrs bench`: simulator throughput (env-steps/s), with `--train` MADDPG update rounds/s, with `--learn`
+//! the learning benchmark (trained vs scripted vs random predators over seeds, [`crate::rl::learnbench`]).
 
+use crate::diagnostic::UserError;
 use std::path::PathBuf;
 
 /// Arguments of `mrs bench`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Scenario file.
-    pub scenario: PathBuf,
+    /// Scenario file (`--learn`: any number; default scenarios/scenario1.ron and scenarios/scenario4.ron).
+    pub scenario: Vec<PathBuf>,
+    /// The learning benchmark: train predators against the scripted opponents for every seed with
+    /// `mrs train`'s defaults; evaluate them, scripted and random predators on the same rounds.
+    #[arg(long, conflicts_with = "train")]
+    pub learn: bool,
+    /// `--learn`: training seeds, e.g. `1-5` or `1,3,7`.
+    #[arg(long, default_value = "1-5")]
+    pub seeds: String,
+    /// `--learn`: evaluation rounds per cell.
+    #[arg(long, default_value_t = 400)]
+    pub rounds: u64,
+    /// `--learn`: training runs at a time (each on one libtorch thread when more than one).
+    #[arg(long, default_value_t = 1)]
+    pub jobs: usize,
+    /// `--learn`: trainer config file (default: `mrs train`'s defaults).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// `--learn`: env steps of training per seed (default: `mrs train`'s default budget).
+    #[arg(long)]
+    pub train_steps: Option<u64>,
+    /// `--learn`: directory for the runs, `learn.json` and `learn.md`.
+    #[arg(long, default_value = "runs/learn-bench")]
+    pub out: PathBuf,
     /// Benchmark MADDPG updates (update rounds/s at batch 1024) instead of the simulator.
     #[arg(long)]
     pub train: bool,
@@ -26,6 +50,80 @@ pub struct Args {
 
 impl Args {
     pub fn run(self) -> anyhow::Result<()> {
-        if self.train { crate::rl::bench::run(&self) } else { crate::sim::bench::run(&self) }
+        if self.learn {
+            return self.learn();
+        }
+        let [scenario] = self.scenario.as_slice() else {
+            return Err(
+                UserError::plain("mrs bench: exactly one SCENARIO file is needed (or --learn)").into()
+            );
+        };
+        if self.train {
+            crate::rl::bench::run(scenario, self.seed, self.json)
+        } else {
+            crate::sim::bench::run(scenario, self.envs, self.steps, self.seed, self.json)
+        }
+    }
+
+    fn learn(&self) -> anyhow::Result<()> {
+        let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+        let scenarios = if self.scenario.is_empty() {
+            vec![root.join("scenarios/scenario1.ron"), root.join("scenarios/scenario4.ron")]
+        } else {
+            self.scenario.clone()
+        };
+        let config = match &self.config {
+            Some(f) => crate::rl::Config::load(f)?,
+            None => crate::rl::Config::default(),
+        };
+        let bench = crate::rl::learnbench::LearnBench {
+            scenarios,
+            seeds: parse_seeds(&self.seeds).map_err(UserError::plain)?,
+            rounds: self.rounds,
+            eval_seed: 12_345,
+            config,
+            budget: self.train_steps.map_or(crate::rl::DEFAULT_BUDGET, crate::rl::Budget::Steps),
+            algo: crate::rl::Algo::Maddpg,
+            jobs: self.jobs,
+            out: self.out.clone(),
+        };
+        let report = crate::rl::learnbench::run(&bench)?;
+        if self.json {
+            println!("{}", serde_json::to_string_pretty(&report)?);
+        } else {
+            print!("{}", report.markdown());
+            println!("(written to {})", self.out.join("learn.md").display());
+        }
+        Ok(())
+    }
+}
+
+/// `1-5` → 1..=5; `1,3,7` → those; both may mix (`1-3,9`).
+fn parse_seeds(s: &str) -> Result<Vec<u64>, String> {
+    let bad = || format!("--seeds `{s}`: expected seeds like `1-5` or `1,3,7`");
+    let mut out = Vec::new();
+    for part in s.split(',').map(str::trim) {
+        match part.split_once('-') {
+            Some((a, b)) => {
+                let (a, b): (u64, u64) = (a.parse().map_err(|_| bad())?, b.parse().map_err(|_| bad())?);
+                if b < a || b - a > 10_000 {
+                    return Err(bad());
+                }
+                out.extend(a..=b);
+            }
+            None => out.push(part.parse().map_err(|_| bad())?),
+        }
+    }
+    if out.is_empty() { Err(bad()) } else { Ok(out) }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn seeds_parse() {
+        assert_eq!(super::parse_seeds("1-5").unwrap(), vec![1, 2, 3, 4, 5]);
+        assert_eq!(super::parse_seeds("1,3, 7").unwrap(), vec![1, 3, 7]);
+        assert_eq!(super::parse_seeds("1-2,9").unwrap(), vec![1, 2, 9]);
+        assert!(super::parse_seeds("5-1").is_err() && super::parse_seeds("x").is_err());
     }
 }

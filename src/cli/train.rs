@@ -89,7 +89,7 @@ impl Args {
             self.overrides.apply(&mut config);
             config.validate().map_err(UserError::plain)?;
             let dir = crate::run::run_dir_name(&self.runs, &scenario.name, self.algo.name(), self.seed);
-            let budget = budget_flag.unwrap_or(Budget::Steps(100_000));
+            let budget = budget_flag.unwrap_or(crate::rl::DEFAULT_BUDGET);
             let mut job = TrainJob::new(Some(scenario), self.algo, budget, self.seed, dir);
             job.config = config;
             job.policies = policies;
@@ -100,6 +100,15 @@ impl Args {
         job.device = device;
         job.progress = true;
         let summary = crate::rl::train(&job)?;
+        if summary.update_rounds == 0 {
+            eprintln!(
+                "warning: the run ended before its first update round: nothing was trained ({} env steps \
+                 collected, updates start once the buffer holds learning_starts = {} transitions); give a \
+                 larger budget or a smaller --learning-starts",
+                summary.env_steps,
+                job.config.learning_starts.max(job.config.batch_size)
+            );
+        }
         println!(
             "{}: {} episodes, {} env steps, {} update rounds, {:.1} s, {:.0} env steps/s; {} win rate {:.1}% (last {} episodes)",
             summary.run_dir.display(),

@@ -66,9 +66,9 @@ pub fn update_rounds_per_s(
 }
 
 /// Runs the training benchmark and prints `update_rounds_per_s` (and `env_steps_per_s` of a short run).
-pub fn run(args: &crate::cli::bench::Args) -> anyhow::Result<()> {
+pub fn run(path: &std::path::Path, seed: u64, json: bool) -> anyhow::Result<()> {
     let cfg = Config::default();
-    let toy = args.scenario.as_os_str() == "toy";
+    let toy = path.as_os_str() == "toy";
     let (spec, scenario): (EnvSpec, Option<crate::scenario::ir::Scenario>) = if toy {
         (
             Pursuit::new(PursuitConfig { num_envs: cfg.num_envs, predators: 5, ..Default::default() })
@@ -77,7 +77,7 @@ pub fn run(args: &crate::cli::bench::Args) -> anyhow::Result<()> {
             None,
         )
     } else {
-        let scenario = crate::scenario::load(&args.scenario)?;
+        let scenario = crate::scenario::load(path)?;
         let env = crate::sim::SimEnv::new(&scenario, None, cfg.num_envs)?;
         (env.spec().clone(), Some(scenario))
     };
@@ -97,7 +97,7 @@ pub fn run(args: &crate::cli::bench::Args) -> anyhow::Result<()> {
     let steps = 8_192u64;
     let dir = std::env::temp_dir().join(format!("mrs-bench-train-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
-    let mut job = TrainJob::new(scenario.clone(), Algo::Maddpg, Budget::Steps(steps), args.seed, dir.clone());
+    let mut job = TrainJob::new(scenario.clone(), Algo::Maddpg, Budget::Steps(steps), seed, dir.clone());
     job.config.learning_starts = 2_048;
     job.config.checkpoint_every = u64::MAX;
     let summary = if toy {
@@ -109,11 +109,11 @@ pub fn run(args: &crate::cli::bench::Args) -> anyhow::Result<()> {
         super::train(&job)?
     };
     let _ = std::fs::remove_dir_all(&dir);
-    if args.json {
+    if json {
         println!(
             "{}",
             serde_json::json!({
-                "scenario": args.scenario.display().to_string(),
+                "scenario": path.display().to_string(),
                 "agents": n, "obs_dim": o, "act_dim": a, "batch_size": cfg.batch_size, "hidden": cfg.hidden,
                 "torch_threads": default_threads,
                 "update_rounds_per_s": rounds,

@@ -38,6 +38,7 @@
 pub mod bench;
 pub mod config;
 pub mod eval;
+pub mod learnbench;
 pub mod learner;
 pub mod nets;
 pub mod replay;
@@ -56,6 +57,9 @@ use anyhow::Context;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
+
+/// The budget of `mrs train` and of the learning benchmark when none is given.
+pub const DEFAULT_BUDGET: Budget = Budget::Steps(100_000);
 
 /// Which critic the agents get.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]

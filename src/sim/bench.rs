@@ -6,24 +6,24 @@ use rand::{Rng, SeedableRng};
 use std::time::Instant;
 
 /// Runs the simulator benchmark and prints `env_steps_per_s`.
-pub fn run(args: &crate::cli::bench::Args) -> anyhow::Result<()> {
-    let scenario = crate::scenario::load(&args.scenario)?;
-    anyhow::ensure!(args.envs >= 1 && args.steps >= 1, "--envs and --steps must be at least 1");
-    let mut env = super::SimEnv::new(&scenario, None, args.envs)?;
+pub fn run(path: &std::path::Path, envs: usize, steps: usize, seed: u64, json: bool) -> anyhow::Result<()> {
+    let scenario = crate::scenario::load(path)?;
+    anyhow::ensure!(envs >= 1 && steps >= 1, "--envs and --steps must be at least 1");
+    let mut env = super::SimEnv::new(&scenario, None, envs)?;
     let spec = env.spec().clone();
     for (k, count) in env.model().infeasible_generators() {
         eprintln!(
             "warning: {}: random obstacles #{k} ({count}): no placement satisfies the constraints \
              (avoid_areas, avoid_spawns, min_gap); none are placed",
-            args.scenario.display()
+            path.display()
         );
     }
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(args.seed ^ 0x5EED);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed ^ 0x5EED);
     let mut actions = vec![0.0f32; spec.num_envs * spec.agents.len() * spec.act_dim];
-    env.reset(args.seed);
+    env.reset(seed);
     let mut episodes = 0u64;
     let start = Instant::now();
-    for _ in 0..args.steps {
+    for _ in 0..steps {
         for a in actions.iter_mut() {
             *a = rng.random_range(-1.0..1.0);
         }
@@ -31,17 +31,17 @@ pub fn run(args: &crate::cli::bench::Args) -> anyhow::Result<()> {
         episodes += step.terminated.iter().zip(step.truncated).filter(|(t, u)| **t || **u).count() as u64;
     }
     let secs = start.elapsed().as_secs_f64();
-    let env_steps = (args.envs * args.steps) as f64;
+    let env_steps = (envs * steps) as f64;
     let rate = env_steps / secs;
-    if args.json {
+    if json {
         println!(
             "{}",
             serde_json::json!({
                 "scenario": scenario.name,
-                "envs": args.envs,
+                "envs": envs,
                 "threads": env.threads(),
                 "shards": env.shards(),
-                "steps": args.steps,
+                "steps": steps,
                 "seconds": secs,
                 "episodes": episodes,
                 "env_steps_per_s": rate,
@@ -51,8 +51,8 @@ pub fn run(args: &crate::cli::bench::Args) -> anyhow::Result<()> {
         println!(
             "{}: {} envs × {} steps on {} thread(s) in {secs:.3} s ({episodes} episodes): {rate:.0} env-steps/s",
             scenario.name,
-            args.envs,
-            args.steps,
+            envs,
+            steps,
             env.threads()
         );
     }
