@@ -24,6 +24,7 @@ use crate::rl::stop::{Criterion, EarlyStop};
 use crate::run::EpisodeRecord;
 use anyhow::{Context, Result};
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -456,8 +457,136 @@ pub fn write(run: &Path) -> Result<PathBuf> {
             incomplete.join(", ")
         ));
     }
+    let json = ReportJson::of(&manifest, &runs, &seeds, &notes);
+    crate::run::write_atomic(&run.join(REPORT_JSON), serde_json::to_string_pretty(&json)?.as_bytes())?;
     let md = markdown(&manifest, &runs, &seeds, &plots, &notes);
     let path = run.join("report.md");
     crate::run::write_atomic(&path, md.as_bytes())?;
     Ok(path)
+}
+
+/// File name of the machine-readable report beside `report.md`.
+pub const REPORT_JSON: &str = "report.json";
+
+/// One arm (the curriculum or straight training) of one seed in `report.json`.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct ArmJson {
+    /// Evaluation win rate of the final policy with its 95% Wilson interval.
+    pub win_rate: crate::rl::eval::Rate,
+    /// Evaluation rounds per outcome (capture, intrusion, timeout, …).
+    pub outcomes: BTreeMap<String, u64>,
+    pub rounds: u64,
+    /// Mean return of the report role over the first / last `window` episodes of the target scenario
+    /// (absent without episodes).
+    pub jumpstart: Option<f64>,
+    pub asymptotic: Option<f64>,
+    /// Episodes until the smoothed return first reaches the threshold (`None`: never).
+    pub learning_speed: Option<usize>,
+    /// Wall seconds of training (all stages for the curriculum).
+    pub computation_s: f64,
+}
+
+/// One seed's indicators in `report.json`.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct SeedJson {
+    pub seed: u64,
+    pub threshold: Option<f64>,
+    pub scl: ArmJson,
+    pub straight: ArmJson,
+    /// Computation-time reduction of the curriculum against straight training, in %.
+    pub time_reduction_pct: Option<f64>,
+}
+
+/// Both arms pooled over seeds.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct PooledJson {
+    pub win_rate_scl: crate::rl::eval::Rate,
+    pub win_rate_straight: crate::rl::eval::Rate,
+    pub outcomes_scl: BTreeMap<String, u64>,
+    pub outcomes_straight: BTreeMap<String, u64>,
+    /// Whether the two arms' 95% intervals do not overlap.
+    pub intervals_separated: bool,
+    pub computation_s_scl: f64,
+    pub computation_s_straight: f64,
+}
+
+/// `report.json`: every indicator per seed and pooled, for comparing runs without parsing markdown.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct ReportJson {
+    pub curriculum: String,
+    pub role: String,
+    pub team: String,
+    pub window: usize,
+    pub seeds: Vec<SeedJson>,
+    pub pooled: PooledJson,
+    pub notes: Vec<String>,
+}
+
+fn outcome_counts(records: &[EpisodeRecord]) -> BTreeMap<String, u64> {
+    let mut out = BTreeMap::new();
+    for r in records {
+        *out.entry(r.outcome.clone()).or_default() += 1;
+    }
+    out
+}
+
+impl ReportJson {
+    /// The JSON report of a curriculum run's records and indicators.
+    pub fn of(manifest: &Manifest, runs: &[SeedRuns], seeds: &[SeedIndicators], notes: &[String]) -> Self {
+        use crate::rl::eval::Rate;
+        let arm =
+            |wins: (u64, u64), eval: &[EpisodeRecord], j: f64, a: f64, sp: Option<usize>, w: f64| ArmJson {
+                win_rate: Rate::of(wins.0, wins.1),
+                outcomes: outcome_counts(eval),
+                rounds: wins.1,
+                jumpstart: Some(j).filter(|x| x.is_finite()),
+                asymptotic: Some(a).filter(|x| x.is_finite()),
+                learning_speed: sp,
+                computation_s: w,
+            };
+        let per_seed: Vec<SeedJson> = runs
+            .iter()
+            .zip(seeds)
+            .map(|(r, s)| SeedJson {
+                seed: s.seed,
+                threshold: Some(s.threshold).filter(|x| x.is_finite()),
+                scl: arm(s.wins_scl, &r.eval_scl, s.jumpstart_scl, s.asymptotic_scl, s.speed_scl, s.wall_scl),
+                straight: arm(
+                    s.wins_base,
+                    &r.eval_baseline,
+                    s.jumpstart_base,
+                    s.asymptotic_base,
+                    s.speed_base,
+                    s.wall_base,
+                ),
+                time_reduction_pct: Some(s.time_reduction_pct()).filter(|x| x.is_finite()),
+            })
+            .collect();
+        let pool = |f: &dyn Fn(&SeedIndicators) -> (u64, u64)| {
+            let (w, n) = seeds.iter().map(f).fold((0, 0), |(w, n), (a, b)| (w + a, n + b));
+            Rate::of(w, n)
+        };
+        let merged = |f: &dyn Fn(&SeedRuns) -> &[EpisodeRecord]| {
+            let all: Vec<EpisodeRecord> = runs.iter().flat_map(|r| f(r).iter().cloned()).collect();
+            outcome_counts(&all)
+        };
+        let (scl, straight) = (pool(&|s| s.wins_scl), pool(&|s| s.wins_base));
+        ReportJson {
+            curriculum: manifest.name.clone(),
+            role: manifest.role.clone(),
+            team: manifest.team.clone(),
+            window: manifest.window,
+            seeds: per_seed,
+            pooled: PooledJson {
+                win_rate_scl: scl,
+                win_rate_straight: straight,
+                outcomes_scl: merged(&|r| &r.eval_scl),
+                outcomes_straight: merged(&|r| &r.eval_baseline),
+                intervals_separated: scl.lo > straight.hi || straight.lo > scl.hi,
+                computation_s_scl: seeds.iter().map(|s| s.wall_scl).sum(),
+                computation_s_straight: seeds.iter().map(|s| s.wall_base).sum(),
+            },
+            notes: notes.to_vec(),
+        }
+    }
 }

@@ -66,6 +66,13 @@ config! {
     explore_noise_final: f64 = 0.05,
     /// Env steps over which the exploration noise decays linearly.
     explore_decay_steps: u64 = 1_000_000,
+    /// Share of episodes, at the start, in which trained agents act by the scenario's scripted policy
+    /// (plus exploration noise) instead of their actor: off-policy demonstrations that show the critics
+    /// what a capture is worth. Decays linearly to 0 over `explore_decay_steps`; 0 turns it off.
+    guide_scripted: f64 = 0.0,
+    /// Factor on every reward stored for learning (episode returns and reports stay unscaled): keeps Q
+    /// values near unit scale when a scenario's terminal bonuses are large.
+    reward_scale: f64 = 1.0,
     /// Per-agent gradient-norm clip of actor and critic updates.
     grad_clip: f64 = 0.5,
     /// Weight of the squared pre-tanh actor output in the actor loss (openai/maddpg: 1e-3).
@@ -130,7 +137,9 @@ impl Config {
 
     /// Checks value ranges; the message names the field.
     pub fn validate(&self) -> Result<(), String> {
-        let checks: [(bool, &str); 8] = [
+        let checks: [(bool, &str); 10] = [
+            (self.reward_scale.is_finite() && self.reward_scale > 0.0, "reward_scale must be finite and > 0"),
+            ((0.0..=1.0).contains(&self.guide_scripted), "guide_scripted must be in 0..=1"),
             (self.actor_lr > 0.0 && self.critic_lr > 0.0, "actor_lr and critic_lr must be > 0"),
             ((0.0..=1.0).contains(&self.gamma), "gamma must be in 0..=1"),
             (self.tau > 0.0 && self.tau <= 1.0, "tau must be in (0, 1]"),
@@ -154,6 +163,17 @@ impl Config {
             (env_steps as f64 / self.explore_decay_steps as f64).min(1.0)
         };
         self.explore_noise + (self.explore_noise_final - self.explore_noise) * frac
+    }
+
+    /// The share of newly started episodes played by the scripted guide after `env_steps` env steps
+    /// ([`Config::guide_scripted`], linear decay to 0 over `explore_decay_steps`).
+    pub fn guide_at(&self, env_steps: u64) -> f64 {
+        let frac = if self.explore_decay_steps == 0 {
+            1.0
+        } else {
+            (env_steps as f64 / self.explore_decay_steps as f64).min(1.0)
+        };
+        (self.guide_scripted * (1.0 - frac)).clamp(0.0, 1.0)
     }
 
     /// The config as pretty RON (what `config.ron` in a run directory holds).

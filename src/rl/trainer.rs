@@ -317,9 +317,16 @@ pub fn train_env(job: &TrainJob, env: &mut dyn TrainEnv) -> anyhow::Result<Train
     let mut pending: Vec<Option<PendingTransition>> = (0..nb).map(|_| None).collect();
     let mut actions = vec![0f32; nb * n * a];
     let mut scripted = vec![0f32; nb * n * a];
-    let any_scripted = actors.contains(&Actor::Scripted);
+    let any_scripted = actors.contains(&Actor::Scripted) || cfg.guide_scripted > 0.0;
+    // Environments whose current episode the trained agents play by the scripted guide.
+    // No draw at all when there is no guide, so runs without one keep their random streams.
+    let draw_guided = |rng: &mut ChaCha8Rng, env_steps: u64| {
+        cfg.guide_scripted > 0.0 && rng.random::<f64>() < cfg.guide_at(env_steps)
+    };
+    let mut guided: Vec<bool> = (0..nb).map(|_| draw_guided(&mut rng, meta.env_steps)).collect();
     let any_net = actors.iter().any(|k| matches!(k, Actor::Trained | Actor::Frozen));
     let zeros_act = vec![0f32; n * a];
+    let reward_scale = cfg.reward_scale as f32;
     let mut next_ckpt = (meta.env_steps / cfg.checkpoint_every.max(1) + 1) * cfg.checkpoint_every.max(1);
     let mut last_flush = Instant::now();
 
@@ -356,7 +363,10 @@ pub fn train_env(job: &TrainJob, env: &mut dyn TrainEnv) -> anyhow::Result<Train
                 for k in 0..a {
                     let j = (b * n + i) * a + k;
                     let v = match actors[i] {
-                        Actor::Trained => (actions[j] + noise.sample(&mut rng)).clamp(-1.0, 1.0),
+                        Actor::Trained => {
+                            let base = if guided[b] { scripted[j] } else { actions[j] };
+                            (base + noise.sample(&mut rng)).clamp(-1.0, 1.0)
+                        }
                         Actor::Frozen => actions[j],
                         Actor::Random => rng.random_range(-1.0f32..=1.0),
                         Actor::Scripted => scripted[j].clamp(-1.0, 1.0),
@@ -393,7 +403,7 @@ pub fn train_env(job: &TrainJob, env: &mut dyn TrainEnv) -> anyhow::Result<Train
             let t = PendingTransition {
                 obs: obs[b * n * o..(b + 1) * n * o].to_vec(),
                 act: rows(&actions, a),
-                rew: rows(&rewards, 1),
+                rew: rewards[b * n..(b + 1) * n].iter().map(|r| r * reward_scale).collect(),
                 next_obs: rows(&final_obs, o),
                 mask: rows(&step_mask, 1),
                 next_mask: if done { rows(&step_mask, 1) } else { rows(&next_mask_all, 1) },
@@ -401,6 +411,7 @@ pub fn train_env(job: &TrainJob, env: &mut dyn TrainEnv) -> anyhow::Result<Train
             };
             if done {
                 replay.push(&t.as_transition(&zeros_act));
+                guided[b] = draw_guided(&mut rng, meta.env_steps);
                 let finished = std::mem::replace(acc, acc0.clone());
                 // Episodes finishing in the step that used the budget up (episode budgets) or after the
                 // stop rule held are not counted.
