@@ -1,7 +1,8 @@
 //! A two-stage curriculum on a tiny budget: the weights really transfer (Eq. 20). Stage 2 (IRAS) makes no
 //! update (its `learning_starts` is never reached), so its checkpoint holds its starting networks; on
 //! every slot live in both stages they equal stage 1's final actor, critic, targets and Adam state, and
-//! the jammer, new in stage 2, starts fresh.
+//! the jammer, new in stage 2, starts fresh. One actor per agent (`share_params: false`), so every tensor
+//! is per slot.
 
 use mrs::curriculum::{self, run};
 use std::collections::HashMap;
@@ -15,9 +16,9 @@ fn curriculum_text(root: &Path) -> String {
     name: "two-stage",
     stages: [
         (scenario: "{}", budget: Episodes(8), replay: 500,
-         trainer: (batch_size: 32, learning_starts: 64, update_every: 25, num_envs: 2, hidden: [16, 16])),
+         trainer: (batch_size: 32, learning_starts: 64, share_params: false, update_every: 25, num_envs: 2, hidden: [16, 16])),
         (scenario: "{}", budget: Episodes(2), replay: 500,
-         trainer: (batch_size: 32, learning_starts: 100000, num_envs: 2, hidden: [16, 16])),
+         trainer: (batch_size: 32, learning_starts: 100000, share_params: false, num_envs: 2, hidden: [16, 16])),
     ],
     baseline: None,
     seeds: [7],

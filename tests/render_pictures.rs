@@ -26,6 +26,7 @@ fn role(name: &str, team: &str, count: u32, spawn: Shape) -> Role {
         count,
         speed: (0.0, 10.0),
         heading_center: 180.0,
+        action: Default::default(),
         sensing_radius: None,
         capture_radius: None,
         captures: vec![],

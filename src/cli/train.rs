@@ -16,7 +16,7 @@ pub struct Args {
     /// Budget in finished episodes (over all environments).
     #[arg(long, conflicts_with = "steps")]
     pub episodes: Option<u64>,
-    /// Budget in env steps (summed over all environments). Default: 100000 steps.
+    /// Budget in env steps (summed over all environments). Default: 60000 steps.
     #[arg(long)]
     pub steps: Option<u64>,
     /// Seed of networks, exploration, sampling and environments.

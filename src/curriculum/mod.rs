@@ -197,16 +197,34 @@ pub fn resolve(curriculum: Curriculum) -> Result<Resolved, UserError> {
     let what = |k: usize| {
         if k < curriculum.stages.len() { format!("stage {}", k + 1) } else { "the baseline".to_string() }
     };
-    // Policies transfer as they are (Eq. 20), so a heading output must mean the same heading in every
-    // stage: a role keeps its heading centre.
+    // Policies transfer as they are (Eq. 20), so an output must mean the same action in every stage: a
+    // role keeps its action space and heading centre.
     let all: Vec<_> = scenarios.iter().chain(baseline_scenario.iter()).collect();
     let spans: Vec<_> = stage_spans.clone().chain(baseline_span.clone()).collect();
     for (k, scenario) in all.iter().enumerate() {
         for role in &scenario.roles {
             let first = all[..k].iter().enumerate().find_map(|(j, s)| {
-                s.roles.iter().find(|r| r.name == role.name).map(|r| (j, r.heading_center))
+                s.roles.iter().find(|r| r.name == role.name).map(|r| (j, r.heading_center, r.action))
             });
-            if let Some((j, c)) = first
+            if let Some((j, _, space)) = first
+                && space != role.action
+            {
+                return Err(curriculum
+                    .err_at(
+                        spans[k].clone(),
+                        format!(
+                            "role `{}` has action space {:?} in {} but {:?} in {}",
+                            role.name,
+                            role.action,
+                            what(k),
+                            space,
+                            what(j)
+                        ),
+                        format!("`{}` changes its action space here", role.name),
+                    )
+                    .with_help("policies carry over between stages as they are, so a role's outputs must mean the same action in every stage; give the role one `action`"));
+            }
+            if let Some((j, c, _)) = first
                 && c != role.heading_center
             {
                 return Err(curriculum

@@ -1,7 +1,11 @@
 //! Every trainer hyperparameter in one typed struct ([`Config`]), its CLI flags ([`ConfigFlags`]) and RON file.
 //!
-//! Defaults follow openai/maddpg (Adam 1e-2, γ 0.95, τ 0.01, batch 1024, 2×64 ReLU, one update round every
-//! 100 env steps, gradient clip 0.5). Precedence: CLI flag > `--config FILE` > default.
+//! Defaults are the recipe the learning benchmark measures (`mrs bench --learn`, docs/LEARNING.md): γ 0.95,
+//! τ 0.01, 2×64 ReLU and gradient clip 0.5 as openai/maddpg, but Adam 1e-3 (actors) / 3e-3 (critics),
+//! batch 256, one update round every 4 env steps from 2,000 stored transitions, one shared actor per role,
+//! exploration noise 0.3 → 0.05 over 50,000 env steps. openai/maddpg's own (Adam 1e-2, batch 1024, one
+//! round per 100 env steps from 25,600 transitions) trained almost nothing within minutes.
+//! Precedence: CLI flag > `--config FILE` > default.
 
 use crate::diagnostic::UserError;
 use serde::{Deserialize, Serialize};
@@ -41,9 +45,9 @@ macro_rules! config {
 
 config! {
     /// Adam learning rate of the actors.
-    actor_lr: f64 = 1e-2,
+    actor_lr: f64 = 1e-3,
     /// Adam learning rate of the critics.
-    critic_lr: f64 = 1e-2,
+    critic_lr: f64 = 3e-3,
     /// Adam ε (numerical floor of the denominator).
     adam_eps: f64 = 1e-8,
     /// Discount factor γ of the TD target (Eq. 16).
@@ -51,21 +55,21 @@ config! {
     /// Soft target update rate τ: θ' ← (1 − τ) θ' + τ θ.
     tau: f64 = 0.01,
     /// Transitions per sampled minibatch.
-    batch_size: usize = 1024,
+    batch_size: usize = 256,
     /// Replay buffer capacity in transitions (one transition = one env step of one environment).
-    buffer_size: usize = 1_000_000,
+    buffer_size: usize = 200_000,
     /// Hidden layer widths of actors and critics (ReLU between layers).
     hidden: Vec<usize> = vec![64, 64],
     /// Env steps (summed over environments) between update rounds; one round updates every trained agent.
-    update_every: usize = 100,
-    /// Transitions in the buffer before the first update (openai/maddpg: batch × episode length).
-    learning_starts: usize = 25_600,
+    update_every: usize = 4,
+    /// Transitions in the buffer before the first update (openai/maddpg: 25,600, batch × episode length).
+    learning_starts: usize = 2_000,
     /// Std of the Gaussian exploration noise added to trained actors' actions at the start.
     explore_noise: f64 = 0.3,
     /// Std of the exploration noise after `explore_decay_steps` (linear decay in between).
     explore_noise_final: f64 = 0.05,
     /// Env steps over which the exploration noise decays linearly.
-    explore_decay_steps: u64 = 1_000_000,
+    explore_decay_steps: u64 = 50_000,
     /// Share of episodes, at the start, in which trained agents act by the scenario's scripted policy
     /// (plus exploration noise) instead of their actor: off-policy demonstrations that show the critics
     /// what a capture is worth. Decays linearly to 0 over `explore_decay_steps`; 0 turns it off.
@@ -78,7 +82,7 @@ config! {
     /// Weight of the squared pre-tanh actor output in the actor loss (openai/maddpg: 1e-3).
     actor_reg: f64 = 1e-3,
     /// Agents of one role share one actor (gradients summed); critics stay one per agent.
-    share_params: bool = false,
+    share_params: bool = true,
     /// Environments stepped together during collection (one batched actor forward per step for all).
     num_envs: usize = 16,
     /// Env steps between checkpoints (a final checkpoint is always written).

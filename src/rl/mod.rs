@@ -59,7 +59,7 @@ use std::collections::BTreeMap;
 use std::path::PathBuf;
 
 /// The budget of `mrs train` and of the learning benchmark when none is given.
-pub const DEFAULT_BUDGET: Budget = Budget::Steps(100_000);
+pub const DEFAULT_BUDGET: Budget = Budget::Steps(60_000);
 
 /// Which critic the agents get.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]

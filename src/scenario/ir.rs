@@ -251,6 +251,7 @@ mod tests {
             count: 1,
             speed: (0.0, 1.0),
             heading_center,
+            action: ActionSpace::Polar,
             sensing_radius: None,
             capture_radius: None,
             captures: vec![],
@@ -283,6 +284,27 @@ mod tests {
         let r = role(180.0);
         for a in [-1.0f32, -0.3, 0.0, 0.6, 1.0] {
             assert!((r.heading(a) - (a + 1.0) * PI).abs() < 1e-5);
+        }
+    }
+
+    /// Cartesian outputs: a direction whose length (capped at 1) sets the speed on `[v_min, v_max]`;
+    /// `action_toward` is full speed along the direction, for both spaces.
+    #[test]
+    fn cartesian_velocity_and_its_inverse() {
+        let mut r = role(0.0);
+        r.speed = (2.0, 10.0);
+        r.action = ActionSpace::Cartesian;
+        assert!((r.velocity([0.0, 1.0]) - glam::Vec2::new(0.0, 10.0)).length() < 1e-5, "north, full speed");
+        assert!((r.velocity([-0.5, 0.0]) - glam::Vec2::new(-6.0, 0.0)).length() < 1e-5, "west, 2 + 0.5·8");
+        assert!((r.velocity([3.0, 3.0]).length() - 10.0).abs() < 1e-4, "outputs clamped, length capped");
+        assert!((r.velocity([0.0, 0.0]).length() - 2.0).abs() < 1e-6, "zero direction: v_min");
+        for space in [ActionSpace::Polar, ActionSpace::Cartesian] {
+            r.action = space;
+            for k in 0..16 {
+                let dir = glam::Vec2::from_angle(k as f32 * 0.4) * 3.0;
+                let v = r.velocity(r.action_toward(dir));
+                assert!((v - dir.normalize() * 10.0).length() < 1e-3, "{space:?}, {dir}: {v}");
+            }
         }
     }
 

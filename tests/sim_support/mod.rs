@@ -58,7 +58,8 @@ pub fn scenario(random_obstacles: u32) -> Scenario {
         team: "defenders".into(),
         count: 4,
         speed: (0.0, 10.0),
-        heading_center: 0.0, // as the shipped scenarios: heading output 0 points along +x (toward the prey)
+        heading_center: 0.0, // heading output 0 points along +x (toward the prey)
+        action: Default::default(),
         sensing_radius: Some(40.0),
         capture_radius: Some(10.0),
         captures: vec![1],
@@ -85,6 +86,7 @@ pub fn scenario(random_obstacles: u32) -> Scenario {
         count: 1,
         speed: (0.0, 12.0),
         heading_center: 180.0,
+        action: Default::default(),
         sensing_radius: None,
         capture_radius: None,
         captures: vec![],
@@ -105,6 +107,7 @@ pub fn scenario(random_obstacles: u32) -> Scenario {
         count: 1,
         speed: (0.0, 8.0),
         heading_center: 180.0,
+        action: Default::default(),
         sensing_radius: None,
         capture_radius: None,
         captures: vec![],
