@@ -44,14 +44,21 @@ impl UserError {
         message: impl Into<String>,
         label: impl Into<String>,
     ) -> Self {
-        let span = span.start.min(text.len())..span.end.min(text.len());
+        let mut span = span.start.min(text.len())..span.end.min(text.len());
+        while !text.is_char_boundary(span.start) {
+            span.start -= 1;
+        }
+        while !text.is_char_boundary(span.end) {
+            span.end += 1;
+        }
         let (line, col) = line_col(text, span.start);
         let location = format!("{}:{line}:{col}", file.display());
         let message = format!("{location}: {}", message.into());
+        let shown = shows_source(file, text, &span);
         UserError {
             message,
-            src: Some(NamedSource::new(file.display().to_string(), text.to_string())),
-            span: Some(SourceSpan::from(span.start..span.end.max(span.start))),
+            src: shown.then(|| NamedSource::new(file.display().to_string(), text.to_string())),
+            span: shown.then(|| SourceSpan::from(span.start..span.end.max(span.start))),
             label: label.into(),
             help: None,
             location: Some(location),
@@ -63,6 +70,45 @@ impl UserError {
         self.help = Some(help.into());
         self
     }
+}
+
+/// Longest source line a diagnostic shows (miette cannot lay out columns past 65,535, and such a line
+/// is no help to read); a longer one is named by its `file:line:column` only.
+pub const MAX_SHOWN_LINE: usize = 1000;
+
+/// Largest input file (scenario, curriculum, trainer config, state) read: 16 MiB.
+pub const MAX_INPUT_BYTES: u64 = 16 << 20;
+
+/// Whether a diagnostic at `span` of `file` shows source lines: only for files of the formats `mrs`
+/// reads (`.ron`, `.json`, `.jsonl`), so that a path given by mistake or by a hostile file
+/// (`extends: "/etc/passwd"`) never has its contents printed, and only when the lines miette would
+/// show (the span's and one on each side) are at most [`MAX_SHOWN_LINE`] characters long.
+fn shows_source(file: &Path, text: &str, span: &std::ops::Range<usize>) -> bool {
+    let format_ok = matches!(file.extension().and_then(|e| e.to_str()), Some("ron" | "json" | "jsonl"));
+    let first = text[..span.start].rfind('\n').map_or(0, |i| i + 1);
+    let first = text[..first.saturating_sub(1)].rfind('\n').map_or(0, |i| i + 1);
+    let last = text[span.end..].find('\n').map_or(text.len(), |i| span.end + i);
+    let last = text.get(last + 1..).and_then(|r| r.find('\n')).map_or(text.len(), |i| last + 1 + i);
+    format_ok && text[first..last.max(first)].split('\n').all(|l| l.chars().count() <= MAX_SHOWN_LINE)
+}
+
+/// Reads an input file as text, at most [`MAX_INPUT_BYTES`] of it; `what` names the file's role in
+/// errors ("scenario file", "trainer config"). A missing, unreadable, too large or non-UTF-8 file is a
+/// [`UserError`] naming the file (never showing its contents).
+pub fn read_input(path: &Path, what: &str) -> Result<String, UserError> {
+    use std::io::Read;
+    let fail = |why: String| UserError::plain(format!("{}: cannot read {what}: {why}", path.display()));
+    if path.is_dir() {
+        return Err(fail("it is a directory".into()));
+    }
+    let file = std::fs::File::open(path).map_err(|e| fail(e.to_string()))?;
+    let mut bytes = Vec::new();
+    file.take(MAX_INPUT_BYTES + 1).read_to_end(&mut bytes).map_err(|e| fail(e.to_string()))?;
+    if bytes.len() as u64 > MAX_INPUT_BYTES {
+        return Err(fail(format!("larger than {} MiB", MAX_INPUT_BYTES >> 20)));
+    }
+    String::from_utf8(bytes)
+        .map_err(|e| fail(format!("not UTF-8 text (byte {})", e.utf8_error().valid_up_to())))
 }
 
 /// 1-based line and column (in characters) of byte offset `at` in `text`.

@@ -147,3 +147,243 @@ fn eval_defaults_follow_the_run() {
         assert_eq!(default[k], scripted[k], "{k}: default opponents play as --opponents scripted");
     }
 }
+
+/// The tensors of a checkpoint by name, and its meta with the wall time (the one thing that depends on
+/// the machine's speed) set to zero.
+fn checkpoint_parts(dir: &std::path::Path) -> (Vec<(String, tch::Tensor)>, mrs::rl::CheckpointMeta) {
+    let mut v: Vec<_> =
+        mrs::run::read_checkpoint(&dir.join(mrs::run::CHECKPOINT)).unwrap().into_iter().collect();
+    v.retain(|(k, _)| k != "meta");
+    v.sort_by(|a, b| a.0.cmp(&b.0));
+    let mut meta = mrs::rl::Policy::load(dir, tch::Device::Cpu).unwrap().meta;
+    meta.wall_s = 0.0;
+    (v, meta)
+}
+
+/// Every metrics line with its wall time set to zero.
+fn metrics_without_wall(dir: &std::path::Path) -> Vec<mrs::run::EpisodeRecord> {
+    let mut records = mrs::run::read_metrics(dir).unwrap();
+    records.iter_mut().for_each(|r| r.wall_s = 0.0);
+    records
+}
+
+/// Resume is exact: a run killed with SIGKILL at random moments several times and resumed each time
+/// (from scratch when it died before its first checkpoint) ends with a checkpoint whose every tensor
+/// (networks, targets, Adam state, replay buffer, environment states, pending transitions, episode
+/// accumulators) and every metrics line equal those of an uninterrupted run with the same seed; only
+/// the wall-clock seconds differ.
+#[test]
+fn random_kills_resume_bit_identical() {
+    use rand::{Rng, SeedableRng};
+    let root = runs_root("exact");
+    std::fs::create_dir_all(&root).unwrap();
+    let scenario = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/scenario1.ron");
+    let config = root.join("tiny.ron");
+    std::fs::write(
+        &config,
+        "(batch_size: 32, buffer_size: 600, learning_starts: 64, update_every: 8, num_envs: 4, hidden: [16], \
+         checkpoint_every: 200, torch_threads: 1, stats_window: 20)",
+    )
+    .unwrap();
+    let train = |dir: &std::path::Path| {
+        let mut c = mrs();
+        c.args([
+            "train",
+            scenario,
+            "--steps",
+            "6000",
+            "--seed",
+            "11",
+            "--policy",
+            "prey=scripted",
+            "--config",
+        ])
+        .arg(&config)
+        .arg("--run-dir")
+        .arg(dir)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null());
+        c
+    };
+    let straight = root.join("straight");
+    let t0 = Instant::now();
+    assert!(train(&straight).status().unwrap().success());
+    let wall = t0.elapsed().as_secs_f64();
+
+    let killed = root.join("killed");
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(12);
+    let (mut kills, mut after_checkpoint) = (0, 0);
+    for attempt in 0..12 {
+        let mut cmd = if killed.join(mrs::run::JOB).exists() {
+            let mut c = mrs();
+            c.args(["train", "--resume"]).arg(&killed).stdout(std::process::Stdio::null());
+            c
+        } else {
+            train(&killed)
+        };
+        let mut child = cmd.spawn().unwrap();
+        if attempt == 11 || kills == 5 {
+            assert!(child.wait().unwrap().success(), "the last resume failed");
+            break;
+        }
+        std::thread::sleep(Duration::from_secs_f64(rng.random_range(0.1..(0.45 * wall).max(0.2))));
+        if child.try_wait().unwrap().is_none() {
+            let had_checkpoint = killed.join(mrs::run::CHECKPOINT).exists();
+            child.kill().unwrap();
+            kills += 1;
+            after_checkpoint += usize::from(had_checkpoint);
+        }
+        let status = child.wait().unwrap();
+        if status.success() {
+            break;
+        }
+    }
+    eprintln!("{kills} kills ({after_checkpoint} after a checkpoint), uninterrupted run {wall:.2} s");
+    assert!(kills >= 3 && after_checkpoint >= 2, "{kills} kills, {after_checkpoint} after a checkpoint");
+
+    let ((ta, ma), (tb, mb)) = (checkpoint_parts(&straight), checkpoint_parts(&killed));
+    assert_eq!(ma, mb, "checkpoint meta (counters, RNG) differs");
+    assert!(ma.update_rounds > 100, "the run trained: {} update rounds", ma.update_rounds);
+    assert_eq!(ta.len(), tb.len());
+    for ((na, a), (nb, b)) in ta.iter().zip(&tb) {
+        assert_eq!(na, nb);
+        assert!(a.equal(b), "tensor `{na}` differs after the kills");
+    }
+    assert!(ta.iter().any(|(n, _)| n == "replay.obs") && ta.iter().any(|(n, _)| n == "env.state"));
+    let (ra, rb) = (metrics_without_wall(&straight), metrics_without_wall(&killed));
+    assert_eq!(ra.len() as u64, ma.episodes);
+    assert_eq!(ra, rb, "metrics differ after the kills");
+    let leftovers: Vec<_> = std::fs::read_dir(&killed)
+        .unwrap()
+        .flatten()
+        .filter(|e| e.file_name().to_string_lossy().ends_with(".tmp"))
+        .map(|e| e.file_name())
+        .collect();
+    assert!(leftovers.is_empty(), "temporary files left: {leftovers:?}");
+}
+
+/// Flags and files that make no sense stop `mrs train` with exit code 2 before it writes anything.
+#[test]
+fn train_rejects_bad_flags_before_writing() {
+    let root = runs_root("flags");
+    let scenario = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/scenario1.ron");
+    let cases: [(&[&str], &str); 9] = [
+        (&["--steps", "0"], "--steps 0"),
+        (&["--episodes", "0"], "--episodes 0"),
+        (&["--hidden", "1000000"], "hidden"),
+        (&["--num-envs", "100000000"], "num_envs"),
+        (&["--adam-eps=-1"], "adam_eps"),
+        (&["--explore-noise", "NaN"], "explore_noise"),
+        (&["--explore-noise-final=-0.1"], "explore_noise_final"),
+        (&["--grad-clip", "inf"], "grad_clip"),
+        (&["--config", "/dev/zero"], "larger than 16 MiB"),
+    ];
+    for (flags, expected) in cases {
+        let out = mrs().args(["train", scenario, "--runs"]).arg(&root).args(flags).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{flags:?}: {err}");
+        assert!(err.contains(expected) && !err.contains("panicked"), "{flags:?}: {err}");
+    }
+    assert!(!root.exists(), "a rejected run wrote {}", root.display());
+}
+
+/// Run directories are exclusive: two runs started together with the same scenario and seed get
+/// two directories (a suffix on the second), `--run-dir` names one exactly and refuses one that holds a
+/// run, a run directory being trained cannot be resumed by a second process (exit 2), a scenario name
+/// cannot lead a run outside `--runs`, and a damaged checkpoint is refused.
+#[test]
+fn run_directories_are_exclusive_and_contained() {
+    let root = runs_root("exclusive");
+    let scenario = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/scenario1.ron");
+    let tiny = ["--learning-starts", "64", "--batch-size", "32", "--num-envs", "4", "--hidden", "8"];
+    let same = || {
+        mrs()
+            .args(["train", scenario, "--steps", "400", "--seed", "1", "--runs"])
+            .arg(root.join("same"))
+            .args(tiny)
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap()
+    };
+    let (a, b) = (same(), same());
+    for child in [a, b] {
+        let out = child.wait_with_output().unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    }
+    let dirs: Vec<PathBuf> =
+        std::fs::read_dir(root.join("same")).unwrap().map(|e| e.unwrap().path()).collect();
+    assert_eq!(dirs.len(), 2, "{dirs:?}");
+    for d in &dirs {
+        let records = mrs::run::read_metrics(d).unwrap();
+        let episodes: Vec<u64> = records.iter().map(|r| r.episode).collect();
+        assert_eq!(episodes, (1..=records.len() as u64).collect::<Vec<_>>(), "{}", d.display());
+        assert!(records.windows(2).all(|w| w[0].env_steps <= w[1].env_steps));
+    }
+
+    // --run-dir, and the lock: a second process may neither resume nor start over the running one.
+    let dir = root.join("exact-name");
+    let mut child = mrs()
+        .args(["train", scenario, "--steps", "10000000", "--run-dir"])
+        .arg(&dir)
+        .args(tiny)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let start = Instant::now();
+    while !dir.join(mrs::run::JOB).exists() {
+        assert!(start.elapsed() < Duration::from_secs(60), "no job.json");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let resume = mrs().args(["train", "--resume"]).arg(&dir).output().unwrap();
+    let err = String::from_utf8_lossy(&resume.stderr);
+    assert_eq!(resume.status.code(), Some(2), "{err}");
+    assert!(err.contains("another mrs process"), "{err}");
+    let again = mrs().args(["train", scenario, "--run-dir"]).arg(&dir).output().unwrap();
+    let err = String::from_utf8_lossy(&again.stderr);
+    assert_eq!(again.status.code(), Some(2), "{err}");
+    assert!(err.contains("already holds a run"), "{err}");
+    child.kill().unwrap();
+    child.wait().unwrap();
+    // Once the holder is gone (killed: the kernel drops its lock) the run resumes.
+    let steps = mrs::rl::Policy::load(&dir, tch::Device::Cpu).map_or(0, |p| p.meta.env_steps) + 40;
+    let out =
+        mrs().args(["train", "--resume"]).arg(&dir).args(["--steps", &steps.to_string()]).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+
+    // Scenario names that are paths stay one component under --runs.
+    for name in ["../../escaped", "/tmp/absolute-escape", "..", "a/b c"] {
+        let file = root.join("named.ron");
+        std::fs::write(&file, format!("Scenario(extends: \"{scenario}\", name: \"{name}\")")).unwrap();
+        let runs = root.join("contained");
+        let out = mrs()
+            .args(["train"])
+            .arg(&file)
+            .args(["--steps", "8", "--runs"])
+            .arg(&runs)
+            .args(tiny)
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{name}: {}", String::from_utf8_lossy(&out.stderr));
+    }
+    let made: Vec<PathBuf> =
+        std::fs::read_dir(root.join("contained")).unwrap().map(|e| e.unwrap().path()).collect();
+    assert_eq!(made.len(), 4, "{made:?}");
+    for d in &made {
+        assert_eq!(d.parent(), Some(root.join("contained").as_path()));
+        assert!(d.join(mrs::run::CHECKPOINT).exists(), "{}", d.display());
+    }
+    assert!(!root.join("escaped").exists() && !std::path::Path::new("/tmp/absolute-escape").exists());
+
+    // A flipped byte in the checkpoint is caught by its checksum.
+    let ckpt = made[0].join(mrs::run::CHECKPOINT);
+    let mut bytes = std::fs::read(&ckpt).unwrap();
+    let at = bytes.len() / 2;
+    bytes[at] ^= 0x40;
+    std::fs::write(&ckpt, bytes).unwrap();
+    let out = mrs().arg("eval").arg(&made[0]).args(["--rounds", "2"]).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("damaged checkpoint"), "{err}");
+}

@@ -114,6 +114,23 @@ fn determinism_kill_and_resume() {
     }
     assert!(same(&tensors(&killed), &tensors(&copy)), "resume is deterministic given the checkpoint");
     assert!(!same(&tensors(&killed), &at_kill), "the resumed run trained further");
+
+    // Resume is exact: the killed-and-resumed run ends where an uninterrupted run of the same seed ends,
+    // every tensor (replay buffer, environment states and collection state included) and every metrics
+    // line but the wall-clock seconds.
+    let whole = tmp("whole");
+    train_env(&job(&whole, Algo::Maddpg, 5_000, 7), &mut env(8)).unwrap();
+    assert!(same(&tensors(&killed), &tensors(&whole)), "a killed and resumed run must equal an unkilled one");
+    let strip = |dir: &Path| {
+        let mut r = mrs::run::read_metrics(dir).unwrap();
+        r.iter_mut().for_each(|x| x.wall_s = 0.0);
+        r
+    };
+    assert_eq!(strip(&killed), strip(&whole));
+    let names: Vec<String> = tensors(&whole).into_iter().map(|(k, _)| k).collect();
+    for part in ["replay.obs", "env.state", "pending.obs", "episode.returns", "collect.obs"] {
+        assert!(names.iter().any(|k| k == part), "checkpoint lacks `{part}`: {names:?}");
+    }
 }
 
 /// Predators trained with MADDPG (and DDPG) against the scripted prey capture it clearly more often than

@@ -157,3 +157,109 @@ fn closed_stdout_pipe_is_not_a_panic() {
     assert!(!stderr.contains("panicked"), "mrs panicked on a closed pipe: {stderr}");
     assert_eq!(first[0], b'{', "JSON output starts with an object");
 }
+
+/// Hostile and oversized inputs, generated here (some are megabytes): every one ends in exit code 2
+/// with a message that names the file (and the line and column where there is one), no panic, no
+/// stack overflow, within a few seconds; a file that is not a scenario never has its contents printed.
+#[test]
+fn hostile_inputs_are_located_errors() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let root = env!("CARGO_MANIFEST_DIR");
+    let base = format!("{root}/scenarios/scenario1.ron");
+    let scenario = |name: &str, body: &str| {
+        let path = tmp.path().join(format!("{name}.ron"));
+        std::fs::write(&path, format!("Scenario(\n    extends: \"{base}\",\n{body}\n)\n")).expect("write");
+        path.display().to_string()
+    };
+    let reward = |expr: &str| {
+        format!("    roles: [(name: \"predator\", rewards: [(name: \"task\", expr: \"{expr}\")])],")
+    };
+    let long_chain = |terms: usize| vec!["1"; terms].join(" + ");
+    let extends_not_ron = tmp.path().join("extends_not_ron.ron");
+    let secret = format!("{root}/tests/fixtures/not_a_scenario.txt");
+    std::fs::write(&extends_not_ron, format!("Scenario(extends: \"{secret}\")\n")).expect("write");
+    let big = tmp.path().join("big.ron");
+    std::fs::write(&big, format!("Scenario(\n{}\n)", " ".repeat(17 << 20))).expect("write");
+    let cases: Vec<(String, &str)> = vec![
+        // A diagnostic past column 65,535 (miette cannot lay that line out): named by position only.
+        (
+            scenario(
+                "long_line",
+                &format!("    roles: [(name: \"predator\",{} count: 0)],", " ".repeat(70_000)),
+            ),
+            ":3:70039",
+        ),
+        (scenario("expr_1mb", &reward(&"1".repeat(1 << 20))), "expression too long"),
+        (scenario("expr_200k_terms", &reward(&long_chain(200_000))), "expression too long"),
+        (
+            scenario("expr_deep", &reward(&format!("{}1{}", "(".repeat(100_000), ")".repeat(100_000)))),
+            "expression too long",
+        ),
+        (
+            scenario("expr_nested", &reward(&format!("{}1{}", "(".repeat(500), ")".repeat(500)))),
+            "nested too deeply",
+        ),
+        (scenario("expr_tall", &reward(&long_chain(2_000))), "expression too deep"),
+        (scenario("count_65", "    roles: [(name: \"predator\", count: 64)],"), "65 robots in all"),
+        (scenario("count_1e9", "    roles: [(name: \"predator\", count: 1000000000)],"), "robots in all"),
+        (scenario("count_u64", "    roles: [(name: \"predator\", count: 99999999999999999999)],"), ":3:"),
+        (
+            scenario(
+                "random_1e9",
+                "    obstacles: (random: [(count: 1000000000, shape: Circle(radius: (5, 10)))]),",
+            ),
+            "`count` must be in 1..=1000",
+        ),
+        (
+            scenario(
+                "polygon_bowtie",
+                "    obstacles: (fixed: [Polygon(points: [(50, 50), (60, 60), (60, 50), (50, 60)])]),",
+            ),
+            "not simple",
+        ),
+        (
+            scenario(
+                "polygon_flat",
+                "    obstacles: (fixed: [Polygon(points: [(50, 50), (60, 60), (70, 70)])]),",
+            ),
+            "zero area",
+        ),
+        (
+            scenario("spawn_covered", "    obstacles: (fixed: [Rect(min: (30, 0), max: (90, 200))]),"),
+            "covered by fixed obstacles",
+        ),
+        (extends_not_ron.display().to_string(), "not_a_scenario.txt:1:1"),
+        (big.display().to_string(), "larger than 16 MiB"),
+        ("/dev/zero".to_string(), "/dev/zero"),
+        (tmp.path().display().to_string(), "directory"),
+    ];
+    let outputs: Vec<(String, &str, Output, std::time::Duration)> = std::thread::scope(|scope| {
+        let workers: Vec<_> = cases
+            .chunks(cases.len().div_ceil(4))
+            .map(|chunk| {
+                scope.spawn(move || {
+                    chunk
+                        .iter()
+                        .map(|(file, expected)| {
+                            let t0 = std::time::Instant::now();
+                            let out = mrs(&["check", file]);
+                            (file.clone(), *expected, out, t0.elapsed())
+                        })
+                        .collect::<Vec<_>>()
+                })
+            })
+            .collect();
+        workers.into_iter().flat_map(|w| w.join().expect("worker")).collect()
+    });
+    for (file, expected, out, took) in &outputs {
+        let err = text(&out.stderr);
+        let short = &err[..err.len().min(2000)];
+        assert_eq!(out.status.code(), Some(2), "{file}: exit code\n{short}");
+        assert!(err.contains(expected), "{file}: expected `{expected}` in\n{short}");
+        assert!(!err.contains("panicked") && !err.contains("overflow"), "{file}: crash\n{short}");
+        assert!(!err.contains("SECRET-CONTENTS"), "{file}: printed another file's contents\n{short}");
+        assert!(err.len() < 20_000, "{file}: a {} byte message", err.len());
+        assert!(took.as_secs() < 20, "{file}: took {took:?}");
+    }
+    assert_eq!(outputs.len(), 17);
+}

@@ -47,11 +47,16 @@ impl Args {
             (Some(dir), _) => dir.clone(),
             (None, Some(dir)) => dir.clone(),
             (None, None) => {
-                let name = format!("{}__{}", resolved.curriculum.name, self.algo.name());
+                let name = crate::run::safe_component(&resolved.curriculum.name);
                 let secs = std::time::SystemTime::now()
                     .duration_since(std::time::UNIX_EPOCH)
                     .map_or(0, |d| d.as_secs());
-                PathBuf::from("runs").join(format!("{name}__{}", crate::run::utc_stamp(secs)))
+                let base = PathBuf::from("runs").join(format!(
+                    "{name}__{}__{}",
+                    self.algo.name(),
+                    crate::run::utc_stamp(secs)
+                ));
+                crate::run::create_run_dir(&base)?
             }
         };
         if self.resume.is_none() && run_dir.join(crate::report::MANIFEST).exists() {

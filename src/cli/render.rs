@@ -109,8 +109,7 @@ fn is_checkpoint(path: &Path) -> bool {
 fn read_state(scenario: &crate::scenario::ir::Scenario, path: &Path) -> anyhow::Result<AuditReport> {
     match path.extension().and_then(|e| e.to_str()) {
         Some("json") => {
-            let text = std::fs::read_to_string(path)
-                .map_err(|e| UserError::plain(format!("{}: cannot read state: {e}", path.display())))?;
+            let text = crate::diagnostic::read_input(path, "state")?;
             serde_json::from_str(&text)
                 .map_err(|e| crate::diagnostic::json_error(path, &text, &e, "audit JSON").into())
         }

@@ -37,9 +37,13 @@ pub struct Args {
     /// A role's policy: ROLE=trained|random|scripted|RUN_DIR (frozen). Repeatable.
     #[arg(long = "policy", value_name = "ROLE=SRC")]
     pub policies: Vec<String>,
-    /// Parent directory of new run directories.
+    /// Parent directory of new run directories (each created exclusively: `-2`, `-3`, ... appended when
+    /// another run took the name).
     #[arg(long, default_value = "runs")]
     pub runs: PathBuf,
+    /// The run directory itself, instead of a new one under --runs (it must not hold a run already).
+    #[arg(long, conflicts_with_all = ["resume", "runs"])]
+    pub run_dir: Option<PathBuf>,
     #[command(flatten)]
     pub overrides: Box<ConfigFlags>,
 }
@@ -59,6 +63,9 @@ impl Args {
             (None, Some(s)) => Some(Budget::Steps(s)),
             (None, None) => None,
         };
+        if let Some(b) = budget_flag.filter(|b| b.amount() == 0) {
+            return Err(UserError::plain(format!("--{}s 0: the budget must be at least 1", b.unit())).into());
+        }
         let job = if let Some(dir) = &self.resume {
             let record: crate::rl::JobRecordFile = crate::rl::read_job_record(dir)?;
             let scenario_path = self.scenario.clone().unwrap_or(record.scenario_path.clone());
@@ -75,6 +82,8 @@ impl Args {
             job.config = config;
             job.policies = if policies.is_empty() { record.policies } else { policies };
             job.stop = record.stop;
+            // Used only when the run was killed before its first checkpoint (it then starts over).
+            job.init = record.init;
             job.resume = true;
             job
         } else {
@@ -88,7 +97,24 @@ impl Args {
             };
             self.overrides.apply(&mut config);
             config.validate().map_err(UserError::plain)?;
-            let dir = crate::run::run_dir_name(&self.runs, &scenario.name, self.algo.name(), self.seed);
+            let dir = match &self.run_dir {
+                Some(dir) => {
+                    if dir.join(crate::run::JOB).exists() {
+                        return Err(UserError::plain(format!(
+                            "--run-dir {}: already holds a run; continue it with --resume {0}",
+                            dir.display()
+                        ))
+                        .into());
+                    }
+                    dir.clone()
+                }
+                None => crate::run::create_run_dir(&crate::run::run_dir_name(
+                    &self.runs,
+                    &scenario.name,
+                    self.algo.name(),
+                    self.seed,
+                ))?,
+            };
             let budget = budget_flag.unwrap_or(Budget::Steps(100_000));
             let mut job = TrainJob::new(Some(scenario), self.algo, budget, self.seed, dir);
             job.config = config;
@@ -100,17 +126,18 @@ impl Args {
         job.device = device;
         job.progress = true;
         let summary = crate::rl::train(&job)?;
+        let wins = match summary.window_episodes {
+            0 => "no episode finished".to_string(),
+            k => format!("{} win rate {:.1}% (last {k} episodes)", summary.team, summary.win_rate * 100.0),
+        };
         println!(
-            "{}: {} episodes, {} env steps, {} update rounds, {:.1} s, {:.0} env steps/s; {} win rate {:.1}% (last {} episodes)",
+            "{}: {} episodes, {} env steps, {} update rounds, {:.1} s, {:.0} env steps/s; {wins}",
             summary.run_dir.display(),
             summary.episodes,
             summary.env_steps,
             summary.update_rounds,
             summary.wall_s,
             summary.env_steps_per_s,
-            summary.team,
-            summary.win_rate * 100.0,
-            job.config.stats_window
         );
         Ok(())
     }

@@ -115,8 +115,7 @@ pub const PAPER_BUDGET: Budget = Budget::Episodes(20_000);
 /// Reads and validates a curriculum file (syntax, numbers, that every scenario file exists).
 /// Scenario contents and the shared layout are checked by [`super::resolve`].
 pub fn parse(path: &Path) -> Result<Curriculum, UserError> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| UserError::plain(format!("{}: cannot read curriculum file: {e}", path.display())))?;
+    let text = crate::diagnostic::read_input(path, "curriculum file")?;
     parse_str(path, &text)
 }
 
@@ -241,7 +240,7 @@ pub fn parse_str(path: &Path, text: &str) -> Result<Curriculum, UserError> {
 /// Stage directory name: `1-scenario1`, `2-iras`, ...
 fn stage_name(index: usize, scenario: &Path) -> String {
     let stem = scenario.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-    format!("{}-{stem}", index + 1)
+    format!("{}-{}", index + 1, crate::run::safe_component(&stem))
 }
 
 /// The sum of budgets when they share a unit (the baseline's "same total budget"), else `None`.

@@ -279,7 +279,7 @@ pub fn is_curriculum_file(path: &Path) -> bool {
     if path.parent().and_then(|p| p.file_name()).is_some_and(|n| n == "curricula") {
         return true;
     }
-    std::fs::read_to_string(path).is_ok_and(|t| {
+    crate::diagnostic::read_input(path, "file").is_ok_and(|t| {
         let mut rest = t.as_str();
         loop {
             rest = rest.trim_start();

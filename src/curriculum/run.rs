@@ -125,6 +125,9 @@ pub fn stage_seed(seed: u64, index: usize) -> u64 {
 pub fn run(r: &Resolved, opts: &Options) -> Result<PathBuf> {
     let c = &r.curriculum;
     let m = manifest(r);
+    // One process at a time runs or resumes a curriculum directory (each stage is locked as well).
+    std::fs::create_dir_all(&opts.run_dir).with_context(|| format!("creating {}", opts.run_dir.display()))?;
+    let _lock = crate::run::lock_run_dir(&opts.run_dir)?;
     match Manifest::read(&opts.run_dir) {
         Ok(old) if old != m => anyhow::bail!(
             "{} holds another curriculum run (its curriculum.json differs); choose another --out",

@@ -16,8 +16,19 @@ pub const MAX_NESTING: usize = 40;
 /// Tallest syntax tree accepted (a chain `1 + 1 + ... + 1` is as tall as it is long).
 pub const MAX_DEPTH: usize = 128;
 
+/// Longest expression accepted, in bytes: checked before parsing, so that no pass (parsing, building,
+/// checking, dropping the tree) meets an input whose size could exhaust the stack or memory.
+pub const MAX_LEN: usize = 10_000;
+
 /// Parses one expression.
 pub fn parse(source: &str) -> Result<Node, DslError> {
+    if source.len() > MAX_LEN {
+        return Err(DslError::new(
+            0..source.len().min(40),
+            format!("expression too long: {} bytes, at most {MAX_LEN}", source.len()),
+        )
+        .with_help("split it into named constants or simpler terms"));
+    }
     check_nesting(source)?;
     let mut pairs = ExprParser::parse(Rule::main, source).map_err(|e| syntax_error(source, &e))?;
     let main = pairs.next().ok_or_else(|| DslError::new(0..0, "expected an expression"))?;

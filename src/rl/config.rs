@@ -89,6 +89,15 @@ config! {
     stats_window: usize = 100,
 }
 
+/// Bounds [`Config::validate`] holds sizes to, so that a typo cannot ask for more memory than a
+/// machine has (a 4096-wide layer is 16M weights per agent; 65536 environments are ~1 GB of states).
+const MAX_WIDTH: usize = 4096;
+const MAX_LAYERS: usize = 8;
+const MAX_ENVS: usize = 65_536;
+const MAX_BATCH: usize = 1 << 20;
+const MAX_BUFFER: usize = 100_000_000;
+const MAX_THREADS: usize = 256;
+
 impl Config {
     /// Parts an update round of `agents` agents is split into ([`Config::update_threads`]).
     pub fn update_parts(&self, agents: usize) -> usize {
@@ -112,8 +121,7 @@ impl Config {
 
     /// Reads a RON config file; missing fields keep their defaults, unknown ones are errors.
     pub fn load(path: &Path) -> Result<Config, UserError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| UserError::plain(format!("{}: cannot read config: {e}", path.display())))?;
+        let text = crate::diagnostic::read_input(path, "config")?;
         Self::parse(path, &text)
     }
 
@@ -128,17 +136,37 @@ impl Config {
         Ok(config)
     }
 
-    /// Checks value ranges; the message names the field.
+    /// Checks value ranges (NaN and infinities fail every float check); the message names the field.
     pub fn validate(&self) -> Result<(), String> {
-        let checks: [(bool, &str); 8] = [
-            (self.actor_lr > 0.0 && self.critic_lr > 0.0, "actor_lr and critic_lr must be > 0"),
+        let pos = |x: f64| x > 0.0 && x.is_finite();
+        let non_neg = |x: f64| x >= 0.0 && x.is_finite();
+        let checks: [(bool, &str); 20] = [
+            (pos(self.actor_lr) && pos(self.critic_lr), "actor_lr and critic_lr must be finite and > 0"),
+            (pos(self.adam_eps), "adam_eps must be finite and > 0"),
             ((0.0..=1.0).contains(&self.gamma), "gamma must be in 0..=1"),
             (self.tau > 0.0 && self.tau <= 1.0, "tau must be in (0, 1]"),
             (self.batch_size > 0, "batch_size must be > 0"),
+            (self.batch_size <= MAX_BATCH, "batch_size must be at most 1048576"),
             (self.buffer_size >= self.batch_size, "buffer_size must be >= batch_size"),
+            (self.buffer_size <= MAX_BUFFER, "buffer_size must be at most 100000000"),
             (self.update_every > 0, "update_every must be > 0"),
             (self.num_envs > 0, "num_envs must be > 0"),
+            (self.num_envs <= MAX_ENVS, "num_envs must be at most 65536"),
             (self.hidden.iter().all(|&h| h > 0), "hidden widths must be > 0"),
+            (
+                self.hidden.len() <= MAX_LAYERS && self.hidden.iter().all(|&h| h <= MAX_WIDTH),
+                "hidden: at most 8 layers of at most 4096 units",
+            ),
+            (non_neg(self.explore_noise), "explore_noise must be finite and >= 0"),
+            (non_neg(self.explore_noise_final), "explore_noise_final must be finite and >= 0"),
+            (pos(self.grad_clip), "grad_clip must be finite and > 0"),
+            (non_neg(self.actor_reg), "actor_reg must be finite and >= 0"),
+            (self.checkpoint_every > 0, "checkpoint_every must be > 0"),
+            ((0..=MAX_THREADS as i32).contains(&self.torch_threads), "torch_threads must be in 0..=256"),
+            (
+                self.update_threads <= MAX_THREADS && self.stats_window > 0,
+                "update_threads must be at most 256 and stats_window > 0",
+            ),
         ];
         match checks.iter().find(|(ok, _)| !ok) {
             Some((_, msg)) => Err(msg.to_string()),

@@ -16,14 +16,30 @@
 //!   directory) for checks and evaluation; [`eval::evaluate`] plays rounds without exploration.
 //!
 //! # What a checkpoint holds, and resume
-//! `checkpoint.safetensors` holds all actors, critics, their targets, both Adam states (moments and
-//! per-network step counts), the trainer counters (episodes, env steps, update rounds, wall time), the RNG
-//! state and a JSON `meta` tensor (agent ids, algorithm, widths). `--resume` restores all of that exactly;
-//! the replay buffer and the environments' states are NOT saved: a resumed run resets its environments
-//! with a fresh seed derived from `(seed, resets)` and re-collects `learning_starts` transitions before
-//! updating again. So a resumed run equals a run started from the checkpoint's networks and optimiser
-//! with an empty buffer — deterministic given the checkpoint, but not bit-identical to an unkilled run.
+//! `checkpoint.safetensors` holds everything the run needs to continue as if it had never stopped:
+//! all actors, critics, their targets, both Adam states (moments and per-network step counts); the
+//! replay buffer (`replay.*`: its rows, capacity, fill and write position); every environment's state
+//! (`env.state`, [`TrainEnv::save_state`]: for the simulator each environment's positions, obstacles,
+//! step and episode counters, from which its episode seeds follow); the collection state (`collect.*`:
+//! the observations and masks to act on next; `pending.*`: each environment's transition waiting for the
+//! action at its `S'`; `episode.*`: each open episode's returns so far); and a JSON `meta` tensor with
+//! the counters (episodes, env steps, update rounds, update debt, wall time), the trainer RNG and a
+//! SHA-256 checksum of every other tensor. Reading a checkpoint verifies the checksum, that every float
+//! is finite and (for actors) the shapes; a damaged file is an error, never a silently wrong policy.
 //!
+//! `--resume` restores all of that and steps on, so a run killed at any moment (SIGKILL included) and
+//! resumed ends with the same tensors and the same metrics lines (all but `wall_s`) as a run never
+//! stopped (`tests/rl_cli.rs`: five random kills; `tests/rl_train.rs`). Metrics written after the last
+//! checkpoint are dropped on resume (the resumed run writes them again, identically). A run killed before
+//! its first checkpoint starts over in its own directory. The statistics window (summary, progress bar)
+//! and an early-stop rule see the whole run's episodes, read back from `metrics.jsonl`. `num_envs` and
+//! `buffer_size` must not change on resume (an error says so). Checkpoints of older versions, without
+//! the collection state, still resume, with an empty buffer and fresh environments (a warning says so).
+//! The cost: a checkpoint grows with the replay buffer (`buffer_size` rows of all agents' observations).
+//!
+//! A run directory is trained by one process at a time: `run.lock` is held with `flock` for the run's
+//! life, so a second `mrs train --resume` (or a curriculum on the same directory) fails with exit 2.
+
 //! # Semantics
 //! - TD target (Eq. 16): `y = r + γ (1 − terminated) m' Q'(S', a')`; truncation (horizon) bootstraps;
 //!   `m'` (live mask at `S'`) cuts the bootstrap of an agent destroyed during the step ([`learner::td_target`]).
@@ -259,8 +275,10 @@ pub struct TrainSummary {
     pub env_steps_per_s: f64,
     /// The team whose win rate is tracked (the first trained role's team).
     pub team: String,
-    /// Its win rate over the last [`Config::stats_window`] episodes.
+    /// Its win rate over the last [`Config::stats_window`] episodes of the whole run (resumes included).
     pub win_rate: f64,
+    /// The episodes that window holds: `stats_window`, or fewer when fewer have finished.
+    pub window_episodes: usize,
     /// Mean return per role over the last window.
     pub returns: BTreeMap<String, f64>,
     /// Where [`TrainJob::stop`] ended the run before its budget; `None`: it ran its budget (or was
@@ -272,12 +290,24 @@ pub struct TrainSummary {
 pub trait TrainEnv: VecEnv {
     /// Scripted actions `[B][N][act_dim]` for every agent (the trainer uses those of scripted roles).
     fn scripted_actions(&self, out: &mut [f32]) -> anyhow::Result<()>;
+    /// Every environment's state (positions, step counts, RNGs: whatever the next [`VecEnv::step`]
+    /// reads) as bytes for a checkpoint.
+    fn save_state(&self) -> anyhow::Result<Vec<u8>>;
+    /// Restores what [`TrainEnv::save_state`] wrote, so the next step continues exactly; an error when
+    /// the bytes are not a state of this environment.
+    fn load_state(&mut self, bytes: &[u8]) -> anyhow::Result<()>;
 }
 
 impl TrainEnv for crate::sim::SimEnv {
     fn scripted_actions(&self, out: &mut [f32]) -> anyhow::Result<()> {
         crate::sim::SimEnv::scripted_actions(self, out);
         Ok(())
+    }
+    fn save_state(&self) -> anyhow::Result<Vec<u8>> {
+        crate::sim::SimEnv::save_state(self)
+    }
+    fn load_state(&mut self, bytes: &[u8]) -> anyhow::Result<()> {
+        crate::sim::SimEnv::load_state(self, bytes)
     }
 }
 

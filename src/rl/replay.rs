@@ -3,6 +3,7 @@
 
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
+use std::collections::HashMap;
 use tch::{Device, Tensor};
 
 /// One transition of one environment, borrowed from collection buffers.
@@ -118,6 +119,80 @@ impl Replay {
         put(&mut self.terminated, h, 1, &[if t.terminated { 1.0 } else { 0.0 }]);
         self.head = (self.head + 1) % self.capacity;
         self.len = (self.len + 1).min(self.capacity);
+    }
+
+    /// The buffer's contents as named tensors for a checkpoint (`replay.obs`, ...: the filled rows in
+    /// storage order, flat), with `[capacity, len, head]` as `replay.cursor`.
+    pub fn to_tensors(&self) -> Vec<(String, Tensor)> {
+        let cursor = [self.capacity as i64, self.len as i64, self.head as i64];
+        let mut out = vec![("replay.cursor".to_string(), Tensor::from_slice(&cursor))];
+        for (name, v) in self.columns() {
+            out.push((format!("replay.{name}"), Tensor::from_slice(v)));
+        }
+        out
+    }
+
+    /// Restores what [`Replay::to_tensors`] wrote into this (empty) buffer of the same shapes; the
+    /// capacity must be the same (changing `buffer_size` on resume would change which rows are kept).
+    pub fn load_tensors(&mut self, state: &HashMap<String, Tensor>) -> anyhow::Result<()> {
+        let get =
+            |name: &str| state.get(name).ok_or_else(|| anyhow::anyhow!("checkpoint lacks tensor `{name}`"));
+        let cursor: Vec<i64> = Vec::try_from(get("replay.cursor")?)?;
+        let [capacity, len, head] = cursor[..] else {
+            anyhow::bail!("checkpoint `replay.cursor` is not 3 numbers")
+        };
+        anyhow::ensure!(
+            capacity as usize == self.capacity,
+            "the checkpoint's replay buffer holds {capacity} transitions, this run's buffer_size is {}",
+            self.capacity
+        );
+        anyhow::ensure!(
+            (0..=capacity).contains(&len) && (0..capacity.max(1)).contains(&head),
+            "checkpoint `replay.cursor` is out of range"
+        );
+        let (no, na, n) = (self.n * self.obs_dim, self.n * self.act_dim, self.n);
+        let widths = [no, na, n, no, na, n, n, 1];
+        let mut columns = Vec::new();
+        for ((name, _), width) in self.columns().iter().zip(widths) {
+            let v: Vec<f32> = Vec::try_from(get(&format!("replay.{name}"))?)?;
+            anyhow::ensure!(
+                v.len() == len as usize * width,
+                "checkpoint `replay.{name}` holds {} values, expected {} × {width}",
+                v.len(),
+                len
+            );
+            columns.push(v);
+        }
+        let mut it = columns.into_iter();
+        for v in [
+            &mut self.obs,
+            &mut self.act,
+            &mut self.rew,
+            &mut self.next_obs,
+            &mut self.next_act,
+            &mut self.mask,
+            &mut self.next_mask,
+            &mut self.terminated,
+        ] {
+            *v = it.next().expect("eight columns");
+        }
+        self.len = len as usize;
+        self.head = head as usize;
+        Ok(())
+    }
+
+    /// The storage columns by name, in one fixed order.
+    fn columns(&self) -> [(&'static str, &Vec<f32>); 8] {
+        [
+            ("obs", &self.obs),
+            ("act", &self.act),
+            ("rew", &self.rew),
+            ("next_obs", &self.next_obs),
+            ("next_act", &self.next_act),
+            ("mask", &self.mask),
+            ("next_mask", &self.next_mask),
+            ("terminated", &self.terminated),
+        ]
     }
 
     /// `batch` transitions drawn uniformly with replacement using `rng`.

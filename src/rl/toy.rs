@@ -264,7 +264,45 @@ impl VecEnv for Pursuit {
     }
 }
 
+/// What [`TrainEnv::save_state`] of [`Pursuit`] writes: per environment its RNG (ChaCha8 seed, stream,
+/// word position in decimal: RON has no 128-bit integers), positions and step count.
+#[derive(serde::Serialize, serde::Deserialize)]
+struct PursuitState {
+    rngs: Vec<([u8; 32], u64, String)>,
+    pos: Vec<[f32; 2]>,
+    t: Vec<u32>,
+}
+
 impl TrainEnv for Pursuit {
+    fn save_state(&self) -> anyhow::Result<Vec<u8>> {
+        let rngs =
+            self.rngs.iter().map(|r| (r.get_seed(), r.get_stream(), r.get_word_pos().to_string())).collect();
+        let state = PursuitState { rngs, pos: self.pos.clone(), t: self.t.clone() };
+        Ok(ron::to_string(&state)?.into_bytes())
+    }
+
+    fn load_state(&mut self, bytes: &[u8]) -> anyhow::Result<()> {
+        let s: PursuitState = ron::from_str(std::str::from_utf8(bytes)?)?;
+        let b = self.cfg.num_envs;
+        anyhow::ensure!(
+            s.rngs.len() == b && s.t.len() == b && s.pos.len() == self.pos.len(),
+            "toy pursuit state of another size"
+        );
+        self.rngs = s
+            .rngs
+            .into_iter()
+            .map(|(seed, stream, pos)| {
+                let mut r = ChaCha8Rng::from_seed(seed);
+                r.set_stream(stream);
+                r.set_word_pos(pos.parse()?);
+                Ok(r)
+            })
+            .collect::<anyhow::Result<_>>()?;
+        self.pos = s.pos;
+        self.t = s.t;
+        Ok(())
+    }
+
     /// Predators head for the prey; the prey heads right, veering away from a predator within 0.3.
     fn scripted_actions(&self, out: &mut [f32]) -> anyhow::Result<()> {
         let (n, p) = (self.n(), self.prey());

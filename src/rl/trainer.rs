@@ -44,6 +44,14 @@ pub struct CheckpointMeta {
     pub rng_seed: [u8; 32],
     pub rng_stream: u64,
     pub rng_word_pos: String,
+    /// The checkpoint also holds the collection state (replay buffer, environments, pending transitions,
+    /// episode accumulators) and resumes exactly; `false` in checkpoints written before it did.
+    #[serde(default)]
+    pub exact: bool,
+    /// SHA-256 of every other tensor ([`run::tensor_digest`]), verified when the checkpoint is read;
+    /// empty in checkpoints written before it was recorded.
+    #[serde(default)]
+    pub checksum: String,
 }
 
 impl CheckpointMeta {
@@ -52,12 +60,14 @@ impl CheckpointMeta {
     }
 
     fn from_state(state: &HashMap<String, Tensor>, path: &Path) -> anyhow::Result<CheckpointMeta> {
-        let t = state
-            .get("meta")
-            .with_context(|| format!("{}: not an mrs checkpoint (no `meta`)", path.display()))?;
-        let bytes: Vec<u8> = Vec::try_from(t)?;
-        serde_json::from_slice(&bytes)
-            .with_context(|| format!("{}: unreadable checkpoint meta", path.display()))
+        let t = state.get("meta").ok_or_else(|| {
+            UserError::plain(format!("{}: not an mrs checkpoint (no `meta`)", path.display()))
+        })?;
+        let bytes: Vec<u8> = Vec::try_from(t)
+            .map_err(|e| UserError::plain(format!("{}: damaged checkpoint: meta ({e})", path.display())))?;
+        serde_json::from_slice(&bytes).map_err(|e| {
+            UserError::plain(format!("{}: damaged checkpoint: unreadable meta ({e})", path.display())).into()
+        })
     }
 
     fn rng(&self) -> anyhow::Result<ChaCha8Rng> {
@@ -74,9 +84,36 @@ pub(crate) fn read_checkpoint(path: &Path) -> anyhow::Result<(HashMap<String, Te
     if !file.exists() {
         return Err(UserError::plain(format!("{}: no checkpoint found", file.display())).into());
     }
-    let state = run::read_checkpoint(&file)?;
+    let state = run::read_checkpoint(&file)
+        .map_err(|e| UserError::plain(format!("{}: not a readable checkpoint ({e:#})", file.display())))?;
     let meta = CheckpointMeta::from_state(&state, &file)?;
+    verify(&state, &meta, &file)?;
     Ok((state, meta))
+}
+
+/// Checks a checkpoint read from `file`: its checksum (when it records one) and that every float
+/// tensor is finite. Either failure is a [`UserError`]: the file was damaged or edited.
+fn verify(state: &HashMap<String, Tensor>, meta: &CheckpointMeta, file: &Path) -> anyhow::Result<()> {
+    let damaged = |why: String| UserError::plain(format!("{}: damaged checkpoint: {why}", file.display()));
+    if !meta.checksum.is_empty() {
+        let digest =
+            run::tensor_digest(state.iter().filter(|(k, _)| *k != "meta").map(|(k, t)| (k.as_str(), t)))?;
+        if digest != meta.checksum {
+            return Err(damaged("its tensors do not match the checksum it was written with".into()).into());
+        }
+    }
+    let mut names: Vec<&String> = state.keys().collect();
+    names.sort();
+    for name in names {
+        let t = &state[name];
+        if matches!(t.kind(), tch::Kind::Float | tch::Kind::Double) && t.numel() > 0 {
+            let finite = bool::try_from(t.isfinite().all())?;
+            if !finite {
+                return Err(damaged(format!("tensor `{name}` holds NaN or infinite values")).into());
+            }
+        }
+    }
+    Ok(())
 }
 
 /// Trained actors read back from a checkpoint: deterministic actions for evaluation and checks.
@@ -97,9 +134,23 @@ impl Policy {
         };
         let mut w = Vec::new();
         let mut b = Vec::new();
+        let groups = meta.group_of.iter().max().map_or(0, |&g| g as i64 + 1);
+        let mut width = meta.obs_dim as i64;
         for l in 0..layers {
-            w.push(get(format!("actor.w{l}"))?);
-            b.push(get(format!("actor.b{l}"))?);
+            let out = meta.hidden.get(l).map_or(meta.act_dim, |&h| h) as i64;
+            let (wl, bl) = (get(format!("actor.w{l}"))?, get(format!("actor.b{l}"))?);
+            if wl.size() != [groups, width, out] || bl.size() != [groups, 1, out] {
+                return Err(UserError::plain(format!(
+                    "{}: damaged checkpoint: actor layer {l} has shapes {:?} and {:?}, its meta says [{groups}, {width}, {out}]",
+                    path.display(),
+                    wl.size(),
+                    bl.size()
+                ))
+                .into());
+            }
+            w.push(wl);
+            b.push(bl);
+            width = out;
         }
         let index =
             Some(Tensor::from_slice(&meta.group_of.iter().map(|&g| g as i64).collect::<Vec<_>>()).to(device));
@@ -230,9 +281,18 @@ pub fn train_env(job: &TrainJob, env: &mut dyn TrainEnv) -> anyhow::Result<Train
         rng_seed: [0; 32],
         rng_stream: 0,
         rng_word_pos: "0".into(),
+        exact: true,
+        checksum: String::new(),
     };
 
-    if job.resume {
+    // One process at a time trains or resumes a run directory; the lock lasts as long as this call.
+    std::fs::create_dir_all(&job.run_dir).with_context(|| format!("creating {}", job.run_dir.display()))?;
+    let _lock = run::lock_run_dir(&job.run_dir)?;
+    // A run killed before its first checkpoint has nothing to continue from: it starts over in its
+    // own directory (metrics truncated to nothing), which is what continuing it means.
+    let resume = job.resume && ckpt_path.exists();
+    let mut restored: Option<HashMap<String, Tensor>> = None;
+    if resume {
         let (state, saved) = read_checkpoint(&ckpt_path)?;
         anyhow::ensure!(
             saved.agents == meta.agents && saved.algo == meta.algo && saved.obs_dim == o,
@@ -243,6 +303,16 @@ pub fn train_env(job: &TrainJob, env: &mut dyn TrainEnv) -> anyhow::Result<Train
         rng = saved.rng()?;
         meta = saved;
         run::truncate_metrics(&job.run_dir, meta.episodes)?;
+        if meta.exact {
+            restored = Some(state);
+        } else {
+            eprintln!(
+                "warning: {}: an older checkpoint without replay buffer and environment states; the run \
+                 continues with an empty buffer and fresh environments",
+                ckpt_path.display()
+            );
+            meta.exact = true;
+        }
     } else {
         if ckpt_path.exists() {
             return Err(UserError::plain(format!(
@@ -303,18 +373,28 @@ pub fn train_env(job: &TrainJob, env: &mut dyn TrainEnv) -> anyhow::Result<Train
     let team = trained_team(&spec, &actors);
     let mut window: VecDeque<EpisodeRecord> = VecDeque::new();
     let mut pending_records: Vec<EpisodeRecord> = Vec::new();
-    let mut last_ckpt: Option<PathBuf> = job.resume.then(|| ckpt_path.clone());
+    let mut last_ckpt: Option<PathBuf> = resume.then(|| ckpt_path.clone());
     let wall_before = meta.wall_s;
     let steps_before = meta.env_steps;
     let bar = progress_bar(job);
 
-    let reset_seed = job.seed ^ meta.resets.wrapping_mul(0x9E37_79B9_7F4A_7C15);
-    meta.resets += 1;
-    let mut obs = env.reset(reset_seed).to_vec();
-    let mut mask = env.mask().to_vec();
     let acc0 = EpisodeAcc::new(n, spec.max_terms);
-    let mut accs = vec![acc0.clone(); nb];
-    let mut pending: Vec<Option<PendingTransition>> = (0..nb).map(|_| None).collect();
+    let shape = Shape { nb, n, o, a, max_terms: spec.max_terms };
+    let Collection { mut obs, mut mask, mut accs, mut pending } = match &restored {
+        Some(state) => Collection::restore(state, shape, &mut replay, env)
+            .with_context(|| format!("{}: resuming the collection state", ckpt_path.display()))?,
+        None => {
+            let reset_seed = job.seed ^ meta.resets.wrapping_mul(0x9E37_79B9_7F4A_7C15);
+            meta.resets += 1;
+            Collection {
+                obs: env.reset(reset_seed).to_vec(),
+                mask: env.mask().to_vec(),
+                accs: vec![acc0.clone(); nb],
+                pending: (0..nb).map(|_| None).collect(),
+            }
+        }
+    };
+    drop(restored);
     let mut actions = vec![0f32; nb * n * a];
     let mut scripted = vec![0f32; nb * n * a];
     let any_scripted = actors.contains(&Actor::Scripted);
@@ -326,15 +406,18 @@ pub fn train_env(job: &TrainJob, env: &mut dyn TrainEnv) -> anyhow::Result<Train
     let done_budget = |m: &CheckpointMeta| job.budget.reached(m.episodes, m.env_steps);
     // The stop rule sees every episode of the run; on resume, those the checkpoint covers, so a run that
     // had stopped early (killed before its caller recorded that) stops again without training.
+    // The statistics window likewise holds the run's last episodes, not only this invocation's.
     let mut stop_watch = job.stop.clone().map(StopWatch::new);
     let mut stopped: Option<EarlyStop> = None;
-    if let Some(w) = &mut stop_watch
-        && job.resume
-    {
+    if resume {
         let records = run::read_metrics(&job.run_dir)?;
-        let last = records.iter().map(|r| w.push(r)).last().flatten();
-        if let (Some(value), Some(r)) = (last, records.last()) {
-            stopped = Some(EarlyStop { episode: r.episode, env_steps: r.env_steps, value });
+        let skip = records.len().saturating_sub(cfg.stats_window.max(1));
+        window.extend(records[skip..].iter().cloned());
+        if let Some(w) = &mut stop_watch {
+            let last = records.iter().map(|r| w.push(r)).last().flatten();
+            if let (Some(value), Some(r)) = (last, records.last()) {
+                stopped = Some(EarlyStop { episode: r.episode, env_steps: r.env_steps, value });
+            }
         }
     }
 
@@ -382,6 +465,11 @@ pub fn train_env(job: &TrainJob, env: &mut dyn TrainEnv) -> anyhow::Result<Train
         let truncated = step.truncated.to_vec();
         let outcome = step.outcome.to_vec();
         let next_mask_all = env.mask().to_vec();
+        if let Some(k) = rewards.iter().position(|r| !r.is_finite()) {
+            return Err(
+                non_finite_reward(&spec, k, rewards[k], &term_rewards, meta.env_steps, &last_ckpt).into()
+            );
+        }
         meta.env_steps += nb as u64;
         meta.update_debt += nb as u64;
 
@@ -461,7 +549,8 @@ pub fn train_env(job: &TrainJob, env: &mut dyn TrainEnv) -> anyhow::Result<Train
         if meta.env_steps >= next_ckpt {
             next_ckpt += cfg.checkpoint_every.max(1);
             meta.wall_s = wall_before + started.elapsed().as_secs_f64();
-            save(&job.run_dir, &learner, &mut meta, &rng, &mut pending_records)?;
+            let collection = CollectionRef { obs: &obs, mask: &mask, accs: &accs, pending: &pending };
+            save(&job.run_dir, &learner, &mut meta, &rng, &mut pending_records, &replay, &*env, collection)?;
             last_ckpt = Some(ckpt_path.clone());
         }
         if last_flush.elapsed().as_secs_f64() > 2.0 {
@@ -471,7 +560,8 @@ pub fn train_env(job: &TrainJob, env: &mut dyn TrainEnv) -> anyhow::Result<Train
         update_bar(&bar, job, &meta, &team, &window, started, steps_before);
     }
     meta.wall_s = wall_before + started.elapsed().as_secs_f64();
-    save(&job.run_dir, &learner, &mut meta, &rng, &mut pending_records)?;
+    let collection = CollectionRef { obs: &obs, mask: &mask, accs: &accs, pending: &pending };
+    save(&job.run_dir, &learner, &mut meta, &rng, &mut pending_records, &replay, &*env, collection)?;
     bar.finish();
     // A rule that holds just as the budget runs out did not end the run early.
     let stopped = stopped.filter(|_| !done_budget(&meta));
@@ -491,6 +581,30 @@ struct PendingTransition {
 }
 
 impl PendingTransition {
+    /// Field names in checkpoints (`pending.obs`, ...), in the order of [`PendingTransition::field`].
+    const FIELDS: [&'static str; 7] = ["obs", "act", "rew", "next_obs", "mask", "next_mask", "terminated"];
+
+    /// Field `k` of [`PendingTransition::FIELDS`] as floats.
+    fn field(&self, k: usize) -> &[f32] {
+        const ZERO: [f32; 1] = [0.0];
+        const ONE: [f32; 1] = [1.0];
+        match k {
+            0 => &self.obs,
+            1 => &self.act,
+            2 => &self.rew,
+            3 => &self.next_obs,
+            4 => &self.mask,
+            5 => &self.next_mask,
+            _ if self.terminated => &ONE,
+            _ => &ZERO,
+        }
+    }
+
+    /// The length of every field.
+    fn widths(&self) -> [usize; 7] {
+        std::array::from_fn(|k| self.field(k).len())
+    }
+
     fn as_transition<'a>(&'a self, next_act: &'a [f32]) -> Transition<'a> {
         Transition {
             obs: &self.obs,
@@ -505,13 +619,18 @@ impl PendingTransition {
     }
 }
 
-/// Flushes metrics, then writes the checkpoint atomically (so metrics never lag a checkpoint).
+/// Flushes metrics, then writes the checkpoint atomically (so metrics never lag a checkpoint): the
+/// learner, the replay buffer, the environments' states, the collection state and the meta.
+#[allow(clippy::too_many_arguments)]
 fn save(
     dir: &Path,
     learner: &Learner,
     meta: &mut CheckpointMeta,
     rng: &ChaCha8Rng,
     pending_records: &mut Vec<EpisodeRecord>,
+    replay: &Replay,
+    env: &dyn TrainEnv,
+    collection: CollectionRef<'_>,
 ) -> anyhow::Result<()> {
     run::append_metrics(dir, &std::mem::take(pending_records))?;
     meta.rng_seed = rng.get_seed();
@@ -519,8 +638,138 @@ fn save(
     meta.rng_word_pos = rng.get_word_pos().to_string();
     let mut tensors = learner.state();
     tensors.iter_mut().for_each(|(_, t)| *t = t.to(Device::Cpu));
+    tensors.extend(replay.to_tensors());
+    tensors.push(("env.state".into(), Tensor::from_slice(&env.save_state()?)));
+    tensors.extend(collection.to_tensors());
+    meta.checksum = run::tensor_digest(tensors.iter().map(|(k, t)| (k.as_str(), t)))?;
     tensors.push(("meta".into(), meta.to_tensor()?));
     run::write_checkpoint(&dir.join(run::CHECKPOINT), &tensors)
+}
+
+/// Sizes of the collection state: environments, agents, observation and action widths, reward terms.
+#[derive(Debug, Clone, Copy)]
+struct Shape {
+    nb: usize,
+    n: usize,
+    o: usize,
+    a: usize,
+    max_terms: usize,
+}
+
+/// What collection carries from one step to the next besides the environments and the buffer: the
+/// observations and masks to act on, each environment's open episode and its transition waiting for
+/// the next action.
+struct Collection {
+    obs: Vec<f32>,
+    mask: Vec<f32>,
+    accs: Vec<EpisodeAcc>,
+    pending: Vec<Option<PendingTransition>>,
+}
+
+/// [`Collection`] borrowed from the training loop, for [`save`].
+#[derive(Clone, Copy)]
+struct CollectionRef<'a> {
+    obs: &'a [f32],
+    mask: &'a [f32],
+    accs: &'a [EpisodeAcc],
+    pending: &'a [Option<PendingTransition>],
+}
+
+impl CollectionRef<'_> {
+    /// The collection state as flat tensors (`collect.*`, `episode.*`, `pending.*`; absent pending
+    /// transitions as zero rows with `pending.present` 0).
+    fn to_tensors(self) -> Vec<(String, Tensor)> {
+        let f32s = |name: &str, v: &[f32]| (name.to_string(), Tensor::from_slice(v));
+        let f64s = |name: &str, v: Vec<f64>| (name.to_string(), Tensor::from_slice(&v));
+        let mut out = vec![f32s("collect.obs", self.obs), f32s("collect.mask", self.mask)];
+        out.push(f64s("episode.returns", self.accs.iter().flat_map(|x| x.returns.clone()).collect()));
+        out.push(f64s(
+            "episode.term_returns",
+            self.accs.iter().flat_map(|x| x.term_returns.clone()).collect(),
+        ));
+        let live: Vec<f32> =
+            self.accs.iter().flat_map(|x| x.ever_live.iter().map(|&l| f32::from(u8::from(l)))).collect();
+        out.push(f32s("episode.ever_live", &live));
+        let present: Vec<f32> = self.pending.iter().map(|p| f32::from(u8::from(p.is_some()))).collect();
+        out.push(f32s("pending.present", &present));
+        let width = self.pending.iter().flatten().next().map(PendingTransition::widths);
+        for (k, name) in PendingTransition::FIELDS.iter().enumerate() {
+            let mut v = Vec::new();
+            for p in self.pending {
+                match (p, width) {
+                    (Some(t), _) => v.extend_from_slice(t.field(k)),
+                    (None, Some(w)) => v.extend(std::iter::repeat_n(0.0, w[k])),
+                    (None, None) => {}
+                }
+            }
+            out.push(f32s(&format!("pending.{name}"), &v));
+        }
+        out
+    }
+}
+
+impl Collection {
+    /// Restores the replay buffer, the environments and the collection state from a checkpoint that
+    /// [`save`] wrote, checking every size against this run's.
+    fn restore(
+        state: &HashMap<String, Tensor>,
+        sh: Shape,
+        replay: &mut Replay,
+        env: &mut dyn TrainEnv,
+    ) -> anyhow::Result<Collection> {
+        replay.load_tensors(state)?;
+        let get =
+            |name: &str| state.get(name).ok_or_else(|| anyhow::anyhow!("checkpoint lacks tensor `{name}`"));
+        let bytes: Vec<u8> = Vec::try_from(get("env.state")?)?;
+        env.load_state(&bytes)?;
+        let read_f32 = |name: &str, len: usize| -> anyhow::Result<Vec<f32>> {
+            let v: Vec<f32> = Vec::try_from(get(name)?)?;
+            anyhow::ensure!(v.len() == len, "checkpoint `{name}` holds {} values, expected {len}", v.len());
+            Ok(v)
+        };
+        let read_f64 = |name: &str, len: usize| -> anyhow::Result<Vec<f64>> {
+            let v: Vec<f64> = Vec::try_from(get(name)?)?;
+            anyhow::ensure!(v.len() == len, "checkpoint `{name}` holds {} values, expected {len}", v.len());
+            Ok(v)
+        };
+        let Shape { nb, n, o, a, max_terms } = sh;
+        let obs = read_f32("collect.obs", nb * n * o)?;
+        let mask = read_f32("collect.mask", nb * n)?;
+        let returns = read_f64("episode.returns", nb * n)?;
+        let terms = read_f64("episode.term_returns", nb * n * max_terms)?;
+        let live = read_f32("episode.ever_live", nb * n)?;
+        let accs = (0..nb)
+            .map(|b| EpisodeAcc {
+                returns: returns[b * n..(b + 1) * n].to_vec(),
+                term_returns: terms[b * n * max_terms..(b + 1) * n * max_terms].to_vec(),
+                ever_live: live[b * n..(b + 1) * n].iter().map(|&x| x > 0.0).collect(),
+            })
+            .collect();
+        let present = read_f32("pending.present", nb)?;
+        let any = present.iter().any(|&p| p > 0.0);
+        let widths = [n * o, n * a, n, n * o, n, n, 1];
+        let mut fields = Vec::new();
+        for (k, name) in PendingTransition::FIELDS.iter().enumerate() {
+            fields.push(read_f32(&format!("pending.{name}"), if any { nb * widths[k] } else { 0 })?);
+        }
+        let pending = (0..nb)
+            .map(|b| {
+                (present[b] > 0.0).then(|| {
+                    let f = |k: usize| fields[k][b * widths[k]..(b + 1) * widths[k]].to_vec();
+                    PendingTransition {
+                        obs: f(0),
+                        act: f(1),
+                        rew: f(2),
+                        next_obs: f(3),
+                        mask: f(4),
+                        next_mask: f(5),
+                        terminated: fields[6][b] > 0.0,
+                    }
+                })
+            })
+            .collect();
+        Ok(Collection { obs, mask, accs, pending })
+    }
 }
 
 /// What `job.json` in a run directory records (enough for `--resume` to rebuild the job).
@@ -562,6 +811,32 @@ impl JobRecord {
             stop: job.stop.clone(),
         }
     }
+}
+
+/// The error that stops a run whose environment returned a NaN or infinite reward (`rewards[k]`, row
+/// `k` of `[B][N]`), naming the agent, the term and where: returns that are not numbers would make the
+/// metrics unreadable and the learner's targets meaningless.
+fn non_finite_reward(
+    spec: &EnvSpec,
+    k: usize,
+    value: f32,
+    term_rewards: &[f32],
+    env_steps: u64,
+    last_ckpt: &Option<PathBuf>,
+) -> UserError {
+    let (n, t) = (spec.agents.len(), spec.max_terms);
+    let agent = &spec.agents[k % n];
+    let term = (0..agent.reward_terms.len())
+        .find(|&j| !term_rewards[k * t + j].is_finite())
+        .map_or_else(|| "its terminal reward".to_string(), |j| format!("term `{}`", agent.reward_terms[j]));
+    UserError::plain(format!(
+        "reward of agent `{}` is {value} ({term}) in environment {} at env step {env_steps}; the run \
+         stops{}",
+        agent.id,
+        k / n,
+        last_ckpt.as_ref().map_or(String::new(), |p| format!(" (last good checkpoint: {})", p.display()))
+    ))
+    .with_help("a reward expression divides by zero or overflows; `mrs audit` shows every term of a state")
 }
 
 fn unique(v: &[String]) -> Vec<String> {
@@ -645,6 +920,7 @@ fn summary(
         env_steps_per_s: (meta.env_steps - steps_before) as f64 / elapsed.max(1e-9),
         team: team.to_string(),
         win_rate,
+        window_episodes: window.len(),
         returns,
         stopped_early,
     }

@@ -6,8 +6,12 @@
 //! Layout of `runs/<scenario>__<algo>__<seed>__<time>/`:
 //! `scenario.json` (the resolved scenario), `config.ron` (the trainer [`crate::rl::Config`]),
 //! `job.json` (algorithm, seed, budget, role policies), `metrics.jsonl`,
-//! `checkpoint.safetensors` (the latest checkpoint, replaced atomically) and, once `mrs eval --save` has
-//! run, `evals.json` (evaluation results).
+//! `checkpoint.safetensors` (the latest checkpoint, replaced atomically), `run.lock` (held by the process
+//! training the run) and, once `mrs eval --save` has run, `evals.json` (evaluation results).
+//!
+//! New run directories are created exclusively ([`create_run_dir`]: a suffix when two runs start in the
+//! same second), scenario names become one safe file-name component ([`safe_component`]), and a write
+//! that fails leaves no temporary file.
 
 use anyhow::Context;
 use serde::{Deserialize, Serialize};
@@ -43,10 +47,93 @@ pub const CHECKPOINT: &str = "checkpoint.safetensors";
 /// Evaluation results kept by `mrs eval --save` (a JSON array of [`crate::rl::eval::SavedEval`]).
 pub const EVALS: &str = "evals.json";
 
-/// `runs/<scenario>__<algo>__<seed>__<time>` under `root`, `time` as UTC `YYYYMMDDTHHMMSSZ`.
+/// Lock file of a run directory, held (`flock`) by the one process training or resuming it.
+pub const LOCK: &str = "run.lock";
+
+/// `runs/<scenario>__<algo>__<seed>__<time>` under `root`, `time` as UTC `YYYYMMDDTHHMMSSZ`; the
+/// scenario name made a safe file-name component ([`safe_component`]).
 pub fn run_dir_name(root: &Path, scenario: &str, algo: &str, seed: u64) -> PathBuf {
     let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs());
-    root.join(format!("{scenario}__{algo}__{seed}__{}", utc_stamp(secs)))
+    root.join(format!("{}__{algo}__{seed}__{}", safe_component(scenario), utc_stamp(secs)))
+}
+
+/// `name` as one safe file-name component: ASCII letters, digits, `-`, `_` and `.` kept, anything else
+/// (`/`, `\`, spaces, control characters, non-ASCII) replaced by `_`, leading dots replaced too (no
+/// `..`, no hidden files), at most 100 bytes; never empty. Joined under a directory it stays there.
+pub fn safe_component(name: &str) -> String {
+    let mut out: String = name
+        .chars()
+        .take(100)
+        .map(|c| if c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.') { c } else { '_' })
+        .collect();
+    let dots = out.len() - out.trim_start_matches('.').len();
+    out.replace_range(..dots, &"_".repeat(dots));
+    if out.is_empty() { "_".into() } else { out }
+}
+
+/// Creates `base` as a new directory atomically (its parent first); when another run already has
+/// that name (two runs started in the same second), `base-2`, `base-3`, ... instead. Returns the
+/// directory created, which no other process created.
+pub fn create_run_dir(base: &Path) -> anyhow::Result<PathBuf> {
+    if let Some(parent) = base.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
+    }
+    let name = base.file_name().map_or_else(|| "run".into(), |n| n.to_string_lossy().into_owned());
+    for k in 1..=1000u32 {
+        let dir = if k == 1 { base.to_path_buf() } else { base.with_file_name(format!("{name}-{k}")) };
+        match std::fs::create_dir(&dir) {
+            Ok(()) => return Ok(dir),
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
+            Err(e) => return Err(e).with_context(|| format!("creating {}", dir.display())),
+        }
+    }
+    anyhow::bail!("{}: 1000 run directories of this name exist already", base.display())
+}
+
+/// The lock on a run directory; released when dropped (or when the process dies, killed or not).
+#[derive(Debug)]
+pub struct RunLock {
+    _file: std::fs::File,
+}
+
+/// Locks run directory `dir` for this process (an exclusive `flock` on `dir/run.lock`, which records
+/// the holder's pid). A directory another live process trains or resumes is a [`crate::diagnostic::UserError`].
+pub fn lock_run_dir(dir: &Path) -> anyhow::Result<RunLock> {
+    let path = dir.join(LOCK);
+    let mut file = std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .read(true)
+        .write(true)
+        .open(&path)
+        .with_context(|| format!("opening {}", path.display()))?;
+    match file.try_lock() {
+        Ok(()) => {}
+        Err(std::fs::TryLockError::WouldBlock) => {
+            let holder = std::fs::read_to_string(&path).unwrap_or_default();
+            let holder = holder.trim();
+            let by = if holder.is_empty() { String::new() } else { format!(" (pid {holder})") };
+            return Err(crate::diagnostic::UserError::plain(format!(
+                "{}: another mrs process{by} is training or resuming this run directory",
+                dir.display()
+            ))
+            .with_help("wait for it to finish, or train into another directory")
+            .into());
+        }
+        Err(std::fs::TryLockError::Error(e)) => {
+            return Err(e).with_context(|| format!("locking {}", path.display()));
+        }
+    }
+    file.set_len(0)?;
+    write!(file, "{}", std::process::id())?;
+    // Temporary files a killed writer left behind: no one else writes here while the lock is held.
+    for entry in std::fs::read_dir(dir)?.flatten() {
+        let name = entry.file_name().to_string_lossy().into_owned();
+        if name.starts_with('.') && name.ends_with(".tmp") && entry.path().is_file() {
+            let _ = std::fs::remove_file(entry.path());
+        }
+    }
+    Ok(RunLock { _file: file })
 }
 
 /// `YYYYMMDDTHHMMSSZ` for seconds since the Unix epoch (civil-from-days, proleptic Gregorian).
@@ -66,14 +153,21 @@ pub fn utc_stamp(secs: u64) -> String {
 }
 
 /// Writes `bytes` to `path` atomically: a temporary file in the same directory, synced, then renamed.
+/// Writes `bytes` to `path` atomically: a temporary file in the same directory, synced, then renamed.
+/// A write that fails removes its temporary file.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
     let tmp = temp_path(path);
-    {
+    let written = (|| {
         let mut f = std::fs::File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
+        f.write_all(bytes).with_context(|| format!("writing {}", tmp.display()))?;
+        f.sync_all().with_context(|| format!("syncing {}", tmp.display()))?;
+        std::fs::rename(&tmp, path)
+            .with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))
+    })();
+    if written.is_err() && tmp.is_file() {
+        let _ = std::fs::remove_file(&tmp);
     }
-    std::fs::rename(&tmp, path).with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))
+    written
 }
 
 /// The temporary sibling a file is written to before its atomic rename.
@@ -83,12 +177,45 @@ pub fn temp_path(path: &Path) -> PathBuf {
 }
 
 /// Writes named tensors as `.safetensors` atomically (temp file + rename), so a kill mid-write leaves
-/// the previous checkpoint intact.
+/// the previous checkpoint intact. A write that fails removes its temporary file.
 pub fn write_checkpoint(path: &Path, tensors: &[(String, tch::Tensor)]) -> anyhow::Result<()> {
     let tmp = temp_path(path);
-    tch::Tensor::write_safetensors(tensors, &tmp).with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::File::open(&tmp)?.sync_all()?;
-    std::fs::rename(&tmp, path).with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))
+    let written = (|| {
+        tch::Tensor::write_safetensors(tensors, &tmp)
+            .with_context(|| format!("writing {}", tmp.display()))?;
+        std::fs::File::open(&tmp)?.sync_all()?;
+        std::fs::rename(&tmp, path)
+            .with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))
+    })();
+    if written.is_err() && tmp.is_file() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    written
+}
+
+/// SHA-256 (hex) over `tensors` in name order: each name, dtype, shape and little-endian bytes. A
+/// checkpoint records it in its meta and is verified against it when read.
+pub fn tensor_digest<'a>(
+    tensors: impl IntoIterator<Item = (&'a str, &'a tch::Tensor)>,
+) -> anyhow::Result<String> {
+    use sha2::{Digest, Sha256};
+    let mut sorted: Vec<(&str, &tch::Tensor)> = tensors.into_iter().collect();
+    sorted.sort_by(|a, b| a.0.cmp(b.0));
+    let mut h = Sha256::new();
+    for (name, t) in sorted {
+        h.update((name.len() as u64).to_le_bytes());
+        h.update(name.as_bytes());
+        h.update(format!("{:?}{:?}", t.kind(), t.size()).as_bytes());
+        let flat = t.to_device(tch::Device::Cpu).contiguous().reshape([-1]);
+        let bytes = if flat.numel() == 0 {
+            Vec::new()
+        } else {
+            Vec::<u8>::try_from(&flat.view_dtype(tch::Kind::Uint8))?
+        };
+        h.update((bytes.len() as u64).to_le_bytes());
+        h.update(&bytes);
+    }
+    Ok(h.finalize().iter().map(|b| format!("{b:02x}")).collect())
 }
 
 /// Reads a `.safetensors` checkpoint into a name → tensor map.
@@ -111,6 +238,13 @@ pub fn append_metrics(dir: &Path, records: &[EpisodeRecord]) -> anyhow::Result<(
         .with_context(|| format!("opening {}", path.display()))?;
     let mut text = String::new();
     for r in records {
+        let finite =
+            r.wall_s.is_finite() && r.returns.values().chain(r.term_returns.values()).all(|v| v.is_finite());
+        anyhow::ensure!(
+            finite,
+            "episode {} has a return that is not a finite number; not written",
+            r.episode
+        );
         text.push_str(&serde_json::to_string(r)?);
         text.push('\n');
     }

@@ -29,6 +29,26 @@ struct Chain {
 
 type R<T> = Result<T, UserError>;
 
+/// Whether the fixed `obstacles` leave no point of `spawn` free: none of a 64 × 64 grid of sample
+/// points over its bounding box lies in the region and outside every obstacle (robots would start
+/// inside an obstacle).
+fn spawn_covered(spawn: &ir::Shape, obstacles: &[ir::Shape]) -> bool {
+    use crate::sim::geometry::Solid;
+    let region = Solid::new(spawn);
+    let solids: Vec<Solid> = obstacles.iter().map(Solid::new).collect();
+    let (lo, hi) = region.bounds();
+    let k = 64;
+    let free = (0..=k).flat_map(|i| (0..=k).map(move |j| (i, j))).any(|(i, j)| {
+        let p = lo + (hi - lo) * Vec2::new(i as f32 / k as f32, j as f32 / k as f32);
+        region.contains(p) && !solids.iter().any(|o| o.contains(p))
+    });
+    !free
+}
+
+/// Most obstacles one random obstacle group may place per episode (each is tried up to 200 times at
+/// every reset, so the bound keeps resets fast).
+pub const MAX_RANDOM_OBSTACLES: u32 = 1000;
+
 /// A role's `heading_center` (degrees) when its file leaves it out: 180, so that `θ = (a + 1)·π` maps
 /// `a ∈ [−1, 1]` linearly onto the paper's `θ ∈ [0, 2π)` (Sect. 2.2).
 const DEFAULT_HEADING_CENTER: f32 = 180.0;
@@ -191,9 +211,7 @@ impl Chain {
                     ));
                 }
             }
-            let text = std::fs::read_to_string(&next).map_err(|e| {
-                UserError::plain(format!("{}: cannot read scenario file: {e}", next.display()))
-            })?;
+            let text = crate::diagnostic::read_input(&next, "scenario file")?;
             let source = parse_file(&next, text)?;
             seen.push(canonical);
             let ext = source.file.extends.clone();
@@ -479,12 +497,35 @@ impl Lower<'_> {
             constants: constants.clone(),
             teams: teams.clone(),
         };
-        let mut roles = Vec::new();
+        let mut roles: Vec<ir::Role> = Vec::new();
         for r in roles_file {
-            roles.push(self.role(r, &world, &areas, &env)?);
+            let role = self.role(r, &world, &areas, &env)?;
+            let total = roles.iter().map(|x| u64::from(x.count)).sum::<u64>() + u64::from(role.count);
+            if total > crate::sim::MAX_ROBOTS as u64 {
+                let path = [f("roles"), named(&role.name), f("count")];
+                return Err(self.chain.at(
+                    &path,
+                    format!(
+                        "role `{}`: {total} robots in all, the simulator holds at most {} per environment",
+                        role.name,
+                        crate::sim::MAX_ROBOTS
+                    ),
+                    "lower this count",
+                ));
+            }
+            roles.push(role);
         }
         let outcomes = self.outcomes(&env, &teams)?;
         let obstacles = self.obstacles(&world, &areas)?;
+        for role in &roles {
+            if spawn_covered(&role.spawn, &obstacles.fixed) {
+                return Err(self.chain.at(
+                    &[f("roles"), named(&role.name), f("spawn")],
+                    format!("role `{}`: its spawn region is covered by fixed obstacles", role.name),
+                    "no free point to spawn in",
+                ));
+            }
+        }
         // Display constants: the user's, without the implicit ones.
         let constants = constants.into_iter().filter(|(n, _)| n != "horizon").collect();
         Ok(ir::Scenario {
@@ -601,8 +642,9 @@ impl Lower<'_> {
                 (*min, *max)
             }
             ir::Shape::Polygon { points } => {
-                if points.len() < 3 {
-                    return bad(format!("{what}: a polygon needs at least 3 points"), "too few points");
+                if let Some(defect) = crate::sim::geometry::polygon_defect(points) {
+                    let label = if points.len() < 3 { "too few points" } else { "not a valid polygon" };
+                    return bad(format!("{what}: {defect}"), label);
                 }
                 let lo = points.iter().fold(Vec2::splat(f32::INFINITY), |a, p| a.min(*p));
                 let hi = points.iter().fold(Vec2::splat(f32::NEG_INFINITY), |a, p| a.max(*p));
@@ -993,11 +1035,11 @@ impl Lower<'_> {
                 |extra: &[Seg]| -> Vec<Seg> { base.iter().cloned().chain(extra.iter().cloned()).collect() };
             let what = format!("random obstacle group {}", i + 1);
             let count = g.count.ok_or_else(|| self.missing(&base, &what, "count", "4"))?;
-            if count == 0 {
+            if count == 0 || count > MAX_RANDOM_OBSTACLES {
                 return Err(self.chain.at(
                     &p(&[f("count")]),
-                    format!("{what}: `count` must be at least 1"),
-                    "expected ≥ 1",
+                    format!("{what}: `count` must be in 1..={MAX_RANDOM_OBSTACLES}"),
+                    format!("expected 1 to {MAX_RANDOM_OBSTACLES}"),
                 ));
             }
             let shape = g

@@ -37,6 +37,19 @@ enum SolidKind {
     Polygon(Box<PolygonData>),
 }
 
+/// A solid is written as its declared shape and prepared again when read.
+impl serde::Serialize for Solid {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        serde::Serialize::serialize(&self.shape, s)
+    }
+}
+
+impl<'de> serde::Deserialize<'de> for Solid {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Solid, D::Error> {
+        <Shape as serde::Deserialize>::deserialize(d).map(|shape| Solid::new(&shape))
+    }
+}
+
 impl Solid {
     /// Prepares `shape` for queries.
     pub fn new(shape: &Shape) -> Solid {
@@ -253,5 +266,110 @@ mod tests {
         assert!(r.overlaps(&circle(12.0, 2.0, 2.0)));
         assert!(!r.overlaps(&circle(12.0, 2.0, 1.9)));
         assert!((r.gap(&circle(13.0, 8.0, 1.0)) - 4.0).abs() < 1e-5);
+    }
+}
+
+/// Most vertices a polygon may have (validation is quadratic in them, queries linear).
+pub const MAX_POLYGON_POINTS: usize = 1000;
+
+/// What is wrong with `points` as a polygon, if anything: too few or too many vertices, a vertex that is
+/// not finite, (near) zero area, or two edges that cross or touch other than at their shared vertex
+/// (not a simple polygon). `None` for a valid polygon.
+pub fn polygon_defect(points: &[Vec2]) -> Option<String> {
+    let n = points.len();
+    if n < 3 {
+        return Some("a polygon needs at least 3 points".into());
+    }
+    if n > MAX_POLYGON_POINTS {
+        return Some(format!("a polygon has at most {MAX_POLYGON_POINTS} points, this one {n}"));
+    }
+    if let Some(k) = points.iter().position(|p| !p.is_finite()) {
+        return Some(format!("point {} is not finite", k + 1));
+    }
+    let (p0, far) = (
+        points[0].as_dvec2(),
+        points.iter().map(|p| p.as_dvec2()).max_by(|a, b| {
+            a.distance_squared(points[0].as_dvec2()).total_cmp(&b.distance_squared(points[0].as_dvec2()))
+        }),
+    );
+    let far = far.unwrap_or(p0);
+    if points.iter().all(|p| (far - p0).perp_dot(p.as_dvec2() - p0) == 0.0) {
+        return Some("the polygon has zero area (its points lie on one line)".into());
+    }
+    let edge = |i: usize| (points[i].as_dvec2(), points[(i + 1) % n].as_dvec2());
+    for i in 0..n {
+        for j in i + 1..n {
+            let adjacent = j == i + 1 || (i == 0 && j == n - 1);
+            let ((a, b), (c, d)) = (edge(i), edge(j));
+            let hit = if adjacent {
+                // Adjacent edges share one vertex; they may not fold back onto each other.
+                let shared = if j == i + 1 { b } else { a };
+                let (u, v) = if j == i + 1 { (a - shared, d - shared) } else { (b - shared, c - shared) };
+                u.perp_dot(v) == 0.0 && u.dot(v) > 0.0
+            } else {
+                segments_touch(a, b, c, d)
+            };
+            if hit {
+                return Some(format!(
+                    "edges {} and {} cross: the polygon is not simple (points in order around it, no crossing)",
+                    i + 1,
+                    j + 1
+                ));
+            }
+        }
+    }
+    let twice_area: f64 = (0..n)
+        .map(|i| {
+            let (a, b) = (points[i].as_dvec2(), points[(i + 1) % n].as_dvec2());
+            a.x * b.y - b.x * a.y
+        })
+        .sum();
+    let (lo, hi) = points.iter().fold((points[0], points[0]), |(lo, hi), p| (lo.min(*p), hi.max(*p)));
+    let extent = f64::from((hi - lo).max_element());
+    if twice_area.abs() <= 1e-9 * extent * extent || extent == 0.0 {
+        return Some("the polygon has zero area".into());
+    }
+    None
+}
+
+/// Whether closed segments `ab` and `cd` share a point (orientation tests, exact on `f64`s of `f32`s).
+fn segments_touch(a: glam::DVec2, b: glam::DVec2, c: glam::DVec2, d: glam::DVec2) -> bool {
+    let orient = |p: glam::DVec2, q: glam::DVec2, r: glam::DVec2| (q - p).perp_dot(r - p);
+    let on = |p: glam::DVec2, q: glam::DVec2, r: glam::DVec2| {
+        r.x >= p.x.min(q.x) && r.x <= p.x.max(q.x) && r.y >= p.y.min(q.y) && r.y <= p.y.max(q.y)
+    };
+    let (d1, d2, d3, d4) = (orient(c, d, a), orient(c, d, b), orient(a, b, c), orient(a, b, d));
+    if ((d1 > 0.0 && d2 < 0.0) || (d1 < 0.0 && d2 > 0.0))
+        && ((d3 > 0.0 && d4 < 0.0) || (d3 < 0.0 && d4 > 0.0))
+    {
+        return true;
+    }
+    (d1 == 0.0 && on(c, d, a))
+        || (d2 == 0.0 && on(c, d, b))
+        || (d3 == 0.0 && on(a, b, c))
+        || (d4 == 0.0 && on(a, b, d))
+}
+
+#[cfg(test)]
+mod polygon_tests {
+    use super::*;
+
+    #[test]
+    fn polygon_defects() {
+        let v = |p: &[(f32, f32)]| p.iter().map(|&(x, y)| Vec2::new(x, y)).collect::<Vec<_>>();
+        assert_eq!(polygon_defect(&v(&[(0., 0.), (10., 0.), (10., 10.), (0., 10.)])), None);
+        assert_eq!(
+            polygon_defect(&v(&[(0., 0.), (10., 0.), (5., 5.), (10., 10.), (0., 10.)])),
+            None,
+            "concave is fine"
+        );
+        let bowtie = polygon_defect(&v(&[(0., 0.), (10., 10.), (10., 0.), (0., 10.)])).unwrap();
+        assert!(bowtie.contains("not simple"), "{bowtie}");
+        assert!(polygon_defect(&v(&[(0., 0.), (5., 5.), (10., 10.)])).unwrap().contains("zero area"));
+        assert!(polygon_defect(&v(&[(0., 0.), (1., 0.), (f32::NAN, 1.)])).unwrap().contains("not finite"));
+        assert!(polygon_defect(&v(&[(0., 0.), (1., 0.)])).unwrap().contains("at least 3"));
+        // A spike that folds back along its own edge.
+        let fold = polygon_defect(&v(&[(0., 0.), (10., 0.), (5., 0.), (5., 5.)])).unwrap();
+        assert!(fold.contains("not simple"), "{fold}");
     }
 }

@@ -7,6 +7,7 @@
 pub mod bench;
 pub mod geometry;
 pub mod model;
+mod snapshot;
 pub mod spawn;
 pub mod state;
 pub mod systems;

@@ -144,7 +144,7 @@ impl Model {
 }
 
 /// Fixed-capacity rows of robot indices (one row per robot or role), without allocation per step.
-#[derive(Debug, Default)]
+#[derive(Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct Sets {
     width: usize,
     data: Vec<RobotIx>,
@@ -184,11 +184,22 @@ impl Sets {
     pub fn contains(&self, r: usize, x: RobotIx) -> bool {
         self.row(r).contains(&x)
     }
+
+    /// Whether `self` has `like`'s rows and width, every row within the width and every index below
+    /// `robots` (a set read back from a checkpoint must not index outside its environment).
+    pub fn fits(&self, like: &Sets, robots: usize) -> bool {
+        self.width == like.width
+            && self.data.len() == like.data.len()
+            && self.len.len() == like.len.len()
+            && self.len.iter().all(|&l| l as usize <= self.width)
+            && self.data.iter().all(|&x| (x as usize) < robots.max(1))
+    }
 }
 
 /// The state of one environment: positions and every derived quantity of the last step.
 /// One ECS entity per environment carries it (with its [`EnvId`]). `clone_from` reuses allocations.
-#[derive(Debug, Component)]
+/// Serialized whole into checkpoints ([`super::SimEnv::save_state`]) so a resumed run continues exactly.
+#[derive(Debug, Component, serde::Serialize, serde::Deserialize)]
 pub struct EnvState {
     pub pos: Vec<Vec2>,
     /// Velocity of the last move (m/s), from the action.
@@ -305,6 +316,41 @@ impl EnvState {
             terminated: false,
             truncated: false,
         }
+    }
+}
+
+impl EnvState {
+    /// Whether a state read back from a checkpoint has the sizes of `like` (a fresh state of the same
+    /// model) and only finite positions, so stepping it cannot index out of bounds.
+    pub fn fits(&self, like: &EnvState) -> bool {
+        let n = like.pos.len();
+        let sizes = [
+            (self.pos.len(), n),
+            (self.vel.len(), n),
+            (self.destroyed.len(), n),
+            (self.live_at_start.len(), n),
+            (self.hit.len(), n),
+            (self.visible.len(), n),
+            (self.link_mask.len(), n),
+            (self.sensed_mask.len(), n),
+            (self.group_id.len(), n),
+            (self.comm_mode.len(), n),
+            (self.comm_radius.len(), n),
+            (self.scope_hits.len(), n),
+            (self.terms.len(), like.terms.len()),
+            (self.total.len(), n),
+        ];
+        let sets = [
+            (&self.role_live, &like.role_live),
+            (&self.sensed, &like.sensed),
+            (&self.joint_sensed, &like.joint_sensed),
+            (&self.linked, &like.linked),
+            (&self.group, &like.group),
+            (&self.jamming, &like.jamming),
+        ];
+        sizes.iter().all(|(a, b)| a == b)
+            && sets.iter().all(|(a, b)| a.fits(b, n))
+            && self.pos.iter().chain(&self.vel).all(|p| p.is_finite())
     }
 }
 
