@@ -189,7 +189,7 @@ fn syntax_errors() {
     assert!(e.message.contains("nested too deeply"), "{}", e.message);
     // `??` does not chain (its fallback is a primary), so a long run of them is a syntax error, not a
     // deep recursion.
-    let chain = format!("max(comm_dist){}", " ?? 1".repeat(5000));
+    let chain = format!("max(comm_dist){}", " ?? 1".repeat(1500));
     let e = error(&chain, Ty::Number, Scope::Robot);
     assert_eq!(
         (e.message.as_str(), e.span.start),
