@@ -1,5 +1,6 @@
 //! A killed curriculum resumes: finished stages are skipped, the stage that was running continues from
-//! its checkpoint, and the run ends with every stage done and the report written.
+//! its checkpoint, and the run ends with every stage done and the report written, every stage's
+//! checkpoint and metrics equal to those of the same curriculum never killed.
 
 use mrs::curriculum::{self, run};
 use std::path::Path;
@@ -57,4 +58,28 @@ fn killed_curriculum_skips_finished_stages_and_resumes_the_running_one() {
     let episodes: Vec<u64> = records.iter().map(|r| r.episode).collect();
     assert_eq!(episodes, (1..=episodes.len() as u64).collect::<Vec<_>>(), "no episode counted twice");
     assert!(run_dir.join("report.md").exists());
+
+    // Exact: every stage ends as in a curriculum never killed (all tensors; metrics but wall seconds).
+    let straight = tmp.path().join("straight");
+    run::run(&resolved, &run::Options::new(straight.clone())).unwrap();
+    for stage in ["1-scenario1", "2-iras", "baseline"] {
+        let (a, b) = (mrs::report::stage_dir(&run_dir, 3, stage), mrs::report::stage_dir(&straight, 3, stage));
+        let tensors = |d: &Path| {
+            let mut v: Vec<_> = mrs::run::read_checkpoint(&d.join(mrs::run::CHECKPOINT)).unwrap().into_iter().collect();
+            v.retain(|(k, _)| k != "meta");
+            v.sort_by(|x, y| x.0.cmp(&y.0));
+            v
+        };
+        let (ta, tb) = (tensors(&a), tensors(&b));
+        assert_eq!(ta.len(), tb.len(), "{stage}");
+        for ((na, x), (nb, y)) in ta.iter().zip(&tb) {
+            assert!(na == nb && x.equal(y), "{stage}: tensor `{na}` differs from the unkilled curriculum");
+        }
+        let metrics = |d: &Path| {
+            let mut r = mrs::report::read_records(&d.join(mrs::run::METRICS)).unwrap();
+            r.iter_mut().for_each(|x| x.wall_s = 0.0);
+            r
+        };
+        assert_eq!(metrics(&a), metrics(&b), "{stage}: metrics differ from the unkilled curriculum");
+    }
 }
