@@ -144,15 +144,21 @@ pub fn json_error(file: &Path, text: &str, err: &serde_json::Error, what: &str) 
     UserError::at(file, text, at..at, format!("invalid {what}: {err}"), "here")
 }
 
+/// The text `mrs` prints for a [`UserError`]: miette's rendering with the source excerpt, or the plain
+/// message when rendering fails.
+pub fn render(user: &UserError) -> String {
+    let handler = miette::GraphicalReportHandler::new_themed(miette::GraphicalTheme::unicode_nocolor());
+    let mut out = String::new();
+    if handler.render_report(&mut out, user).is_err() {
+        out = user.to_string();
+    }
+    out.trim_end().to_string()
+}
+
 /// Prints an error (with source excerpt when it is a located [`UserError`]) and returns the exit code.
 pub fn report(err: &anyhow::Error) -> i32 {
     if let Some(user) = err.chain().find_map(|e| e.downcast_ref::<UserError>()) {
-        let handler = miette::GraphicalReportHandler::new_themed(miette::GraphicalTheme::unicode_nocolor());
-        let mut out = String::new();
-        if handler.render_report(&mut out, user).is_err() {
-            out = user.to_string();
-        }
-        eprintln!("error: {}", out.trim_end());
+        eprintln!("error: {}", render(user));
         2
     } else {
         eprintln!("error: {err:#}");

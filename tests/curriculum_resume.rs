@@ -63,9 +63,11 @@ fn killed_curriculum_skips_finished_stages_and_resumes_the_running_one() {
     let straight = tmp.path().join("straight");
     run::run(&resolved, &run::Options::new(straight.clone())).unwrap();
     for stage in ["1-scenario1", "2-iras", "baseline"] {
-        let (a, b) = (mrs::report::stage_dir(&run_dir, 3, stage), mrs::report::stage_dir(&straight, 3, stage));
+        let (a, b) =
+            (mrs::report::stage_dir(&run_dir, 3, stage), mrs::report::stage_dir(&straight, 3, stage));
         let tensors = |d: &Path| {
-            let mut v: Vec<_> = mrs::run::read_checkpoint(&d.join(mrs::run::CHECKPOINT)).unwrap().into_iter().collect();
+            let mut v: Vec<_> =
+                mrs::run::read_checkpoint(&d.join(mrs::run::CHECKPOINT)).unwrap().into_iter().collect();
             v.retain(|(k, _)| k != "meta");
             v.sort_by(|x, y| x.0.cmp(&y.0));
             v

@@ -234,22 +234,40 @@ fn impossible_states_are_located_errors() {
     let sc3 = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/scenario3.ron").display().to_string();
     let good = r#""predator": [(105, 110), (125, 118), (165, 150), (85, 40)], "prey": [(150, 62)]"#;
     let cases = [
-        ("misspelt", format!(r#"State(robots: {{{good}, "jamer": [(152, 128)]}})"#), "unknown role `jamer`; did you mean `jammer`?"),
-        ("nan", format!(r#"State(robots: {{{good}, "jammer": [(NaN, 128)]}})"#), "jammer#0 at (NaN, 128) is not a finite position"),
-        ("off_world", format!(r#"State(robots: {{{good}, "jammer": [(152, 900)]}})"#), "lies outside the world"),
+        (
+            "misspelt",
+            format!(r#"State(robots: {{{good}, "jamer": [(152, 128)]}})"#),
+            "unknown role `jamer`; did you mean `jammer`?",
+        ),
+        (
+            "nan",
+            format!(r#"State(robots: {{{good}, "jammer": [(NaN, 128)]}})"#),
+            "jammer#0 at (NaN, 128) is not a finite position",
+        ),
+        (
+            "off_world",
+            format!(r#"State(robots: {{{good}, "jammer": [(152, 900)]}})"#),
+            "lies outside the world",
+        ),
         (
             "in_obstacle",
-            format!(r#"State(robots: {{{good}, "jammer": [(100, 150)]}}, obstacles: Some([Circle(center: (100, 150), radius: 8)]))"#),
+            format!(
+                r#"State(robots: {{{good}, "jammer": [(100, 150)]}}, obstacles: Some([Circle(center: (100, 150), radius: 8)]))"#
+            ),
             "jammer#0 at (100, 150) lies inside obstacle 1",
         ),
         (
             "huge_radius",
-            format!(r#"State(robots: {{{good}, "jammer": [(152, 128)]}}, obstacles: Some([Circle(center: (10, 10), radius: 1e38)]))"#),
+            format!(
+                r#"State(robots: {{{good}, "jammer": [(152, 128)]}}, obstacles: Some([Circle(center: (10, 10), radius: 1e38)]))"#
+            ),
             "obstacle 1: lies outside the world",
         ),
         (
             "bowtie",
-            format!(r#"State(robots: {{{good}, "jammer": [(152, 128)]}}, obstacles: Some([Polygon(points: [(0, 0), (10, 10), (10, 0), (0, 10)])]))"#),
+            format!(
+                r#"State(robots: {{{good}, "jammer": [(152, 128)]}}, obstacles: Some([Polygon(points: [(0, 0), (10, 10), (10, 0), (0, 10)])]))"#
+            ),
             "not simple",
         ),
     ];
@@ -259,7 +277,8 @@ fn impossible_states_are_located_errors() {
         let (code, err) = mrs(&["audit", &sc3, "--state", &s(&state)]);
         assert_eq!(code, 2, "audit {name}: {err}");
         assert!(err.contains(expected) && err.contains(&format!("{name}.ron:1:")), "audit {name}: {err}");
-        let (code, err) = mrs(&["render", &sc3, "--state", &s(&state), "-o", &s(&d.join(format!("{name}.png")))]);
+        let (code, err) =
+            mrs(&["render", &sc3, "--state", &s(&state), "-o", &s(&d.join(format!("{name}.png")))]);
         assert_eq!(code, 2, "render {name}: {err}");
         assert!(err.contains(expected) && !err.contains("panicked"), "render {name}: {err}");
     }

@@ -1,6 +1,9 @@
-//! Property test: `scenario::load` never panics on random or mutated scenario files; it returns a
-//! scenario or a located `UserError`.
+//! Property test: `scenario::load` never panics on random or mutated scenario files (long lines, huge
+//! numbers, deep and long expressions, large counts among the mutations); it returns a scenario the
+//! simulator can build and step, or a located `UserError` whose rendering does not panic either, within
+//! a time bound. Trainer configs and state files are fuzzed the same way.
 
+use mrs::env::VecEnv;
 use proptest::prelude::*;
 use std::path::{Path, PathBuf};
 
@@ -25,19 +28,31 @@ fn load_bytes(tag: &str, bytes: &[u8]) -> Result<(), String> {
     }
     let path: PathBuf = dir.join(format!("mutant_{tag}.ron"));
     std::fs::write(&path, bytes).map_err(|e| e.to_string())?;
-    match mrs::scenario::load(&path) {
+    let started = std::time::Instant::now();
+    let result = match mrs::scenario::load(&path) {
         Ok(s) => {
             assert!(!s.roles.is_empty());
-            Ok(())
-        }
-        Err(e) => {
-            // Located errors name the file they point into.
-            if let Some(loc) = &e.location {
-                assert!(loc.contains(".ron:"), "location without file: {loc}");
+            // What `mrs check` accepts, `mrs train` can run: no limit is found only later.
+            let mut env =
+                mrs::sim::SimEnv::new(&s, None, 2).map_err(|e| format!("checked but not runnable: {e:#}"))?;
+            let actions = vec![0.5f32; 2 * env.spec().agents.len() * env.spec().act_dim];
+            for _ in 0..3 {
+                env.step(&actions);
             }
             Ok(())
         }
-    }
+        Err(e) => {
+            // Located errors name the file they point into, and render without panicking.
+            if let Some(loc) = &e.location {
+                assert!(loc.contains(".ron:"), "location without file: {loc}");
+            }
+            let text = mrs::diagnostic::render(&e);
+            assert!(text.len() < 50_000, "a {} byte diagnostic", text.len());
+            Ok(())
+        }
+    };
+    assert!(started.elapsed().as_secs() < 10, "took {:?}", started.elapsed());
+    result
 }
 
 #[derive(Debug, Clone)]
@@ -77,10 +92,30 @@ fn mutation() -> impl Strategy<Value = Mutation> {
                 "inf",
                 "NaN",
                 "Some(",
-                "extends: \"scenario4.ron\","
+                "extends: \"scenario4.ron\",",
+                "99999999999999999999",
+                "4294967295",
+                "1e38",
+                "-1e38",
+                "count: 65,",
+                "count: 1000000000,",
+                "obstacles: (random: [(count: 1000000000, shape: Circle(radius: (1, 2)))]),",
+                "Polygon(points: [(0, 0), (10, 10), (10, 0), (0, 10)])",
             ])
         )
             .prop_map(|(at, t)| Mutation::Insert { at, text: t.to_string() }),
+        // Long lines, long and deep expressions.
+        (
+            any::<usize>(),
+            prop::sample::select(vec![
+                (" ", 70_000),
+                ("(", 200),
+                ("1 + ", 3_000),
+                ("x", 20_000),
+                ("not ", 5_000)
+            ])
+        )
+            .prop_map(|(at, (t, n))| Mutation::Insert { at, text: t.repeat(n) }),
     ]
 }
 
@@ -135,5 +170,49 @@ proptest! {
     fn random_ron_like_text_never_panics(s in "[ a-z_():,\\[\\]{}\"0-9.\\-]{0,200}") {
         let text = format!("Scenario({s})");
         prop_assert!(load_bytes("ronlike", text.as_bytes()).is_ok());
+    }
+}
+
+/// A trainer config: mutated defaults either parse and validate or give a located error; never a panic.
+fn config_case(bytes: &[u8]) {
+    let text = String::from_utf8_lossy(bytes);
+    let path = Path::new("fuzz_config.ron");
+    match mrs::rl::Config::parse(path, &text) {
+        Ok(c) => assert!(c.validate().is_ok()),
+        Err(e) => {
+            let _ = mrs::diagnostic::render(&e);
+        }
+    }
+}
+
+/// A state file of scenario 3: mutations of the README picture's state load or give an error; never a panic.
+fn state_case(bytes: &[u8]) {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("state_fuzz");
+    std::fs::create_dir_all(&dir).expect("dir");
+    let path = dir.join("state.ron");
+    std::fs::write(&path, bytes).expect("write");
+    let scenario =
+        mrs::scenario::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/scenario3.ron"))
+            .expect("scenario 3");
+    if let Err(e) = mrs::sim::state::load_env(&scenario, &path) {
+        if let Some(u) = e.downcast_ref::<mrs::diagnostic::UserError>() {
+            let _ = mrs::diagnostic::render(u);
+        }
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 150, ..ProptestConfig::default() })]
+
+    #[test]
+    fn mutated_configs_never_panic(muts in prop::collection::vec(mutation(), 1..6)) {
+        let base = mrs::rl::Config::default().to_ron().expect("ron");
+        config_case(&apply(base.into_bytes(), &muts));
+    }
+
+    #[test]
+    fn mutated_states_never_panic(muts in prop::collection::vec(mutation(), 1..6)) {
+        let base = std::fs::read(Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/render/state.ron")).expect("state");
+        state_case(&apply(base, &muts));
     }
 }
