@@ -387,3 +387,33 @@ fn run_directories_are_exclusive_and_contained() {
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(err.contains("damaged checkpoint"), "{err}");
 }
+
+/// A reward that overflows to infinity stops the run like a NaN loss does (exit 2, naming the agent,
+/// the term and the step); no return is ever written as `null`.
+#[test]
+fn infinite_reward_stops_the_run() {
+    let root = runs_root("inf");
+    std::fs::create_dir_all(&root).unwrap();
+    let file = root.join("inf.ron");
+    let base = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/scenario1.ron");
+    std::fs::write(
+        &file,
+        format!(
+            "Scenario(extends: \"{base}\", roles: [(name: \"prey\", rewards: [(name: \"task\", \
+             expr: \"(min(dist(predator)) ?? 0) * 1e38 * 1e38\")])])"
+        ),
+    )
+    .unwrap();
+    let out = mrs()
+        .arg("train")
+        .arg(&file)
+        .args(["--steps", "200", "--num-envs", "2", "--hidden", "8", "--run-dir"])
+        .arg(root.join("run"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("reward of agent `prey#0` is inf (term `task`)"), "{err}");
+    let metrics = std::fs::read_to_string(root.join("run").join(mrs::run::METRICS)).unwrap_or_default();
+    assert!(!metrics.contains("null"), "{metrics}");
+}
