@@ -243,14 +243,18 @@ fn stage_name(index: usize, scenario: &Path) -> String {
     format!("{}-{}", index + 1, crate::run::safe_component(&stem))
 }
 
-/// The sum of budgets when they share a unit (the baseline's "same total budget"), else `None`.
+/// Largest budget of one stage (10^12 episodes or steps): sums over stages and seeds cannot overflow.
+pub const MAX_BUDGET: u64 = 1_000_000_000_000;
+
+/// The sum of budgets when they share a unit (the baseline's "same total budget"), else `None`
+/// (sums saturate rather than wrap).
 pub fn total_budget(budgets: &[Budget]) -> Option<Budget> {
     let mut episodes = 0u64;
     let mut steps = 0u64;
     for b in budgets {
         match b {
-            Budget::Episodes(n) => episodes += n,
-            Budget::Steps(n) => steps += n,
+            Budget::Episodes(n) => episodes = episodes.saturating_add(*n),
+            Budget::Steps(n) => steps = steps.saturating_add(*n),
         }
     }
     match (episodes, steps) {
@@ -369,6 +373,13 @@ impl Ctx<'_> {
     fn check_budget(&self, b: &Budget, at: &[Seg]) -> Result<(), UserError> {
         if b.amount() == 0 {
             return Err(self.err(at, format!("a budget must be at least 1 {}", b.unit()), "expected ≥ 1"));
+        }
+        if b.amount() > MAX_BUDGET {
+            return Err(self.err(
+                at,
+                format!("a budget must be at most {MAX_BUDGET} {}s", b.unit()),
+                "expected at most 10^12",
+            ));
         }
         Ok(())
     }

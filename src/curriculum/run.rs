@@ -141,8 +141,8 @@ pub fn run(r: &Resolved, opts: &Options) -> Result<PathBuf> {
         c.stages.iter().map(|s| stage_config(r, s, &opts.flags)).collect::<Result<_, _>>()?;
     let base_config = c.baseline.as_ref().map(|b| stage_config(r, b, &opts.flags)).transpose()?;
 
-    let total: u64 = c.seeds.len() as u64
-        * (c.stages.iter().chain(c.baseline.iter()).map(|s| s.budget.amount()).sum::<u64>());
+    let per_seed = c.stages.iter().chain(c.baseline.iter()).fold(0u64, |t, s| t.saturating_add(s.budget.amount()));
+    let total: u64 = (c.seeds.len() as u64).saturating_mul(per_seed);
     let bar = Progress::new(opts.progress, total);
     let mut done_before = 0u64;
     for &seed in &c.seeds {
@@ -170,14 +170,14 @@ pub fn run(r: &Resolved, opts: &Options) -> Result<PathBuf> {
                 &label,
                 done_before,
             )?;
-            done_before += stage.budget.amount();
+            done_before = done_before.saturating_add(stage.budget.amount());
             previous = Some(dir);
         }
         if let (Some(b), Some(sc), Some(cfg)) = (&c.baseline, &r.baseline_scenario, &base_config) {
             let dir = report::stage_dir(&opts.run_dir, seed, &b.name);
             let label = format!("seed {seed} · baseline (straight training)");
             run_stage(r, opts, cfg, sc, b, seed, &dir, None, true, &bar, &label, done_before)?;
-            done_before += b.budget.amount();
+            done_before = done_before.saturating_add(b.budget.amount());
         }
     }
     bar.finish();

@@ -138,7 +138,7 @@ impl Budget {
         }
     }
 
-    /// The budget scaled by `factor`, rounded up, never below 1.
+    /// The budget scaled by `factor`, rounded up, never below 1 (nor above `u64::MAX`: the cast saturates).
     pub fn scaled(&self, factor: f64) -> Budget {
         let f = |n: u64| ((n as f64 * factor).ceil() as u64).max(1);
         match self {
