@@ -301,21 +301,31 @@ fn run_directories_are_exclusive_and_contained() {
             .args(["train", scenario, "--steps", "400", "--seed", "1", "--runs"])
             .arg(root.join("same"))
             .args(tiny)
-            .stdout(std::process::Stdio::null())
+            .stdout(std::process::Stdio::piped())
             .stderr(std::process::Stdio::piped())
             .spawn()
             .unwrap()
     };
     let (a, b) = (same(), same());
+    let mut summaries = String::new();
     for child in [a, b] {
         let out = child.wait_with_output().unwrap();
         assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        summaries.push_str(&String::from_utf8_lossy(&out.stdout));
     }
     let dirs: Vec<PathBuf> =
         std::fs::read_dir(root.join("same")).unwrap().map(|e| e.unwrap().path()).collect();
     assert_eq!(dirs.len(), 2, "{dirs:?}");
     for d in &dirs {
         let records = mrs::run::read_metrics(d).unwrap();
+        // The summary speaks of the episodes it saw, not of a 100-episode window it never filled.
+        let head = format!("{}: {} episodes", d.display(), records.len());
+        let tail = match records.len() {
+            0 => "no episode finished".to_string(),
+            k => format!("(last {k} episodes)"),
+        };
+        let line = summaries.lines().find(|l| l.starts_with(&head));
+        assert!(line.is_some_and(|l| l.ends_with(&tail)), "`{head}` … `{tail}` in {summaries}");
         let episodes: Vec<u64> = records.iter().map(|r| r.episode).collect();
         assert_eq!(episodes, (1..=records.len() as u64).collect::<Vec<_>>(), "{}", d.display());
         assert!(records.windows(2).all(|w| w[0].env_steps <= w[1].env_steps));

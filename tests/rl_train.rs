@@ -133,6 +133,42 @@ fn determinism_kill_and_resume() {
     }
 }
 
+/// A checkpoint whose weights are NaN is refused on load even when its checksum matches (a file
+/// written by a broken run or edited on purpose), as is one whose bytes no longer match the checksum.
+#[test]
+fn checkpoints_are_verified_on_load() {
+    let dir = tmp("verify");
+    train_env(&job(&dir, Algo::Maddpg, 400, 3), &mut env(8)).unwrap();
+    let path = dir.join("checkpoint.safetensors");
+    let state = mrs::run::read_checkpoint(&path).unwrap();
+    let meta = Policy::load(&dir, tch::Device::Cpu).unwrap().meta;
+    let rewrite = |edit: &dyn Fn(&mut Vec<(String, tch::Tensor)>), reseal: bool| {
+        let mut tensors: Vec<(String, tch::Tensor)> =
+            state.iter().filter(|(k, _)| *k != "meta").map(|(k, t)| (k.clone(), t.copy())).collect();
+        edit(&mut tensors);
+        let mut m = meta.clone();
+        if reseal {
+            m.checksum = mrs::run::tensor_digest(tensors.iter().map(|(k, t)| (k.as_str(), t))).unwrap();
+        }
+        let bytes = serde_json::to_string(&m).unwrap();
+        tensors.push(("meta".into(), tch::Tensor::from_slice(bytes.as_bytes())));
+        mrs::run::write_checkpoint(&path, &tensors).unwrap();
+    };
+    let nan = |t: &mut Vec<(String, tch::Tensor)>| {
+        for (k, v) in t.iter_mut() {
+            if k == "actor.w0" {
+                *v = v.fill(f64::NAN);
+            }
+        }
+    };
+    rewrite(&nan, true);
+    let err = format!("{:#}", Policy::load(&dir, tch::Device::Cpu).unwrap_err());
+    assert!(err.contains("damaged checkpoint: tensor `actor.w0` holds NaN"), "{err}");
+    rewrite(&nan, false);
+    let err = format!("{:#}", Policy::load(&dir, tch::Device::Cpu).unwrap_err());
+    assert!(err.contains("do not match the checksum"), "{err}");
+}
+
 /// Predators trained with MADDPG (and DDPG) against the scripted prey capture it clearly more often than
 /// random predators do, for every seed tried.
 #[test]

@@ -89,3 +89,20 @@ fn metrics_read_back_exactly_and_corruption_is_an_error() {
         "not a user error"
     );
 }
+
+/// A write that fails after its temporary file was made (here: the target is a directory, so the
+/// rename fails) removes the temporary file.
+#[test]
+fn failed_write_leaves_no_temporary_file() {
+    let d = dir("leftover");
+    let target = d.join("config.ron");
+    std::fs::create_dir(&target).unwrap();
+    std::fs::write(target.join("keep"), b"x").unwrap();
+    assert!(mrs::run::write_atomic(&target, b"data").is_err());
+    assert!(!temp_path(&target).exists(), "a failed atomic write left its temporary file");
+    let ckpt = d.join("checkpoint.safetensors");
+    std::fs::create_dir(&ckpt).unwrap();
+    std::fs::write(ckpt.join("keep"), b"x").unwrap();
+    assert!(write_checkpoint(&ckpt, &[("x".to_string(), Tensor::from_slice(&[1.0f32]))]).is_err());
+    assert!(!temp_path(&ckpt).exists(), "a failed checkpoint write left its temporary file");
+}

@@ -141,7 +141,8 @@ pub fn run(r: &Resolved, opts: &Options) -> Result<PathBuf> {
         c.stages.iter().map(|s| stage_config(r, s, &opts.flags)).collect::<Result<_, _>>()?;
     let base_config = c.baseline.as_ref().map(|b| stage_config(r, b, &opts.flags)).transpose()?;
 
-    let per_seed = c.stages.iter().chain(c.baseline.iter()).fold(0u64, |t, s| t.saturating_add(s.budget.amount()));
+    let per_seed =
+        c.stages.iter().chain(c.baseline.iter()).fold(0u64, |t, s| t.saturating_add(s.budget.amount()));
     let total: u64 = (c.seeds.len() as u64).saturating_mul(per_seed);
     let bar = Progress::new(opts.progress, total);
     let mut done_before = 0u64;
