@@ -133,6 +133,9 @@ fn determinism_kill_and_resume() {
     }
 }
 
+/// Named tensors, as a checkpoint holds them.
+type Named = Vec<(String, tch::Tensor)>;
+
 /// A checkpoint whose weights are NaN is refused on load even when its checksum matches (a file
 /// written by a broken run or edited on purpose), as is one whose bytes no longer match the checksum.
 #[test]
@@ -142,8 +145,8 @@ fn checkpoints_are_verified_on_load() {
     let path = dir.join("checkpoint.safetensors");
     let state = mrs::run::read_checkpoint(&path).unwrap();
     let meta = Policy::load(&dir, tch::Device::Cpu).unwrap().meta;
-    let rewrite = |edit: &dyn Fn(&mut Vec<(String, tch::Tensor)>), reseal: bool| {
-        let mut tensors: Vec<(String, tch::Tensor)> =
+    let rewrite = |edit: &dyn Fn(&mut Named), reseal: bool| {
+        let mut tensors: Named =
             state.iter().filter(|(k, _)| *k != "meta").map(|(k, t)| (k.clone(), t.copy())).collect();
         edit(&mut tensors);
         let mut m = meta.clone();
@@ -154,7 +157,7 @@ fn checkpoints_are_verified_on_load() {
         tensors.push(("meta".into(), tch::Tensor::from_slice(bytes.as_bytes())));
         mrs::run::write_checkpoint(&path, &tensors).unwrap();
     };
-    let nan = |t: &mut Vec<(String, tch::Tensor)>| {
+    let nan = |t: &mut Named| {
         for (k, v) in t.iter_mut() {
             if k == "actor.w0" {
                 *v = v.fill(f64::NAN);
