@@ -194,10 +194,10 @@ fn state_case(bytes: &[u8]) {
     let scenario =
         mrs::scenario::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/scenario3.ron"))
             .expect("scenario 3");
-    if let Err(e) = mrs::sim::state::load_env(&scenario, &path) {
-        if let Some(u) = e.downcast_ref::<mrs::diagnostic::UserError>() {
-            let _ = mrs::diagnostic::render(u);
-        }
+    if let Err(e) = mrs::sim::state::load_env(&scenario, &path)
+        && let Some(u) = e.downcast_ref::<mrs::diagnostic::UserError>()
+    {
+        let _ = mrs::diagnostic::render(u);
     }
 }
 
