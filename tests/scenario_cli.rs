@@ -263,3 +263,42 @@ fn hostile_inputs_are_located_errors() {
     }
     assert_eq!(outputs.len(), 17);
 }
+
+/// Constants may be expressions of the constants declared before them, and radii constant expressions
+/// (what GRAMMAR.md says); anything that reads the state, or a constant declared later, is a located
+/// error pointing into the string.
+#[test]
+fn constants_and_radii_are_constant_expressions() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let base = format!("{}/scenarios/scenario3.ron", env!("CARGO_MANIFEST_DIR"));
+    let write = |name: &str, constants: &str, jam: &str| {
+        let path = tmp.path().join(format!("{name}.ron"));
+        let text = format!(
+            "Scenario(\n    extends: \"{base}\",\n    constants: {{ {constants} }},\n    roles: [(name: \"jammer\", jamming_radius: \"{jam}\")],\n)\n"
+        );
+        std::fs::write(&path, text).expect("write");
+        path
+    };
+    let ok = write("ok", r#""r_h": "r_l - 20", "half": "r_h / 2 + 1 m""#, "half * 2 - 2");
+    let s = mrs::scenario::load(&ok).expect("constant expressions load");
+    let value = |k: &str| s.constants.iter().find(|(n, _)| n == k).map(|(_, v)| *v);
+    assert_eq!((value("r_h"), value("half")), (Some(60.0), Some(31.0)));
+    let jammer = &s.roles[s.role_id("jammer").expect("jammer")];
+    assert_eq!(jammer.jamming_radius, Some(60.0));
+
+    let cases = [
+        (write("later", r#""a": "b + 1", "b": 2"#, "r_o"), "unknown name `b`", ":3:24"),
+        (write("state", r#""a": "step + 1""#, "r_o"), "not a constant expression", ":3:24"),
+        (
+            write("radius_state", r#""a": 1"#, "count(prey) * 10"),
+            "in a constant expression: unknown name `prey`",
+            ":4:53",
+        ),
+        (write("div_zero", r#""a": "1 / 0""#, "r_o"), "constant `a`", ":3:"),
+    ];
+    for (path, expected, at) in cases {
+        let e = mrs::scenario::load(&path).expect_err("invalid");
+        let shown = mrs::diagnostic::render(&e);
+        assert!(e.message.contains(expected) && e.message.contains(at), "{}: {shown}", path.display());
+    }
+}

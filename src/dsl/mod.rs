@@ -190,6 +190,23 @@ pub fn compile(source: &str, expected: Ty, scope: Scope, env: &DslEnv) -> Result
     })
 }
 
+/// The value of a constant expression: numbers (with units), the constants of `env` and arithmetic on
+/// them, folded when compiled (what a scenario's `constants` and its radii accept, e.g. `"r_l - 20"`).
+/// An expression that reads the simulator's state is an error.
+pub fn constant(source: &str, env: &DslEnv) -> Result<f64, DslError> {
+    let e = compile(source, Ty::Number, Scope::Environment, env)?;
+    match e.compiled.root {
+        Root::Number(eval::NumE::Const(c)) if c.is_finite() => Ok(c),
+        Root::Number(eval::NumE::Const(c)) => {
+            Err(DslError::new(0..source.len(), format!("its value is {c}")))
+        }
+        _ => Err(DslError::new(
+            0..source.len(),
+            "not a constant expression: only numbers, constants declared before it and arithmetic on them",
+        )),
+    }
+}
+
 impl Expr {
     fn vars(&self, me: Option<RobotIx>) -> eval::Vars {
         let me = match me {

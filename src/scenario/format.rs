@@ -5,7 +5,8 @@ use serde::Deserialize;
 use serde::de::{self, Deserializer, MapAccess, Visitor};
 use std::fmt;
 
-/// A number written in the file, or the name of a constant from `constants` (`"r_s"`).
+/// A number written in the file, or a string: the name of a constant from `constants` (`"r_s"`) or a
+/// constant expression of numbers and constants (`"r_l - 20"`, see [`crate::dsl::constant`]).
 #[derive(Debug, Clone, PartialEq)]
 pub enum Num {
     Value(f64),
@@ -77,7 +78,7 @@ pub struct FileScenario {
     pub world: Option<FileWorld>,
     pub areas: Option<Ordered<FileShape>>,
     pub obstacles: Option<FileObstacles>,
-    pub constants: Option<Ordered<f64>>,
+    pub constants: Option<Ordered<Num>>,
     pub roles: Option<Vec<FileRole>>,
     pub outcomes: Option<Vec<FileOutcome>>,
 }

@@ -595,6 +595,27 @@ impl Lower<'_> {
                     "expected letters, digits and `_`, starting with a letter",
                 ));
             }
+            // An expression sees the constants declared before it (and `horizon`).
+            let v = match v {
+                Num::Value(x) => *x,
+                Num::Const(src) => {
+                    let mut known = out.clone();
+                    known.push(("horizon".into(), f64::from(world.horizon)));
+                    let env = DslEnv { constants: known, ..DslEnv::default() };
+                    dsl::constant(src, &env).map_err(|e| {
+                        let at = [f("constants"), key(k)];
+                        let err = self.chain.at_string(
+                            &at,
+                            e.span.clone(),
+                            format!("constant `{k}`: {}", e.message),
+                            "here",
+                        );
+                        err.with_help(e.help.unwrap_or_else(|| {
+                            "a constant is a number or an expression of the constants above it".into()
+                        }))
+                    })?
+                }
+            };
             if !v.is_finite() {
                 return Err(self.chain.at(
                     &[f("constants"), key(k)],
@@ -602,7 +623,7 @@ impl Lower<'_> {
                     "not finite",
                 ));
             }
-            out.push((k.clone(), *v));
+            out.push((k.clone(), v));
         }
         out.push(("horizon".into(), f64::from(world.horizon)));
         Ok(out)
@@ -696,6 +717,17 @@ impl Lower<'_> {
             Num::Value(v) => Ok(*v as f32),
             Num::Const(c) => match env.constants.iter().find(|(k, _)| k == c) {
                 Some((_, v)) => Ok(*v as f32),
+                // Not a name: a constant expression (`"r_l - 20"`).
+                None if !is_identifier(c) => {
+                    let consts = DslEnv { constants: env.constants.clone(), ..DslEnv::default() };
+                    dsl::constant(c, &consts).map(|v| v as f32).map_err(|e| {
+                        let msg = format!("in a constant expression: {}", e.message);
+                        let err = self.chain.at_string(path, e.span.clone(), msg, "here");
+                        err.with_help(e.help.unwrap_or_else(|| {
+                            "a number, a constant's name or an expression of constants".into()
+                        }))
+                    })
+                }
                 None => {
                     let known: Vec<String> = env.constants.iter().map(|(k, _)| k.clone()).collect();
                     let (msg, help) = unknown("constant", c, &known);
