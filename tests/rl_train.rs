@@ -114,6 +114,62 @@ fn determinism_kill_and_resume() {
     }
     assert!(same(&tensors(&killed), &tensors(&copy)), "resume is deterministic given the checkpoint");
     assert!(!same(&tensors(&killed), &at_kill), "the resumed run trained further");
+
+    // Resume is exact: the killed-and-resumed run ends where an uninterrupted run of the same seed ends,
+    // every tensor (replay buffer, environment states and collection state included) and every metrics
+    // line but the wall-clock seconds.
+    let whole = tmp("whole");
+    train_env(&job(&whole, Algo::Maddpg, 5_000, 7), &mut env(8)).unwrap();
+    assert!(same(&tensors(&killed), &tensors(&whole)), "a killed and resumed run must equal an unkilled one");
+    let strip = |dir: &Path| {
+        let mut r = mrs::run::read_metrics(dir).unwrap();
+        r.iter_mut().for_each(|x| x.wall_s = 0.0);
+        r
+    };
+    assert_eq!(strip(&killed), strip(&whole));
+    let names: Vec<String> = tensors(&whole).into_iter().map(|(k, _)| k).collect();
+    for part in ["replay.obs", "env.state", "pending.obs", "episode.returns", "collect.obs"] {
+        assert!(names.iter().any(|k| k == part), "checkpoint lacks `{part}`: {names:?}");
+    }
+}
+
+/// Named tensors, as a checkpoint holds them.
+type Named = Vec<(String, tch::Tensor)>;
+
+/// A checkpoint whose weights are NaN is refused on load even when its checksum matches (a file
+/// written by a broken run or edited on purpose), as is one whose bytes no longer match the checksum.
+#[test]
+fn checkpoints_are_verified_on_load() {
+    let dir = tmp("verify");
+    train_env(&job(&dir, Algo::Maddpg, 400, 3), &mut env(8)).unwrap();
+    let path = dir.join("checkpoint.safetensors");
+    let state = mrs::run::read_checkpoint(&path).unwrap();
+    let meta = Policy::load(&dir, tch::Device::Cpu).unwrap().meta;
+    let rewrite = |edit: &dyn Fn(&mut Named), reseal: bool| {
+        let mut tensors: Named =
+            state.iter().filter(|(k, _)| *k != "meta").map(|(k, t)| (k.clone(), t.copy())).collect();
+        edit(&mut tensors);
+        let mut m = meta.clone();
+        if reseal {
+            m.checksum = mrs::run::tensor_digest(tensors.iter().map(|(k, t)| (k.as_str(), t))).unwrap();
+        }
+        let bytes = serde_json::to_string(&m).unwrap();
+        tensors.push(("meta".into(), tch::Tensor::from_slice(bytes.as_bytes())));
+        mrs::run::write_checkpoint(&path, &tensors).unwrap();
+    };
+    let nan = |t: &mut Named| {
+        for (k, v) in t.iter_mut() {
+            if k == "actor.w0" {
+                *v = v.fill(f64::NAN);
+            }
+        }
+    };
+    rewrite(&nan, true);
+    let err = format!("{:#}", Policy::load(&dir, tch::Device::Cpu).unwrap_err());
+    assert!(err.contains("damaged checkpoint: tensor `actor.w0` holds NaN"), "{err}");
+    rewrite(&nan, false);
+    let err = format!("{:#}", Policy::load(&dir, tch::Device::Cpu).unwrap_err());
+    assert!(err.contains("do not match the checksum"), "{err}");
 }
 
 /// Predators trained with MADDPG (and DDPG) against the scripted prey capture it clearly more often than

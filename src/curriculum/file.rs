@@ -115,8 +115,7 @@ pub const PAPER_BUDGET: Budget = Budget::Episodes(20_000);
 /// Reads and validates a curriculum file (syntax, numbers, that every scenario file exists).
 /// Scenario contents and the shared layout are checked by [`super::resolve`].
 pub fn parse(path: &Path) -> Result<Curriculum, UserError> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| UserError::plain(format!("{}: cannot read curriculum file: {e}", path.display())))?;
+    let text = crate::diagnostic::read_input(path, "curriculum file")?;
     parse_str(path, &text)
 }
 
@@ -241,17 +240,21 @@ pub fn parse_str(path: &Path, text: &str) -> Result<Curriculum, UserError> {
 /// Stage directory name: `1-scenario1`, `2-iras`, ...
 fn stage_name(index: usize, scenario: &Path) -> String {
     let stem = scenario.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-    format!("{}-{stem}", index + 1)
+    format!("{}-{}", index + 1, crate::run::safe_component(&stem))
 }
 
-/// The sum of budgets when they share a unit (the baseline's "same total budget"), else `None`.
+/// Largest budget of one stage (10^12 episodes or steps): sums over stages and seeds cannot overflow.
+pub const MAX_BUDGET: u64 = 1_000_000_000_000;
+
+/// The sum of budgets when they share a unit (the baseline's "same total budget"), else `None`
+/// (sums saturate rather than wrap).
 pub fn total_budget(budgets: &[Budget]) -> Option<Budget> {
     let mut episodes = 0u64;
     let mut steps = 0u64;
     for b in budgets {
         match b {
-            Budget::Episodes(n) => episodes += n,
-            Budget::Steps(n) => steps += n,
+            Budget::Episodes(n) => episodes = episodes.saturating_add(*n),
+            Budget::Steps(n) => steps = steps.saturating_add(*n),
         }
     }
     match (episodes, steps) {
@@ -370,6 +373,13 @@ impl Ctx<'_> {
     fn check_budget(&self, b: &Budget, at: &[Seg]) -> Result<(), UserError> {
         if b.amount() == 0 {
             return Err(self.err(at, format!("a budget must be at least 1 {}", b.unit()), "expected ≥ 1"));
+        }
+        if b.amount() > MAX_BUDGET {
+            return Err(self.err(
+                at,
+                format!("a budget must be at most {MAX_BUDGET} {}s", b.unit()),
+                "expected at most 10^12",
+            ));
         }
         Ok(())
     }

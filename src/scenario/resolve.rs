@@ -29,6 +29,26 @@ struct Chain {
 
 type R<T> = Result<T, UserError>;
 
+/// Whether the fixed `obstacles` leave no point of `spawn` free: none of a 64 × 64 grid of sample
+/// points over its bounding box lies in the region and outside every obstacle (robots would start
+/// inside an obstacle).
+fn spawn_covered(spawn: &ir::Shape, obstacles: &[ir::Shape]) -> bool {
+    use crate::sim::geometry::Solid;
+    let region = Solid::new(spawn);
+    let solids: Vec<Solid> = obstacles.iter().map(Solid::new).collect();
+    let (lo, hi) = region.bounds();
+    let k = 64;
+    let free = (0..=k).flat_map(|i| (0..=k).map(move |j| (i, j))).any(|(i, j)| {
+        let p = lo + (hi - lo) * Vec2::new(i as f32 / k as f32, j as f32 / k as f32);
+        region.contains(p) && !solids.iter().any(|o| o.contains(p))
+    });
+    !free
+}
+
+/// Most obstacles one random obstacle group may place per episode (each is tried up to 200 times at
+/// every reset, so the bound keeps resets fast).
+pub const MAX_RANDOM_OBSTACLES: u32 = 1000;
+
 /// A role's `heading_center` (degrees) when its file leaves it out: 180, so that `θ = (a + 1)·π` maps
 /// `a ∈ [−1, 1]` linearly onto the paper's `θ ∈ [0, 2π)` (Sect. 2.2).
 const DEFAULT_HEADING_CENTER: f32 = 180.0;
@@ -191,9 +211,7 @@ impl Chain {
                     ));
                 }
             }
-            let text = std::fs::read_to_string(&next).map_err(|e| {
-                UserError::plain(format!("{}: cannot read scenario file: {e}", next.display()))
-            })?;
+            let text = crate::diagnostic::read_input(&next, "scenario file")?;
             let source = parse_file(&next, text)?;
             seen.push(canonical);
             let ext = source.file.extends.clone();
@@ -480,12 +498,35 @@ impl Lower<'_> {
             constants: constants.clone(),
             teams: teams.clone(),
         };
-        let mut roles = Vec::new();
+        let mut roles: Vec<ir::Role> = Vec::new();
         for r in roles_file {
-            roles.push(self.role(r, &world, &areas, &env)?);
+            let role = self.role(r, &world, &areas, &env)?;
+            let total = roles.iter().map(|x| u64::from(x.count)).sum::<u64>() + u64::from(role.count);
+            if total > crate::sim::MAX_ROBOTS as u64 {
+                let path = [f("roles"), named(&role.name), f("count")];
+                return Err(self.chain.at(
+                    &path,
+                    format!(
+                        "role `{}`: {total} robots in all, the simulator holds at most {} per environment",
+                        role.name,
+                        crate::sim::MAX_ROBOTS
+                    ),
+                    "lower this count",
+                ));
+            }
+            roles.push(role);
         }
         let outcomes = self.outcomes(&env, &teams)?;
         let obstacles = self.obstacles(&world, &areas)?;
+        for role in &roles {
+            if spawn_covered(&role.spawn, &obstacles.fixed) {
+                return Err(self.chain.at(
+                    &[f("roles"), named(&role.name), f("spawn")],
+                    format!("role `{}`: its spawn region is covered by fixed obstacles", role.name),
+                    "no free point to spawn in",
+                ));
+            }
+        }
         // Display constants: the user's, without the implicit ones.
         let constants = constants.into_iter().filter(|(n, _)| n != "horizon").collect();
         Ok(ir::Scenario {
@@ -555,6 +596,27 @@ impl Lower<'_> {
                     "expected letters, digits and `_`, starting with a letter",
                 ));
             }
+            // An expression sees the constants declared before it (and `horizon`).
+            let v = match v {
+                Num::Value(x) => *x,
+                Num::Const(src) => {
+                    let mut known = out.clone();
+                    known.push(("horizon".into(), f64::from(world.horizon)));
+                    let env = DslEnv { constants: known, ..DslEnv::default() };
+                    dsl::constant(src, &env).map_err(|e| {
+                        let at = [f("constants"), key(k)];
+                        let err = self.chain.at_string(
+                            &at,
+                            e.span.clone(),
+                            format!("constant `{k}`: {}", e.message),
+                            "here",
+                        );
+                        err.with_help(e.help.unwrap_or_else(|| {
+                            "a constant is a number or an expression of the constants above it".into()
+                        }))
+                    })?
+                }
+            };
             if !v.is_finite() {
                 return Err(self.chain.at(
                     &[f("constants"), key(k)],
@@ -562,7 +624,7 @@ impl Lower<'_> {
                     "not finite",
                 ));
             }
-            out.push((k.clone(), *v));
+            out.push((k.clone(), v));
         }
         out.push(("horizon".into(), f64::from(world.horizon)));
         Ok(out)
@@ -602,8 +664,9 @@ impl Lower<'_> {
                 (*min, *max)
             }
             ir::Shape::Polygon { points } => {
-                if points.len() < 3 {
-                    return bad(format!("{what}: a polygon needs at least 3 points"), "too few points");
+                if let Some(defect) = crate::sim::geometry::polygon_defect(points) {
+                    let label = if points.len() < 3 { "too few points" } else { "not a valid polygon" };
+                    return bad(format!("{what}: {defect}"), label);
                 }
                 let lo = points.iter().fold(Vec2::splat(f32::INFINITY), |a, p| a.min(*p));
                 let hi = points.iter().fold(Vec2::splat(f32::NEG_INFINITY), |a, p| a.max(*p));
@@ -655,6 +718,17 @@ impl Lower<'_> {
             Num::Value(v) => Ok(*v as f32),
             Num::Const(c) => match env.constants.iter().find(|(k, _)| k == c) {
                 Some((_, v)) => Ok(*v as f32),
+                // Not a name: a constant expression (`"r_l - 20"`).
+                None if !is_identifier(c) => {
+                    let consts = DslEnv { constants: env.constants.clone(), ..DslEnv::default() };
+                    dsl::constant(c, &consts).map(|v| v as f32).map_err(|e| {
+                        let msg = format!("in a constant expression: {}", e.message);
+                        let err = self.chain.at_string(path, e.span.clone(), msg, "here");
+                        err.with_help(e.help.unwrap_or_else(|| {
+                            "a number, a constant's name or an expression of constants".into()
+                        }))
+                    })
+                }
                 None => {
                     let known: Vec<String> = env.constants.iter().map(|(k, _)| k.clone()).collect();
                     let (msg, help) = unknown("constant", c, &known);
@@ -995,11 +1069,11 @@ impl Lower<'_> {
                 |extra: &[Seg]| -> Vec<Seg> { base.iter().cloned().chain(extra.iter().cloned()).collect() };
             let what = format!("random obstacle group {}", i + 1);
             let count = g.count.ok_or_else(|| self.missing(&base, &what, "count", "4"))?;
-            if count == 0 {
+            if count == 0 || count > MAX_RANDOM_OBSTACLES {
                 return Err(self.chain.at(
                     &p(&[f("count")]),
-                    format!("{what}: `count` must be at least 1"),
-                    "expected ≥ 1",
+                    format!("{what}: `count` must be in 1..={MAX_RANDOM_OBSTACLES}"),
+                    format!("expected 1 to {MAX_RANDOM_OBSTACLES}"),
                 ));
             }
             let shape = g

@@ -8,6 +8,7 @@ pub mod bench;
 pub mod geometry;
 pub mod model;
 pub mod scripted;
+mod snapshot;
 pub mod spawn;
 pub mod state;
 pub mod systems;
