@@ -119,6 +119,8 @@ pub struct RoleAction {
     pub heading_center: f32,
     /// The heading map in words (centre, and where the wrap at `a = ±1` points).
     pub heading: String,
+    /// How the two outputs become `a = [v, θ]` (`Polar` or `Cartesian`, [`crate::scenario::ir::ActionSpace`]).
+    pub space: crate::scenario::ir::ActionSpace,
 }
 
 /// One system of the schedule.
@@ -155,7 +157,7 @@ pub struct OutcomePlan {
 /// The schedule's systems, `(phase, name, what it computes)`, in order. The simulator registers exactly
 /// these (see `sim::schedule`).
 pub const SYSTEMS: &[(&str, &str, &str)] = &[
-    ("Act", "act", "policy outputs −1..1 → speed in [v_min, v_max] and heading θ = c + a·π per robot"),
+    ("Act", "act", "policy outputs −1..1 → velocity per robot through its role's action space (Role::velocity)"),
     (
         "Move",
         "motion",
@@ -227,6 +229,7 @@ pub fn plan(scenario: &Scenario, slots: Option<&SlotLayout>) -> Result<Plan, Use
             speed: r.speed,
             heading_center: r.heading_center,
             heading: heading_words(r.heading_center),
+            space: r.action,
         })
         .collect();
     let systems = SYSTEMS
@@ -379,13 +382,22 @@ impl fmt::Display for Plan {
                 )?;
             }
         }
-        writeln!(f, "actions: [speed, heading] in −1..1")?;
+        writeln!(f, "actions: two outputs in −1..1 per agent")?;
         for a in &self.actions {
-            writeln!(
-                f,
-                "  {:<10} speed −1..1 → [{}, {}] m/s, heading {}",
-                a.role, a.speed.0, a.speed.1, a.heading
-            )?;
+            match a.space {
+                crate::scenario::ir::ActionSpace::Polar => writeln!(
+                    f,
+                    "  {:<10} Polar [speed, heading]: speed −1..1 → [{}, {}] m/s, heading {}",
+                    a.role, a.speed.0, a.speed.1, a.heading
+                )?,
+                crate::scenario::ir::ActionSpace::Cartesian => writeln!(
+                    f,
+                    "  {:<10} Cartesian [x, y]: heading θ = atan2(y, x), speed {} + min(|(x, y)|, 1)·{} m/s",
+                    a.role,
+                    a.speed.0,
+                    a.speed.1 - a.speed.0
+                )?,
+            }
         }
         writeln!(f, "systems (single-threaded, in order):")?;
         for (i, s) in self.systems.iter().enumerate() {

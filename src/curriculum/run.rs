@@ -141,8 +141,15 @@ pub fn run(r: &Resolved, opts: &Options) -> Result<PathBuf> {
         c.stages.iter().map(|s| stage_config(r, s, &opts.flags)).collect::<Result<_, _>>()?;
     let base_config = c.baseline.as_ref().map(|b| stage_config(r, b, &opts.flags)).transpose()?;
 
-    let per_seed =
-        c.stages.iter().chain(c.baseline.iter()).fold(0u64, |t, s| t.saturating_add(s.budget.amount()));
+    // Every stage and the baseline, then a best response against each arm's final policy.
+    let last_budget = c.stages.last().map_or(0, |s| s.budget.amount());
+    let arms = 1 + u64::from(c.baseline.is_some());
+    let per_seed = c
+        .stages
+        .iter()
+        .chain(c.baseline.iter())
+        .fold(0u64, |t, s| t.saturating_add(s.budget.amount()))
+        .saturating_add(arms.saturating_mul(last_budget));
     let total: u64 = (c.seeds.len() as u64).saturating_mul(per_seed);
     let bar = Progress::new(opts.progress, total);
     let mut done_before = 0u64;
@@ -179,6 +186,21 @@ pub fn run(r: &Resolved, opts: &Options) -> Result<PathBuf> {
             let label = format!("seed {seed} · baseline (straight training)");
             run_stage(r, opts, cfg, sc, b, seed, &dir, None, true, &bar, &label, done_before)?;
             done_before = done_before.saturating_add(b.budget.amount());
+        }
+        // Exploitability: fresh opponents trained against each arm's frozen final policy.
+        let (Some(last), Some(cfg)) = (c.stages.last(), configs.last()) else { continue };
+        let target = &r.scenarios[r.scenarios.len() - 1];
+        let mut arms = vec![(last.name.clone(), "SCL")];
+        if let Some(b) = &c.baseline {
+            arms.push((b.name.clone(), "straight"));
+        }
+        for (name, what) in arms {
+            let label = format!("seed {seed} · best response to {what}");
+            let against = report::stage_dir(&opts.run_dir, seed, &name);
+            let dir = report::stage_dir(&opts.run_dir, seed, &report::best_response_name(&name));
+            let br = BestResponse { config: cfg, scenario: target, budget: last.budget, against: &against };
+            best_response(r, opts, &br, seed, &dir, &bar, &label, done_before)?;
+            done_before = done_before.saturating_add(last.budget.amount());
         }
     }
     bar.finish();
@@ -245,6 +267,69 @@ fn run_stage(
     };
     crate::run::write_atomic(&dir.join(STAGE_DONE), serde_json::to_string_pretty(&done)?.as_bytes())
 }
+
+/// What a best-response run trains against.
+struct BestResponse<'a> {
+    config: &'a Config,
+    scenario: &'a Scenario,
+    budget: Budget,
+    /// The arm's final run directory, whose report-team roles play frozen.
+    against: &'a Path,
+}
+
+/// Trains fresh opponents (every role outside the report role's team, from new weights) against the
+/// frozen final policy of one arm for the target stage's budget, then plays the evaluation rounds
+/// between the two: the report team's win rate against a best response, beside its co-trained one. A
+/// high win rate that collapses here was beating its training partners, not the game.
+#[allow(clippy::too_many_arguments)]
+fn best_response(
+    r: &Resolved,
+    opts: &Options,
+    br: &BestResponse<'_>,
+    seed: u64,
+    dir: &Path,
+    bar: &Progress,
+    label: &str,
+    done_before: u64,
+) -> Result<()> {
+    if dir.join(STAGE_DONE).exists() {
+        return Ok(());
+    }
+    let seed = seed ^ BEST_RESPONSE_SEED;
+    let resume = dir.join(crate::run::CHECKPOINT).exists();
+    let mut job = TrainJob::new(Some(br.scenario.clone()), opts.algo, br.budget, seed, dir.to_path_buf());
+    job.config = br.config.clone();
+    job.slots = Some(r.layout.clone());
+    job.resume = resume;
+    job.device = opts.device;
+    job.abort_after_steps = opts.abort_after_steps;
+    for role in br.scenario.roles.iter().filter(|role| role.team == r.team) {
+        job.policies.insert(role.name.clone(), rl::RolePolicy::Frozen(br.against.to_path_buf()));
+    }
+    let watch = bar.watch(dir, label, br.budget, done_before);
+    let summary = rl::train(&job).with_context(|| format!("{label}: training failed"));
+    watch.stop();
+    let summary = summary?;
+    if !br.budget.reached(summary.episodes, summary.env_steps) {
+        anyhow::bail!("{label}: stopped before its budget of {}; resume with --resume", br.budget);
+    }
+    let records = evaluate_stage(r, br.scenario, dir, seed, br.config.num_envs, opts.device)
+        .with_context(|| format!("{label}: evaluation failed"))?;
+    let text: String =
+        records.iter().map(|e| serde_json::to_string(e).map(|s| s + "\n")).collect::<Result<_, _>>()?;
+    crate::run::write_atomic(&dir.join(report::EVAL), text.as_bytes())?;
+    let done = StageDone {
+        episodes: summary.episodes,
+        env_steps: summary.env_steps,
+        wall_s: summary.wall_s,
+        agent_map: None,
+        advanced_early: None,
+    };
+    crate::run::write_atomic(&dir.join(STAGE_DONE), serde_json::to_string_pretty(&done)?.as_bytes())
+}
+
+/// Mixed into a seed for its best-response runs (fresh opponents of their own).
+const BEST_RESPONSE_SEED: u64 = 0xb357_4e5b;
 
 /// The evaluation rounds of a stage's final policy (the trainer's evaluation, [`rl::eval::evaluate_team`]):
 /// every agent acts through the stage's checkpoint without exploration, rounds are counted for the

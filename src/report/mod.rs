@@ -132,6 +132,15 @@ pub struct SeedRuns {
     /// Evaluation rounds of the target stage's and the baseline's final policies.
     pub eval_scl: Vec<EpisodeRecord>,
     pub eval_baseline: Vec<EpisodeRecord>,
+    /// Evaluation rounds of the same policies against opponents trained as a best response to them
+    /// (empty where none was trained).
+    pub br_scl: Vec<EpisodeRecord>,
+    pub br_baseline: Vec<EpisodeRecord>,
+}
+
+/// The run name of the best response trained against run `arm` (a stage or the baseline).
+pub fn best_response_name(arm: &str) -> String {
+    format!("br-{arm}")
 }
 
 /// Reads every seed's records of a curriculum run.
@@ -146,10 +155,12 @@ pub fn read_runs(run: &Path, manifest: &Manifest) -> Result<Vec<SeedRuns>> {
         }
         let last = manifest.stages.last().map(|s| s.name.as_str()).unwrap_or("");
         s.eval_scl = read_records(&stage_dir(run, seed, last).join(EVAL))?;
+        s.br_scl = read_records(&stage_dir(run, seed, &best_response_name(last)).join(EVAL))?;
         if let Some(b) = &manifest.baseline {
             let base = stage_dir(run, seed, &b.name);
             s.baseline = read_records(&base.join(METRICS))?;
             s.eval_baseline = read_records(&base.join(EVAL))?;
+            s.br_baseline = read_records(&stage_dir(run, seed, &best_response_name(&b.name)).join(EVAL))?;
         }
         out.push(s);
     }
@@ -191,6 +202,9 @@ pub struct SeedIndicators {
     pub wall_base: f64,
     pub wins_scl: (u64, u64),
     pub wins_base: (u64, u64),
+    /// Wins and rounds against a best response to each arm's final policy.
+    pub br_scl: (u64, u64),
+    pub br_base: (u64, u64),
 }
 
 impl SeedIndicators {
@@ -230,6 +244,8 @@ pub fn indicators(
         wall_base: wall_seconds(&runs.baseline),
         wins_scl: wins(&runs.eval_scl, team),
         wins_base: wins(&runs.eval_baseline, team),
+        br_scl: wins(&runs.br_scl, team),
+        br_base: wins(&runs.br_baseline, team),
     }
 }
 
@@ -379,6 +395,13 @@ pub fn markdown(
             1
         )
     );
+    let _ = writeln!(
+        out,
+        "| win rate against a best response (fresh opponents trained against the frozen final policy for the \
+         target stage's budget), pooled [95% Wilson] | {} | {} | |",
+        win_cell(&seeds.iter().map(|s| s.br_scl).collect::<Vec<_>>()),
+        win_cell(&seeds.iter().map(|s| s.br_base).collect::<Vec<_>>()),
+    );
     let _ = writeln!(out, "\n### Per seed\n");
     let _ = writeln!(
         out,
@@ -484,6 +507,8 @@ pub struct ArmJson {
     pub learning_speed: Option<usize>,
     /// Wall seconds of training (all stages for the curriculum).
     pub computation_s: f64,
+    /// Win rate of the same final policy against a best response trained against it (`None`: none).
+    pub best_response_win_rate: Option<crate::rl::eval::Rate>,
 }
 
 /// One seed's indicators in `report.json`.
@@ -502,6 +527,9 @@ pub struct SeedJson {
 pub struct PooledJson {
     pub win_rate_scl: crate::rl::eval::Rate,
     pub win_rate_straight: crate::rl::eval::Rate,
+    /// Against a best response to each arm's final policy.
+    pub best_response_win_rate_scl: crate::rl::eval::Rate,
+    pub best_response_win_rate_straight: crate::rl::eval::Rate,
     pub outcomes_scl: BTreeMap<String, u64>,
     pub outcomes_straight: BTreeMap<String, u64>,
     /// Whether the two arms' 95% intervals do not overlap.
@@ -534,8 +562,10 @@ impl ReportJson {
     /// The JSON report of a curriculum run's records and indicators.
     pub fn of(manifest: &Manifest, runs: &[SeedRuns], seeds: &[SeedIndicators], notes: &[String]) -> Self {
         use crate::rl::eval::Rate;
+        let br = |w: (u64, u64)| (w.1 > 0).then(|| Rate::of(w.0, w.1));
         let arm =
             |wins: (u64, u64), eval: &[EpisodeRecord], j: f64, a: f64, sp: Option<usize>, w: f64| ArmJson {
+                best_response_win_rate: None,
                 win_rate: Rate::of(wins.0, wins.1),
                 outcomes: outcome_counts(eval),
                 rounds: wins.1,
@@ -550,15 +580,21 @@ impl ReportJson {
             .map(|(r, s)| SeedJson {
                 seed: s.seed,
                 threshold: Some(s.threshold).filter(|x| x.is_finite()),
-                scl: arm(s.wins_scl, &r.eval_scl, s.jumpstart_scl, s.asymptotic_scl, s.speed_scl, s.wall_scl),
-                straight: arm(
-                    s.wins_base,
-                    &r.eval_baseline,
-                    s.jumpstart_base,
-                    s.asymptotic_base,
-                    s.speed_base,
-                    s.wall_base,
-                ),
+                scl: ArmJson {
+                    best_response_win_rate: br(s.br_scl),
+                    ..arm(s.wins_scl, &r.eval_scl, s.jumpstart_scl, s.asymptotic_scl, s.speed_scl, s.wall_scl)
+                },
+                straight: ArmJson {
+                    best_response_win_rate: br(s.br_base),
+                    ..arm(
+                        s.wins_base,
+                        &r.eval_baseline,
+                        s.jumpstart_base,
+                        s.asymptotic_base,
+                        s.speed_base,
+                        s.wall_base,
+                    )
+                },
                 time_reduction_pct: Some(s.time_reduction_pct()).filter(|x| x.is_finite()),
             })
             .collect();
@@ -580,6 +616,8 @@ impl ReportJson {
             pooled: PooledJson {
                 win_rate_scl: scl,
                 win_rate_straight: straight,
+                best_response_win_rate_scl: pool(&|s| s.br_scl),
+                best_response_win_rate_straight: pool(&|s| s.br_base),
                 outcomes_scl: merged(&|r| &r.eval_scl),
                 outcomes_straight: merged(&|r| &r.eval_baseline),
                 intervals_separated: scl.lo > straight.hi || straight.lo > scl.hi,

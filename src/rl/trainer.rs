@@ -380,7 +380,12 @@ pub fn train_env(job: &TrainJob, env: &mut dyn TrainEnv) -> anyhow::Result<Train
 
     let acc0 = EpisodeAcc::new(n, spec.max_terms);
     let shape = Shape { nb, n, o, a, max_terms: spec.max_terms };
-    let Collection { mut obs, mut mask, mut accs, mut pending } = match &restored {
+    // Environments whose current episode the trained agents play by the scripted guide
+    // (`guide_scripted`); no draw at all without a guide, so such runs keep their random streams.
+    let draw_guided = |rng: &mut ChaCha8Rng, env_steps: u64| {
+        cfg.guide_scripted > 0.0 && rng.random::<f64>() < cfg.guide_at(env_steps)
+    };
+    let Collection { mut obs, mut mask, mut accs, mut pending, mut guided } = match &restored {
         Some(state) => Collection::restore(state, shape, &mut replay, env)
             .with_context(|| format!("{}: resuming the collection state", ckpt_path.display()))?,
         None => {
@@ -391,6 +396,7 @@ pub fn train_env(job: &TrainJob, env: &mut dyn TrainEnv) -> anyhow::Result<Train
                 mask: env.mask().to_vec(),
                 accs: vec![acc0.clone(); nb],
                 pending: (0..nb).map(|_| None).collect(),
+                guided: (0..nb).map(|_| draw_guided(&mut rng, meta.env_steps)).collect(),
             }
         }
     };
@@ -398,12 +404,6 @@ pub fn train_env(job: &TrainJob, env: &mut dyn TrainEnv) -> anyhow::Result<Train
     let mut actions = vec![0f32; nb * n * a];
     let mut scripted = vec![0f32; nb * n * a];
     let any_scripted = actors.contains(&Actor::Scripted) || cfg.guide_scripted > 0.0;
-    // Environments whose current episode the trained agents play by the scripted guide.
-    // No draw at all when there is no guide, so runs without one keep their random streams.
-    let draw_guided = |rng: &mut ChaCha8Rng, env_steps: u64| {
-        cfg.guide_scripted > 0.0 && rng.random::<f64>() < cfg.guide_at(env_steps)
-    };
-    let mut guided: Vec<bool> = (0..nb).map(|_| draw_guided(&mut rng, meta.env_steps)).collect();
     let any_net = actors.iter().any(|k| matches!(k, Actor::Trained | Actor::Frozen));
     let zeros_act = vec![0f32; n * a];
     let reward_scale = cfg.reward_scale as f32;
@@ -560,7 +560,7 @@ pub fn train_env(job: &TrainJob, env: &mut dyn TrainEnv) -> anyhow::Result<Train
         if meta.env_steps >= next_ckpt {
             next_ckpt += cfg.checkpoint_every.max(1);
             meta.wall_s = wall_before + started.elapsed().as_secs_f64();
-            let collection = CollectionRef { obs: &obs, mask: &mask, accs: &accs, pending: &pending };
+            let collection = CollectionRef { obs: &obs, mask: &mask, accs: &accs, pending: &pending, guided: &guided };
             save(&job.run_dir, &learner, &mut meta, &rng, &mut pending_records, &replay, &*env, collection)?;
             last_ckpt = Some(ckpt_path.clone());
         }
@@ -571,7 +571,7 @@ pub fn train_env(job: &TrainJob, env: &mut dyn TrainEnv) -> anyhow::Result<Train
         update_bar(&bar, job, &meta, &team, &window, started, steps_before);
     }
     meta.wall_s = wall_before + started.elapsed().as_secs_f64();
-    let collection = CollectionRef { obs: &obs, mask: &mask, accs: &accs, pending: &pending };
+    let collection = CollectionRef { obs: &obs, mask: &mask, accs: &accs, pending: &pending, guided: &guided };
     save(&job.run_dir, &learner, &mut meta, &rng, &mut pending_records, &replay, &*env, collection)?;
     bar.finish();
     // A rule that holds just as the budget runs out did not end the run early.
@@ -675,6 +675,8 @@ struct Collection {
     mask: Vec<f32>,
     accs: Vec<EpisodeAcc>,
     pending: Vec<Option<PendingTransition>>,
+    /// Per environment: its open episode is played by the scripted guide.
+    guided: Vec<bool>,
 }
 
 /// [`Collection`] borrowed from the training loop, for [`save`].
@@ -684,6 +686,7 @@ struct CollectionRef<'a> {
     mask: &'a [f32],
     accs: &'a [EpisodeAcc],
     pending: &'a [Option<PendingTransition>],
+    guided: &'a [bool],
 }
 
 impl CollectionRef<'_> {
@@ -693,6 +696,8 @@ impl CollectionRef<'_> {
         let f32s = |name: &str, v: &[f32]| (name.to_string(), Tensor::from_slice(v));
         let f64s = |name: &str, v: Vec<f64>| (name.to_string(), Tensor::from_slice(&v));
         let mut out = vec![f32s("collect.obs", self.obs), f32s("collect.mask", self.mask)];
+        let guided: Vec<f32> = self.guided.iter().map(|&g| f32::from(u8::from(g))).collect();
+        out.push(f32s("collect.guided", &guided));
         out.push(f64s("episode.returns", self.accs.iter().flat_map(|x| x.returns.clone()).collect()));
         out.push(f64s(
             "episode.term_returns",
@@ -746,6 +751,11 @@ impl Collection {
         let Shape { nb, n, o, a, max_terms } = sh;
         let obs = read_f32("collect.obs", nb * n * o)?;
         let mask = read_f32("collect.mask", nb * n)?;
+        // Absent in checkpoints written before the scripted guide existed: no episode was guided.
+        let guided = match state.get("collect.guided") {
+            Some(_) => read_f32("collect.guided", nb)?.iter().map(|&g| g > 0.0).collect(),
+            None => vec![false; nb],
+        };
         let returns = read_f64("episode.returns", nb * n)?;
         let terms = read_f64("episode.term_returns", nb * n * max_terms)?;
         let live = read_f32("episode.ever_live", nb * n)?;
@@ -779,7 +789,7 @@ impl Collection {
                 })
             })
             .collect();
-        Ok(Collection { obs, mask, accs, pending })
+        Ok(Collection { obs, mask, accs, pending, guided })
     }
 }
 
