@@ -16,6 +16,11 @@ fn small_config() -> Config {
         explore_decay_steps: 20_000,
         checkpoint_every: 2_000,
         torch_threads: 1,
+        // Pinned: this toy's tests were sized with openai/maddpg's learning rates and one actor per agent
+        // (the defaults before the learning benchmark's recipe).
+        actor_lr: 1e-2,
+        critic_lr: 1e-2,
+        share_params: false,
         ..Config::default()
     }
 }
