@@ -66,9 +66,13 @@ fn missing_empty_value() {
     assert!(msg.contains("not an aggregate"), "{msg}");
     assert_eq!(at, "x");
     // Aggregates with natural empty values need none.
-    for src in ["count(jamming)", "sum(comm_dist)", "count(p in prey: destroyed(p))", "max(dist(group))"] {
+    for src in
+        ["count(jamming)", "sum(comm_dist)", "count(p in prey: destroyed(p))", "max(p in group: dist(p))"]
+    {
         assert!(compile(src, Ty::Number, Scope::Robot, &dsl_mock::env()).is_ok(), "{src}");
     }
+    // The group holds self, but its distances leave self out, so they may be empty.
+    assert!(compile("max(dist(group))", Ty::Number, Scope::Robot, &dsl_mock::env()).is_err());
 }
 
 #[test]

@@ -59,6 +59,11 @@ fn eq3_nearest_distances() {
     close(num("nearest_teammate_dist", 2), (9.0f32 + 676.0).sqrt());
     // The prey's only live teammate is the jammer at (66, 8): sqrt(6² + 32²).
     close(num("nearest_teammate_dist", 4), (36.0f32 + 1024.0).sqrt());
+    // Evaluated by the jammer (robot 5) itself: it is not its own nearest jammer, nor its own nearest
+    // member of `predator`-or-`jammer` sets; robot 0's nearest other predator is robot 1 at 5 m.
+    assert_eq!(num("nearest_jammer_dist", 5), f32::INFINITY);
+    assert_eq!(num("nearest_dist(jammer)", 5), f32::INFINITY);
+    close(num("nearest_dist(predator)", 0), 5.0);
     // No live jammer: inf.
     let mut q = Mock::new();
     q.destroyed[5] = true;
@@ -203,7 +208,11 @@ fn number_aggregates() {
     close(num("sum(comm_dist)", 3), 0.0);
     // The group always holds self, so no `??` is needed: distances 0, 5, 30.
     close(num("max(p in group: dist(p))", 0), 30.0);
-    close(num("max(dist(group))", 0), 30.0);
+    // A distance set never holds self's own 0: the other members are at 5 and 30 m; a lone robot has none.
+    close(num("max(dist(group)) ?? -1", 0), 30.0);
+    close(num("min(dist(group)) ?? -1", 0), 5.0);
+    close(num("count(dist(group))", 0), 2.0);
+    close(num("min(dist(group)) ?? -1", 3), -1.0);
     // Robot 1's only link is 0 (5 m), robot 2's only link is 0 (30 m).
     close(num("sum(p in linked: max(comm_dist(p)) ?? 0)", 0), 35.0);
     close(env_num("max(p in prey: depth(p, \"protected\")) ?? -1", &Mock::new()), -10.0);

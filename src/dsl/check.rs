@@ -661,7 +661,8 @@ impl<'e> Checker<'e> {
                 };
                 match self.check(target)? {
                     Val::Robot(r) => Ok(num(NumE::Dist(from, r), METRE)),
-                    Val::Robots { set, nonempty } => Ok(Val::Numbers { from, set, dim: METRE, nonempty }),
+                    // The distances leave `from` itself out, so even `dist(group)` may be empty.
+                    Val::Robots { set, .. } => Ok(Val::Numbers { from, set, dim: METRE, nonempty: false }),
                     other => Err(err(
                         &target.span,
                         format!("`dist` expected a robot or a set of robots, found {}", other.kind_name()),
@@ -801,9 +802,17 @@ impl<'e> Checker<'e> {
         let arg = &args[0];
         let v = self.check(arg)?;
         match (name, v) {
-            ("count", Val::Robots { set, .. }) | ("count", Val::Numbers { set, .. }) => {
+            ("count", Val::Robots { set, .. }) => {
                 let empty = self.default_num(default, SCALAR, span)?;
                 Ok(num(NumE::Count { set, cond: None, empty: Box::new(empty) }, SCALAR))
+            }
+            // The numbers of `dist(S)` leave `from` out; count them as `min` and `max` see them.
+            ("count", Val::Numbers { from, set, .. }) => {
+                let empty = self.default_num(default, SCALAR, span)?;
+                Ok(num(
+                    NumE::Agg { op: NumAgg::Count, src: NumSrc::Dist { from, set }, empty: Box::new(empty) },
+                    SCALAR,
+                ))
             }
             ("any", Val::Robots { set, .. }) => {
                 let empty = self.default_bool(default, false)?;

@@ -91,6 +91,8 @@ pub enum NumAgg {
     Max,
     Sum,
     Mean,
+    /// How many numbers the source yields (`count(dist(S))`: the members of `S` other than `from`).
+    Count,
 }
 
 /// Where an aggregate's numbers come from.
@@ -240,9 +242,13 @@ pub fn each_number<Q: Quantities + ?Sized>(
 ) {
     match src {
         NumSrc::Dist { from, set } => {
+            // A robot's distance to itself (0) is never a member: `dist(group)`, `nearest_dist(jammer)`
+            // and `nearest_jammer_dist` evaluated by a jammer mean the *other* robots.
             let from = robot(*from, v);
             for_each(set, t, q, v, |r, _| {
-                f(f64::from(q.dist(from, r)));
+                if r != from {
+                    f(f64::from(q.dist(from, r)));
+                }
                 true
             });
         }
@@ -308,7 +314,7 @@ pub fn num<Q: Quantities + ?Sized>(e: &NumE, t: &Tables, q: &Q, v: &mut Vars) ->
             let mut acc = match op {
                 NumAgg::Min => f64::INFINITY,
                 NumAgg::Max => f64::NEG_INFINITY,
-                NumAgg::Sum | NumAgg::Mean => 0.0,
+                NumAgg::Sum | NumAgg::Mean | NumAgg::Count => 0.0,
             };
             let mut add = |x: f64| {
                 n += 1;
@@ -316,6 +322,7 @@ pub fn num<Q: Quantities + ?Sized>(e: &NumE, t: &Tables, q: &Q, v: &mut Vars) ->
                     NumAgg::Min => acc.min(x),
                     NumAgg::Max => acc.max(x),
                     NumAgg::Sum | NumAgg::Mean => acc + x,
+                    NumAgg::Count => acc + 1.0,
                 };
             };
             each_number(src, t, q, v, &mut add);
