@@ -200,7 +200,10 @@ fn hostile_inputs_are_located_errors() {
             "nested too deeply",
         ),
         (scenario("expr_tall", &reward(&long_chain(2_000))), "expression too deep"),
-        (scenario("count_65", "    roles: [(name: \"predator\", count: 64)],"), "65 robots in all"),
+        (
+            scenario("count_65", "    roles: [(name: \"predator\", count: 64)],"),
+            "65 robots in all (predator 64 + prey 1)",
+        ),
         (scenario("count_1e9", "    roles: [(name: \"predator\", count: 1000000000)],"), "robots in all"),
         (scenario("count_u64", "    roles: [(name: \"predator\", count: 99999999999999999999)],"), ":3:"),
         (

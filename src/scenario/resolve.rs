@@ -506,8 +506,14 @@ impl Lower<'_> {
                 return Err(self.chain.at(
                     &path,
                     format!(
-                        "role `{}`: {total} robots in all, the simulator holds at most {} per environment",
+                        "role `{}`: {total} robots in all ({}), the simulator holds at most {} per environment",
                         role.name,
+                        roles
+                            .iter()
+                            .chain(std::iter::once(&role))
+                            .map(|x| format!("{} {}", x.name, x.count))
+                            .collect::<Vec<_>>()
+                            .join(" + "),
                         crate::sim::MAX_ROBOTS
                     ),
                     "lower this count",
