@@ -285,6 +285,11 @@ fn train_rejects_bad_flags_before_writing() {
         assert!(err.contains(expected) && !err.contains("panicked"), "{flags:?}: {err}");
     }
     assert!(!root.exists(), "a rejected run wrote {}", root.display());
+    // The same bound wherever environments are built (bench, eval, render).
+    let out = mrs().args(["bench", scenario, "--envs", "100000000", "--steps", "1"]).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("at most 65536"), "{err}");
 }
 
 /// Run directories are exclusive: two runs started together with the same scenario and seed get

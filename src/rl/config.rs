@@ -93,7 +93,7 @@ config! {
 /// machine has (a 4096-wide layer is 16M weights per agent; 65536 environments are ~1 GB of states).
 const MAX_WIDTH: usize = 4096;
 const MAX_LAYERS: usize = 8;
-const MAX_ENVS: usize = 65_536;
+const MAX_ENVS: usize = crate::sim::MAX_ENVS;
 const MAX_BATCH: usize = 1 << 20;
 const MAX_BUFFER: usize = 100_000_000;
 const MAX_THREADS: usize = 256;

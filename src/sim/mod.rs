@@ -31,6 +31,10 @@ pub const MAX_ROBOTS: usize = 64;
 /// step would cost more than it saves).
 pub const MIN_ENVS_PER_SHARD: usize = 128;
 
+/// Most environments one [`SimEnv`] holds (each costs its state and observation rows; more would
+/// exhaust memory before they helped).
+pub const MAX_ENVS: usize = 65_536;
+
 /// Most worker threads a [`SimEnv`] uses.
 pub const MAX_THREADS: usize = 16;
 
@@ -98,6 +102,11 @@ impl SimEnv {
             )));
         }
         anyhow::ensure!(num_envs >= 1, "at least one environment is needed");
+        if num_envs > MAX_ENVS {
+            anyhow::bail!(crate::diagnostic::UserError::plain(format!(
+                "{num_envs} environments asked for; at most {MAX_ENVS} are stepped together"
+            )));
+        }
         let model = Arc::new(model);
         let spec = EnvSpec {
             num_envs,
