@@ -339,7 +339,7 @@ fn run_directories_are_exclusive_and_contained() {
     // --run-dir, and the lock: a second process may neither resume nor start over the running one.
     let dir = root.join("exact-name");
     let mut child = mrs()
-        .args(["train", scenario, "--steps", "10000000", "--run-dir"])
+        .args(["train", scenario, "--steps", "10000000", "--checkpoint-every", "40", "--run-dir"])
         .arg(&dir)
         .args(tiny)
         .stdout(std::process::Stdio::null())
@@ -359,8 +359,19 @@ fn run_directories_are_exclusive_and_contained() {
     let err = String::from_utf8_lossy(&again.stderr);
     assert_eq!(again.status.code(), Some(2), "{err}");
     assert!(err.contains("already holds a run"), "{err}");
+    while !dir.join(mrs::run::CHECKPOINT).exists() {
+        assert!(start.elapsed() < Duration::from_secs(60), "no checkpoint");
+        std::thread::sleep(Duration::from_millis(20));
+    }
     child.kill().unwrap();
     child.wait().unwrap();
+    // What the checkpoint's state depends on cannot change on resume.
+    for flag in [["--num-envs", "8"], ["--buffer-size", "5000"]] {
+        let out = mrs().args(["train", "--resume"]).arg(&dir).args(flag).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{flag:?}: {err}");
+        assert!(err.contains("must not change on resume"), "{flag:?}: {err}");
+    }
     // Once the holder is gone (killed: the kernel drops its lock) the run resumes.
     let steps = mrs::rl::Policy::load(&dir, tch::Device::Cpu).map_or(0, |p| p.meta.env_steps) + 40;
     let out =

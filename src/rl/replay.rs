@@ -141,11 +141,14 @@ impl Replay {
         let [capacity, len, head] = cursor[..] else {
             anyhow::bail!("checkpoint `replay.cursor` is not 3 numbers")
         };
-        anyhow::ensure!(
-            capacity as usize == self.capacity,
-            "the checkpoint's replay buffer holds {capacity} transitions, this run's buffer_size is {}",
-            self.capacity
-        );
+        if capacity as usize != self.capacity {
+            return Err(crate::diagnostic::UserError::plain(format!(
+                "the checkpoint's replay buffer holds {capacity} transitions, this run's buffer_size is {} \
+                 (buffer_size must not change on resume)",
+                self.capacity
+            ))
+            .into());
+        }
         anyhow::ensure!(
             (0..=capacity).contains(&len) && (0..capacity.max(1)).contains(&head),
             "checkpoint `replay.cursor` is out of range"
