@@ -285,6 +285,19 @@ fn train_rejects_bad_flags_before_writing() {
         assert!(err.contains(expected) && !err.contains("panicked"), "{flags:?}: {err}");
     }
     assert!(!root.exists(), "a rejected run wrote {}", root.display());
+    // Networks or a replay buffer too large for memory are refused before anything is allocated, and
+    // leave no directory behind.
+    let big =
+        ["--hidden", "4096", "--hidden", "4096", "--hidden", "4096", "--hidden", "4096", "--hidden", "4096"];
+    for (flags, expected) in [(&big[..], "would take"), (&["--buffer-size", "100000000"][..], "would take")] {
+        let out = mrs().args(["train", scenario, "--runs"]).arg(&root).args(flags).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{flags:?}: {err}");
+        assert!(err.contains(expected), "{flags:?}: {err}");
+    }
+    let left: Vec<_> =
+        std::fs::read_dir(&root).map(|d| d.flatten().map(|e| e.path()).collect()).unwrap_or_default();
+    assert!(left.is_empty(), "refused runs left {left:?}");
     // The same bound wherever environments are built (bench, eval, render).
     let out = mrs().args(["bench", scenario, "--envs", "100000000", "--steps", "1"]).output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);

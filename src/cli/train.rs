@@ -125,7 +125,17 @@ impl Args {
         let mut job = job;
         job.device = device;
         job.progress = true;
-        let summary = crate::rl::train(&job)?;
+        let summary = match crate::rl::train(&job) {
+            Ok(s) => s,
+            Err(e) => {
+                // A new run refused before it wrote anything leaves no empty directory behind.
+                if !job.resume && !job.run_dir.join(crate::run::JOB).exists() {
+                    let _ = std::fs::remove_file(job.run_dir.join(crate::run::LOCK));
+                    let _ = std::fs::remove_dir(&job.run_dir);
+                }
+                return Err(e);
+            }
+        };
         let wins = match summary.window_episodes {
             0 => "no episode finished".to_string(),
             k => format!("{} win rate {:.1}% (last {k} episodes)", summary.team, summary.win_rate * 100.0),

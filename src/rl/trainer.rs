@@ -260,6 +260,7 @@ pub fn train_env(job: &TrainJob, env: &mut dyn TrainEnv) -> anyhow::Result<Train
         (0..n).collect()
     };
 
+    check_memory(job.algo, cfg, &group_of, o, a)?;
     let mut rng = ChaCha8Rng::seed_from_u64(job.seed);
     let mut learner = Learner::new(job.algo, cfg, o, a, group_of.clone(), &kinds, &mut rng, job.device);
     let ckpt_path = job.run_dir.join(run::CHECKPOINT);
@@ -811,6 +812,63 @@ impl JobRecord {
             stop: job.stop.clone(),
         }
     }
+}
+
+/// Most memory the networks may take (weights, targets and both Adam moments, `f32`): 8 GiB.
+const MAX_NETWORK_BYTES: u64 = 8 << 30;
+
+/// Most memory a full replay buffer may take: 32 GiB.
+const MAX_REPLAY_BYTES: u64 = 32 << 30;
+
+/// Refuses a run whose networks or full replay buffer would not fit the bounds above, before anything
+/// is allocated: `--hidden 4096,4096,...` with many agents, or a `buffer_size` of 10^8 transitions of
+/// a large scenario, fail at once with the figure instead of exhausting memory hours later.
+fn check_memory(
+    algo: Algo,
+    cfg: &super::Config,
+    group_of: &[usize],
+    o: usize,
+    a: usize,
+) -> anyhow::Result<()> {
+    let (n, groups) = (group_of.len() as u64, group_of.iter().max().map_or(0, |&g| g as u64 + 1));
+    let params = |input: u64, output: u64| {
+        let widths: Vec<u64> =
+            std::iter::once(input).chain(cfg.hidden.iter().map(|&h| h as u64)).chain([output]).collect();
+        widths
+            .windows(2)
+            .map(|w| w[0].saturating_mul(w[1]).saturating_add(w[1]))
+            .fold(0u64, u64::saturating_add)
+    };
+    let critic_in = super::learner::critic_width(algo, n as usize, o, a) as u64;
+    let weights = groups
+        .saturating_mul(params(o as u64, a as u64))
+        .saturating_add(n.saturating_mul(params(critic_in, 1)));
+    // Weights, targets and two Adam moments, four bytes each.
+    let network_bytes = weights.saturating_mul(16);
+    let transition = 4 * (2 * n * o as u64 + 2 * n * a as u64 + 3 * n + 1);
+    let replay_bytes = (cfg.buffer_size as u64).saturating_mul(transition);
+    let gib = |b: u64| b as f64 / f64::from(1u32 << 30);
+    if network_bytes > MAX_NETWORK_BYTES {
+        return Err(UserError::plain(format!(
+            "the networks of {n} agents with hidden widths {:?} would take {:.1} GiB (at most {:.0} GiB)",
+            cfg.hidden,
+            gib(network_bytes),
+            gib(MAX_NETWORK_BYTES)
+        ))
+        .with_help("narrow `hidden` or use fewer layers")
+        .into());
+    }
+    if replay_bytes > MAX_REPLAY_BYTES {
+        return Err(UserError::plain(format!(
+            "a full replay buffer of {} transitions ({transition} bytes each) would take {:.1} GiB (at most {:.0} GiB)",
+            cfg.buffer_size,
+            gib(replay_bytes),
+            gib(MAX_REPLAY_BYTES)
+        ))
+        .with_help("lower `buffer_size`")
+        .into());
+    }
+    Ok(())
 }
 
 /// The error that stops a run whose environment returned a NaN or infinite reward (`rewards[k]`, row
