@@ -172,6 +172,32 @@ fn checkpoints_are_verified_on_load() {
     assert!(err.contains("do not match the checksum"), "{err}");
 }
 
+/// A checkpoint written before checkpoints held the collection state (no replay buffer, environments or
+/// checksum) still resumes, with an empty buffer and fresh environments, as such runs always did.
+#[test]
+fn older_checkpoints_still_resume() {
+    let dir = tmp("older");
+    train_env(&job(&dir, Algo::Maddpg, 800, 4), &mut env(8)).unwrap();
+    let path = dir.join("checkpoint.safetensors");
+    let state = mrs::run::read_checkpoint(&path).unwrap();
+    let mut meta = Policy::load(&dir, tch::Device::Cpu).unwrap().meta;
+    (meta.exact, meta.checksum) = (false, String::new());
+    let new = ["replay.", "env.", "collect.", "pending.", "episode.", "meta"];
+    let mut tensors: Named = state
+        .iter()
+        .filter(|(k, _)| !new.iter().any(|p| k.starts_with(p)))
+        .map(|(k, t)| (k.clone(), t.copy()))
+        .collect();
+    tensors.push(("meta".into(), tch::Tensor::from_slice(serde_json::to_string(&meta).unwrap().as_bytes())));
+    mrs::run::write_checkpoint(&path, &tensors).unwrap();
+    let mut resumed = job(&dir, Algo::Maddpg, 1_600, 4);
+    resumed.resume = true;
+    let s = train_env(&resumed, &mut env(8)).unwrap();
+    assert_eq!(s.env_steps, 1_600);
+    let meta = Policy::load(&dir, tch::Device::Cpu).unwrap().meta;
+    assert!(meta.exact && !meta.checksum.is_empty(), "the resumed run writes full checkpoints again");
+}
+
 /// Predators trained with MADDPG (and DDPG) against the scripted prey capture it clearly more often than
 /// random predators do, for every seed tried.
 #[test]
