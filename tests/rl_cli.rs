@@ -285,6 +285,24 @@ fn train_rejects_bad_flags_before_writing() {
         assert!(err.contains(expected) && !err.contains("panicked"), "{flags:?}: {err}");
     }
     assert!(!root.exists(), "a rejected run wrote {}", root.display());
+    // Networks or a replay buffer too large for memory are refused before anything is allocated, and
+    // leave no directory behind.
+    let big =
+        ["--hidden", "4096", "--hidden", "4096", "--hidden", "4096", "--hidden", "4096", "--hidden", "4096"];
+    for (flags, expected) in [(&big[..], "would take"), (&["--buffer-size", "100000000"][..], "would take")] {
+        let out = mrs().args(["train", scenario, "--runs"]).arg(&root).args(flags).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{flags:?}: {err}");
+        assert!(err.contains(expected), "{flags:?}: {err}");
+    }
+    let left: Vec<_> =
+        std::fs::read_dir(&root).map(|d| d.flatten().map(|e| e.path()).collect()).unwrap_or_default();
+    assert!(left.is_empty(), "refused runs left {left:?}");
+    // The same bound wherever environments are built (bench, eval, render).
+    let out = mrs().args(["bench", scenario, "--envs", "100000000", "--steps", "1"]).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("at most 65536"), "{err}");
 }
 
 /// Run directories are exclusive: two runs started together with the same scenario and seed get
@@ -334,7 +352,7 @@ fn run_directories_are_exclusive_and_contained() {
     // --run-dir, and the lock: a second process may neither resume nor start over the running one.
     let dir = root.join("exact-name");
     let mut child = mrs()
-        .args(["train", scenario, "--steps", "10000000", "--run-dir"])
+        .args(["train", scenario, "--steps", "10000000", "--checkpoint-every", "40", "--run-dir"])
         .arg(&dir)
         .args(tiny)
         .stdout(std::process::Stdio::null())
@@ -354,8 +372,19 @@ fn run_directories_are_exclusive_and_contained() {
     let err = String::from_utf8_lossy(&again.stderr);
     assert_eq!(again.status.code(), Some(2), "{err}");
     assert!(err.contains("already holds a run"), "{err}");
+    while !dir.join(mrs::run::CHECKPOINT).exists() {
+        assert!(start.elapsed() < Duration::from_secs(60), "no checkpoint");
+        std::thread::sleep(Duration::from_millis(20));
+    }
     child.kill().unwrap();
     child.wait().unwrap();
+    // What the checkpoint's state depends on cannot change on resume.
+    for flag in [["--num-envs", "8"], ["--buffer-size", "5000"]] {
+        let out = mrs().args(["train", "--resume"]).arg(&dir).args(flag).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{flag:?}: {err}");
+        assert!(err.contains("must not change on resume"), "{flag:?}: {err}");
+    }
     // Once the holder is gone (killed: the kernel drops its lock) the run resumes.
     let steps = mrs::rl::Policy::load(&dir, tch::Device::Cpu).map_or(0, |p| p.meta.env_steps) + 40;
     let out =

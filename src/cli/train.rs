@@ -125,7 +125,17 @@ impl Args {
         let mut job = job;
         job.device = device;
         job.progress = true;
-        let summary = crate::rl::train(&job)?;
+        let summary = match crate::rl::train(&job) {
+            Ok(s) => s,
+            Err(e) => {
+                // A new run refused before it wrote anything leaves no empty directory behind.
+                if !job.resume && !job.run_dir.join(crate::run::JOB).exists() {
+                    let _ = std::fs::remove_file(job.run_dir.join(crate::run::LOCK));
+                    let _ = std::fs::remove_dir(&job.run_dir);
+                }
+                return Err(e);
+            }
+        };
         if summary.update_rounds == 0 {
             eprintln!(
                 "warning: the run ended before its first update round: nothing was trained ({} env steps \
