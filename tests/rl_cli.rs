@@ -211,9 +211,13 @@ fn random_kills_resume_bit_identical() {
     let wall = t0.elapsed().as_secs_f64();
 
     let killed = root.join("killed");
+    // The first kill lands at a random moment, often before the first checkpoint (the run then starts
+    // over); each later one a random moment after the process wrote a new checkpoint, so the kills land
+    // mid-run however fast or loaded the machine is.
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(12);
+    let modified = || std::fs::metadata(killed.join(mrs::run::CHECKPOINT)).and_then(|m| m.modified()).ok();
     let (mut kills, mut after_checkpoint) = (0, 0);
-    for attempt in 0..12 {
+    loop {
         let mut cmd = if killed.join(mrs::run::JOB).exists() {
             let mut c = mrs();
             c.args(["train", "--resume"]).arg(&killed).stdout(std::process::Stdio::null());
@@ -221,25 +225,34 @@ fn random_kills_resume_bit_identical() {
         } else {
             train(&killed)
         };
+        let before = modified();
         let mut child = cmd.spawn().unwrap();
-        if attempt == 11 || kills == 5 {
+        if kills == 5 {
             assert!(child.wait().unwrap().success(), "the last resume failed");
             break;
         }
-        std::thread::sleep(Duration::from_secs_f64(rng.random_range(0.1..(0.45 * wall).max(0.2))));
+        if kills == 0 {
+            std::thread::sleep(Duration::from_secs_f64(rng.random_range(0.05..0.5)));
+        } else {
+            let t0 = Instant::now();
+            while modified() == before && child.try_wait().unwrap().is_none() {
+                assert!(t0.elapsed() < Duration::from_secs(60), "no new checkpoint");
+                std::thread::sleep(Duration::from_millis(5));
+            }
+            std::thread::sleep(Duration::from_secs_f64(rng.random_range(0.0..0.15)));
+        }
         if child.try_wait().unwrap().is_none() {
             let had_checkpoint = killed.join(mrs::run::CHECKPOINT).exists();
             child.kill().unwrap();
             kills += 1;
             after_checkpoint += usize::from(had_checkpoint);
         }
-        let status = child.wait().unwrap();
-        if status.success() {
+        if child.wait().unwrap().success() {
             break;
         }
     }
     eprintln!("{kills} kills ({after_checkpoint} after a checkpoint), uninterrupted run {wall:.2} s");
-    assert!(kills >= 3 && after_checkpoint >= 2, "{kills} kills, {after_checkpoint} after a checkpoint");
+    assert!(kills == 5 && after_checkpoint >= 4, "{kills} kills, {after_checkpoint} after a checkpoint");
 
     let ((ta, ma), (tb, mb)) = (checkpoint_parts(&straight), checkpoint_parts(&killed));
     assert_eq!(ma, mb, "checkpoint meta (counters, RNG) differs");
