@@ -157,7 +157,11 @@ pub struct OutcomePlan {
 /// The schedule's systems, `(phase, name, what it computes)`, in order. The simulator registers exactly
 /// these (see `sim::schedule`).
 pub const SYSTEMS: &[(&str, &str, &str)] = &[
-    ("Act", "act", "policy outputs −1..1 → velocity per robot through its role's action space (Role::velocity)"),
+    (
+        "Act",
+        "act",
+        "policy outputs −1..1 → velocity per robot through its role's action space (Role::velocity)",
+    ),
     (
         "Move",
         "motion",

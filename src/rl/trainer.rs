@@ -561,7 +561,8 @@ pub fn train_env(job: &TrainJob, env: &mut dyn TrainEnv) -> anyhow::Result<Train
         if meta.env_steps >= next_ckpt {
             next_ckpt += cfg.checkpoint_every.max(1);
             meta.wall_s = wall_before + started.elapsed().as_secs_f64();
-            let collection = CollectionRef { obs: &obs, mask: &mask, accs: &accs, pending: &pending, guided: &guided };
+            let collection =
+                CollectionRef { obs: &obs, mask: &mask, accs: &accs, pending: &pending, guided: &guided };
             save(&job.run_dir, &learner, &mut meta, &rng, &mut pending_records, &replay, &*env, collection)?;
             last_ckpt = Some(ckpt_path.clone());
         }
@@ -572,7 +573,8 @@ pub fn train_env(job: &TrainJob, env: &mut dyn TrainEnv) -> anyhow::Result<Train
         update_bar(&bar, job, &meta, &team, &window, started, steps_before);
     }
     meta.wall_s = wall_before + started.elapsed().as_secs_f64();
-    let collection = CollectionRef { obs: &obs, mask: &mask, accs: &accs, pending: &pending, guided: &guided };
+    let collection =
+        CollectionRef { obs: &obs, mask: &mask, accs: &accs, pending: &pending, guided: &guided };
     save(&job.run_dir, &learner, &mut meta, &rng, &mut pending_records, &replay, &*env, collection)?;
     bar.finish();
     // A rule that holds just as the budget runs out did not end the run early.
