@@ -60,6 +60,17 @@ fn stage_two_starts_from_stage_one_and_the_new_role_is_fresh() {
     let opts = run::Options::new(run_dir.clone());
     let report = run::run(&resolved, &opts).unwrap();
     assert!(report.exists());
+    // report.json beside report.md: every seed's indicators, the win rate against a best response
+    // (trained for the target stage's budget against the frozen final policy), the pooled rates.
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run_dir.join("report.json")).unwrap()).unwrap();
+    assert_eq!(json["seeds"][0]["seed"], 7);
+    assert_eq!(json["seeds"][0]["scl"]["rounds"], 4, "eval_rounds of the file");
+    let br = &json["seeds"][0]["scl"]["best_response_win_rate"];
+    assert!(br["rate"].as_f64().is_some_and(|r| (0.0..=1.0).contains(&r)), "best response played: {br}");
+    assert_eq!(json["seeds"][0]["straight"]["rounds"], 0, "no baseline in this curriculum");
+    let br_dir = mrs::report::stage_dir(&run_dir, 7, &mrs::report::best_response_name("2-iras"));
+    assert!(br_dir.join("eval.jsonl").exists(), "the best response's evaluation rounds are kept");
 
     let s1 = mrs::report::stage_dir(&run_dir, 7, "1-scenario1");
     let s2 = mrs::report::stage_dir(&run_dir, 7, "2-iras");

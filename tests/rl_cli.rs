@@ -300,8 +300,21 @@ fn train_rejects_bad_flags_before_writing() {
     assert!(!root.exists(), "a rejected run wrote {}", root.display());
     // Networks or a replay buffer too large for memory are refused before anything is allocated, and
     // leave no directory behind.
-    let big =
-        ["--hidden", "4096", "--hidden", "4096", "--hidden", "4096", "--hidden", "4096", "--hidden", "4096"];
+    // One actor per agent, as the bound was sized (shared actors would make this network fit).
+    let big = [
+        "--hidden",
+        "4096",
+        "--hidden",
+        "4096",
+        "--hidden",
+        "4096",
+        "--hidden",
+        "4096",
+        "--hidden",
+        "4096",
+        "--share-params",
+        "false",
+    ];
     for (flags, expected) in [(&big[..], "would take"), (&["--buffer-size", "100000000"][..], "would take")] {
         let out = mrs().args(["train", scenario, "--runs"]).arg(&root).args(flags).output().unwrap();
         let err = String::from_utf8_lossy(&out.stderr);

@@ -1,5 +1,5 @@
-//! Does it learn on the real simulator (issue 4): MADDPG predators trained in scenario 1 against the
-//! scripted prey win clearly more evaluation rounds than random predators against the same prey, for each
+//! Does it learn on the real simulator (issue 4, issue 10): MADDPG predators trained in scenario 1 against
+//! the scripted prey win far more evaluation rounds than random predators against the same prey, for each
 //! of [`SEEDS`]: per seed, the trained win rate's Wilson 95% interval lies wholly above the random one and
 //! the rate is at least [`SEED_MARGIN`] above random; over the seeds, the mean trained rate is at least
 //! [`MEAN_MARGIN`] above random.
@@ -7,21 +7,14 @@
 //! Budget and settings ([`config`], `torch_threads: 1`; the seeds train concurrently, one thread each):
 //! 40 000 env steps per seed (16 envs), one update round every 4 env steps (9 500 rounds at batch 256),
 //! Adam 1e-3 (actor) and 3e-3 (critic), one shared actor per role, exploration noise 0.3 → 0.05 over the
-//! run. This test on the 2-core machine with the final learner (1024 rounds; random predators 0.2%
-//! [0.05, 0.7]): seed 1 54.5% [51.4, 57.5], seed 2 4.5% [3.4, 5.9], seed 3 62.7% [59.7, 65.6] (mean 40.6%);
-//! 178 s wall while another training job held the cores (about 2 minutes on two idle cores).
+//! run; scenario 1's roles declare `Cartesian` actions. Measured on the 2-core machine (1024 rounds,
+//! random predators 0.6% [0.3, 1.3]): seed 1 86.2% [84.0, 88.2], seed 2 87.4% [85.2, 89.3], seed 3 91.3%
+//! [89.4, 92.9]; 145 s per seed with the three seeds sharing the two cores.
 //!
-//! Why two bars: most seeds take off (31–85% over seeds 1–8 measured through the command line with the
-//! learner before its batched rewrite, `mrs train scenarios/scenario1.ron --steps 40000 --seed S --config C
-//! --policy prey=scripted`, C this file's [`config`] as RON, then `mrs eval RUN --rounds 512 --envs 32
-//! --seed 99 --opponents scripted`: 31.4, 68.8, 75.0, 84.9, 63.5, 62.5, 50.0, 82.0%; scripted
-//! chase-the-nearest predators: 45.3%), but some stall early (seed 2 above, after float-level changes of
-//! the learner moved its trajectory): still clearly above random, far below the others. A per-seed 15-point
-//! bar would make the test a coin flip on such changes; separated intervals per seed plus a large mean
-//! margin keep it honest. With the actor at 3e-3 more seeds stalled (5 and 6: 3.3%, 1.2%: slow, heading
-//! pushed to its wrap); at 20 000 steps about half the seeds had not taken off yet. With the predators'
-//! former heading centre 180° (the wrap a = ±1 at "east", where they mostly head) the same settings gave
-//! seeds 1–4 7.8, 29.3, 4.5, 5.7%.
+//! The bars are high on purpose: with the former `[speed, heading]` actions the same settings gave 54.5%,
+//! 4.5% and 62.7% (seed 2 stalled), so a change that breaks what makes the predators learn (the action
+//! map, the update, the recipe) fails here, while the 25-point slack under the lowest measured seed absorbs
+//! float-level changes of a trajectory.
 
 use mrs::rl::eval::{EvalReport, Source, evaluate_env};
 use mrs::rl::{Algo, Budget, Config, RolePolicy, TrainJob, train};
@@ -35,9 +28,9 @@ const STEPS: u64 = 40_000;
 /// Training seeds; each must clear the bar on its own.
 const SEEDS: [u64; 3] = [1, 2, 3];
 /// Win-rate points every trained seed must gain over random predators, on top of separated intervals.
-const SEED_MARGIN: f64 = 0.02;
+const SEED_MARGIN: f64 = 0.6;
 /// Win-rate points the mean over seeds must gain over random predators.
-const MEAN_MARGIN: f64 = 0.25;
+const MEAN_MARGIN: f64 = 0.75;
 
 fn config() -> Config {
     Config {
