@@ -252,17 +252,35 @@ fn run_stage(
         );
     }
     if evaluate {
-        let records = evaluate_stage(r, scenario, dir, seed, config.num_envs, opts.device)
-            .with_context(|| format!("{label}: evaluation failed"))?;
-        let text: String =
-            records.iter().map(|e| serde_json::to_string(e).map(|s| s + "\n")).collect::<Result<_, _>>()?;
-        crate::run::write_atomic(&dir.join(report::EVAL), text.as_bytes())?;
+        write_eval(r, scenario, dir, seed, config.num_envs, opts.device, label)?;
     }
+    write_done(dir, &summary, init.and_then(|i| i.agent_map))
+}
+
+/// Plays a run's evaluation rounds ([`evaluate_stage`]) and keeps them in its `eval.jsonl`.
+fn write_eval(
+    r: &Resolved,
+    scenario: &Scenario,
+    dir: &Path,
+    seed: u64,
+    num_envs: usize,
+    device: tch::Device,
+    label: &str,
+) -> Result<()> {
+    let records = evaluate_stage(r, scenario, dir, seed, num_envs, device)
+        .with_context(|| format!("{label}: evaluation failed"))?;
+    let text: String =
+        records.iter().map(|e| serde_json::to_string(e).map(|s| s + "\n")).collect::<Result<_, _>>()?;
+    crate::run::write_atomic(&dir.join(report::EVAL), text.as_bytes())
+}
+
+/// Marks a run finished: its `stage.json` from the training summary and the agent map it started from.
+fn write_done(dir: &Path, summary: &rl::TrainSummary, agent_map: Option<Vec<Option<usize>>>) -> Result<()> {
     let done = StageDone {
         episodes: summary.episodes,
         env_steps: summary.env_steps,
         wall_s: summary.wall_s,
-        agent_map: init.and_then(|i| i.agent_map),
+        agent_map,
         advanced_early: summary.stopped_early,
     };
     crate::run::write_atomic(&dir.join(STAGE_DONE), serde_json::to_string_pretty(&done)?.as_bytes())
@@ -313,19 +331,8 @@ fn best_response(
     if !br.budget.reached(summary.episodes, summary.env_steps) {
         anyhow::bail!("{label}: stopped before its budget of {}; resume with --resume", br.budget);
     }
-    let records = evaluate_stage(r, br.scenario, dir, seed, br.config.num_envs, opts.device)
-        .with_context(|| format!("{label}: evaluation failed"))?;
-    let text: String =
-        records.iter().map(|e| serde_json::to_string(e).map(|s| s + "\n")).collect::<Result<_, _>>()?;
-    crate::run::write_atomic(&dir.join(report::EVAL), text.as_bytes())?;
-    let done = StageDone {
-        episodes: summary.episodes,
-        env_steps: summary.env_steps,
-        wall_s: summary.wall_s,
-        agent_map: None,
-        advanced_early: None,
-    };
-    crate::run::write_atomic(&dir.join(STAGE_DONE), serde_json::to_string_pretty(&done)?.as_bytes())
+    write_eval(r, br.scenario, dir, seed, br.config.num_envs, opts.device, label)?;
+    write_done(dir, &summary, None)
 }
 
 /// Mixed into a seed for its best-response runs (fresh opponents of their own).

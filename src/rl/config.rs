@@ -189,23 +189,23 @@ impl Config {
 
     /// The exploration noise std after `env_steps` env steps (linear decay).
     pub fn noise_at(&self, env_steps: u64) -> f64 {
-        let frac = if self.explore_decay_steps == 0 {
+        self.explore_noise + (self.explore_noise_final - self.explore_noise) * self.decayed(env_steps)
+    }
+
+    /// How far the exploration schedule is after `env_steps` env steps: 0 at the start, 1 from
+    /// `explore_decay_steps` on (1 at once when that is 0).
+    fn decayed(&self, env_steps: u64) -> f64 {
+        if self.explore_decay_steps == 0 {
             1.0
         } else {
             (env_steps as f64 / self.explore_decay_steps as f64).min(1.0)
-        };
-        self.explore_noise + (self.explore_noise_final - self.explore_noise) * frac
+        }
     }
 
     /// The share of newly started episodes played by the scripted guide after `env_steps` env steps
     /// ([`Config::guide_scripted`], linear decay to 0 over `explore_decay_steps`).
     pub fn guide_at(&self, env_steps: u64) -> f64 {
-        let frac = if self.explore_decay_steps == 0 {
-            1.0
-        } else {
-            (env_steps as f64 / self.explore_decay_steps as f64).min(1.0)
-        };
-        (self.guide_scripted * (1.0 - frac)).clamp(0.0, 1.0)
+        (self.guide_scripted * (1.0 - self.decayed(env_steps))).clamp(0.0, 1.0)
     }
 
     /// The config as pretty RON (what `config.ron` in a run directory holds).
