@@ -152,6 +152,72 @@ pub enum BoolE {
     },
 }
 
+/// Pushes onto `out` (once each) the areas of the `in_area` tests in `e`.
+pub fn areas_in_bool(e: &BoolE, out: &mut Vec<AreaId>) {
+    match e {
+        BoolE::Const(_) | BoolE::Robot(..) => {}
+        BoolE::InArea(_, area) => {
+            if !out.contains(area) {
+                out.push(*area);
+            }
+        }
+        BoolE::Not(a) => areas_in_bool(a, out),
+        BoolE::And(a, b) | BoolE::Or(a, b) | BoolE::BoolEq(_, a, b) => {
+            areas_in_bool(a, out);
+            areas_in_bool(b, out);
+        }
+        BoolE::If(c, a, b) => {
+            for x in [c, a, b] {
+                areas_in_bool(x, out);
+            }
+        }
+        BoolE::Cmp(_, a, b) => {
+            areas_in_num(a, out);
+            areas_in_num(b, out);
+        }
+        BoolE::Quant { cond, empty, .. } => {
+            if let Some((_, c)) = cond {
+                areas_in_bool(c, out);
+            }
+            areas_in_bool(empty, out);
+        }
+    }
+}
+
+/// [`areas_in_bool`] for the conditions inside a number.
+pub fn areas_in_num(e: &NumE, out: &mut Vec<AreaId>) {
+    match e {
+        NumE::Const(_) | NumE::Robot(..) | NumE::Dist(..) | NumE::Depth(..) | NumE::Step => {}
+        NumE::Math(_, a) => areas_in_num(a, out),
+        NumE::Arith(_, a, b) | NumE::Min(a, b) | NumE::Max(a, b) => {
+            areas_in_num(a, out);
+            areas_in_num(b, out);
+        }
+        NumE::Clamp(a, b, c) => {
+            for x in [a, b, c] {
+                areas_in_num(x, out);
+            }
+        }
+        NumE::If(c, a, b) => {
+            areas_in_bool(c, out);
+            areas_in_num(a, out);
+            areas_in_num(b, out);
+        }
+        NumE::Agg { src, empty, .. } => {
+            if let NumSrc::Bind { body, .. } = src {
+                areas_in_num(body, out);
+            }
+            areas_in_num(empty, out);
+        }
+        NumE::Count { cond, empty, .. } => {
+            if let Some((_, c)) = cond {
+                areas_in_bool(c, out);
+            }
+            areas_in_num(empty, out);
+        }
+    }
+}
+
 /// Evaluation state: `self` and the bound robot variables.
 pub struct Vars {
     pub me: RobotIx,

@@ -150,6 +150,21 @@ struct Compiled {
     uses_self: bool,
 }
 
+impl Expr {
+    /// The areas this expression tests robots for being in (`in_area`), in first-use order: what an
+    /// outcome's condition names as the place a team must reach (the scripted policies' goals).
+    pub fn areas_entered(&self) -> Vec<AreaId> {
+        let mut out = Vec::new();
+        match &self.compiled.root {
+            Root::Number(e) => eval::areas_in_num(e, &mut out),
+            Root::Bool(e) => eval::areas_in_bool(e, &mut out),
+            Root::Numbers(eval::NumSrc::Bind { body, .. }) => eval::areas_in_num(body, &mut out),
+            Root::Numbers(eval::NumSrc::Dist { .. }) | Root::Robots(_) => {}
+        }
+        out
+    }
+}
+
 /// Compiles one expression's text, checking it has type `expected` in `scope`.
 pub fn compile(source: &str, expected: Ty, scope: Scope, env: &DslEnv) -> Result<Expr, DslError> {
     if env.roles.len() > 64 {

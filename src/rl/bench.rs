@@ -48,6 +48,8 @@ pub fn update_rounds_per_s(
             mask: &ones,
             next_mask: &ones,
             terminated: rng.random_bool(0.05),
+            discount: cfg.gamma as f32,
+            demo: false,
         });
     }
     let device = tch::Device::Cpu;

@@ -52,6 +52,10 @@ config! {
     adam_eps: f64 = 1e-8,
     /// Discount factor γ of the TD target (Eq. 16).
     gamma: f64 = 0.95,
+    /// n of n-step returns: a TD target sums the next n rewards and bootstraps from the critic at the
+    /// state n steps on, discounted by γⁿ (fewer steps, and γ to that many, where the episode ends sooner).
+    /// 1 is Eq. 16's one-step target. A terminal bonus then reaches the decisions n steps before it at once.
+    n_step: usize = 1,
     /// Soft target update rate τ: θ' ← (1 − τ) θ' + τ θ.
     tau: f64 = 0.01,
     /// Transitions per sampled minibatch.
@@ -74,6 +78,10 @@ config! {
     /// (plus exploration noise) instead of their actor: off-policy demonstrations that show the critics
     /// what a capture is worth. Decays linearly to 0 over `explore_decay_steps`; 0 turns it off.
     guide_scripted: f64 = 0.0,
+    /// Weight of behaviour cloning in the actor loss on guided transitions (`guide_scripted`): ‖π(o) − a‖²
+    /// toward the demonstrated action wherever the critic rates it above the actor's own (the Q filter of
+    /// Nair et al. 2018, DDPG from demonstrations). 0 turns it off.
+    guide_bc: f64 = 0.0,
     /// Factor on every reward stored for learning (episode returns and reports stay unscaled): keeps Q
     /// values near unit scale when a scenario's terminal bonuses are large.
     reward_scale: f64 = 1.0,
@@ -108,6 +116,7 @@ const MAX_ENVS: usize = crate::sim::MAX_ENVS;
 const MAX_BATCH: usize = 1 << 20;
 const MAX_BUFFER: usize = 100_000_000;
 const MAX_THREADS: usize = 256;
+const MAX_N_STEP: usize = 100;
 
 impl Config {
     /// Parts an update round of `agents` agents is split into ([`Config::update_threads`]).
@@ -151,9 +160,11 @@ impl Config {
     pub fn validate(&self) -> Result<(), String> {
         let pos = |x: f64| x > 0.0 && x.is_finite();
         let non_neg = |x: f64| x >= 0.0 && x.is_finite();
-        let checks: [(bool, &str); 22] = [
+        let checks: [(bool, &str); 24] = [
             (pos(self.reward_scale), "reward_scale must be finite and > 0"),
             ((0.0..=1.0).contains(&self.guide_scripted), "guide_scripted must be in 0..=1"),
+            ((1..=MAX_N_STEP).contains(&self.n_step), "n_step must be in 1..=100"),
+            (non_neg(self.guide_bc), "guide_bc must be finite and >= 0"),
             (pos(self.actor_lr) && pos(self.critic_lr), "actor_lr and critic_lr must be finite and > 0"),
             (pos(self.adam_eps), "adam_eps must be finite and > 0"),
             ((0.0..=1.0).contains(&self.gamma), "gamma must be in 0..=1"),

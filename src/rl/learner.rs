@@ -60,6 +60,8 @@ pub struct Learner {
     tau: f64,
     grad_clip: f64,
     actor_reg: f64,
+    /// Weight of behaviour cloning on demonstrations ([`Config::guide_bc`]).
+    guide_bc: f64,
     pub device: Device,
 }
 
@@ -149,6 +151,7 @@ impl Learner {
             tau: cfg.tau,
             grad_clip: cfg.grad_clip,
             actor_reg: cfg.actor_reg,
+            guide_bc: cfg.guide_bc,
             device,
         }
     }
@@ -226,6 +229,7 @@ impl Learner {
             own_action_rows: self.part_rows[k].shallow_clone(),
             gamma: self.gamma,
             actor_reg: self.actor_reg,
+            guide_bc: self.guide_bc,
         }
     }
 
@@ -463,6 +467,7 @@ struct Slice {
     own_action_rows: Tensor,
     gamma: f64,
     actor_reg: f64,
+    guide_bc: f64,
 }
 
 /// A batch in the learner's feature-major layout (see [`Layers::forward_t`]), computed once per round
@@ -483,6 +488,10 @@ struct Inputs {
     next_mask: Tensor,
     /// `[B]` 1.0 where terminated.
     terminated: Tensor,
+    /// `[B]` γᵐ per transition (n-step returns), `None` for one-step.
+    discount: Option<Tensor>,
+    /// `[B]` 1.0 on demonstrations (`guide_bc`), `None` without.
+    demo: Option<Tensor>,
 }
 
 impl Inputs {
@@ -503,6 +512,8 @@ impl Inputs {
             mask: batch.mask.transpose(0, 1),
             next_mask: batch.next_mask.transpose(0, 1),
             terminated: batch.terminated.shallow_clone(),
+            discount: batch.discount.as_ref().map(Tensor::shallow_clone),
+            demo: batch.demo.as_ref().map(Tensor::shallow_clone),
         }
     }
 
@@ -520,6 +531,8 @@ impl Inputs {
             mask: self.mask.shallow_clone(),
             next_mask: self.next_mask.shallow_clone(),
             terminated: self.terminated.shallow_clone(),
+            discount: self.discount.as_ref().map(Tensor::shallow_clone),
+            demo: self.demo.as_ref().map(Tensor::shallow_clone),
         }
     }
 }
@@ -573,7 +586,8 @@ impl Slice {
                 &joint_next_act,
             );
             let q_next = target.forward_from_t(1, pre).squeeze_dim(1);
-            td_target(&self.part(&x.rew), &q_next, &x.terminated, &self.part(&x.next_mask), self.gamma)
+            let (rew, next_mask) = (self.part(&x.rew), self.part(&x.next_mask));
+            td_target(&rew, &q_next, &x.terminated, &next_mask, self.gamma, x.discount.as_ref())
         });
         let critic = self.critic.layers();
         let pre =
@@ -603,10 +617,21 @@ impl Slice {
             let batch_pre = self.critic_pre(&critic, &obs, &act, &x.joint_obs, &x.joint_act);
             (batch_pre, own_w.view([self.n as i64, self.act_dim as i64, h]).transpose(1, 2))
         });
-        let q_pi = critic.forward_from_t(1, batch_pre + own_wt.bmm(&(&pi - &act))).squeeze_dim(1);
+        let q_pi = critic.forward_from_t(1, &batch_pre + own_wt.bmm(&(&pi - &act))).squeeze_dim(1);
         let reg =
             (pre.square().mean_dim(1, false, Kind::Float) * &mask).sum_dim_intlist(1, false, Kind::Float);
-        let loss = (-(q_pi * &mask).sum_dim_intlist(1, false, Kind::Float) + reg * self.actor_reg) / &live;
+        let mut loss = -(&q_pi * &mask).sum_dim_intlist(1, false, Kind::Float) + reg * self.actor_reg;
+        if let (Some(demo), true) = (&x.demo, self.guide_bc > 0.0) {
+            // Behaviour cloning on demonstrations, where the critic rates the demonstrated action above
+            // the actor's own (the Q filter of Nair et al. 2018): ‖π_i(o) − a_i‖² weighted by `guide_bc`.
+            let keep = tch::no_grad(|| {
+                let q_batch = critic.forward_from_t(1, batch_pre.shallow_clone()).squeeze_dim(1);
+                q_batch.gt_tensor(&q_pi.detach()).to_kind(Kind::Float) * demo.unsqueeze(0) * &mask
+            });
+            let bc = (&pi - &act).square().sum_dim_intlist(1, false, Kind::Float) * keep;
+            loss += bc.sum_dim_intlist(1, false, Kind::Float) * self.guide_bc;
+        }
+        let loss = loss / &live;
         let values = check_finite(&loss, "actor", self.a0)?;
         let grads =
             Tensor::run_backward(&[(&loss * &self.trained).sum(Kind::Float)], &actor.params(), false, false);
@@ -624,16 +649,21 @@ pub fn critic_width(algo: Algo, n: usize, obs_dim: usize, act_dim: usize) -> usi
 
 /// The TD target of Eq. 16, `[N, B]`: `y = r + γ · (1 − terminated) · m' · Q'`. Only terminated
 /// transitions cut the bootstrap (truncated ones keep it); `next_mask` (`m'`) also cuts it for an agent
-/// that is no longer live in `S'` (destroyed this step), whose future is empty.
+/// that is no longer live in `S'` (destroyed this step), whose future is empty. With n-step returns
+/// `discount` (`[B]`) replaces γ per transition (γᵐ, `r` then the discounted sum of m rewards).
 pub fn td_target(
     rew: &Tensor,
     q_next: &Tensor,
     terminated: &Tensor,
     next_mask: &Tensor,
     gamma: f64,
+    discount: Option<&Tensor>,
 ) -> Tensor {
     let cont = (terminated.ones_like() - terminated).unsqueeze(0) * next_mask;
-    rew + cont * q_next * gamma
+    match discount {
+        None => rew + cont * q_next * gamma,
+        Some(d) => rew + cont * q_next * d.unsqueeze(0),
+    }
 }
 
 /// The per-agent loss values; agent `first + i` for entry `i`.
@@ -662,9 +692,24 @@ mod tests {
         let q_next = t(&[10., 10., 10., 5., 5., 5.], &[2, 3]);
         let terminated = t(&[0., 1., 0.], &[3]);
         let next_mask = t(&[1., 1., 1., 1., 1., 0.], &[2, 3]);
-        let y = td_target(&rew, &q_next, &terminated, &next_mask, 0.5);
+        let y = td_target(&rew, &q_next, &terminated, &next_mask, 0.5, None);
         let y: Vec<f32> = Vec::try_from(&y.view(-1)).unwrap();
         assert_eq!(y, vec![6., 2., 8., 2.5, 0., 0.]);
+    }
+
+    /// Hand-computed n-step targets: per-transition discounts 0.25 (two steps at γ = 0.5), 0.5 (the
+    /// episode ended one step on, truncated) and 0.125 replace γ; termination and dead agents still cut.
+    #[test]
+    fn td_target_uses_each_transitions_discount() {
+        let rew = t(&[1., 2., 3., 0., 0., 0.], &[2, 3]);
+        let q_next = t(&[8., 8., 8., 4., 4., 4.], &[2, 3]);
+        let terminated = t(&[0., 0., 1.], &[3]);
+        let next_mask = t(&[1., 1., 1., 1., 0., 1.], &[2, 3]);
+        let discount = t(&[0.25, 0.5, 0.125], &[3]);
+        let y = td_target(&rew, &q_next, &terminated, &next_mask, 0.5, Some(&discount));
+        let y: Vec<f32> = Vec::try_from(&y.view(-1)).unwrap();
+        // 1 + 0.25·8, 2 + 0.5·8, 3 (terminated); 0 + 0.25·4, 0 (dead in S'), 0 (terminated).
+        assert_eq!(y, vec![3., 6., 3., 1., 0., 0.]);
     }
 
     fn replay_with(n: usize, mask: &[f32], seed: u64) -> Replay {
@@ -685,6 +730,8 @@ mod tests {
                 mask,
                 next_mask: mask,
                 terminated: false,
+                discount: 0.95,
+                demo: false,
             });
         }
         r

@@ -24,6 +24,12 @@ pub struct Transition<'a> {
     pub next_mask: &'a [f32],
     /// The episode ended in a terminal state at `S'` (not a truncation).
     pub terminated: bool,
+    /// γᵐ, the discount of the bootstrap at `S'` when `S'` is m > 1 steps on (n-step returns, `rew` then
+    /// the discounted sum of the m rewards); ignored by a buffer that stores one-step transitions.
+    pub discount: f32,
+    /// The trained agents acted by the scripted guide (a demonstration, `guide_scripted`); ignored by a
+    /// buffer that keeps no demonstration flags.
+    pub demo: bool,
 }
 
 /// Fixed-capacity ring of transitions.
@@ -43,6 +49,10 @@ pub struct Replay {
     mask: Vec<f32>,
     next_mask: Vec<f32>,
     terminated: Vec<f32>,
+    /// Per transition γᵐ ([`Transition::discount`]); kept only by a buffer of n-step transitions.
+    discount: Option<Vec<f32>>,
+    /// Per transition 1.0 where it is a demonstration ([`Transition::demo`]); kept only when asked for.
+    demo: Option<Vec<f32>>,
 }
 
 /// A sampled minibatch as tensors, agent-major where the update wants it.
@@ -64,11 +74,29 @@ pub struct Batch {
     pub next_mask: Tensor,
     /// `[B]` 1.0 where terminated.
     pub terminated: Tensor,
+    /// `[B]` γᵐ of each transition's bootstrap (n-step buffers); `None`: γ for all (one-step).
+    pub discount: Option<Tensor>,
+    /// `[B]` 1.0 where the transition is a demonstration (buffers that keep the flags).
+    pub demo: Option<Tensor>,
 }
 
 impl Replay {
-    /// An empty buffer for `n` agents (allocated lazily as it fills).
+    /// An empty buffer for `n` agents (allocated lazily as it fills) of one-step transitions.
     pub fn new(capacity: usize, n: usize, obs_dim: usize, act_dim: usize) -> Replay {
+        Replay::with_columns(capacity, n, obs_dim, act_dim, false, false)
+    }
+
+    /// An empty buffer that also keeps each transition's bootstrap discount when `discounts` (n-step
+    /// returns) and its demonstration flag when `demos` (the checkpoint then holds `replay.discount`,
+    /// `replay.demo` too).
+    pub fn with_columns(
+        capacity: usize,
+        n: usize,
+        obs_dim: usize,
+        act_dim: usize,
+        discounts: bool,
+        demos: bool,
+    ) -> Replay {
         Replay {
             capacity,
             len: 0,
@@ -84,6 +112,8 @@ impl Replay {
             mask: Vec::new(),
             next_mask: Vec::new(),
             terminated: Vec::new(),
+            discount: discounts.then(Vec::new),
+            demo: demos.then(Vec::new),
         }
     }
 
@@ -117,6 +147,12 @@ impl Replay {
         put(&mut self.mask, h, n, t.mask);
         put(&mut self.next_mask, h, n, t.next_mask);
         put(&mut self.terminated, h, 1, &[if t.terminated { 1.0 } else { 0.0 }]);
+        if let Some(d) = &mut self.discount {
+            put(d, h, 1, &[t.discount]);
+        }
+        if let Some(d) = &mut self.demo {
+            put(d, h, 1, &[if t.demo { 1.0 } else { 0.0 }]);
+        }
         self.head = (self.head + 1) % self.capacity;
         self.len = (self.len + 1).min(self.capacity);
     }
@@ -154,7 +190,7 @@ impl Replay {
             "checkpoint `replay.cursor` is out of range"
         );
         let (no, na, n) = (self.n * self.obs_dim, self.n * self.act_dim, self.n);
-        let widths = [no, na, n, no, na, n, n, 1];
+        let widths = [no, na, n, no, na, n, n, 1, 1, 1];
         let mut columns = Vec::new();
         for ((name, _), width) in self.columns().iter().zip(widths) {
             let v: Vec<f32> = Vec::try_from(get(&format!("replay.{name}"))?)?;
@@ -179,14 +215,20 @@ impl Replay {
         ] {
             *v = it.next().expect("eight columns");
         }
+        if let Some(d) = &mut self.discount {
+            *d = it.next().expect("the discount column");
+        }
+        if let Some(d) = &mut self.demo {
+            *d = it.next().expect("the demo column");
+        }
         self.len = len as usize;
         self.head = head as usize;
         Ok(())
     }
 
-    /// The storage columns by name, in one fixed order.
-    fn columns(&self) -> [(&'static str, &Vec<f32>); 8] {
-        [
+    /// The storage columns by name, in one fixed order (`discount`, then `demo` last, where kept).
+    fn columns(&self) -> Vec<(&'static str, &Vec<f32>)> {
+        let mut columns = vec![
             ("obs", &self.obs),
             ("act", &self.act),
             ("rew", &self.rew),
@@ -195,7 +237,10 @@ impl Replay {
             ("mask", &self.mask),
             ("next_mask", &self.next_mask),
             ("terminated", &self.terminated),
-        ]
+        ];
+        columns.extend(self.discount.as_ref().map(|d| ("discount", d)));
+        columns.extend(self.demo.as_ref().map(|d| ("demo", d)));
+        columns
     }
 
     /// `batch` transitions drawn uniformly with replacement using `rng`.
@@ -225,6 +270,8 @@ impl Replay {
             mask: take(&self.mask, nn, &[b, n]),
             next_mask: take(&self.next_mask, nn, &[b, n]),
             terminated: take(&self.terminated, 1, &[b]),
+            discount: self.discount.as_ref().map(|d| take(d, 1, &[b])),
+            demo: self.demo.as_ref().map(|d| take(d, 1, &[b])),
         }
     }
 }

@@ -370,7 +370,8 @@ pub fn train_env(job: &TrainJob, env: &mut dyn TrainEnv) -> anyhow::Result<Train
         }
     }
 
-    let mut replay = Replay::new(cfg.buffer_size, n, o, a);
+    let demos = cfg.guide_scripted > 0.0 && cfg.guide_bc > 0.0;
+    let mut replay = Replay::with_columns(cfg.buffer_size, n, o, a, cfg.n_step > 1, demos);
     let team = trained_team(&spec, &actors);
     let mut window: VecDeque<EpisodeRecord> = VecDeque::new();
     let mut pending_records: Vec<EpisodeRecord> = Vec::new();
@@ -380,7 +381,9 @@ pub fn train_env(job: &TrainJob, env: &mut dyn TrainEnv) -> anyhow::Result<Train
     let bar = progress_bar(job);
 
     let acc0 = EpisodeAcc::new(n, spec.max_terms);
-    let shape = Shape { nb, n, o, a, max_terms: spec.max_terms };
+    let shape = Shape { nb, n, o, a, max_terms: spec.max_terms, slots: cfg.n_step };
+    // γᵐ of an m-step transition's bootstrap.
+    let discount = |m: usize| cfg.gamma.powi(m as i32) as f32;
     // Environments whose current episode the trained agents play by the scripted guide
     // (`guide_scripted`); no draw at all without a guide, so such runs keep their random streams.
     let draw_guided = |rng: &mut ChaCha8Rng, env_steps: u64| {
@@ -396,7 +399,7 @@ pub fn train_env(job: &TrainJob, env: &mut dyn TrainEnv) -> anyhow::Result<Train
                 obs: env.reset(reset_seed).to_vec(),
                 mask: env.mask().to_vec(),
                 accs: vec![acc0.clone(); nb],
-                pending: (0..nb).map(|_| None).collect(),
+                pending: (0..nb).map(|_| VecDeque::new()).collect(),
                 guided: (0..nb).map(|_| draw_guided(&mut rng, meta.env_steps)).collect(),
             }
         }
@@ -459,10 +462,13 @@ pub fn train_env(job: &TrainJob, env: &mut dyn TrainEnv) -> anyhow::Result<Train
                 }
             }
         }
-        // The transitions left open last step now know the actions taken at their S'.
-        for (b, p) in pending.iter_mut().enumerate() {
-            if let Some(t) = p.take() {
-                replay.push(&t.as_transition(&actions[b * n * a..(b + 1) * n * a]));
+        // The n-step transition whose S' is this state now knows the actions taken at its S'.
+        for (b, w) in pending.iter_mut().enumerate() {
+            if w.len() == cfg.n_step {
+                let t = PendingTransition::n_step(w, cfg.gamma);
+                let act_next = &actions[b * n * a..(b + 1) * n * a];
+                replay.push(&t.as_transition(act_next, discount(w.len()), guided[b]));
+                w.pop_front();
             }
         }
 
@@ -498,8 +504,15 @@ pub fn train_env(job: &TrainJob, env: &mut dyn TrainEnv) -> anyhow::Result<Train
                 next_mask: if done { rows(&step_mask, 1) } else { rows(&next_mask_all, 1) },
                 terminated: terminated[b],
             };
+            let w = &mut pending[b];
+            w.push_back(t);
             if done {
-                replay.push(&t.as_transition(&zeros_act));
+                // The episode's last transitions reach its end in fewer than n steps.
+                while !w.is_empty() {
+                    let t = PendingTransition::n_step(w, cfg.gamma);
+                    replay.push(&t.as_transition(&zeros_act, discount(w.len()), guided[b]));
+                    w.pop_front();
+                }
                 guided[b] = draw_guided(&mut rng, meta.env_steps);
                 let finished = std::mem::replace(acc, acc0.clone());
                 // Episodes finishing in the step that used the budget up (episode budgets) or after the
@@ -523,8 +536,6 @@ pub fn train_env(job: &TrainJob, env: &mut dyn TrainEnv) -> anyhow::Result<Train
                     }
                     pending_records.push(rec);
                 }
-            } else {
-                pending[b] = Some(t);
             }
         }
         obs = new_obs;
@@ -561,8 +572,14 @@ pub fn train_env(job: &TrainJob, env: &mut dyn TrainEnv) -> anyhow::Result<Train
         if meta.env_steps >= next_ckpt {
             next_ckpt += cfg.checkpoint_every.max(1);
             meta.wall_s = wall_before + started.elapsed().as_secs_f64();
-            let collection =
-                CollectionRef { obs: &obs, mask: &mask, accs: &accs, pending: &pending, guided: &guided };
+            let collection = CollectionRef {
+                obs: &obs,
+                mask: &mask,
+                accs: &accs,
+                pending: &pending,
+                slots: cfg.n_step,
+                guided: &guided,
+            };
             save(&job.run_dir, &learner, &mut meta, &rng, &mut pending_records, &replay, &*env, collection)?;
             last_ckpt = Some(ckpt_path.clone());
         }
@@ -573,8 +590,14 @@ pub fn train_env(job: &TrainJob, env: &mut dyn TrainEnv) -> anyhow::Result<Train
         update_bar(&bar, job, &meta, &team, &window, started, steps_before);
     }
     meta.wall_s = wall_before + started.elapsed().as_secs_f64();
-    let collection =
-        CollectionRef { obs: &obs, mask: &mask, accs: &accs, pending: &pending, guided: &guided };
+    let collection = CollectionRef {
+        obs: &obs,
+        mask: &mask,
+        accs: &accs,
+        pending: &pending,
+        slots: cfg.n_step,
+        guided: &guided,
+    };
     save(&job.run_dir, &learner, &mut meta, &rng, &mut pending_records, &replay, &*env, collection)?;
     bar.finish();
     // A rule that holds just as the budget runs out did not end the run early.
@@ -582,8 +605,9 @@ pub fn train_env(job: &TrainJob, env: &mut dyn TrainEnv) -> anyhow::Result<Train
     Ok(summary(job, &meta, Some(ckpt_path), &team, &window, started, steps_before, stopped))
 }
 
-/// One environment's transition waiting for the action taken at its `S'`.
-#[derive(Debug)]
+/// One environment's one-step transition, kept until the n-step transition starting at it can be
+/// formed (its `S'` n steps on reached, and the action taken there known) or the episode ends.
+#[derive(Debug, Clone)]
 struct PendingTransition {
     obs: Vec<f32>,
     act: Vec<f32>,
@@ -619,7 +643,32 @@ impl PendingTransition {
         std::array::from_fn(|k| self.field(k).len())
     }
 
-    fn as_transition<'a>(&'a self, next_act: &'a [f32]) -> Transition<'a> {
+    /// The transition from the first of `w`'s consecutive one-step transitions to the last one's `S'`:
+    /// rewards summed with γʲ, `S'`, its mask and termination from the last (the caller discounts the
+    /// bootstrap by γ^len). One transition is returned as it is.
+    fn n_step(w: &VecDeque<PendingTransition>, gamma: f64) -> PendingTransition {
+        let (first, last) = (&w[0], &w[w.len() - 1]);
+        let mut rew = first.rew.clone();
+        let mut g = 1.0f64;
+        for t in w.iter().skip(1) {
+            g *= gamma;
+            for (sum, r) in rew.iter_mut().zip(&t.rew) {
+                *sum += g as f32 * r;
+            }
+        }
+        PendingTransition {
+            obs: first.obs.clone(),
+            act: first.act.clone(),
+            rew,
+            next_obs: last.next_obs.clone(),
+            mask: first.mask.clone(),
+            next_mask: last.next_mask.clone(),
+            terminated: last.terminated,
+        }
+    }
+
+    /// As a [`Transition`]; `demo`: the episode it belongs to was played by the scripted guide.
+    fn as_transition<'a>(&'a self, next_act: &'a [f32], discount: f32, demo: bool) -> Transition<'a> {
         Transition {
             obs: &self.obs,
             act: &self.act,
@@ -629,6 +678,8 @@ impl PendingTransition {
             mask: &self.mask,
             next_mask: &self.next_mask,
             terminated: self.terminated,
+            discount,
+            demo,
         }
     }
 }
@@ -668,6 +719,8 @@ struct Shape {
     o: usize,
     a: usize,
     max_terms: usize,
+    /// Open one-step transitions kept per environment (`n_step`).
+    slots: usize,
 }
 
 /// What collection carries from one step to the next besides the environments and the buffer: the
@@ -677,7 +730,8 @@ struct Collection {
     obs: Vec<f32>,
     mask: Vec<f32>,
     accs: Vec<EpisodeAcc>,
-    pending: Vec<Option<PendingTransition>>,
+    /// Per environment, its last (up to `n_step`) one-step transitions, oldest first.
+    pending: Vec<VecDeque<PendingTransition>>,
     /// Per environment: its open episode is played by the scripted guide.
     guided: Vec<bool>,
 }
@@ -688,13 +742,15 @@ struct CollectionRef<'a> {
     obs: &'a [f32],
     mask: &'a [f32],
     accs: &'a [EpisodeAcc],
-    pending: &'a [Option<PendingTransition>],
+    pending: &'a [VecDeque<PendingTransition>],
+    /// Slots per environment in the checkpoint's `pending.*` rows (`n_step`).
+    slots: usize,
     guided: &'a [bool],
 }
 
 impl CollectionRef<'_> {
-    /// The collection state as flat tensors (`collect.*`, `episode.*`, `pending.*`; absent pending
-    /// transitions as zero rows with `pending.present` 0).
+    /// The collection state as flat tensors (`collect.*`, `episode.*`, `pending.*`: per environment
+    /// `slots` rows, the open transitions first and zero rows after them, `pending.present` the count).
     fn to_tensors(self) -> Vec<(String, Tensor)> {
         let f32s = |name: &str, v: &[f32]| (name.to_string(), Tensor::from_slice(v));
         let f64s = |name: &str, v: Vec<f64>| (name.to_string(), Tensor::from_slice(&v));
@@ -709,16 +765,18 @@ impl CollectionRef<'_> {
         let live: Vec<f32> =
             self.accs.iter().flat_map(|x| x.ever_live.iter().map(|&l| f32::from(u8::from(l)))).collect();
         out.push(f32s("episode.ever_live", &live));
-        let present: Vec<f32> = self.pending.iter().map(|p| f32::from(u8::from(p.is_some()))).collect();
+        let present: Vec<f32> = self.pending.iter().map(|w| w.len() as f32).collect();
         out.push(f32s("pending.present", &present));
         let width = self.pending.iter().flatten().next().map(PendingTransition::widths);
         for (k, name) in PendingTransition::FIELDS.iter().enumerate() {
             let mut v = Vec::new();
-            for p in self.pending {
-                match (p, width) {
-                    (Some(t), _) => v.extend_from_slice(t.field(k)),
-                    (None, Some(w)) => v.extend(std::iter::repeat_n(0.0, w[k])),
-                    (None, None) => {}
+            for w in self.pending {
+                for j in 0..self.slots {
+                    match (w.get(j), width) {
+                        (Some(t), _) => v.extend_from_slice(t.field(k)),
+                        (None, Some(wd)) => v.extend(std::iter::repeat_n(0.0, wd[k])),
+                        (None, None) => {}
+                    }
                 }
             }
             out.push(f32s(&format!("pending.{name}"), &v));
@@ -751,7 +809,7 @@ impl Collection {
             anyhow::ensure!(v.len() == len, "checkpoint `{name}` holds {} values, expected {len}", v.len());
             Ok(v)
         };
-        let Shape { nb, n, o, a, max_terms } = sh;
+        let Shape { nb, n, o, a, max_terms, .. } = sh;
         let obs = read_f32("collect.obs", nb * n * o)?;
         let mask = read_f32("collect.mask", nb * n)?;
         // Absent in checkpoints written before the scripted guide existed: no episode was guided.
@@ -770,26 +828,35 @@ impl Collection {
             })
             .collect();
         let present = read_f32("pending.present", nb)?;
+        anyhow::ensure!(
+            present.iter().all(|&c| c >= 0.0 && c.fract() == 0.0 && c as usize <= sh.slots),
+            "checkpoint `pending.present` counts are not within 0..={} (n_step must not change on resume)",
+            sh.slots
+        );
         let any = present.iter().any(|&p| p > 0.0);
         let widths = [n * o, n * a, n, n * o, n, n, 1];
+        let rows = nb * sh.slots;
         let mut fields = Vec::new();
         for (k, name) in PendingTransition::FIELDS.iter().enumerate() {
-            fields.push(read_f32(&format!("pending.{name}"), if any { nb * widths[k] } else { 0 })?);
+            fields.push(read_f32(&format!("pending.{name}"), if any { rows * widths[k] } else { 0 })?);
         }
         let pending = (0..nb)
             .map(|b| {
-                (present[b] > 0.0).then(|| {
-                    let f = |k: usize| fields[k][b * widths[k]..(b + 1) * widths[k]].to_vec();
-                    PendingTransition {
-                        obs: f(0),
-                        act: f(1),
-                        rew: f(2),
-                        next_obs: f(3),
-                        mask: f(4),
-                        next_mask: f(5),
-                        terminated: fields[6][b] > 0.0,
-                    }
-                })
+                (0..present[b] as usize)
+                    .map(|j| {
+                        let row = b * sh.slots + j;
+                        let f = |k: usize| fields[k][row * widths[k]..(row + 1) * widths[k]].to_vec();
+                        PendingTransition {
+                            obs: f(0),
+                            act: f(1),
+                            rew: f(2),
+                            next_obs: f(3),
+                            mask: f(4),
+                            next_mask: f(5),
+                            terminated: fields[6][row] > 0.0,
+                        }
+                    })
+                    .collect()
             })
             .collect();
         Ok(Collection { obs, mask, accs, pending, guided })

@@ -1,6 +1,9 @@
-//! Scripted policies (the baselines and the opponents trained predators meet): prey head for the
-//! protected area while evading the nearest capturer, jammers seek the largest predator group, predators
-//! chase the nearest joint-sensed prey or sweep their patrol area; every one steers around obstacles.
+//! Scripted policies (the baselines and the opponents trained predators meet): prey head for the area
+//! their team's winning outcome names while evading the nearest capturer, jammers seek the largest
+//! predator group, predators hold a guard line in front of the area their opponents must reach and, once
+//! their group senses a prey, the nearest chases it while the second cuts it off from that area; every
+//! one steers around obstacles. Goals come from the scenario's outcomes (`in_area` in a `when` won by a
+//! team), not from area names.
 
 use super::model::{EnvState, Model};
 use glam::Vec2;
@@ -11,11 +14,22 @@ const STEER_STEPS: usize = 12;
 /// Steps of look-ahead along a heading that must stay clear of obstacles.
 const LOOK_AHEAD: f32 = 2.0;
 
+/// Metres in front of the guarded area's facing edge where the guard line runs. The three constants are
+/// OUR choice, tuned on scenario 4 against the scripted prey and jammer (400 rounds, eval seed 12345):
+/// margins 5–20 m won 72–75%, 30 m 68%; cut-offs 5 / 20 / 40 m 65 / 75 / 47%; leads 0 / 3 steps 64 / 78%.
+/// The chase of the nearest prey this replaced won 20.5%.
+const GUARD_MARGIN: f32 = 15.0;
+
+/// Metres ahead of a chased prey, toward the area it heads for, where the second predator cuts it off.
+const CUT_OFF: f32 = 20.0;
+
+/// Steps of a prey's velocity the chasing predator leads it by.
+const LEAD_STEPS: f32 = 3.0;
+
 /// The scripted policy of every robot of one environment: actions `[N][act_dim]` in −1..1.
 pub fn actions(m: &Model, s: &EnvState, out: &mut [f32]) {
     out.fill(0.0);
     let sc = &m.scenario;
-    let protected = sc.area_id("protected").map(|a| &m.areas[a]);
     for r in 0..m.n {
         if s.destroyed[r] {
             continue;
@@ -50,19 +64,23 @@ pub fn actions(m: &Model, s: &EnvState, out: &mut [f32]) {
                 .map(|&k| k as usize)
                 .filter(|&k| role.captures.contains(&m.role_of[k]))
                 .min_by(|&a, &b| p.distance(s.pos[a]).total_cmp(&p.distance(s.pos[b])));
-            match (target, role.patrol_area) {
-                (Some(k), _) => s.pos[k] - p,
-                (None, Some(area)) => {
+            let guarded = goal_areas(m, |team| team != m.team_of[r]).first().map(|&a| &m.areas[a]);
+            match (target, guarded, role.patrol_area) {
+                (Some(k), Some(area), _) => intercept(m, s, r, k, area),
+                (Some(k), None, _) => s.pos[k] - p,
+                (None, Some(area), _) => guard_post(m, r, area).0 - p,
+                (None, None, Some(area)) => {
                     let (lo, hi) = m.areas[area].bounds();
                     // Sweep the patrol area vertically around its centre line.
                     let phase = (s.step as f32 * 0.05 + r as f32).sin();
                     Vec2::new((lo.x + hi.x) * 0.5, lo.y + (hi.y - lo.y) * (0.5 + 0.4 * phase)) - p
                 }
-                (None, None) => Vec2::ZERO,
+                (None, None, None) => Vec2::ZERO,
             }
         } else {
-            // Head for the protected area while evading the nearest opponent capturer.
-            let goal = protected.map_or(Vec2::new(0.0, p.y), |a| {
+            // Head for the area of the team's winning outcome while evading the nearest opponent capturer.
+            let goal_area = goal_areas(m, |team| team == m.team_of[r]).first().map(|&a| &m.areas[a]);
+            let goal = goal_area.map_or(Vec2::new(0.0, p.y), |a| {
                 let (lo, hi) = a.bounds();
                 Vec2::new(hi.x.min(m.world.x) * 0.5 + lo.x * 0.5, p.y.clamp(lo.y, hi.y))
             });
@@ -79,6 +97,73 @@ pub fn actions(m: &Model, s: &EnvState, out: &mut [f32]) {
         let dir = steer_clear(m, s, r, dir);
         let a = m.robot_agent[r] * crate::compile::ACT_DIM;
         out[a..a + 2].copy_from_slice(&role.action_toward(dir));
+    }
+}
+
+/// The areas named by `in_area` in the conditions of outcomes won by a team for which `team` holds (team
+/// indices of [`Model::teams`]), in outcome order.
+fn goal_areas(m: &Model, team: impl Fn(u16) -> bool) -> Vec<usize> {
+    let mut out = Vec::new();
+    for o in &m.scenario.outcomes {
+        let Some(w) = o.winner.as_ref().and_then(|w| m.teams.iter().position(|t| t == w)) else { continue };
+        if team(w as u16) {
+            for a in o.when.areas_entered() {
+                if !out.contains(&a) {
+                    out.push(a);
+                }
+            }
+        }
+    }
+    out
+}
+
+/// Robot `r`'s post on the guard line: [`GUARD_MARGIN`] in front of the edge of `area` that faces the
+/// spawn of the robots `r` captures, posts spread evenly along that edge by index within the role; with
+/// the line's direction (a unit vector).
+fn guard_post(m: &Model, r: usize, area: &super::geometry::Solid) -> (Vec2, Vec2) {
+    let role = &m.scenario.roles[m.role_of[r]];
+    let (lo, hi) = area.bounds();
+    let (lo, hi) = (lo.max(Vec2::ZERO), hi.min(m.world));
+    let from = role.captures.first().map_or(m.world * 0.5, |&k| {
+        let (a, b) = m.spawns[k].bounds();
+        (a + b) * 0.5
+    });
+    let off = from - from.clamp(lo, hi);
+    let count = m.role_of.iter().filter(|&&k| k == m.role_of[r]).count().max(1) as f32;
+    let f = (m.index_in_role[r] as f32 + 0.5) / count;
+    let (post, along) = if off.x.abs() >= off.y.abs() {
+        let x = if off.x >= 0.0 { hi.x + GUARD_MARGIN } else { lo.x - GUARD_MARGIN };
+        (Vec2::new(x, lo.y + (hi.y - lo.y) * f), Vec2::Y)
+    } else {
+        let y = if off.y >= 0.0 { hi.y + GUARD_MARGIN } else { lo.y - GUARD_MARGIN };
+        (Vec2::new(lo.x + (hi.x - lo.x) * f, y), Vec2::X)
+    };
+    (post.clamp(Vec2::ZERO, m.world), along)
+}
+
+/// Where robot `r` heads once its group senses capturable robot `k` that is making for `area`: ranked
+/// by distance to `k` among the live robots of its role in its group, the nearest leads `k` by
+/// [`LEAD_STEPS`], the second cuts it off [`CUT_OFF`] ahead toward `area`, the others slide along the
+/// guard line to where `k` would cross it (halfway there won 72%, all the way 75%).
+fn intercept(m: &Model, s: &EnvState, r: usize, k: usize, area: &super::geometry::Solid) -> Vec2 {
+    let (p, q) = (s.pos[r], s.pos[k]);
+    let d = p.distance(q);
+    let rank = s
+        .group
+        .row(r)
+        .iter()
+        .map(|&v| v as usize)
+        .filter(|&v| v != r && !s.destroyed[v] && m.role_of[v] == m.role_of[r])
+        .filter(|&v| (s.pos[v].distance(q), v) < (d, r))
+        .count();
+    let (lo, hi) = area.bounds();
+    match rank {
+        0 => q + s.vel[k] * m.scenario.world.dt * LEAD_STEPS - p,
+        1 => q + (q.clamp(lo, hi) - q).normalize_or_zero() * CUT_OFF - p,
+        _ => {
+            let (post, along) = guard_post(m, r, area);
+            post + along * (q - post).dot(along) - p
+        }
     }
 }
 
