@@ -233,3 +233,35 @@ fn training_learns_against_scripted_prey() {
         );
     }
 }
+
+/// n-step returns (`n_step: 3`) keep resume exact: the open one-step transitions of every environment
+/// travel in the checkpoint, so a run killed at 3 000 steps and resumed ends bit-identical to an
+/// uninterrupted one, and its buffer holds the per-transition discounts.
+#[test]
+fn n_step_runs_resume_exactly() {
+    let three = |dir: &Path, steps: u64| {
+        let mut j = job(dir, Algo::Maddpg, steps, 11);
+        j.config.n_step = 3;
+        j
+    };
+    let killed = tmp("nstep-killed");
+    let mut j = three(&killed, 5_000);
+    j.abort_after_steps = Some(3_000);
+    train_env(&j, &mut env(8)).unwrap();
+    let mut r = three(&killed, 5_000);
+    r.resume = true;
+    train_env(&r, &mut env(8)).unwrap();
+    let whole = tmp("nstep-whole");
+    train_env(&three(&whole, 5_000), &mut env(8)).unwrap();
+    assert!(
+        same(&tensors(&killed), &tensors(&whole)),
+        "a killed and resumed n-step run must equal an unkilled one"
+    );
+    let t = tensors(&whole);
+    let discount = &t.iter().find(|(k, _)| k == "replay.discount").expect("n-step buffers keep discounts").1;
+    let d: Vec<f32> = Vec::try_from(discount).unwrap();
+    let g = 0.95f32;
+    // Mid-episode transitions bootstrap three steps on; the last two of an episode one or two steps on.
+    assert!(d.iter().all(|&x| [g, g * g, g * g * g].iter().any(|y| (x - y).abs() < 1e-6)), "{d:?}");
+    assert!(d.iter().filter(|&&x| (x - g * g * g).abs() < 1e-6).count() > d.len() / 2);
+}

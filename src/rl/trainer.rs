@@ -1122,3 +1122,41 @@ fn update_bar(
         sps
     ));
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn one_step(k: f32, rew: [f32; 2], terminated: bool) -> PendingTransition {
+        PendingTransition {
+            obs: vec![k; 2],
+            act: vec![k; 2],
+            rew: rew.to_vec(),
+            next_obs: vec![k + 1.0; 2],
+            mask: vec![1.0, k],
+            next_mask: vec![1.0, k + 1.0],
+            terminated,
+        }
+    }
+
+    /// Hand-computed with γ = 0.5: rewards (1, 2), (4, 0), (8, −8) sum to 1 + 2 + 2 = 5 and 2 + 0 − 2 = 0;
+    /// `S`, its action and mask from the first step, `S'`, its mask and termination from the last.
+    #[test]
+    fn n_step_transition_sums_discounted_rewards() {
+        let w: VecDeque<_> = [
+            one_step(0.0, [1.0, 2.0], false),
+            one_step(1.0, [4.0, 0.0], false),
+            one_step(2.0, [8.0, -8.0], true),
+        ]
+        .into_iter()
+        .collect();
+        let t = PendingTransition::n_step(&w, 0.5);
+        assert_eq!(t.rew, vec![5.0, 0.0]);
+        assert_eq!((t.obs, t.act, t.mask), (vec![0.0; 2], vec![0.0; 2], vec![1.0, 0.0]));
+        assert_eq!((t.next_obs, t.next_mask, t.terminated), (vec![3.0; 2], vec![1.0, 3.0], true));
+        // One transition is returned as it is (one-step runs store exactly what they stored before).
+        let single: VecDeque<_> = [one_step(4.0, [0.25, -1.0], false)].into_iter().collect();
+        let t = PendingTransition::n_step(&single, 0.5);
+        assert_eq!((t.rew, t.next_obs, t.terminated), (vec![0.25, -1.0], vec![5.0; 2], false));
+    }
+}
