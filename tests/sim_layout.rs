@@ -74,7 +74,7 @@ fn absent_slots_are_masked_and_zero() {
 #[test]
 fn plan_lists_the_schedule() {
     let plan = mrs::compile::plan(&sim_support::scenario(0), None).expect("plan");
-    let phases: Vec<&str> = plan.systems.iter().map(|s| s.phase.as_str()).collect();
+    let phases: Vec<&str> = plan.systems.iter().map(|s| s.phase().name()).collect();
     let mut dedup = phases.clone();
     dedup.dedup();
     assert_eq!(dedup, ["Act", "Move", "Sense", "Communicate", "Reward", "Outcome", "Observe"]);

@@ -4,61 +4,18 @@
 
 use serde::Serialize;
 
-/// Agent slots per role for a layout shared across scenarios (curricula, Eq. 20): each role gets
-/// `slots` agent slots; a scenario with fewer robots of a role (or without the role) masks the rest.
-/// Roles are in slot order; agents are numbered role by role.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
-pub struct SlotLayout {
-    pub roles: Vec<RoleSlots>,
-}
+pub mod layout;
+pub mod system;
 
-/// One role's slots in a [`SlotLayout`].
-#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
-pub struct RoleSlots {
-    pub role: String,
-    pub team: String,
-    pub slots: u32,
-}
+pub use layout::{ObsLayout, RoleSlots, SelfField, SlotField, SlotLayout};
+pub use system::{Phase, System};
 
 use crate::diagnostic::UserError;
 use crate::scenario::ir::{ObservationKind, Scenario};
 use std::fmt;
 
-impl SlotLayout {
-    /// The scenario's own layout: one slot per robot, roles in declaration order.
-    pub fn of_scenario(scenario: &Scenario) -> SlotLayout {
-        SlotLayout {
-            roles: scenario
-                .roles
-                .iter()
-                .map(|r| RoleSlots { role: r.name.clone(), team: r.team.clone(), slots: r.count })
-                .collect(),
-        }
-    }
-
-    /// Total agent slots.
-    pub fn total(&self) -> usize {
-        self.roles.iter().map(|r| r.slots as usize).sum()
-    }
-
-    /// Agent ids `role#index`, role by role.
-    pub fn agent_ids(&self) -> Vec<String> {
-        self.roles.iter().flat_map(|r| (0..r.slots).map(move |k| format!("{}#{k}", r.role))).collect()
-    }
-}
-
-/// Width of the per-agent block that opens every observation (see [`ObsField`]s named `self.*`).
-pub const SELF_BLOCK: usize = 6;
-/// Width of the per-slot block that follows, once for every agent slot of the layout.
-pub const SLOT_BLOCK: usize = 4;
 /// Action width: speed and heading, each in −1..1.
 pub const ACT_DIM: usize = 2;
-
-/// Observation width for a layout: depends only on the number of agent slots, so policies keep their
-/// shapes across the stages of a curriculum.
-pub fn obs_dim(slots: &SlotLayout) -> usize {
-    SELF_BLOCK + SLOT_BLOCK * slots.total()
-}
 
 /// What `mrs compile` shows: how a scenario becomes a simulation.
 #[derive(Debug, Clone, Serialize)]
@@ -70,12 +27,15 @@ pub struct Plan {
     pub agents: Vec<AgentSlot>,
     /// Observation width shared by every agent.
     pub obs_dim: usize,
+    /// The observation row the simulator writes (`obs_dim` is its width; `observations` spells it out).
+    #[serde(skip)]
+    pub layout: ObsLayout,
     /// Observation layout per role (slot roles), offsets into the agent's observation row.
     pub observations: Vec<RoleObservation>,
     /// Action layout per role present in the scenario.
     pub actions: Vec<RoleAction>,
-    /// ECS systems in execution order.
-    pub systems: Vec<SystemStep>,
+    /// ECS systems in execution order: the simulator schedules exactly these.
+    pub systems: Vec<System>,
     /// Reward terms per role present in the scenario.
     pub rewards: Vec<RoleRewards>,
     /// Outcomes in priority order.
@@ -123,14 +83,6 @@ pub struct RoleAction {
     pub space: crate::scenario::ir::ActionSpace,
 }
 
-/// One system of the schedule.
-#[derive(Debug, Clone, Serialize)]
-pub struct SystemStep {
-    pub phase: String,
-    pub name: String,
-    pub computes: String,
-}
-
 #[derive(Debug, Clone, Serialize)]
 pub struct RoleRewards {
     pub role: String,
@@ -154,47 +106,6 @@ pub struct OutcomePlan {
     pub rewards: Vec<(String, String)>,
 }
 
-/// The schedule's systems, `(phase, name, what it computes)`, in order. The simulator registers exactly
-/// these (see `sim::schedule`).
-pub const SYSTEMS: &[(&str, &str, &str)] = &[
-    (
-        "Act",
-        "act",
-        "policy outputs −1..1 → velocity per robot through its role's action space (Role::velocity)",
-    ),
-    (
-        "Move",
-        "motion",
-        "position += v·dt along θ, clamped to the world; a move ending inside an obstacle is blocked and \
-         counts as a hit (Eq. 6)",
-    ),
-    ("Move", "capture", "robots within a capturer's destruction radius are destroyed and leave the world"),
-    ("Sense", "perception", "sensed opponents: within r_s, or all under global observation (Eq. 1)"),
-    ("Sense", "jamming", "for each jammer, the robots with comm modes within its jamming radius (Eq. 13)"),
-    (
-        "Communicate",
-        "comm_mode",
-        "comm mode and radius r_c: the first declared mode whose condition holds (Eq. 3)",
-    ),
-    (
-        "Communicate",
-        "links",
-        "links d_ik ≤ min(r_i, r_k) (line of sight where obstacles block links), c_i (Eq. 2), groups by DFS \
-         (Eq. 4), joint sensing (Eq. 5), joint comm scope vs obstacles (Eq. 7)",
-    ),
-    ("Reward", "rewards", "each role's reward terms (compiled DSL) per live robot, and their sum"),
-    (
-        "Outcome",
-        "outcome",
-        "first outcome whose condition holds (priority order), terminal rewards; horizon truncates",
-    ),
-    (
-        "Observe",
-        "observe",
-        "observations in the plan's layout, masks; finished environments keep final_obs and reset",
-    ),
-];
-
 /// Compiles a scenario into its [`Plan`], laid out per `slots` (default: the scenario's own counts).
 /// Errors when a scenario role is missing from `slots` or has more robots than its slots.
 pub fn plan(scenario: &Scenario, slots: Option<&SlotLayout>) -> Result<Plan, UserError> {
@@ -215,6 +126,7 @@ pub fn plan(scenario: &Scenario, slots: Option<&SlotLayout>) -> Result<Plan, Use
             });
         }
     }
+    let layout = ObsLayout::new(&slots);
     let fields = observation_fields(&slots);
     let observations = slots
         .roles
@@ -236,10 +148,7 @@ pub fn plan(scenario: &Scenario, slots: Option<&SlotLayout>) -> Result<Plan, Use
             space: r.action,
         })
         .collect();
-    let systems = SYSTEMS
-        .iter()
-        .map(|(p, n, c)| SystemStep { phase: p.to_string(), name: n.to_string(), computes: c.to_string() })
-        .collect();
+    let systems = System::ALL.to_vec();
     let rewards = scenario
         .roles
         .iter()
@@ -269,7 +178,8 @@ pub fn plan(scenario: &Scenario, slots: Option<&SlotLayout>) -> Result<Plan, Use
         .collect();
     Ok(Plan {
         scenario: scenario.name.clone(),
-        obs_dim: obs_dim(&slots),
+        obs_dim: layout.dim(),
+        layout,
         slots,
         agents,
         observations,
@@ -313,7 +223,6 @@ pub fn check_slots(scenario: &Scenario, slots: &SlotLayout) -> Result<(), UserEr
     Ok(())
 }
 
-/// The observation fields of the layout (the same for every role).
 /// The heading map of a role with heading centre `c` degrees, in words ([`Scenario`] role
 /// `heading_center`; the map itself is `scenario::ir::Role::heading`).
 fn heading_words(c: f32) -> String {
@@ -321,39 +230,24 @@ fn heading_words(c: f32) -> String {
     format!("θ = {c}° + a·180° (a = 0 → {c}°, wrap at a = ±1 → {wrap}°)")
 }
 
+/// The observation fields of the layout (the same for every role), as [`ObsLayout`] places them.
 fn observation_fields(slots: &SlotLayout) -> Vec<ObsField> {
-    let mut fields = vec![
-        ObsField {
-            name: "self.position".into(),
-            offset: 0,
-            size: 2,
-            meaning: "own (x, y) scaled to −1..1 over the world".into(),
-        },
-        ObsField {
-            name: "self.velocity".into(),
-            offset: 2,
-            size: 2,
-            meaning: "own velocity of the last move / own v_max".into(),
-        },
-        ObsField {
-            name: "self.comm_radius".into(),
-            offset: 4,
-            size: 1,
-            meaning: "own comm radius r_c (Eq. 3) / the world's larger side; 0 without comm".into(),
-        },
-        ObsField { name: "self.time".into(), offset: 5, size: 1, meaning: "steps taken / horizon".into() },
-    ];
-    let mut offset = SELF_BLOCK;
-    for id in slots.agent_ids() {
+    let mut fields: Vec<ObsField> = SelfField::ALL
+        .iter()
+        .map(|&f| ObsField {
+            name: f.name().into(),
+            offset: ObsLayout::own(f),
+            size: f.size(),
+            meaning: f.meaning().into(),
+        })
+        .collect();
+    for (b, id) in slots.agent_ids().into_iter().enumerate() {
         fields.push(ObsField {
             name: id,
-            offset,
-            size: SLOT_BLOCK,
-            meaning: "relative (dx, dy) / world size, visible flag, linked flag; all 0 when not visible \
-                      (absent, destroyed, or under local observation neither in the group nor joint-sensed)"
-                .into(),
+            offset: ObsLayout::slot(b, SlotField::Relative),
+            size: ObsLayout::SLOT_BLOCK,
+            meaning: SlotField::MEANING.into(),
         });
-        offset += SLOT_BLOCK;
     }
     fields
 }
@@ -405,7 +299,7 @@ impl fmt::Display for Plan {
         }
         writeln!(f, "systems (single-threaded, in order):")?;
         for (i, s) in self.systems.iter().enumerate() {
-            writeln!(f, "  {:>2}. {:<12} {:<11} {}", i + 1, s.phase, s.name, s.computes)?;
+            writeln!(f, "  {:>2}. {:<12} {:<11} {}", i + 1, s.phase().name(), s.name(), s.doc())?;
         }
         writeln!(f, "rewards:")?;
         for r in &self.rewards {

@@ -154,7 +154,7 @@ impl SimEnv {
                     world.spawn((EnvId(b), Finished { state: state.clone(), fresh: false }, state)).id()
                 })
                 .collect();
-            shards.push(Shard { world, schedule: systems::schedule(), start, entities });
+            shards.push(Shard { world, schedule: systems::schedule(&model.plan.systems), start, entities });
             start += len;
         }
         let out = if count > 1 { Outputs::new(num_envs, na, d, t) } else { Outputs::default() };
@@ -226,9 +226,7 @@ impl SimEnv {
         }
         spawn::start_episode(&model, &mut s);
         s.step = step;
-        for (_, stage) in systems::stages_after_move() {
-            stage(&model, &mut s);
-        }
+        systems::run_stages(&model, &mut s, crate::compile::System::after_move);
     }
 
     /// The audit view of environment `b` after the last step's move (before any automatic reset).

@@ -50,12 +50,7 @@ pub fn start_episode(m: &Model, s: &mut EnvState) {
     s.outcome = -1;
     s.terminated = false;
     s.truncated = false;
-    for (name, stage) in super::systems::stages_after_move() {
-        if name == "rewards" {
-            break;
-        }
-        stage(m, s);
-    }
+    super::systems::run_stages(m, s, crate::compile::System::on_reset);
 }
 
 /// Fixed obstacles plus the scenario's random ones, placed under their constraints.

@@ -3,42 +3,20 @@
 //! (Act → Move → Sense → Communicate → Reward → Outcome → Observe).
 
 use super::model::{EnvId, EnvState, Finished, Model, View};
+use crate::compile::{ObsLayout, Phase, SelfField, SlotField, System};
 use crate::dsl::RobotIx;
 use bevy_ecs::prelude::*;
 use bevy_ecs::schedule::{Schedule, SingleThreadedExecutor};
 use glam::Vec2;
 use std::sync::Arc;
 
-/// The phases of a step, run in this order.
+/// The bevy set of one phase of the plan; the sets run in [`Phase::ALL`] order.
 #[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum Phase {
-    Act,
-    Move,
-    Sense,
-    Communicate,
-    Reward,
-    Outcome,
-    Observe,
-}
+struct PhaseSet(Phase);
 
-impl Phase {
-    fn named(name: &str) -> Option<Phase> {
-        Some(match name {
-            "Act" => Phase::Act,
-            "Move" => Phase::Move,
-            "Sense" => Phase::Sense,
-            "Communicate" => Phase::Communicate,
-            "Reward" => Phase::Reward,
-            "Outcome" => Phase::Outcome,
-            "Observe" => Phase::Observe,
-            _ => return None,
-        })
-    }
-}
-
-/// Ordering label of one named system within its phase.
+/// Ordering label of one system within its phase.
 #[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
-struct Named(&'static str);
+struct Label(System);
 
 /// The static model, shared by all systems.
 #[derive(Resource, Clone)]
@@ -147,58 +125,62 @@ impl OutputsMut<'_> {
 /// A per-environment computation of the pipeline.
 pub type Stage = fn(&Model, &mut EnvState);
 
-/// The pure per-environment stages by system name (everything but `act` and `observe`, which move data
-/// in and out of the batch buffers).
-pub fn stage(name: &str) -> Option<Stage> {
-    Some(match name {
-        "motion" => motion,
-        "capture" => capture,
-        "perception" => perception,
-        "jamming" => jamming,
-        "comm_mode" => comm_mode,
-        "links" => links,
-        "rewards" => rewards,
-        "outcome" => outcome,
-        _ => return None,
-    })
+/// What a system of the plan runs.
+#[derive(Clone, Copy)]
+pub enum Runs {
+    /// [`act`] on each environment's rows of the batch's actions.
+    Act,
+    /// A pure computation on one environment's state.
+    Stage(Stage),
+    /// [`observe`] into the batch buffers; finished environments keep their final state and reset.
+    Observe,
 }
 
-/// The stages that follow a move, in schedule order: what `mrs audit` evaluates on a given state,
-/// and what a reset runs (up to `links`) so that first observations see sensing and comms.
-pub fn stages_after_move() -> impl Iterator<Item = (&'static str, Stage)> {
-    crate::compile::SYSTEMS.iter().filter_map(|(phase, name, _)| {
-        (*phase != "Act" && *name != "motion").then(|| stage(name).map(|f| (*name, f))).flatten()
-    })
+/// The function each system of the plan runs (the function of this module with the system's name).
+pub fn runs(system: System) -> Runs {
+    match system {
+        System::Act => Runs::Act,
+        System::Motion => Runs::Stage(motion),
+        System::Capture => Runs::Stage(capture),
+        System::Perception => Runs::Stage(perception),
+        System::Jamming => Runs::Stage(jamming),
+        System::CommMode => Runs::Stage(comm_mode),
+        System::Links => Runs::Stage(links),
+        System::Rewards => Runs::Stage(rewards),
+        System::Outcome => Runs::Stage(outcome),
+        System::Observe => Runs::Observe,
+    }
 }
 
-/// Builds the schedule from the plan's system list ([`crate::compile::SYSTEMS`]).
-pub fn schedule() -> Schedule {
+/// Runs, in order, the stages of the model's plan that `keep` selects: [`System::after_move`] is what
+/// `mrs audit` evaluates on a given state, [`System::on_reset`] what a reset runs so that first
+/// observations see sensing and comms.
+pub fn run_stages(m: &Model, s: &mut EnvState, keep: fn(System) -> bool) {
+    for &system in &m.plan.systems {
+        if let (true, Runs::Stage(f)) = (keep(system), runs(system)) {
+            f(m, s);
+        }
+    }
+}
+
+/// Builds the schedule of a plan's systems (the model's `plan.systems`), in that order.
+pub fn schedule(systems: &[System]) -> Schedule {
     let mut schedule = Schedule::default();
     schedule.set_executor(SingleThreadedExecutor::new());
-    schedule.configure_sets(
-        (
-            Phase::Act,
-            Phase::Move,
-            Phase::Sense,
-            Phase::Communicate,
-            Phase::Reward,
-            Phase::Outcome,
-            Phase::Observe,
-        )
-            .chain(),
-    );
-    let mut prev: Option<&'static str> = None;
-    for (phase, name, _) in crate::compile::SYSTEMS {
-        let phase = Phase::named(phase).expect("compile::SYSTEMS names a known phase");
-        let sets = (phase, Named(name));
-        match (*name, stage(name)) {
-            ("act", _) => {
+    for w in Phase::ALL.windows(2) {
+        schedule.configure_sets(PhaseSet(w[1]).after(PhaseSet(w[0])));
+    }
+    let mut prev: Option<System> = None;
+    for &system in systems {
+        let sets = (PhaseSet(system.phase()), Label(system));
+        match runs(system) {
+            Runs::Act => {
                 schedule.add_systems(act_system.in_set(sets.0).in_set(sets.1));
             }
-            ("observe", _) => {
+            Runs::Observe => {
                 schedule.add_systems(observe_system.in_set(sets.0).in_set(sets.1));
             }
-            (_, Some(f)) => {
+            Runs::Stage(f) => {
                 let system = move |model: Res<ModelRes>, mut q: Query<&mut EnvState>| {
                     let m = &*model.0;
                     for mut s in &mut q {
@@ -206,13 +188,12 @@ pub fn schedule() -> Schedule {
                     }
                 };
                 match prev {
-                    Some(p) => schedule.add_systems(system.in_set(sets.0).in_set(sets.1).after(Named(p))),
+                    Some(p) => schedule.add_systems(system.in_set(sets.0).in_set(sets.1).after(Label(p))),
                     None => schedule.add_systems(system.in_set(sets.0).in_set(sets.1)),
                 };
             }
-            (other, None) => panic!("compile::SYSTEMS names `{other}`, which the simulator lacks"),
         }
-        prev = Some(name);
+        prev = Some(system);
     }
     schedule
 }
@@ -505,9 +486,10 @@ pub fn visible(s: &EnvState, r: usize, k: usize) -> bool {
     s.visible[r] & (1 << k) != 0
 }
 
-/// Observe: writes environment `s`'s observation rows `[N][obs_dim]` in the plan's layout and its mask row.
+/// Observe: writes environment `s`'s observation rows `[N][obs_dim]` in the plan's [`ObsLayout`] and
+/// its mask row.
 pub fn observe(m: &Model, s: &EnvState, obs: &mut [f32], mask: &mut [f32]) {
-    let d = m.obs_dim;
+    let d = m.plan.layout.dim();
     let horizon = m.scenario.world.horizon.max(1) as f32;
     let side = m.world.x.max(m.world.y);
     obs.fill(0.0);
@@ -524,12 +506,12 @@ pub fn observe(m: &Model, s: &EnvState, obs: &mut [f32], mask: &mut [f32]) {
         let row = &mut obs[a * d..(a + 1) * d];
         let vmax = m.scenario.roles[m.role_of[r]].speed.1.max(1e-6);
         let p = s.pos[r] / m.world * 2.0 - Vec2::ONE;
-        row[0] = p.x;
-        row[1] = p.y;
-        row[2] = s.vel[r].x / vmax;
-        row[3] = s.vel[r].y / vmax;
-        row[4] = s.comm_radius[r] / side;
-        row[5] = s.step as f32 / horizon;
+        let v = s.vel[r] / vmax;
+        let at = ObsLayout::own;
+        row[at(SelfField::Position)..][..2].copy_from_slice(&[p.x, p.y]);
+        row[at(SelfField::Velocity)..][..2].copy_from_slice(&[v.x, v.y]);
+        row[at(SelfField::CommRadius)] = s.comm_radius[r] / side;
+        row[at(SelfField::Time)] = s.step as f32 / horizon;
         let linked = s.link_mask[r];
         for (b, other) in m.agent_robot.iter().enumerate() {
             let Some(k) = *other else { continue };
@@ -537,12 +519,11 @@ pub fn observe(m: &Model, s: &EnvState, obs: &mut [f32], mask: &mut [f32]) {
             if !visible(s, r, k) {
                 continue;
             }
-            let o = crate::compile::SELF_BLOCK + b * crate::compile::SLOT_BLOCK;
             let rel = (s.pos[k] - s.pos[r]) / m.world;
-            row[o] = rel.x;
-            row[o + 1] = rel.y;
-            row[o + 2] = 1.0;
-            row[o + 3] = if linked & (1 << k) != 0 { 1.0 } else { 0.0 };
+            let at = |field| ObsLayout::slot(b, field);
+            row[at(SlotField::Relative)..][..2].copy_from_slice(&[rel.x, rel.y]);
+            row[at(SlotField::Visible)] = 1.0;
+            row[at(SlotField::Linked)] = if linked & (1 << k) != 0 { 1.0 } else { 0.0 };
         }
     }
 }
