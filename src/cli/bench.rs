@@ -59,10 +59,25 @@ impl Args {
             );
         };
         if self.train {
-            crate::rl::bench::run(scenario, self.seed, self.json)
+            let bench = crate::rl::bench::run(scenario, self.seed)?;
+            self.print(&bench, &bench)
         } else {
-            crate::sim::bench::run(scenario, self.envs, self.steps, self.seed, self.json)
+            let bench = crate::sim::bench::run(scenario, self.envs, self.steps, self.seed)?;
+            for w in &bench.warnings {
+                eprintln!("warning: {w}");
+            }
+            self.print(&bench, &bench)
         }
+    }
+
+    /// Prints a benchmark's result: one JSON object (keys sorted) with `--json`, else its text.
+    fn print(&self, json: &impl serde::Serialize, text: &impl std::fmt::Display) -> anyhow::Result<()> {
+        if self.json {
+            println!("{}", serde_json::to_value(json)?);
+        } else {
+            println!("{text}");
+        }
+        Ok(())
     }
 
     fn learn(&self) -> anyhow::Result<()> {

@@ -59,7 +59,7 @@ impl Args {
                 crate::run::create_run_dir(&base)?
             }
         };
-        if self.resume.is_none() && run_dir.join(crate::report::MANIFEST).exists() {
+        if self.resume.is_none() && run_dir.join(crate::run::curriculum::MANIFEST).exists() {
             return Err(crate::diagnostic::UserError::plain(format!(
                 "{} already holds a curriculum run; continue it with --resume {0}",
                 run_dir.display()
@@ -67,12 +67,12 @@ impl Args {
             .into());
         }
         if let Some(dir) = &self.resume
-            && !dir.join(crate::report::MANIFEST).exists()
+            && !dir.join(crate::run::curriculum::MANIFEST).exists()
         {
             return Err(crate::diagnostic::UserError::plain(format!(
                 "{}: no curriculum run to resume (no {})",
                 dir.display(),
-                crate::report::MANIFEST
+                crate::run::curriculum::MANIFEST
             ))
             .into());
         }

@@ -13,8 +13,8 @@
 
 use super::{Budget, Resolved, Stage, transfer};
 use crate::diagnostic::UserError;
-use crate::report::{self, Manifest, ManifestStage};
 use crate::rl::{self, Algo, Config, ConfigFlags, InitFrom, TrainJob};
+use crate::run::curriculum::{self as schema, Manifest, ManifestStage};
 use crate::scenario::ir::Scenario;
 use anyhow::{Context, Result};
 use std::path::{Path, PathBuf};
@@ -22,7 +22,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
-pub use crate::report::{STAGE_DONE, StageDone};
+pub use crate::run::curriculum::{STAGE_DONE, StageDone};
 
 /// How to run a curriculum.
 #[derive(Debug, Clone)]
@@ -156,7 +156,7 @@ pub fn run(r: &Resolved, opts: &Options) -> Result<PathBuf> {
     for &seed in &c.seeds {
         let mut previous: Option<PathBuf> = None;
         for (i, stage) in c.stages.iter().enumerate() {
-            let dir = report::stage_dir(&opts.run_dir, seed, &stage.name);
+            let dir = schema::stage_dir(&opts.run_dir, seed, &stage.name);
             let init = previous.as_ref().map(|p| InitFrom {
                 checkpoint: p.clone(),
                 agent_map: Some(transfer::agent_map(&r.transfer[i])),
@@ -182,7 +182,7 @@ pub fn run(r: &Resolved, opts: &Options) -> Result<PathBuf> {
             previous = Some(dir);
         }
         if let (Some(b), Some(sc), Some(cfg)) = (&c.baseline, &r.baseline_scenario, &base_config) {
-            let dir = report::stage_dir(&opts.run_dir, seed, &b.name);
+            let dir = schema::stage_dir(&opts.run_dir, seed, &b.name);
             let label = format!("seed {seed} · baseline (straight training)");
             run_stage(r, opts, cfg, sc, b, seed, &dir, None, true, &bar, &label, done_before)?;
             done_before = done_before.saturating_add(b.budget.amount());
@@ -196,15 +196,15 @@ pub fn run(r: &Resolved, opts: &Options) -> Result<PathBuf> {
         }
         for (name, what) in arms {
             let label = format!("seed {seed} · best response to {what}");
-            let against = report::stage_dir(&opts.run_dir, seed, &name);
-            let dir = report::stage_dir(&opts.run_dir, seed, &report::best_response_name(&name));
+            let against = schema::stage_dir(&opts.run_dir, seed, &name);
+            let dir = schema::stage_dir(&opts.run_dir, seed, &schema::best_response_name(&name));
             let br = BestResponse { config: cfg, scenario: target, budget: last.budget, against: &against };
             best_response(r, opts, &br, seed, &dir, &bar, &label, done_before)?;
             done_before = done_before.saturating_add(last.budget.amount());
         }
     }
     bar.finish();
-    report::write(&opts.run_dir)
+    crate::report::write(&opts.run_dir)
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -271,7 +271,7 @@ fn write_eval(
         .with_context(|| format!("{label}: evaluation failed"))?;
     let text: String =
         records.iter().map(|e| serde_json::to_string(e).map(|s| s + "\n")).collect::<Result<_, _>>()?;
-    crate::run::write_atomic(&dir.join(report::EVAL), text.as_bytes())
+    crate::run::write_atomic(&dir.join(schema::EVAL), text.as_bytes())
 }
 
 /// Marks a run finished: its `stage.json` from the training summary and the agent map it started from.
@@ -401,7 +401,7 @@ impl Progress {
         let handle = std::thread::spawn(move || {
             loop {
                 // The trainer is appending: a half-written last line is expected here, so no warning.
-                let last = crate::run::load_records(&dir.join(report::METRICS))
+                let last = crate::run::load_records(&dir.join(schema::METRICS))
                     .ok()
                     .and_then(|r| r.records.last().cloned());
                 let (episode, steps) = last.map_or((0, 0), |r| (r.episode, r.env_steps));

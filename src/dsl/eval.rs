@@ -1,8 +1,8 @@
 //! The compiled form of an expression (an enum tree built once by the checker) and its evaluation
 //! against a [`Quantities`]: no allocation, aggregates loop directly over the slices `Quantities` returns.
 
+use super::{AreaId, RoleId};
 use super::{Quantities, RobotIx};
-use crate::scenario::ir::{AreaId, RoleId};
 
 /// How many robot variables (`p in prey: ...`) may be bound at once.
 pub const MAX_VARS: usize = 8;

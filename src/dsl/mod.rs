@@ -12,11 +12,15 @@ mod check;
 mod eval;
 mod parse;
 
-use crate::scenario::ir::{AreaId, RoleId};
 use glam::Vec2;
 use serde::Serialize;
 
 pub use check::{reserved_names, suggest};
+
+/// Index of a role: its position in the scenario's roles ([`DslEnv::roles`] order).
+pub type RoleId = usize;
+/// Index of an area: its position in the scenario's areas ([`DslEnv::areas`] order).
+pub type AreaId = usize;
 
 /// Index of a robot inside one environment: robots are numbered role by role, in role order,
 /// so robot `k` of role `r` has index `sum(count of roles before r) + k`.

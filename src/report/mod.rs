@@ -19,104 +19,15 @@ pub mod compare;
 pub mod plots;
 pub mod stats;
 
-use crate::rl::Budget;
-use crate::rl::stop::{Criterion, EarlyStop};
 use crate::run::EpisodeRecord;
-use anyhow::{Context, Result};
-use serde::{Deserialize, Serialize};
+use anyhow::Result;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-/// File name of the manifest in a curriculum run directory.
-pub const MANIFEST: &str = "curriculum.json";
-/// Training metrics of a run directory (the run module's contract).
-pub const METRICS: &str = crate::run::METRICS;
-/// Evaluation rounds of a run directory's final policy.
-pub const EVAL: &str = "eval.jsonl";
-
-/// What a curriculum run is: written when it starts, read by the report.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Manifest {
-    pub name: String,
-    /// The curriculum file it was started from.
-    pub source: String,
-    pub stages: Vec<ManifestStage>,
-    /// Straight training, when the curriculum has one.
-    pub baseline: Option<ManifestStage>,
-    pub seeds: Vec<u64>,
-    pub eval_rounds: u32,
-    /// The role whose returns the indicators measure, and its team (for win rates).
-    pub role: String,
-    pub team: String,
-    pub window: usize,
-    pub threshold: Option<f64>,
-}
-
-/// One stage of a [`Manifest`].
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct ManifestStage {
-    /// Directory name (`1-scenario1`, ..., `baseline`).
-    pub name: String,
-    /// Scenario name.
-    pub scenario: String,
-    pub budget: Budget,
-    pub replay: u64,
-    /// The rule that ends the stage early, if any.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub until: Option<Criterion>,
-}
-
-/// Marker written atomically into a stage's run directory once it (and its evaluation) finished.
-pub const STAGE_DONE: &str = "stage.json";
-
-/// What a finished stage recorded (`stage.json`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct StageDone {
-    pub episodes: u64,
-    pub env_steps: u64,
-    pub wall_s: f64,
-    /// Agent map it started from (`None`: fresh).
-    pub agent_map: Option<Vec<Option<usize>>>,
-    /// Where the stage's `until` criterion ended it before its budget; `None`: it trained its budget.
-    #[serde(default)]
-    pub advanced_early: Option<EarlyStop>,
-}
-
-impl StageDone {
-    /// The `stage.json` of a stage's run directory; `None` while the stage is unfinished.
-    pub fn read(dir: &Path) -> Result<Option<StageDone>> {
-        let path = dir.join(STAGE_DONE);
-        match std::fs::read_to_string(&path) {
-            Ok(text) => serde_json::from_str(&text)
-                .map(Some)
-                .with_context(|| format!("{}: malformed stage record", path.display())),
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
-            Err(e) => Err(e).with_context(|| format!("cannot read {}", path.display())),
-        }
-    }
-}
-
-/// The run directory of one stage (or `baseline`) for one seed.
-pub fn stage_dir(run: &Path, seed: u64, stage: &str) -> PathBuf {
-    run.join(format!("seed-{seed}")).join(stage)
-}
-
-impl Manifest {
-    pub fn read(run: &Path) -> Result<Manifest> {
-        let path = run.join(MANIFEST);
-        let text = std::fs::read_to_string(&path).with_context(|| {
-            format!("{}: not a curriculum run directory (cannot read it)", path.display())
-        })?;
-        serde_json::from_str(&text).with_context(|| format!("{}: malformed manifest", path.display()))
-    }
-
-    /// Writes the manifest atomically (temp file + rename).
-    pub fn write(&self, run: &Path) -> Result<()> {
-        std::fs::create_dir_all(run)?;
-        crate::run::write_atomic(&run.join(MANIFEST), serde_json::to_string_pretty(self)?.as_bytes())
-    }
-}
+pub use crate::run::curriculum::{
+    EVAL, MANIFEST, METRICS, Manifest, ManifestStage, STAGE_DONE, StageDone, best_response_name, stage_dir,
+};
 
 pub use crate::run::read_records;
 
@@ -136,11 +47,6 @@ pub struct SeedRuns {
     /// (empty where none was trained).
     pub br_scl: Vec<EpisodeRecord>,
     pub br_baseline: Vec<EpisodeRecord>,
-}
-
-/// The run name of the best response trained against run `arm` (a stage or the baseline).
-pub fn best_response_name(arm: &str) -> String {
-    format!("br-{arm}")
 }
 
 /// Reads every seed's records of a curriculum run.

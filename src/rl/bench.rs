@@ -65,8 +65,30 @@ pub fn update_rounds_per_s(
     rounds as f64 / start.elapsed().as_secs_f64()
 }
 
-/// Runs the training benchmark and prints `update_rounds_per_s` (and `env_steps_per_s` of a short run).
-pub fn run(path: &std::path::Path, seed: u64, json: bool) -> anyhow::Result<()> {
+/// What the training benchmark measured (`mrs bench --train --json` prints it as one object).
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct TrainBench {
+    pub scenario: String,
+    pub agents: usize,
+    pub obs_dim: usize,
+    pub act_dim: usize,
+    pub batch_size: usize,
+    pub hidden: Vec<usize>,
+    /// Environments of the training run (printed in the text only).
+    #[serde(skip)]
+    pub num_envs: usize,
+    pub torch_threads: i32,
+    pub update_rounds_per_s: f64,
+    pub update_rounds_per_s_one_thread: f64,
+    pub update_parts: usize,
+    pub update_rounds_per_s_parts: f64,
+    pub train_env_steps: u64,
+    pub train_update_rounds: u64,
+    pub env_steps_per_s: f64,
+}
+
+/// Runs the training benchmark: `update_rounds_per_s` (three ways) and `env_steps_per_s` of a short run.
+pub fn run(path: &std::path::Path, seed: u64) -> anyhow::Result<TrainBench> {
     let cfg = Config::default();
     let toy = path.as_os_str() == "toy";
     let (spec, scenario): (EnvSpec, Option<crate::scenario::ir::Scenario>) = if toy {
@@ -109,32 +131,45 @@ pub fn run(path: &std::path::Path, seed: u64, json: bool) -> anyhow::Result<()> 
         super::train(&job)?
     };
     let _ = std::fs::remove_dir_all(&dir);
-    if json {
-        println!(
-            "{}",
-            serde_json::json!({
-                "scenario": path.display().to_string(),
-                "agents": n, "obs_dim": o, "act_dim": a, "batch_size": cfg.batch_size, "hidden": cfg.hidden,
-                "torch_threads": default_threads,
-                "update_rounds_per_s": rounds,
-                "update_rounds_per_s_one_thread": rounds_single,
-                "update_parts": parts,
-                "update_rounds_per_s_parts": rounds_parts,
-                "train_env_steps": summary.env_steps,
-                "train_update_rounds": summary.update_rounds,
-                "env_steps_per_s": summary.env_steps_per_s,
-            })
-        );
-    } else {
-        println!(
-            "MADDPG update rounds/s: {rounds:.1} ({n} agents, obs {o}, batch {}, hidden {:?}, {default_threads} torch threads; \
-             {rounds_single:.1} on 1 thread; {rounds_parts:.1} in {parts} parallel parts)",
-            cfg.batch_size, cfg.hidden
-        );
-        println!(
+    Ok(TrainBench {
+        scenario: path.display().to_string(),
+        agents: n,
+        obs_dim: o,
+        act_dim: a,
+        batch_size: cfg.batch_size,
+        hidden: cfg.hidden.clone(),
+        num_envs: cfg.num_envs,
+        torch_threads: default_threads,
+        update_rounds_per_s: rounds,
+        update_rounds_per_s_one_thread: rounds_single,
+        update_parts: parts,
+        update_rounds_per_s_parts: rounds_parts,
+        train_env_steps: summary.env_steps,
+        train_update_rounds: summary.update_rounds,
+        env_steps_per_s: summary.env_steps_per_s,
+    })
+}
+
+impl std::fmt::Display for TrainBench {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(
+            f,
+            "MADDPG update rounds/s: {:.1} ({} agents, obs {}, batch {}, hidden {:?}, {} torch threads; \
+             {:.1} on 1 thread; {:.1} in {} parallel parts)",
+            self.update_rounds_per_s,
+            self.agents,
+            self.obs_dim,
+            self.batch_size,
+            self.hidden,
+            self.torch_threads,
+            self.update_rounds_per_s_one_thread,
+            self.update_rounds_per_s_parts,
+            self.update_parts
+        )?;
+        write!(
+            f,
             "training run: {} env steps, {} update rounds, {:.0} env steps/s ({} envs)",
-            summary.env_steps, summary.update_rounds, summary.env_steps_per_s, cfg.num_envs
-        );
+            self.train_env_steps, self.train_update_rounds, self.env_steps_per_s, self.num_envs
+        )
     }
-    Ok(())
 }

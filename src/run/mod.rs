@@ -13,6 +13,12 @@
 //! same second), scenario names become one safe file-name component ([`safe_component`]), and a write
 //! that fails leaves no temporary file.
 
+pub mod budget;
+pub mod curriculum;
+pub mod stop;
+
+pub use budget::Budget;
+
 use anyhow::Context;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;

@@ -8,10 +8,13 @@ use glam::Vec2;
 use serde::Serialize;
 use std::path::PathBuf;
 
-/// Index of a role in [`Scenario::roles`].
-pub type RoleId = usize;
-/// Index of an area in [`Scenario::areas`].
-pub type AreaId = usize;
+/// Index of an area in [`Scenario::areas`] (defined by the expression language, which names areas).
+pub use crate::dsl::AreaId;
+/// Index of a role in [`Scenario::roles`] (defined by the expression language, which names roles).
+pub use crate::dsl::RoleId;
+
+/// Most robots one environment may hold (the simulator's sets are bit masks of this width).
+pub const MAX_ROBOTS: usize = 64;
 
 /// A fully resolved, validated scenario.
 #[derive(Debug, Clone, Serialize)]

@@ -5,6 +5,7 @@
 
 mod display;
 pub mod format;
+pub mod geometry;
 pub mod ir;
 mod resolve;
 

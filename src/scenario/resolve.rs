@@ -33,7 +33,7 @@ type R<T> = Result<T, UserError>;
 /// points over its bounding box lies in the region and outside every obstacle (robots would start
 /// inside an obstacle).
 fn spawn_covered(spawn: &ir::Shape, obstacles: &[ir::Shape]) -> bool {
-    use crate::sim::geometry::Solid;
+    use super::geometry::Solid;
     let region = Solid::new(spawn);
     let solids: Vec<Solid> = obstacles.iter().map(Solid::new).collect();
     let (lo, hi) = region.bounds();
@@ -502,7 +502,7 @@ impl Lower<'_> {
         for r in roles_file {
             let role = self.role(r, &world, &areas, &env)?;
             let total = roles.iter().map(|x| u64::from(x.count)).sum::<u64>() + u64::from(role.count);
-            if total > crate::sim::MAX_ROBOTS as u64 {
+            if total > ir::MAX_ROBOTS as u64 {
                 let path = [f("roles"), named(&role.name), f("count")];
                 return Err(self.chain.at(
                     &path,
@@ -515,7 +515,7 @@ impl Lower<'_> {
                             .map(|x| format!("{} {}", x.name, x.count))
                             .collect::<Vec<_>>()
                             .join(" + "),
-                        crate::sim::MAX_ROBOTS
+                        ir::MAX_ROBOTS
                     ),
                     "lower this count",
                 ));
@@ -670,7 +670,7 @@ impl Lower<'_> {
                 (*min, *max)
             }
             ir::Shape::Polygon { points } => {
-                if let Some(defect) = crate::sim::geometry::polygon_defect(points) {
+                if let Some(defect) = super::geometry::polygon_defect(points) {
                     let label = if points.len() < 3 { "too few points" } else { "not a valid polygon" };
                     return bad(format!("{what}: {defect}"), label);
                 }

@@ -5,19 +5,41 @@ use crate::env::VecEnv;
 use rand::{Rng, SeedableRng};
 use std::time::Instant;
 
-/// Runs the simulator benchmark and prints `env_steps_per_s`.
-pub fn run(path: &std::path::Path, envs: usize, steps: usize, seed: u64, json: bool) -> anyhow::Result<()> {
+/// What one simulator benchmark measured (`mrs bench --json` prints it as one object).
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct SimBench {
+    pub scenario: String,
+    pub envs: usize,
+    pub threads: usize,
+    pub shards: usize,
+    pub steps: usize,
+    pub seconds: f64,
+    pub episodes: u64,
+    pub env_steps_per_s: f64,
+    /// Problems worth a warning on stderr (random obstacle groups that never place).
+    #[serde(skip)]
+    pub warnings: Vec<String>,
+}
+
+/// Runs the simulator benchmark: `steps` steps of `envs` environments of the scenario at `path` on
+/// random actions.
+pub fn run(path: &std::path::Path, envs: usize, steps: usize, seed: u64) -> anyhow::Result<SimBench> {
     let scenario = crate::scenario::load(path)?;
     anyhow::ensure!(envs >= 1 && steps >= 1, "--envs and --steps must be at least 1");
     let mut env = super::SimEnv::new(&scenario, None, envs)?;
     let spec = env.spec().clone();
-    for (k, count) in env.model().infeasible_generators() {
-        eprintln!(
-            "warning: {}: random obstacles #{k} ({count}): no placement satisfies the constraints \
-             (avoid_areas, avoid_spawns, min_gap); none are placed",
-            path.display()
-        );
-    }
+    let warnings = env
+        .model()
+        .infeasible_generators()
+        .into_iter()
+        .map(|(k, count)| {
+            format!(
+                "{}: random obstacles #{k} ({count}): no placement satisfies the constraints \
+                 (avoid_areas, avoid_spawns, min_gap); none are placed",
+                path.display()
+            )
+        })
+        .collect();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed ^ 0x5EED);
     let mut actions = vec![0.0f32; spec.num_envs * spec.agents.len() * spec.act_dim];
     env.reset(seed);
@@ -30,31 +52,32 @@ pub fn run(path: &std::path::Path, envs: usize, steps: usize, seed: u64, json: b
         let step = env.step(&actions);
         episodes += step.terminated.iter().zip(step.truncated).filter(|(t, u)| **t || **u).count() as u64;
     }
-    let secs = start.elapsed().as_secs_f64();
-    let env_steps = (envs * steps) as f64;
-    let rate = env_steps / secs;
-    if json {
-        println!(
-            "{}",
-            serde_json::json!({
-                "scenario": scenario.name,
-                "envs": envs,
-                "threads": env.threads(),
-                "shards": env.shards(),
-                "steps": steps,
-                "seconds": secs,
-                "episodes": episodes,
-                "env_steps_per_s": rate,
-            })
-        );
-    } else {
-        println!(
-            "{}: {} envs × {} steps on {} thread(s) in {secs:.3} s ({episodes} episodes): {rate:.0} env-steps/s",
-            scenario.name,
-            envs,
-            steps,
-            env.threads()
-        );
+    let seconds = start.elapsed().as_secs_f64();
+    Ok(SimBench {
+        scenario: scenario.name.clone(),
+        envs,
+        threads: env.threads(),
+        shards: env.shards(),
+        steps,
+        seconds,
+        episodes,
+        env_steps_per_s: (envs * steps) as f64 / seconds,
+        warnings,
+    })
+}
+
+impl std::fmt::Display for SimBench {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{}: {} envs × {} steps on {} thread(s) in {:.3} s ({} episodes): {:.0} env-steps/s",
+            self.scenario,
+            self.envs,
+            self.steps,
+            self.threads,
+            self.seconds,
+            self.episodes,
+            self.env_steps_per_s
+        )
     }
-    Ok(())
 }

@@ -1,17 +1,19 @@
-//! Plan → bevy_ecs World holding B environments + Schedule; the only user of parry2d (geometry.rs).
+//! Plan → bevy_ecs World holding B environments + Schedule (shape queries: `scenario::geometry`).
 //!
 //! One entity per environment carries its [`model::EnvState`] and [`model::EnvId`]; a single-threaded
 //! schedule of coarse systems ([`systems`]) steps all of them. Every quantity of MODEL.md is computed by
 //! one function of [`systems`] and read by rewards, observations and audits alike.
 
 pub mod bench;
-pub mod geometry;
 pub mod model;
 pub mod scripted;
 mod snapshot;
 pub mod spawn;
 pub mod state;
 pub mod systems;
+
+/// Shape queries (parry2d) live with the shapes they answer for; the simulator uses them from there.
+pub use crate::scenario::geometry;
 
 use crate::audit::{AuditReport, RobotAudit};
 use crate::compile::SlotLayout;
@@ -26,7 +28,7 @@ use std::sync::{Arc, Mutex};
 use systems::{Actions, ModelRes, Outputs, ShardStart};
 
 /// Most robots one environment may hold (sets are bit masks of this width).
-pub const MAX_ROBOTS: usize = 64;
+pub use crate::scenario::ir::MAX_ROBOTS;
 
 /// Fewest environments per shard: smaller batches are not split across threads (a thread start per
 /// step would cost more than it saves).

@@ -2,7 +2,7 @@
 //! episode (a curriculum stage's `until`, "move on to the next stage early").
 //!
 //! A [`StopRule`] holds once at least `min_episodes` episodes are done and the metric, averaged over
-//! the last `smoothing` episodes, reaches `threshold`. The trainer ([`super::TrainJob::stop`]) checks it
+//! the last `smoothing` episodes, reaches `threshold`. The trainer ([`crate::rl::TrainJob::stop`]) checks it
 //! on each episode record as it is made, in the order episodes finish; the run ends at the first
 //! episode where it holds (episodes finishing later in the same env step are not counted, as with an
 //! episode budget), writes its final checkpoint and reports an [`EarlyStop`]. On resume the rule is
