@@ -144,6 +144,159 @@ pub fn json_error(file: &Path, text: &str, err: &serde_json::Error, what: &str) 
     UserError::at(file, text, at..at, format!("invalid {what}: {err}"), "here")
 }
 
+/// How the errors of one kind of RON file are worded and marked (see [`ron_error`]).
+#[derive(Debug, Clone, Copy)]
+pub struct RonStyle<'a> {
+    /// Put before the message, saying what the file is (`"invalid config: "`; `""` for none).
+    pub prefix: &'a str,
+    /// A help line under the error (after the "did you mean" suggestion, when there is one).
+    pub help: Option<&'a str>,
+    /// Whose words: [`Wording::Ours`] (`unknown field `x` in `S`; expected one of: ...`, with a
+    /// suggestion) or [`Wording::Ron`] (ron's own message, no suggestion).
+    pub wording: Wording,
+    /// What the error marks in the file.
+    pub marks: Marks,
+}
+
+/// Whose words a RON error is given in ([`RonStyle::wording`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Wording {
+    /// mrs's wording, with a "did you mean" suggestion for an unknown field or variant.
+    Ours,
+    /// ron's own message (curriculum files: their diagnostics are pinned in that wording).
+    Ron,
+}
+
+/// What a RON error marks ([`RonStyle::marks`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Marks {
+    /// ron's span, widened to one character when it is empty.
+    Span,
+    /// ron's span as it is (a syntax error marks a point).
+    SpanAsIs,
+    /// The first character of ron's span.
+    FirstChar,
+}
+
+/// THE way a RON error becomes a diagnostic, for every RON file `mrs` reads (scenario, curriculum,
+/// trainer config, state): `err` came from parsing `parsed`, which starts at byte `base` of `text`,
+/// the contents of `file` (a curriculum's trainer override is a part of its file; elsewhere `parsed`
+/// is the whole `text` and `base` is 0).
+pub fn ron_error(
+    file: &Path,
+    text: &str,
+    base: usize,
+    parsed: &str,
+    err: &ron::error::SpannedError,
+    style: &RonStyle,
+) -> UserError {
+    let start = base + byte_offset(parsed, err.span.start.line, err.span.start.col);
+    let end = (base + byte_offset(parsed, err.span.end.line, err.span.end.col)).max(start);
+    let span = match style.marks {
+        Marks::Span if end == start && start < text.len() => {
+            start..start + text[start..].chars().next().map_or(1, char::len_utf8)
+        }
+        Marks::Span | Marks::SpanAsIs => start..end,
+        Marks::FirstChar => start..start + 1,
+    };
+    let (message, label, suggestion) = match style.wording {
+        Wording::Ours => ron_words(&err.code),
+        Wording::Ron => (err.code.to_string(), "here".to_string(), None),
+    };
+    let err = UserError::at(file, text, span, format!("{}{message}", style.prefix), label);
+    match (suggestion, style.help) {
+        (Some(s), Some(h)) => err.with_help(format!("{s} ({h})")),
+        (Some(h), None) => err.with_help(h),
+        (None, Some(h)) => err.with_help(h),
+        (None, None) => err,
+    }
+}
+
+/// Joins names as "`a`, `b`, `c`".
+pub fn list(names: impl IntoIterator<Item = impl AsRef<str>>) -> String {
+    names.into_iter().map(|n| format!("`{}`", n.as_ref())).collect::<Vec<_>>().join(", ")
+}
+
+/// THE "did you mean" metric, for every name `mrs` reads (fields, variants, roles, areas, constants,
+/// functions): the candidate (other than `name`) at the smallest Damerau–Levenshtein distance, if
+/// that distance is small for the longer of the two names (0 edits up to 1 character, 1 up to 5,
+/// 2 up to 8, 3 beyond). The first of equally close candidates wins.
+pub fn suggest<'a>(name: &str, candidates: impl IntoIterator<Item = &'a str>) -> Option<&'a str> {
+    let len = name.chars().count();
+    candidates
+        .into_iter()
+        .filter(|c| *c != name)
+        .map(|c| (c, strsim::damerau_levenshtein(name, c)))
+        .filter(|&(c, d)| {
+            let allowed = match len.max(c.chars().count()) {
+                0..=1 => 0,
+                2..=5 => 1,
+                6..=8 => 2,
+                _ => 3,
+            };
+            d <= allowed
+        })
+        .min_by_key(|&(_, d)| d)
+        .map(|(c, _)| c)
+}
+
+/// `did you mean `x`?` for the closest of `candidates` ([`suggest`]).
+pub fn did_you_mean<'a>(name: &str, candidates: impl IntoIterator<Item = &'a str>) -> Option<String> {
+    suggest(name, candidates).map(|k| format!("did you mean `{k}`?"))
+}
+
+/// mrs's wording of ron's errors: message, label, and a suggestion for an unknown name.
+fn ron_words(code: &ron::Error) -> (String, String, Option<String>) {
+    use ron::Error as E;
+    let outer = |o: &Option<String>| o.as_ref().map(|o| format!(" in `{o}`")).unwrap_or_default();
+    match code {
+        E::NoSuchStructField { expected, found, outer: o } => (
+            format!("unknown field `{found}`{}; expected one of: {}", outer(o), list(expected.iter())),
+            "unknown field".into(),
+            did_you_mean(found, expected.iter().copied()),
+        ),
+        E::MissingStructField { field, outer: o } => {
+            (format!("missing field `{field}`{}", outer(o)), "this value needs it".into(), None)
+        }
+        E::DuplicateStructField { field, outer: o } => {
+            (format!("field `{field}` given twice{}", outer(o)), "second time here".into(), None)
+        }
+        E::NoSuchEnumVariant { expected, found, outer: o } => (
+            format!("unknown variant `{found}`{}; expected one of: {}", outer(o), list(expected.iter())),
+            "unknown variant".into(),
+            did_you_mean(found, expected.iter().copied()),
+        ),
+        E::InvalidValueForType { expected, found } => {
+            (format!("wrong type: expected {expected}, found {found}"), "wrong type".into(), None)
+        }
+        E::ExpectedDifferentLength { expected, found } => (
+            format!("wrong length: expected {expected}, found {found} element(s)"),
+            "wrong length".into(),
+            None,
+        ),
+        E::ExpectedDifferentStructName { expected, found } => {
+            (format!("expected `{expected}(...)`, found `{found}(...)`"), "wrong name".into(), None)
+        }
+        E::ExpectedInteger
+        | E::ExpectedFloat
+        | E::ExpectedBoolean
+        | E::ExpectedString
+        | E::ExpectedChar
+        | E::ExpectedArray
+        | E::ExpectedMap
+        | E::ExpectedStructLike
+        | E::ExpectedNamedStructLike(_)
+        | E::ExpectedOption
+        | E::ExpectedUnit
+        | E::ExpectedIdentifier => {
+            let what = code.to_string();
+            let what = what.strip_prefix("Expected ").unwrap_or(&what).to_string();
+            (format!("wrong type or malformed value: expected {what}"), format!("expected {what}"), None)
+        }
+        other => (format!("RON syntax error: {other}"), "here".into(), None),
+    }
+}
+
 /// The text `mrs` prints for a [`UserError`]: miette's rendering with the source excerpt, or the plain
 /// message when rendering fails.
 pub fn render(user: &UserError) -> String {
@@ -172,6 +325,20 @@ mod tests {
 
     /// `byte_offset` inverts `line_col`, counts columns in characters, and clamps past a line's or the
     /// text's end.
+    /// One metric suggests for every file: what the scenario, DSL, state and config errors pin.
+    #[test]
+    fn suggestions() {
+        let areas = ["protected", "sensitive", "intruding"];
+        assert_eq!(suggest("intruder", areas), Some("intruding"));
+        assert_eq!(suggest("protect", areas), Some("protected"));
+        assert_eq!(suggest("sensitve", areas), Some("sensitive"));
+        assert_eq!(suggest("pray", ["predator", "prey"]), Some("prey"));
+        assert_eq!(suggest("jammer", ["predator", "prey"]), None);
+        assert_eq!(suggest("k3", ["k1", "k2"]), Some("k1"), "the first of equally close candidates");
+        assert_eq!(suggest("gamam", ["actor_lr", "gamma", "tau"]), Some("gamma"));
+        assert_eq!(suggest("zzz", ["exp", "min", "max"]), None);
+    }
+
     #[test]
     fn byte_offset_inverts_line_col() {
         let text = "ab\nçd\n\nx";

@@ -108,7 +108,7 @@ fn bad_input_exits_2() {
         mrs().args(["train", scenario, "--config"]).arg(&cfg).arg("--runs").arg(&root).output().unwrap();
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("bad.ron:3:"), "{err}");
+    assert!(err.contains("bad.ron:3:") && err.contains("did you mean `gamma`?"), "{err}");
     let out = mrs().args(["eval", "/nonexistent-run"]).output().unwrap();
     assert_eq!(out.status.code(), Some(2));
 }

@@ -21,6 +21,7 @@
 
 use super::{Budget, Criterion, Curriculum, Metric, ReportSettings, Stage};
 use crate::diagnostic::UserError;
+use crate::diagnostic::{Marks, RonStyle, Wording};
 use crate::spans::{self, Node, Seg};
 use ron::value::RawValue;
 use serde::Deserialize;
@@ -123,10 +124,13 @@ pub fn parse(path: &Path) -> Result<Curriculum, UserError> {
 pub fn parse_str(path: &Path, text: &str) -> Result<Curriculum, UserError> {
     let options = ron::Options::default().with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME);
     let file: CurriculumFile = options.from_str(text).map_err(|e| {
-        let start = crate::diagnostic::byte_offset(text, e.span.start.line, e.span.start.col);
-        let end = crate::diagnostic::byte_offset(text, e.span.end.line, e.span.end.col).max(start);
-        UserError::at(path, text, start..end, e.code.to_string(), "here")
-            .with_help("see curricula/a-scl.ron for a complete curriculum file")
+        let style = RonStyle {
+            prefix: "",
+            help: Some("see curricula/a-scl.ron for a complete curriculum file"),
+            wording: Wording::Ron,
+            marks: Marks::SpanAsIs,
+        };
+        crate::diagnostic::ron_error(path, text, 0, text, &e, &style)
     })?;
     let ctx = Ctx { path, text, index: spans::index(text), trainer: file.trainer.as_deref() };
     let dir = path.parent().unwrap_or(Path::new("."));

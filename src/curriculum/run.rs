@@ -13,6 +13,7 @@
 
 use super::{Budget, Resolved, Stage, transfer};
 use crate::diagnostic::UserError;
+use crate::diagnostic::{Marks, RonStyle, Wording};
 use crate::rl::{self, Algo, Config, ConfigFlags, InitFrom, TrainJob};
 use crate::run::curriculum::{self as schema, Manifest, ManifestStage};
 use crate::scenario::ir::Scenario;
@@ -85,17 +86,15 @@ pub fn stage_config(r: &Resolved, stage: &Stage, flags: &ConfigFlags) -> Result<
     let mut config = Config::default();
     if let (Some(text), Some(span)) = (&stage.trainer, &stage.trainer_span) {
         config = ron::from_str(text).map_err(|e| {
-            let at = span.start + crate::diagnostic::byte_offset(text, e.span.start.line, e.span.start.col);
-            UserError::at(
-                &c.source,
-                &c.text,
-                at..at + 1,
-                format!("invalid trainer override: {}", e.code),
-                "here",
-            )
-            .with_help(
-                "fields are those of `mrs::rl::Config` (see `mrs train --help`); missing ones keep defaults",
-            )
+            let style = RonStyle {
+                prefix: "invalid trainer override: ",
+                help: Some(
+                    "fields are those of `mrs::rl::Config` (see `mrs train --help`); missing ones keep defaults",
+                ),
+                wording: Wording::Ron,
+                marks: Marks::FirstChar,
+            };
+            crate::diagnostic::ron_error(&c.source, &c.text, span.start, text, &e, &style)
         })?;
     }
     flags.apply(&mut config);

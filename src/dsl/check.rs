@@ -7,6 +7,7 @@ use super::eval::{
     RoleMask, SetE,
 };
 use super::{DslEnv, DslError, Scope};
+use crate::diagnostic::suggest;
 
 /// Physical dimension of a number: exponents of metres and seconds, or `Free` for numbers written
 /// without a unit (literals and named constants), which take on the unit of what they meet.
@@ -145,27 +146,6 @@ pub fn reserved_names() -> impl Iterator<Item = &'static str> {
         .chain(WORDS)
         .copied()
         .chain(["if", "then", "else", "and", "or", "not", "in"])
-}
-
-/// The closest candidate to `name`, if one is close enough to suggest.
-pub fn suggest<'a>(name: &str, candidates: impl IntoIterator<Item = &'a str>) -> Option<&'a str> {
-    let len = name.chars().count();
-    candidates
-        .into_iter()
-        .filter(|c| *c != name)
-        .map(|c| (c, strsim::damerau_levenshtein(name, c)))
-        .filter(|&(c, d)| {
-            let n = len.max(c.chars().count());
-            let allowed = match n {
-                0..=1 => 0,
-                2..=5 => 1,
-                6..=11 => 2,
-                _ => 3,
-            };
-            d <= allowed
-        })
-        .min_by_key(|&(_, d)| d)
-        .map(|(c, _)| c)
 }
 
 fn err(span: &Span, message: impl Into<String>) -> DslError {

@@ -15,7 +15,7 @@ mod parse;
 use glam::Vec2;
 use serde::Serialize;
 
-pub use check::{reserved_names, suggest};
+pub use check::reserved_names;
 
 /// Index of a role: its position in the scenario's roles ([`DslEnv::roles`] order).
 pub type RoleId = usize;

@@ -139,9 +139,13 @@ impl Config {
     /// Parses RON config text that came from `path` (used for locations in errors).
     pub fn parse(path: &Path, text: &str) -> Result<Config, UserError> {
         let config: Config = ron::from_str(text).map_err(|e| {
-            let offset = crate::diagnostic::byte_offset(text, e.span.start.line, e.span.start.col);
-            UserError::at(path, text, offset..offset + 1, format!("invalid config: {}", e.code), "here")
-                .with_help("fields are those of `mrs::rl::Config`; see `mrs train --help`")
+            let style = crate::diagnostic::RonStyle {
+                prefix: "invalid config: ",
+                help: Some("fields are those of `mrs::rl::Config`; see `mrs train --help`"),
+                wording: crate::diagnostic::Wording::Ours,
+                marks: crate::diagnostic::Marks::Span,
+            };
+            crate::diagnostic::ron_error(path, text, 0, text, &e, &style)
         })?;
         config.validate().map_err(|m| UserError::plain(format!("{}: {m}", path.display())))?;
         Ok(config)

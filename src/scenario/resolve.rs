@@ -8,7 +8,7 @@
 
 use super::format::*;
 use super::ir;
-use crate::diagnostic::UserError;
+use crate::diagnostic::{Marks, RonStyle, UserError, Wording, list};
 use crate::dsl::{self, DslEnv, Scope, Ty};
 use crate::spans::{self, Node, Seg};
 use glam::Vec2;
@@ -63,19 +63,9 @@ fn key(name: &str) -> Seg {
     Seg::Key(name.to_string())
 }
 
-/// Joins names as "`a`, `b`, `c`".
-fn list(names: impl IntoIterator<Item = impl AsRef<str>>) -> String {
-    names.into_iter().map(|n| format!("`{}`", n.as_ref())).collect::<Vec<_>>().join(", ")
-}
-
-/// "did you mean `x`?" for the closest known name, when close enough.
-fn suggest(name: &str, known: impl IntoIterator<Item = impl AsRef<str>>) -> Option<String> {
-    known
-        .into_iter()
-        .map(|k| (strsim::jaro_winkler(name, k.as_ref()), k.as_ref().to_string()))
-        .filter(|(score, _)| *score > 0.75)
-        .max_by(|a, b| a.0.total_cmp(&b.0))
-        .map(|(_, k)| format!("did you mean `{k}`?"))
+/// "did you mean `x`?" for the closest known name ([`crate::diagnostic::suggest`]).
+fn suggest(name: &str, known: &[String]) -> Option<String> {
+    crate::diagnostic::did_you_mean(name, known.iter().map(String::as_str))
 }
 
 fn unknown(kind: &str, name: &str, known: &[String]) -> (String, Option<String>) {
@@ -115,70 +105,9 @@ fn parse_file(path: &Path, text: String) -> R<Source> {
             Ok(Source { path: path.to_path_buf(), text, index, file })
         }
         Err(e) => {
-            let start = crate::diagnostic::byte_offset(&text, e.span.start.line, e.span.start.col);
-            let mut end = crate::diagnostic::byte_offset(&text, e.span.end.line, e.span.end.col).max(start);
-            if end == start && start < text.len() {
-                end = start + text[start..].chars().next().map_or(1, char::len_utf8);
-            }
-            let (msg, label, help) = ron_message(&e.code);
-            let mut err = UserError::at(path, &text, start..end, msg, label);
-            if let Some(h) = help {
-                err = err.with_help(h);
-            }
-            Err(err)
+            let style = RonStyle { prefix: "", help: None, wording: Wording::Ours, marks: Marks::Span };
+            Err(crate::diagnostic::ron_error(path, &text, 0, &text, &e, &style))
         }
-    }
-}
-
-/// Wording of ron's errors, in our terms.
-fn ron_message(code: &ron::Error) -> (String, String, Option<String>) {
-    use ron::Error as E;
-    let outer = |o: &Option<String>| o.as_ref().map(|o| format!(" in `{o}`")).unwrap_or_default();
-    match code {
-        E::NoSuchStructField { expected, found, outer: o } => (
-            format!("unknown field `{found}`{}; expected one of: {}", outer(o), list(expected.iter())),
-            "unknown field".into(),
-            suggest(found, expected.iter()),
-        ),
-        E::MissingStructField { field, outer: o } => {
-            (format!("missing field `{field}`{}", outer(o)), "this value needs it".into(), None)
-        }
-        E::DuplicateStructField { field, outer: o } => {
-            (format!("field `{field}` given twice{}", outer(o)), "second time here".into(), None)
-        }
-        E::NoSuchEnumVariant { expected, found, outer: o } => (
-            format!("unknown variant `{found}`{}; expected one of: {}", outer(o), list(expected.iter())),
-            "unknown variant".into(),
-            suggest(found, expected.iter()),
-        ),
-        E::InvalidValueForType { expected, found } => {
-            (format!("wrong type: expected {expected}, found {found}"), "wrong type".into(), None)
-        }
-        E::ExpectedDifferentLength { expected, found } => (
-            format!("wrong length: expected {expected}, found {found} element(s)"),
-            "wrong length".into(),
-            None,
-        ),
-        E::ExpectedDifferentStructName { expected, found } => {
-            (format!("expected `{expected}(...)`, found `{found}(...)`"), "wrong name".into(), None)
-        }
-        E::ExpectedInteger
-        | E::ExpectedFloat
-        | E::ExpectedBoolean
-        | E::ExpectedString
-        | E::ExpectedChar
-        | E::ExpectedArray
-        | E::ExpectedMap
-        | E::ExpectedStructLike
-        | E::ExpectedNamedStructLike(_)
-        | E::ExpectedOption
-        | E::ExpectedUnit
-        | E::ExpectedIdentifier => {
-            let what = code.to_string();
-            let what = what.strip_prefix("Expected ").unwrap_or(&what).to_string();
-            (format!("wrong type or malformed value: expected {what}"), format!("expected {what}"), None)
-        }
-        other => (format!("RON syntax error: {other}"), "here".into(), None),
     }
 }
 

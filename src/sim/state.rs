@@ -4,6 +4,7 @@
 use super::SimEnv;
 use super::geometry::Solid;
 use crate::diagnostic::UserError;
+use crate::diagnostic::{Marks, RonStyle, Wording};
 use crate::scenario::ir::{Scenario, Shape};
 use glam::Vec2;
 use serde::Deserialize;
@@ -27,10 +28,15 @@ pub struct StateFile {
 /// Parses STATE.ron text; errors name `file:line:column`.
 pub fn parse(path: &Path, text: &str) -> Result<StateFile, UserError> {
     ron::Options::default().from_str::<StateFile>(text).map_err(|e| {
-        let (line, col) = (e.span.start.line, e.span.start.col);
-        let offset = crate::diagnostic::byte_offset(text, line, col);
-        UserError::at(path, text, offset..offset, format!("invalid state file: {}", e.code), "here")
-            .with_help("expected State(robots: {\"role\": [(x, y), ...]}, obstacles: Some([Circle(center: (x, y), radius: r)]))")
+        let style = RonStyle {
+            prefix: "invalid state file: ",
+            help: Some(
+                "expected State(robots: {\"role\": [(x, y), ...]}, obstacles: Some([Circle(center: (x, y), radius: r)]))",
+            ),
+            wording: Wording::Ours,
+            marks: Marks::Span,
+        };
+        crate::diagnostic::ron_error(path, text, 0, text, &e, &style)
     })
 }
 
@@ -71,7 +77,7 @@ pub fn load_env(scenario: &Scenario, path: &Path) -> anyhow::Result<SimEnv> {
     let roles: Vec<&str> = scenario.roles.iter().map(|r| r.name.as_str()).collect();
     let key_span = |name: &str| text.find(&format!("\"{name}\"")).map_or(0..0, |s| s..s + name.len() + 2);
     if let Some(unknown) = file.robots.keys().find(|k| scenario.role_id(k).is_none()) {
-        let hint = crate::dsl::suggest(unknown, roles.iter().copied())
+        let hint = crate::diagnostic::suggest(unknown, roles.iter().copied())
             .map_or(String::new(), |s| format!("; did you mean `{s}`?"));
         return Err(UserError::at(
             path,
