@@ -1,6 +1,7 @@
 //! Evaluating a compiled expression allocates nothing: a counting global allocator (per thread, so
 //! other tests running in parallel do not disturb it) watches every evaluation of the paper's terms.
 
+#[path = "support/dsl_mock.rs"]
 mod dsl_mock;
 
 use mrs::dsl::{Scope, Ty, compile};

@@ -29,7 +29,7 @@
 //!
 //! `--resume` restores all of that and steps on, so a run killed at any moment (SIGKILL included) and
 //! resumed ends with the same tensors and the same metrics lines (all but `wall_s`) as a run never
-//! stopped (`tests/rl_cli.rs`: five random kills; `tests/rl_train.rs`). Metrics written after the last
+//! stopped (`tests/cli/rl_cli.rs`: five random kills; `tests/train/rl_train.rs`). Metrics written after the last
 //! checkpoint are dropped on resume (the resumed run writes them again, identically). A run killed before
 //! its first checkpoint starts over in its own directory. The statistics window (summary, progress bar)
 //! and an early-stop rule see the whole run's episodes, read back from `metrics.jsonl`. `num_envs` and

@@ -1,7 +1,7 @@
 //! Observation/action layouts: they depend only on the slot layout, absent slots are masked, and the
 //! plan lists the systems the simulator runs.
 
-mod sim_support;
+use crate::support;
 
 use mrs::compile::{RoleSlots, SlotLayout};
 use mrs::env::VecEnv;
@@ -21,8 +21,8 @@ fn layout(pred: u32, prey: u32, jam: u32) -> SlotLayout {
 
 #[test]
 fn obs_dim_depends_only_on_slots() {
-    let local = sim_support::scenario(0);
-    let mut global = sim_support::scenario(2);
+    let local = support::sim::scenario(0);
+    let mut global = support::sim::scenario(2);
     for role in &mut global.roles {
         role.observation = ObservationKind::Global;
         role.sensing_radius = Some(25.0);
@@ -46,7 +46,7 @@ fn obs_dim_depends_only_on_slots() {
 
 #[test]
 fn absent_slots_are_masked_and_zero() {
-    let scenario = sim_support::scenario(0);
+    let scenario = support::sim::scenario(0);
     let mut env = SimEnv::new(&scenario, Some(&layout(5, 2, 1)), 3).expect("sim");
     let spec = env.spec().clone();
     assert_eq!(spec.agents.len(), 8);
@@ -73,7 +73,7 @@ fn absent_slots_are_masked_and_zero() {
 
 #[test]
 fn plan_lists_the_schedule() {
-    let plan = mrs::compile::plan(&sim_support::scenario(0), None).expect("plan");
+    let plan = mrs::compile::plan(&support::sim::scenario(0), None).expect("plan");
     let phases: Vec<&str> = plan.systems.iter().map(|s| s.phase().name()).collect();
     let mut dedup = phases.clone();
     dedup.dedup();

@@ -1,6 +1,6 @@
 //! Same seed → bit-identical trajectories whatever the batch size: B = 1 against B = 64, and a rerun.
 
-mod sim_support;
+use crate::support;
 
 use mrs::env::VecEnv;
 use mrs::scenario::ir::Scenario;
@@ -78,7 +78,7 @@ fn check(scenario: &Scenario) {
 
 #[test]
 fn b1_and_b64_identical_built_scenario_with_random_obstacles() {
-    check(&sim_support::scenario(4));
+    check(&support::sim::scenario(4));
 }
 
 #[test]
@@ -116,7 +116,7 @@ fn run_threads(scenario: &Scenario, num_envs: usize, threads: usize, steps: usiz
 
 #[test]
 fn one_shard_and_several_shards_identical() {
-    let scenario = sim_support::scenario(4);
+    let scenario = support::sim::scenario(4);
     let steps = 3 * scenario.world.horizon as usize / 2;
     // 643 envs: one shard on one thread against 2 threads (5 shards of 128–129 envs, uneven).
     let (one_shards, one) = run_threads(&scenario, 643, 1, steps);

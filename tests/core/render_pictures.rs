@@ -385,9 +385,7 @@ fn small_layout_svg_snapshot() {
     scenario.roles[1].spawn = Shape::Circle { center: Vec2::new(32.0, 10.0), radius: 4.0 };
     let svg = render::layout_svg(&scenario, None, &Options { plot_px: 120, fps: 5.0 }).unwrap();
     roxmltree::Document::parse(&svg).expect("well-formed");
-    insta::with_settings!({snapshot_path => "../snapshots"}, {
-        insta::assert_snapshot!("render_tiny_layout_svg", svg);
-    });
+    crate::support::assert_snapshot("render__tiny_layout__svg", &svg);
 }
 
 /// Three frames: the prey runs left, predator#0 chases it and captures it on the last frame.

@@ -2,7 +2,7 @@
 //! suggestion, type errors, scope errors, syntax errors), each checking the span lands on the culprit,
 //! plus an insta snapshot of the full messages for review.
 
-mod dsl_mock;
+use crate::support::dsl_mock;
 
 use mrs::dsl::{DslError, Scope, Ty, compile};
 
@@ -234,7 +234,5 @@ fn error_messages_snapshot() {
         }
         out.push('\n');
     }
-    insta::with_settings!({snapshot_path => "../snapshots"}, {
-        insta::assert_snapshot!("dsl_errors", out);
-    });
+    crate::support::assert_snapshot("dsl__errors", &out);
 }

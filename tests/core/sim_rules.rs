@@ -1,7 +1,7 @@
-//! MODEL.md rules checked on hand-placed states of a Rust-built scenario-4-like IR (`sim_support`),
+//! MODEL.md rules checked on hand-placed states of a Rust-built scenario-4-like IR (`support::sim`),
 //! each value worked out by hand in the comments.
 
-mod sim_support;
+use crate::support;
 
 use glam::Vec2;
 use mrs::audit::{AuditReport, RobotAudit};
@@ -11,7 +11,7 @@ use mrs::sim::geometry::Solid;
 
 /// Robots in index order: predator#0..3, prey#0, jammer#0.
 fn audit(pos: [(f32, f32); 6], obstacles: &[Shape]) -> AuditReport {
-    let scenario = sim_support::scenario(0);
+    let scenario = support::sim::scenario(0);
     let mut env = SimEnv::new(&scenario, None, 1).expect("sim builds");
     let p: Vec<Vec2> = pos.iter().map(|&(x, y)| Vec2::new(x, y)).collect();
     let solids: Vec<Solid> = obstacles.iter().map(Solid::new).collect();
@@ -145,7 +145,7 @@ fn blocked_move_counts_as_obstacle_hit() {
     // r 5: the move is blocked (it stays at (100,100)) and Eq. 6 gives -a = -1. predator#1 moves the same
     // way from (100,150) with a clear path: it reaches (110,150) and its obstacle term is 0.
     use mrs::env::VecEnv;
-    let scenario = sim_support::scenario(0);
+    let scenario = support::sim::scenario(0);
     let mut env = SimEnv::new(&scenario, None, 1).expect("sim builds");
     let pos: Vec<Vec2> =
         [(100.0, 100.0), (100.0, 150.0), (20.0, 20.0), (20.0, 180.0), (190.0, 100.0), (190.0, 190.0)]

@@ -3,13 +3,8 @@
 //! policies (a tiny real training run); bad input exits 2 with a message naming the file.
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
-fn mrs(args: &[&str]) -> (i32, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_mrs")).args(args).output().expect("mrs runs");
-    let stderr = String::from_utf8_lossy(&out.stderr).to_string();
-    (out.status.code().unwrap_or(-1), stderr)
-}
+use crate::support::code_and_stderr as mrs;
 
 fn dir(name: &str) -> PathBuf {
     let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join("render_cli").join(name);
@@ -109,7 +104,7 @@ fn state_from_audit_json_round_trips_the_simulators_report() {
     let (code, err) =
         mrs(&["render", &scenario1(), "--state", &s(&state), "-o", &s(&d.join("from_ron.svg"))]);
     assert_eq!(code, 0, "{err}");
-    let out = Command::new(env!("CARGO_BIN_EXE_mrs"))
+    let out = crate::support::mrs()
         .args(["audit", &scenario1(), "--state", &s(&state), "--format", "json"])
         .output()
         .unwrap();

@@ -8,14 +8,11 @@
 
 use serde_json::Value;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
+use crate::support::root;
 
 fn run_audit(scenario: &Path, state: &Path, format: &str) -> String {
-    let out = Command::new(env!("CARGO_BIN_EXE_mrs"))
+    let out = crate::support::mrs()
         .current_dir(root())
         .args(["audit"])
         .arg(scenario)
@@ -108,10 +105,8 @@ fn audit_cases() {
             }
             let text_out = run_audit(&scenario, &rel, "text");
             let snap = case.replace('/', "__");
-            insta::with_settings!({snapshot_path => "../snapshots", prepend_module_to_snapshot => false}, {
-                insta::assert_snapshot!(format!("audit__{snap}__json"), json);
-                insta::assert_snapshot!(format!("audit__{snap}__text"), text_out);
-            });
+            crate::support::assert_snapshot(&format!("audit__{snap}__json"), &json);
+            crate::support::assert_snapshot(&format!("audit__{snap}__text"), &text_out);
             cases += 1;
         }
     }
@@ -124,7 +119,7 @@ fn bad_state_file_is_a_located_user_error() {
     std::fs::create_dir_all(&dir).unwrap();
     let bad = dir.join("bad.ron");
     std::fs::write(&bad, "State(\n    robots: {\"predator\": [(1, 2)]},\n    wrong: 1,\n)\n").unwrap();
-    let out = Command::new(env!("CARGO_BIN_EXE_mrs"))
+    let out = crate::support::mrs()
         .current_dir(root())
         .args(["audit", "scenarios/scenario3.ron", "--state"])
         .arg(&bad)
@@ -139,7 +134,7 @@ fn bad_state_file_is_a_located_user_error() {
         "State(robots: {\"predator\": [(1, 2)], \"prey\": [(3, 4)], \"jammer\": [(5, 6)]})\n",
     )
     .unwrap();
-    let out = Command::new(env!("CARGO_BIN_EXE_mrs"))
+    let out = crate::support::mrs()
         .current_dir(root())
         .args(["audit", "scenarios/scenario3.ron", "--state"])
         .arg(&bad)

@@ -34,13 +34,9 @@ fn every_invalid_curriculum_has_its_pinned_diagnostic() {
         assert!(err.location.is_some(), "{}: error has no location: {}", path.display(), err.message);
         let name = path.file_stem().unwrap().to_string_lossy().into_owned();
         let cwd = regex_lite_escape(&std::env::current_dir().unwrap().display().to_string());
-        insta::with_settings!({
-            snapshot_path => "../snapshots",
-            prepend_module_to_snapshot => false,
-            filters => vec![(cwd.as_str(), "[ROOT]")],
-        }, {
-            insta::assert_snapshot!(format!("invalid_curriculum__{name}"), render(&err));
-        });
+        let mut settings = crate::support::snapshot_settings();
+        settings.add_filter(&cwd, "[ROOT]");
+        settings.bind(|| insta::assert_snapshot!(format!("invalid_curriculum__{name}"), render(&err)));
     }
 }
 

@@ -2,17 +2,11 @@
 //! scenario under tests/invalid/ producing its pinned diagnostic with exit code 2.
 
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Output;
 
 const SHIPPED: [&str; 5] = ["scenario1", "scenario2", "scenario3", "scenario4", "iras"];
 
-fn mrs(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_mrs"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("run mrs")
-}
+use crate::support::{self, run as mrs};
 
 fn text(bytes: &[u8]) -> String {
     String::from_utf8_lossy(bytes).replace(env!("CARGO_MANIFEST_DIR"), "[ROOT]")
@@ -37,10 +31,8 @@ fn shipped_scenarios_compile_to_pinned_text_and_json() {
         assert_eq!(v["scenario"]["name"], name);
         assert_eq!(v["scenario"]["world"]["size"], serde_json::json!([200.0, 200.0]));
 
-        insta::with_settings!({snapshot_path => "../snapshots", prepend_module_to_snapshot => false}, {
-            insta::assert_snapshot!(format!("compile_{name}_text"), t);
-            insta::assert_snapshot!(format!("compile_{name}_json"), j);
-        });
+        support::assert_snapshot(&format!("compile__{name}__text"), &t);
+        support::assert_snapshot(&format!("compile__{name}__json"), &j);
     }
 }
 
@@ -112,9 +104,7 @@ fn invalid_scenarios_give_their_pinned_diagnostics() {
         assert_eq!(out.status.code(), Some(2), "{name}: exit code\n{err}");
         assert!(err.contains(&expected), "{name}: expected `{expected}` in\n{err}");
         assert!(!err.contains("panicked"), "{name}: panic\n{err}");
-        insta::with_settings!({snapshot_path => "../snapshots", prepend_module_to_snapshot => false}, {
-            insta::assert_snapshot!(format!("invalid_{name}"), err);
-        });
+        support::assert_snapshot(&format!("invalid__{name}"), &err);
         checked += 1;
     }
     assert!(checked >= 20, "only {checked} invalid scenarios checked");
@@ -143,7 +133,7 @@ fn check_reports_every_invalid_file_and_accepts_valid_ones() {
 fn closed_stdout_pipe_is_not_a_panic() {
     use std::io::Read;
     use std::process::Stdio;
-    let mut child = Command::new(env!("CARGO_BIN_EXE_mrs"))
+    let mut child = crate::support::mrs()
         .args(["compile", "scenarios/scenario3.ron", "--format", "json"])
         .current_dir(env!("CARGO_MANIFEST_DIR"))
         .stdout(Stdio::piped())

@@ -1,7 +1,7 @@
 //! Property tests: `dsl::compile` never panics on any text, every error span lies inside the text on
 //! character boundaries, and whatever compiles evaluates against the mock without panicking.
 
-mod dsl_mock;
+use crate::support::dsl_mock;
 
 use mrs::dsl::{Scope, Ty, compile};
 use proptest::prelude::*;

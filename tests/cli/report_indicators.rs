@@ -156,15 +156,12 @@ fn report_is_regenerated_from_the_files_alone() {
     let dir = tempfile::tempdir().unwrap();
     write_run(dir.path());
     // `mrs report CURRICULUM_DIR` (beside `--compare`) writes the same report.
-    let out =
-        std::process::Command::new(env!("CARGO_BIN_EXE_mrs")).arg("report").arg(dir.path()).output().unwrap();
+    let out = crate::support::mrs().arg("report").arg(dir.path()).output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let path = report::write(dir.path()).unwrap();
     assert_eq!(String::from_utf8_lossy(&out.stdout).trim(), path.display().to_string());
     let md = std::fs::read_to_string(&path).unwrap();
-    insta::with_settings!({snapshot_path => "../snapshots"}, {
-        insta::assert_snapshot!("report_synthetic", md);
-    });
+    crate::support::assert_snapshot("report__synthetic", &md);
     for name in ["returns-per-stage", "scl-vs-straight", "win-rate"] {
         let svg = std::fs::read_to_string(dir.path().join(format!("plots/{name}.svg"))).unwrap();
         assert!(
@@ -190,11 +187,7 @@ fn mrs_report_skips_a_torn_last_line_and_rejects_corrupt_lines() {
     let good = std::fs::read_to_string(tmp.path().join(&metrics)).unwrap();
     let write = |text: String| std::fs::write(tmp.path().join(&metrics), text).unwrap();
     let mrs_report = || {
-        let out = std::process::Command::new(env!("CARGO_BIN_EXE_mrs"))
-            .args(["report", "r"])
-            .current_dir(tmp.path())
-            .output()
-            .unwrap();
+        let out = crate::support::mrs().args(["report", "r"]).current_dir(tmp.path()).output().unwrap();
         let words = String::from_utf8_lossy(&out.stderr).replace('│', " ");
         (out.status, words.split_whitespace().collect::<Vec<_>>().join(" "))
     };

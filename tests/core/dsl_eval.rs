@@ -1,7 +1,7 @@
 //! DSL evaluation against the hand-made mock in `dsl_mock`: the paper's Eqs. 3, 6–13, every built-in,
 //! units, aggregates and `??`, each checked against a value worked out by hand from the mock's table.
 
-mod dsl_mock;
+use crate::support::dsl_mock;
 
 use dsl_mock::{Mock, env};
 use mrs::dsl::{Expr, RobotIx, Scope, Ty, compile};

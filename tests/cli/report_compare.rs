@@ -3,7 +3,6 @@
 //! role's panel, and compare.md's tables hold both rows with the numbers the run files give.
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 const FAST: &[&str] =
     &["--learning-starts", "256", "--batch-size", "64", "--torch-threads", "1", "--num-envs", "8"];
@@ -12,7 +11,7 @@ const WINDOW: usize = 5;
 const ROUNDS: u64 = 16;
 
 fn mrs(args: &[&str]) -> std::process::Output {
-    let out = Command::new(env!("CARGO_BIN_EXE_mrs")).args(args).output().unwrap();
+    let out = crate::support::run(args);
     assert!(out.status.success(), "mrs {args:?}: {}", String::from_utf8_lossy(&out.stderr));
     out
 }
@@ -130,12 +129,11 @@ fn compare_report_of_maddpg_and_ddpg_runs() {
 
 #[test]
 fn bad_report_arguments_exit_2() {
-    let bin = env!("CARGO_BIN_EXE_mrs");
-    let code = |args: &[&str]| Command::new(bin).args(args).output().unwrap().status.code();
+    let code = |args: &[&str]| crate::support::mrs().args(args).output().unwrap().status.code();
     assert_eq!(code(&["report"]), Some(2), "neither a curriculum run nor --compare");
     assert_eq!(code(&["report", "/nonexistent", "--compare", "/tmp"]), Some(2), "both");
     let empty = tempfile::tempdir().unwrap();
-    let out = Command::new(bin).args(["report", "--compare"]).arg(empty.path()).output().unwrap();
+    let out = crate::support::mrs().args(["report", "--compare"]).arg(empty.path()).output().unwrap();
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("no run directory"));
     assert_eq!(code(&["report", "--compare", "/nonexistent-runs"]), Some(2));
@@ -143,7 +141,7 @@ fn bad_report_arguments_exit_2() {
     let run = empty.path().join("run");
     std::fs::create_dir_all(&run).unwrap();
     std::fs::write(run.join("job.json"), "{\n  \"algo\" \"maddpg\"\n}\n").unwrap();
-    let out = Command::new(bin).args(["report", "--compare"]).arg(empty.path()).output().unwrap();
+    let out = crate::support::mrs().args(["report", "--compare"]).arg(empty.path()).output().unwrap();
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("run/job.json:2:10: invalid job record"), "{err}");

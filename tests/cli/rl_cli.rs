@@ -2,7 +2,6 @@
 //! real kill (SIGKILL) and `--resume`, evaluation JSON with Wilson intervals, and bad input → exit 2.
 
 use std::path::PathBuf;
-use std::process::Command;
 use std::time::{Duration, Instant};
 
 const FAST: &[&str] = &[
@@ -18,9 +17,7 @@ const FAST: &[&str] = &[
     "800",
 ];
 
-fn mrs() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_mrs"))
-}
+use crate::support::mrs;
 
 fn runs_root(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("mrs-rl-cli-{name}-{}", std::process::id()));

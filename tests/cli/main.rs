@@ -1,0 +1,13 @@
+//! Tests that drive the real `mrs` binary (check, compile, audit, render, train, eval, report): one test
+//! binary, so libtorch is linked once for all of them.
+
+#[path = "../support/mod.rs"]
+mod support;
+
+mod curriculum_invalid;
+mod render_cli;
+mod report_compare;
+mod report_indicators;
+mod rl_cli;
+mod scenario_cli;
+mod sim_audit;
