@@ -151,8 +151,8 @@ pub struct RonStyle<'a> {
     pub prefix: &'a str,
     /// A help line under the error (after the "did you mean" suggestion, when there is one).
     pub help: Option<&'a str>,
-    /// Whose words: [`Wording::Ours`] (`unknown field `x` in `S`; expected one of: ...`, with a
-    /// suggestion) or [`Wording::Ron`] (ron's own message, no suggestion).
+    /// Whose words: [`Wording::Ours`] (`unknown field `x` in `S`; expected one of: ...`) or
+    /// [`Wording::Ron`] (ron's own message); both suggest a close name for an unknown field or variant.
     pub wording: Wording,
     /// What the error marks in the file.
     pub marks: Marks,
@@ -161,9 +161,10 @@ pub struct RonStyle<'a> {
 /// Whose words a RON error is given in ([`RonStyle::wording`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Wording {
-    /// mrs's wording, with a "did you mean" suggestion for an unknown field or variant.
+    /// mrs's wording.
     Ours,
-    /// ron's own message (curriculum files: their diagnostics are pinned in that wording).
+    /// ron's own message, with the same suggestion (curriculum files: their diagnostics are pinned in
+    /// that wording).
     Ron,
 }
 
@@ -201,7 +202,7 @@ pub fn ron_error(
     };
     let (message, label, suggestion) = match style.wording {
         Wording::Ours => ron_words(&err.code),
-        Wording::Ron => (err.code.to_string(), "here".to_string(), None),
+        Wording::Ron => (err.code.to_string(), "here".to_string(), ron_words(&err.code).2),
     };
     let err = UserError::at(file, text, span, format!("{}{message}", style.prefix), label);
     match (suggestion, style.help) {
