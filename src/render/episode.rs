@@ -9,6 +9,7 @@ use crate::compile::{RoleSlots, SlotLayout};
 use crate::diagnostic::UserError;
 use crate::env::VecEnv;
 use crate::rl::Acting;
+use crate::rl::policy::{AgentPolicy, fill_actions};
 use crate::scenario::ir::Scenario;
 use crate::sim::SimEnv;
 use plotters::prelude::*;
@@ -148,20 +149,16 @@ impl ActionSource for Trained {
         } else {
             Vec::new()
         };
-        let d = spec.act_dim;
-        for (i, acting) in self.acting.iter().enumerate() {
-            let out = &mut actions[i * d..(i + 1) * d];
-            match acting {
-                _ if mask[i] == 0.0 => out.fill(0.0),
-                Acting::Actor => out.copy_from_slice(&net[i * d..(i + 1) * d]),
-                Acting::Scripted => {
-                    for (o, s) in out.iter_mut().zip(&scripted[i * d..(i + 1) * d]) {
-                        *o = s.clamp(-1.0, 1.0);
-                    }
-                }
-                Acting::Random => out.iter_mut().for_each(|a| *a = self.rng.random_range(-1.0..=1.0)),
-            }
-        }
+        let policies: Vec<AgentPolicy> = self
+            .acting
+            .iter()
+            .map(|acting| match acting {
+                Acting::Actor => AgentPolicy::Actor { net: 0, trained: false },
+                Acting::Random => AgentPolicy::Random,
+                Acting::Scripted => AgentPolicy::Scripted,
+            })
+            .collect();
+        fill_actions(&policies, &[&net], &scripted, mask, spec.act_dim, None, &mut self.rng, actions);
         Ok(())
     }
 }

@@ -22,6 +22,7 @@ pub fn wilson(k: u64, n: u64, z: f64) -> (f64, f64) {
     ((centre - half).max(0.0), (centre + half).min(1.0))
 }
 
+use super::policy::{AgentPolicy, fill_actions};
 use super::trainer::{EpisodeAcc, episode_record};
 use super::{Acting, Policy, TrainEnv};
 use crate::diagnostic::UserError;
@@ -165,13 +166,6 @@ pub fn primary_team(spec: &crate::env::EnvSpec) -> String {
     }
 }
 
-#[derive(Debug, Clone, Copy)]
-enum AgentAct {
-    Net(usize),
-    Random,
-    Scripted,
-}
-
 /// Plays `rounds` rounds without exploration: the primary team's agents ([`primary_team`]) act from
 /// `predators`, every other agent from `opponents` ([`evaluate_team`]).
 pub fn evaluate_env(
@@ -227,22 +221,22 @@ pub fn evaluate_team(
     };
     let sides = [(own, load(own)?), (others, load(others)?)];
     let mut roles = BTreeMap::new();
-    let mut per_agent: Vec<AgentAct> = Vec::with_capacity(n);
+    let mut per_agent: Vec<AgentPolicy> = Vec::with_capacity(n);
     for s in &spec.agents {
         let (src, run) = &sides[usize::from(s.team != team)];
         let act = match run {
             Some((k, job)) => match job.acting(&s.role) {
-                Acting::Actor => AgentAct::Net(*k),
-                Acting::Random => AgentAct::Random,
-                Acting::Scripted => AgentAct::Scripted,
+                Acting::Actor => AgentPolicy::Actor { net: *k, trained: false },
+                Acting::Random => AgentPolicy::Random,
+                Acting::Scripted => AgentPolicy::Scripted,
             },
-            None if **src == Source::Random => AgentAct::Random,
-            None => AgentAct::Scripted,
+            None if **src == Source::Random => AgentPolicy::Random,
+            None => AgentPolicy::Scripted,
         };
         let how = match act {
-            AgentAct::Net(_) => format!("actor of {src}"),
-            AgentAct::Random => "random".into(),
-            AgentAct::Scripted => "scripted".into(),
+            AgentPolicy::Actor { .. } => format!("actor of {src}"),
+            AgentPolicy::Random => "random".into(),
+            AgentPolicy::Scripted => "scripted".into(),
         };
         roles.insert(s.role.clone(), how);
         per_agent.push(act);
@@ -260,7 +254,7 @@ pub fn evaluate_team(
     let mut mask = env.mask().to_vec();
     let mut actions = vec![0f32; nb * n * a];
     let mut scripted = vec![0f32; nb * n * a];
-    let needs_script = per_agent.iter().any(|k| matches!(k, AgentAct::Scripted));
+    let needs_script = per_agent.contains(&AgentPolicy::Scripted);
     let mut guard = 0u64;
     while played.iter().zip(&quota).any(|(p, q)| p < q) {
         let net_actions: Vec<Vec<f32>> =
@@ -268,19 +262,8 @@ pub fn evaluate_team(
         if needs_script {
             env.scripted_actions(&mut scripted)?;
         }
-        for b in 0..nb {
-            for (i, kind) in per_agent.iter().enumerate() {
-                for k in 0..a {
-                    let j = (b * n + i) * a + k;
-                    let v = match kind {
-                        AgentAct::Net(p) => net_actions[*p][j],
-                        AgentAct::Random => rand::Rng::random_range(&mut rng, -1.0f32..=1.0),
-                        AgentAct::Scripted => scripted[j].clamp(-1.0, 1.0),
-                    };
-                    actions[j] = v * mask[b * n + i];
-                }
-            }
-        }
+        let nets: Vec<&[f32]> = net_actions.iter().map(Vec::as_slice).collect();
+        fill_actions(&per_agent, &nets, &scripted, &mask, a, None, &mut rng, &mut actions);
         let step = env.step(&actions);
         for b in 0..nb {
             accs[b].add(b, step.rewards, step.term_rewards, step.mask);

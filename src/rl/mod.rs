@@ -57,6 +57,7 @@ pub mod eval;
 pub mod learnbench;
 pub mod learner;
 pub mod nets;
+pub mod policy;
 pub mod replay;
 /// Stop rules judged from run records (defined with them).
 pub use crate::run::stop;

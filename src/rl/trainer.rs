@@ -2,6 +2,7 @@
 //! update every `update_every` env steps, record episodes, checkpoint atomically, resume.
 
 use super::learner::{AgentKind, Learner};
+use super::policy::{AgentPolicy, Explore, fill_actions};
 use super::replay::{Replay, Transition};
 use super::stop::{EarlyStop, StopWatch};
 use super::{Algo, Budget, RolePolicy, TrainEnv, TrainJob, TrainSummary};
@@ -11,7 +12,7 @@ use crate::run::{self, EpisodeRecord};
 use anyhow::Context;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, Normal};
+use rand_distr::Normal;
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, HashMap, VecDeque};
 use std::path::{Path, PathBuf};
@@ -175,15 +176,6 @@ impl Policy {
     }
 }
 
-/// How each agent acts during collection.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Actor {
-    Trained,
-    Frozen,
-    Random,
-    Scripted,
-}
-
 /// Running statistics of one environment's current episode (training and evaluation).
 #[derive(Debug, Clone)]
 pub(crate) struct EpisodeAcc {
@@ -236,20 +228,21 @@ pub fn train_env(job: &TrainJob, env: &mut dyn TrainEnv) -> anyhow::Result<Train
             .into());
         }
     }
-    let actors: Vec<Actor> = roles
+    // One actor output buffer for all agents (the learner's batched forward): every actor is net 0.
+    let actors: Vec<AgentPolicy> = roles
         .iter()
         .map(|r| match job.policies.get(r).unwrap_or(&RolePolicy::Trained) {
-            RolePolicy::Trained => Actor::Trained,
-            RolePolicy::Frozen(_) => Actor::Frozen,
-            RolePolicy::Random => Actor::Random,
-            RolePolicy::Scripted => Actor::Scripted,
+            RolePolicy::Trained => AgentPolicy::Actor { net: 0, trained: true },
+            RolePolicy::Frozen(_) => AgentPolicy::Actor { net: 0, trained: false },
+            RolePolicy::Random => AgentPolicy::Random,
+            RolePolicy::Scripted => AgentPolicy::Scripted,
         })
         .collect();
     let kinds: Vec<AgentKind> = actors
         .iter()
         .map(|k| match k {
-            Actor::Trained => AgentKind::Trained,
-            Actor::Frozen => AgentKind::Frozen,
+            _ if k.trained() => AgentKind::Trained,
+            _ if k.uses_actor() => AgentKind::Frozen,
             _ => AgentKind::External,
         })
         .collect();
@@ -407,8 +400,9 @@ pub fn train_env(job: &TrainJob, env: &mut dyn TrainEnv) -> anyhow::Result<Train
     drop(restored);
     let mut actions = vec![0f32; nb * n * a];
     let mut scripted = vec![0f32; nb * n * a];
-    let any_scripted = actors.contains(&Actor::Scripted) || cfg.guide_scripted > 0.0;
-    let any_net = actors.iter().any(|k| matches!(k, Actor::Trained | Actor::Frozen));
+    let mut net_out = vec![0f32; nb * n * a];
+    let any_scripted = actors.contains(&AgentPolicy::Scripted) || cfg.guide_scripted > 0.0;
+    let any_net = actors.iter().any(|k| k.uses_actor());
     let zeros_act = vec![0f32; n * a];
     let reward_scale = cfg.reward_scale as f32;
     let mut next_ckpt = (meta.env_steps / cfg.checkpoint_every.max(1) + 1) * cfg.checkpoint_every.max(1);
@@ -437,31 +431,15 @@ pub fn train_env(job: &TrainJob, env: &mut dyn TrainEnv) -> anyhow::Result<Train
         if any_net {
             let x = Tensor::from_slice(&obs).reshape([nb as i64, n as i64, o as i64]).to(job.device);
             let out = learner.act(&x).contiguous().view(-1).to(Device::Cpu);
-            actions.copy_from_slice(&Vec::<f32>::try_from(&out)?);
+            net_out.copy_from_slice(&Vec::<f32>::try_from(&out)?);
         }
         if any_scripted {
             env.scripted_actions(&mut scripted)?;
         }
         let sigma = cfg.noise_at(meta.env_steps);
         let noise = Normal::new(0.0f32, sigma.max(0.0) as f32).context("exploration noise")?;
-        for b in 0..nb {
-            for i in 0..n {
-                let live = mask[b * n + i];
-                for k in 0..a {
-                    let j = (b * n + i) * a + k;
-                    let v = match actors[i] {
-                        Actor::Trained => {
-                            let base = if guided[b] { scripted[j] } else { actions[j] };
-                            (base + noise.sample(&mut rng)).clamp(-1.0, 1.0)
-                        }
-                        Actor::Frozen => actions[j],
-                        Actor::Random => rng.random_range(-1.0f32..=1.0),
-                        Actor::Scripted => scripted[j].clamp(-1.0, 1.0),
-                    };
-                    actions[j] = v * live;
-                }
-            }
-        }
+        let explore = Explore { noise, guided: &guided };
+        fill_actions(&actors, &[&net_out], &scripted, &mask, a, Some(&explore), &mut rng, &mut actions);
         // The n-step transition whose S' is this state now knows the actions taken at its S'.
         for (b, w) in pending.iter_mut().enumerate() {
             if w.len() == cfg.n_step {
@@ -997,8 +975,8 @@ fn unique(v: &[String]) -> Vec<String> {
     out
 }
 
-fn trained_team(spec: &EnvSpec, actors: &[Actor]) -> String {
-    let i = actors.iter().position(|k| *k == Actor::Trained).unwrap_or(0);
+fn trained_team(spec: &EnvSpec, actors: &[AgentPolicy]) -> String {
+    let i = actors.iter().position(|k| k.trained()).unwrap_or(0);
     spec.agents.get(i).map_or_else(String::new, |s| s.team.clone())
 }
 
