@@ -49,6 +49,11 @@ fn config() -> Config {
         torch_threads: 1,
         // Pinned: the numbers above were measured with the update in two parts (predators | prey).
         update_threads: 2,
+        // Pinned: no scripted demonstrations, so this tests what the critic and actor learn by themselves.
+        // With the defaults' guide (`guide_scripted` 0.5, `guide_bc` 10) decaying over these 40k steps the
+        // seeds gave 73.0%, 58.5% and 93.9%: demonstrations still in play at the end of a short run hold
+        // scenario 1 back (at the benchmark's 60k, decaying by 50k, they give 89.8–96.0%).
+        guide_scripted: 0.0,
         ..Config::default()
     }
 }
