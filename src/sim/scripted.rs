@@ -56,7 +56,9 @@ pub fn actions(m: &Model, s: &EnvState, out: &mut [f32]) {
             }
             best.map_or(Vec2::ZERO, |(_, c)| c - p)
         } else if !role.captures.is_empty() {
-            // Chase the nearest joint-sensed capturable robot, else patrol.
+            // The nearest joint-sensed capturable robot is intercepted in front of the area the opponents
+            // must reach (chased where no outcome names one); without one, hold the guard post (or sweep
+            // the patrol area).
             let target = s
                 .joint_sensed
                 .row(r)
