@@ -298,15 +298,96 @@ fn ron_words(code: &ron::Error) -> (String, String, Option<String>) {
     }
 }
 
+/// Characters of one source line a rendered excerpt shows; longer lines are cut around the span.
+const SHOWN_LINE: usize = 240;
+
+/// Characters of a message, label or help a rendered diagnostic shows (they may quote what a file says,
+/// e.g. a name with 50,000 spaces in it).
+const SHOWN_MESSAGE: usize = 2_000;
+
+/// `t` cut to [`SHOWN_MESSAGE`] characters, with `…` where it was cut.
+fn clip_text(t: &str) -> String {
+    match t.char_indices().nth(SHOWN_MESSAGE) {
+        Some((at, _)) => format!("{}…", &t[..at]),
+        None => t.to_string(),
+    }
+}
+
 /// The text `mrs` prints for a [`UserError`]: miette's rendering with the source excerpt, or the plain
-/// message when rendering fails.
+/// message when rendering fails. Source lines longer than [`SHOWN_LINE`] characters and messages longer
+/// than [`SHOWN_MESSAGE`] are cut (with `…`), so that a file with one huge line or name cannot make a huge
+/// diagnostic; the headline's `file:line:column` still names the place in the file as it is.
 pub fn render(user: &UserError) -> String {
     let handler = miette::GraphicalReportHandler::new_themed(miette::GraphicalTheme::unicode_nocolor());
     let mut out = String::new();
-    if handler.render_report(&mut out, user).is_err() {
+    let long = |t: &str| t.chars().count() > SHOWN_MESSAGE;
+    let clipped_src = user.src.as_ref().and_then(|src| clip_long_lines(src.inner(), user.span));
+    let clipped = (clipped_src.is_some()
+        || long(&user.message)
+        || long(&user.label)
+        || user.help.as_deref().is_some_and(long))
+    .then(|| {
+        let (src, span) = match (&user.src, clipped_src) {
+            (Some(src), Some((text, span))) => (Some(NamedSource::new(src.name(), text)), span),
+            (src, _) => (src.clone(), user.span),
+        };
+        UserError {
+            message: clip_text(&user.message),
+            src,
+            span,
+            label: clip_text(&user.label),
+            help: user.help.as_deref().map(clip_text),
+            location: user.location.clone(),
+        }
+    });
+    if handler.render_report(&mut out, clipped.as_ref().unwrap_or(user)).is_err() {
         out = user.to_string();
     }
     out.trim_end().to_string()
+}
+
+/// `text` with every line cut to [`SHOWN_LINE`] characters — the span's line to a window around the
+/// span's start — and the span moved to the same characters in the cut text (shortened to the window);
+/// `None` when no line is that long.
+fn clip_long_lines(text: &str, span: Option<SourceSpan>) -> Option<(String, Option<SourceSpan>)> {
+    if text.lines().all(|l| l.chars().count() <= SHOWN_LINE) {
+        return None;
+    }
+    let start = span.map(|s| s.offset().min(text.len()));
+    let mut out = String::with_capacity(text.len().min(1 << 16));
+    let mut new_span = None;
+    let mut line_start = 0;
+    for piece in text.split_inclusive('\n') {
+        let line_end = line_start + piece.len();
+        let (body, newline) = match piece.strip_suffix('\n') {
+            Some(b) => (b, "\n"),
+            None => (piece, ""),
+        };
+        let chars: Vec<(usize, char)> = body.char_indices().collect();
+        let here = start.filter(|&s| s >= line_start && (s < line_end || (s == text.len() && line_end == s)));
+        // The characters shown: a window around the span's start on its line, the head elsewhere.
+        let at = here.map_or(0, |s| chars.iter().take_while(|(i, _)| line_start + i < s).count());
+        let from = if chars.len() <= SHOWN_LINE { 0 } else { at.saturating_sub(SHOWN_LINE / 2) };
+        let to = (from + SHOWN_LINE).min(chars.len());
+        let byte = |k: usize| chars.get(k).map_or(body.len(), |(i, _)| *i);
+        if from > 0 {
+            out.push('…');
+        }
+        let shown_start = out.len();
+        out.push_str(&body[byte(from)..byte(to)]);
+        if let (Some(s), Some(sp)) = (here, span) {
+            let offset = shown_start + (s - line_start).saturating_sub(byte(from)).min(byte(to) - byte(from));
+            let len = sp.len().min(shown_start + byte(to) - byte(from) - offset);
+            new_span = Some(SourceSpan::new(offset.into(), len));
+        }
+        if to < chars.len() {
+            out.push('…');
+        }
+        out.push_str(newline);
+        line_start = line_end;
+    }
+    let end = SourceSpan::new(out.len().into(), 0);
+    Some((out, new_span.or(span.map(|_| end))))
 }
 
 /// Prints an error (with source excerpt when it is a located [`UserError`]) and returns the exit code.
@@ -338,6 +419,32 @@ mod tests {
         assert_eq!(suggest("k3", ["k1", "k2"]), Some("k1"), "the first of equally close candidates");
         assert_eq!(suggest("gamam", ["actor_lr", "gamma", "tau"]), Some("gamma"));
         assert_eq!(suggest("zzz", ["exp", "min", "max"]), None);
+    }
+
+    /// A span on a 50,000-character line renders a bounded excerpt around it; short files are untouched.
+    #[test]
+    fn long_lines_are_cut_around_the_span() {
+        let text = format!("(\n  a: 1,\n{}x)\n", " ".repeat(50_000));
+        let at = text.find('x').unwrap();
+        let e = UserError {
+            message: "unexpected `x`".into(),
+            src: Some(NamedSource::new("f.ron", text.clone())),
+            span: Some(SourceSpan::new(at.into(), 1)),
+            label: "here".into(),
+            help: None,
+            location: Some("f.ron:3:50001".into()),
+        };
+        let out = render(&e);
+        assert!(out.len() < 4_000, "{} bytes", out.len());
+        assert!(out.contains("x)") && out.contains('…') && out.contains("here"), "{out}");
+        let (cut, span) = clip_long_lines(&text, e.span).unwrap();
+        let span = span.unwrap();
+        assert_eq!(&cut[span.offset()..span.offset() + span.len()], "x");
+        assert!(clip_long_lines("(\n  a: 1,\n)", e.span).is_none());
+        // A message quoting a huge name is cut too.
+        let named = UserError::plain(format!("constant name `r_{}x` is not an identifier", " ".repeat(50_000)));
+        let out = render(&named);
+        assert!(out.len() < 4_000 && out.ends_with('…'), "{} bytes", out.len());
     }
 
     #[test]
