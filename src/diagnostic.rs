@@ -442,7 +442,8 @@ mod tests {
         assert_eq!(&cut[span.offset()..span.offset() + span.len()], "x");
         assert!(clip_long_lines("(\n  a: 1,\n)", e.span).is_none());
         // A message quoting a huge name is cut too.
-        let named = UserError::plain(format!("constant name `r_{}x` is not an identifier", " ".repeat(50_000)));
+        let named =
+            UserError::plain(format!("constant name `r_{}x` is not an identifier", " ".repeat(50_000)));
         let out = render(&named);
         assert!(out.len() < 4_000 && out.ends_with('…'), "{} bytes", out.len());
     }
