@@ -8,7 +8,6 @@ use crate::audit::AuditReport;
 use crate::compile::{RoleSlots, SlotLayout};
 use crate::diagnostic::UserError;
 use crate::env::VecEnv;
-use crate::rl::Acting;
 use crate::rl::policy::{AgentPolicy, fill_actions};
 use crate::scenario::ir::Scenario;
 use crate::sim::SimEnv;
@@ -77,8 +76,8 @@ impl ActionSource for Random {
 /// (or frozen) for; roles the run gave random or scripted opponents keep them, as in training.
 pub struct Trained {
     policy: crate::rl::Policy,
-    /// Per agent slot: how its role acted in training ([`crate::rl::JobRecordFile::acting`]).
-    acting: Vec<Acting>,
+    /// Per agent slot: how it acts, as its role acted in training ([`crate::rl::JobRecordFile::acting`]).
+    policies: Vec<AgentPolicy>,
     rng: rand_chacha::ChaCha8Rng,
 }
 
@@ -119,10 +118,10 @@ pub fn open_run(path: &Path, seed: u64) -> anyhow::Result<Run> {
             meta.agents.join(", ")
         )));
     }
-    let acting = meta.roles.iter().map(|r| job.acting(r)).collect();
+    let policies = meta.roles.iter().map(|r| AgentPolicy::replaying(job.acting(r), 0)).collect();
     let rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
     let name = dir.file_name().map_or_else(|| dir.display().to_string(), |n| n.to_string_lossy().to_string());
-    Ok(Run { name, scenario, slots, policy: Trained { policy, acting, rng } })
+    Ok(Run { name, scenario, slots, policy: Trained { policy, policies, rng } })
 }
 
 impl Trained {
@@ -142,23 +141,14 @@ impl ActionSource for Trained {
             "the environment's agents or observation width do not match the checkpoint"
         );
         let net = self.policy.act(obs)?;
-        let scripted = if self.acting.contains(&Acting::Scripted) {
+        let scripted = if self.policies.contains(&AgentPolicy::Scripted) {
             let mut v = vec![0.0f32; actions.len()];
             env.scripted_actions(&mut v);
             v
         } else {
             Vec::new()
         };
-        let policies: Vec<AgentPolicy> = self
-            .acting
-            .iter()
-            .map(|acting| match acting {
-                Acting::Actor => AgentPolicy::Actor { net: 0, trained: false },
-                Acting::Random => AgentPolicy::Random,
-                Acting::Scripted => AgentPolicy::Scripted,
-            })
-            .collect();
-        fill_actions(&policies, &[&net], &scripted, mask, spec.act_dim, None, &mut self.rng, actions);
+        fill_actions(&self.policies, &[&net], &scripted, mask, spec.act_dim, None, &mut self.rng, actions);
         Ok(())
     }
 }

@@ -24,7 +24,7 @@ pub fn wilson(k: u64, n: u64, z: f64) -> (f64, f64) {
 
 use super::policy::{AgentPolicy, fill_actions};
 use super::trainer::{EpisodeAcc, episode_record};
-use super::{Acting, Policy, TrainEnv};
+use super::{Policy, TrainEnv};
 use crate::diagnostic::UserError;
 use crate::run::EpisodeRecord;
 use serde::{Deserialize, Serialize};
@@ -225,11 +225,7 @@ pub fn evaluate_team(
     for s in &spec.agents {
         let (src, run) = &sides[usize::from(s.team != team)];
         let act = match run {
-            Some((k, job)) => match job.acting(&s.role) {
-                Acting::Actor => AgentPolicy::Actor { net: *k, trained: false },
-                Acting::Random => AgentPolicy::Random,
-                Acting::Scripted => AgentPolicy::Scripted,
-            },
+            Some((k, job)) => AgentPolicy::replaying(job.acting(&s.role), *k),
             None if **src == Source::Random => AgentPolicy::Random,
             None => AgentPolicy::Scripted,
         };

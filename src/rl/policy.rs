@@ -19,6 +19,16 @@ pub enum AgentPolicy {
 }
 
 impl AgentPolicy {
+    /// How an agent of a finished run acts when the run is replayed (`mrs eval`, `mrs render`): as its
+    /// role acted in training, an actor's outputs being `nets[net]` and never explored.
+    pub fn replaying(acting: super::Acting, net: usize) -> AgentPolicy {
+        match acting {
+            super::Acting::Actor => AgentPolicy::Actor { net, trained: false },
+            super::Acting::Random => AgentPolicy::Random,
+            super::Acting::Scripted => AgentPolicy::Scripted,
+        }
+    }
+
     /// Whether the agent's actions come from an actor network (trained or frozen).
     pub fn uses_actor(self) -> bool {
         matches!(self, AgentPolicy::Actor { .. })

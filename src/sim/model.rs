@@ -20,6 +20,11 @@ pub struct Model {
     /// Per robot: its team (index into `teams`).
     pub team_of: Vec<u16>,
     pub teams: Vec<String>,
+    /// Per team: the areas named by `in_area` in the conditions of the outcomes it wins, in outcome
+    /// order (where its scripted robots head).
+    pub goal_areas: Vec<Vec<usize>>,
+    /// Per team: the same for the outcomes the other teams win (what its scripted robots guard).
+    pub guarded_areas: Vec<Vec<usize>>,
     /// Per robot: index within its role.
     pub index_in_role: Vec<u32>,
     /// Per robot: whether its role communicates (has comm modes).
@@ -95,8 +100,24 @@ impl Model {
             }
             agent_robot.push(robot);
         }
+        let (mut goal_areas, mut guarded_areas) =
+            (vec![Vec::new(); teams.len()], vec![Vec::new(); teams.len()]);
+        for o in &scenario.outcomes {
+            let Some(w) = o.winner.as_ref().and_then(|w| teams.iter().position(|t| t == w)) else { continue };
+            for a in o.when.areas_entered() {
+                for t in 0..teams.len() {
+                    let list: &mut Vec<usize> =
+                        if t == w { &mut goal_areas[t] } else { &mut guarded_areas[t] };
+                    if !list.contains(&a) {
+                        list.push(a);
+                    }
+                }
+            }
+        }
         let mut model = Model {
             n,
+            goal_areas,
+            guarded_areas,
             capture,
             feasible_generators: vec![true; scenario.obstacles.random.len()],
             role_of,

@@ -66,7 +66,7 @@ pub fn actions(m: &Model, s: &EnvState, out: &mut [f32]) {
                 .map(|&k| k as usize)
                 .filter(|&k| role.captures.contains(&m.role_of[k]))
                 .min_by(|&a, &b| p.distance(s.pos[a]).total_cmp(&p.distance(s.pos[b])));
-            let guarded = goal_areas(m, |team| team != m.team_of[r]).first().map(|&a| &m.areas[a]);
+            let guarded = m.guarded_areas[usize::from(m.team_of[r])].first().map(|&a| &m.areas[a]);
             match (target, guarded, role.patrol_area) {
                 (Some(k), Some(area), _) => intercept(m, s, r, k, area),
                 (Some(k), None, _) => s.pos[k] - p,
@@ -81,7 +81,7 @@ pub fn actions(m: &Model, s: &EnvState, out: &mut [f32]) {
             }
         } else {
             // Head for the area of the team's winning outcome while evading the nearest opponent capturer.
-            let goal_area = goal_areas(m, |team| team == m.team_of[r]).first().map(|&a| &m.areas[a]);
+            let goal_area = m.goal_areas[usize::from(m.team_of[r])].first().map(|&a| &m.areas[a]);
             let goal = goal_area.map_or(Vec2::new(0.0, p.y), |a| {
                 let (lo, hi) = a.bounds();
                 Vec2::new(hi.x.min(m.world.x) * 0.5 + lo.x * 0.5, p.y.clamp(lo.y, hi.y))
@@ -100,23 +100,6 @@ pub fn actions(m: &Model, s: &EnvState, out: &mut [f32]) {
         let a = m.robot_agent[r] * crate::compile::ACT_DIM;
         out[a..a + 2].copy_from_slice(&role.action_toward(dir));
     }
-}
-
-/// The areas named by `in_area` in the conditions of outcomes won by a team for which `team` holds (team
-/// indices of [`Model::teams`]), in outcome order.
-fn goal_areas(m: &Model, team: impl Fn(u16) -> bool) -> Vec<usize> {
-    let mut out = Vec::new();
-    for o in &m.scenario.outcomes {
-        let Some(w) = o.winner.as_ref().and_then(|w| m.teams.iter().position(|t| t == w)) else { continue };
-        if team(w as u16) {
-            for a in o.when.areas_entered() {
-                if !out.contains(&a) {
-                    out.push(a);
-                }
-            }
-        }
-    }
-    out
 }
 
 /// Robot `r`'s post on the guard line: [`GUARD_MARGIN`] in front of the edge of `area` that faces the
