@@ -50,6 +50,7 @@ pub fn update_rounds_per_s(
             terminated: rng.random_bool(0.05),
             discount: cfg.gamma as f32,
             demo: false,
+            expert: &[],
         });
     }
     let device = tch::Device::Cpu;

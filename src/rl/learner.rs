@@ -492,6 +492,8 @@ struct Inputs {
     discount: Option<Tensor>,
     /// `[B]` 1.0 on demonstrations (`guide_bc`), `None` without.
     demo: Option<Tensor>,
+    /// `[N, A, B]` the demonstrated actions, with `demo`.
+    expert: Option<Tensor>,
 }
 
 impl Inputs {
@@ -514,6 +516,7 @@ impl Inputs {
             terminated: batch.terminated.shallow_clone(),
             discount: batch.discount.as_ref().map(Tensor::shallow_clone),
             demo: batch.demo.as_ref().map(Tensor::shallow_clone),
+            expert: batch.expert.as_ref().map(agent_major),
         }
     }
 
@@ -533,6 +536,7 @@ impl Inputs {
             terminated: self.terminated.shallow_clone(),
             discount: self.discount.as_ref().map(Tensor::shallow_clone),
             demo: self.demo.as_ref().map(Tensor::shallow_clone),
+            expert: self.expert.as_ref().map(Tensor::shallow_clone),
         }
     }
 }
@@ -621,14 +625,16 @@ impl Slice {
         let reg =
             (pre.square().mean_dim(1, false, Kind::Float) * &mask).sum_dim_intlist(1, false, Kind::Float);
         let mut loss = -(&q_pi * &mask).sum_dim_intlist(1, false, Kind::Float) + reg * self.actor_reg;
-        if let (Some(demo), true) = (&x.demo, self.guide_bc > 0.0) {
-            // Behaviour cloning on demonstrations, where the critic rates the demonstrated action above
-            // the actor's own (the Q filter of Nair et al. 2018): ‖π_i(o) − a_i‖² weighted by `guide_bc`.
+        if let (Some(demo), Some(expert), true) = (&x.demo, &x.expert, self.guide_bc > 0.0) {
+            // Behaviour cloning on demonstrations, where the critic rates the demonstrated action ā_i above
+            // the actor's own (the Q filter of Nair et al. 2018): ‖π_i(o) − ā_i‖² weighted by `guide_bc`.
+            let expert = self.part(expert);
             let keep = tch::no_grad(|| {
-                let q_batch = critic.forward_from_t(1, batch_pre.shallow_clone()).squeeze_dim(1);
-                q_batch.gt_tensor(&q_pi.detach()).to_kind(Kind::Float) * demo.unsqueeze(0) * &mask
+                let q_expert =
+                    critic.forward_from_t(1, &batch_pre + own_wt.bmm(&(&expert - &act))).squeeze_dim(1);
+                q_expert.gt_tensor(&q_pi.detach()).to_kind(Kind::Float) * demo.unsqueeze(0) * &mask
             });
-            let bc = (&pi - &act).square().sum_dim_intlist(1, false, Kind::Float) * keep;
+            let bc = (&pi - &expert).square().sum_dim_intlist(1, false, Kind::Float) * keep;
             loss += bc.sum_dim_intlist(1, false, Kind::Float) * self.guide_bc;
         }
         let loss = loss / &live;
@@ -712,15 +718,17 @@ mod tests {
         assert_eq!(y, vec![3., 6., 3., 1., 0., 0.]);
     }
 
-    fn replay_with(n: usize, mask: &[f32], seed: u64) -> Replay {
+    /// 64 random transitions; with `demos`, every other one a demonstration with random actions ā.
+    fn replay_with(n: usize, mask: &[f32], seed: u64, demos: bool) -> Replay {
         let (o, a) = (3, 2);
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let mut r = Replay::new(64, n, o, a);
+        let mut r = Replay::with_columns(64, n, o, a, false, demos);
         let mut v = |len: usize| {
             (0..len).map(|_| rand::Rng::random_range(&mut rng, -1.0f32..1.0)).collect::<Vec<_>>()
         };
-        for _ in 0..64 {
+        for k in 0..64 {
             let (obs, act, rew, nobs, nact) = (v(n * o), v(n * a), v(n), v(n * o), v(n * a));
+            let expert = if demos { v(n * a) } else { Vec::new() };
             r.push(&Transition {
                 obs: &obs,
                 act: &act,
@@ -731,7 +739,8 @@ mod tests {
                 next_mask: mask,
                 terminated: false,
                 discount: 0.95,
-                demo: false,
+                demo: demos && k % 2 == 0,
+                expert: &expert,
             });
         }
         r
@@ -750,7 +759,7 @@ mod tests {
             let mut rng = ChaCha8Rng::seed_from_u64(3);
             let kinds = [AgentKind::Trained, AgentKind::External, AgentKind::Trained];
             let mut l = Learner::new(algo, &cfg, 3, 2, vec![0, 1, 2], &kinds, &mut rng, Device::Cpu);
-            let replay = replay_with(3, &[1.0, 1.0, 0.0], 4);
+            let replay = replay_with(3, &[1.0, 1.0, 0.0], 4, true);
             let before: Vec<_> = (0..3).map(|g| (snapshot(&l.actor, g), snapshot(&l.critic, g))).collect();
             let mut srng = ChaCha8Rng::seed_from_u64(5);
             for _ in 0..3 {
@@ -779,8 +788,9 @@ mod tests {
 
     /// The update's losses equal the equations evaluated the plain way, agent by agent: critic input by
     /// concatenation (Eq. 15 with the joint or own input), y from Eq. 16, the actor loss on the critic after
-    /// its step with agent i's action from its actor and the others' from the batch. Guards the batched,
-    /// feature-major computation in [`Learner::update`].
+    /// its step with agent i's action from its actor and the others' from the batch, plus, on
+    /// demonstrations, `guide_bc`·‖π_i − ā_i‖² where that critic rates ā_i above π_i (the Q filter). Guards
+    /// the batched, feature-major computation in [`Learner::update`].
     #[test]
     fn update_losses_match_a_per_agent_reference() {
         // Own actors, then agents 0 and 2 sharing one actor (parameter sharing within a role); gradients in
@@ -791,7 +801,8 @@ mod tests {
             (Algo::Maddpg, [0, 1, 0]),
             (Algo::Ddpg, [0, 1, 0]),
         ];
-        for ((algo, group_of), update_threads) in cases.into_iter().flat_map(|c| [(c, 1), (c, 3)]) {
+        let runs = cases.into_iter().flat_map(|c| [(c, 1, false), (c, 3, false), (c, 1, true)]);
+        for ((algo, group_of), update_threads, demos) in runs {
             let cfg = Config { hidden: vec![8, 8], update_threads, ..Config::default() };
             let (n, o, a) = (3usize, 3usize, 2usize);
             let kinds = [AgentKind::Trained, AgentKind::External, AgentKind::Trained];
@@ -806,7 +817,7 @@ mod tests {
                 &mut ChaCha8Rng::seed_from_u64(2),
                 Device::Cpu,
             );
-            let replay = replay_with(n, &mask, 6);
+            let replay = replay_with(n, &mask, 6, demos);
             let batch = replay.sample(32, &mut ChaCha8Rng::seed_from_u64(8), Device::Cpu);
             let s0: HashMap<String, Tensor> = l.state().into_iter().map(|(k, v)| (k, v.copy())).collect();
             let stats = l.update(&batch).unwrap();
@@ -855,7 +866,27 @@ mod tests {
                 let q_pi = naive_mlp(&s1, "critic", i, &critic_in(i, &batch.obs, &acts)).squeeze_dim(1);
                 let reg =
                     (pre.square().mean_dim(1, false, Kind::Float) * &m).sum(Kind::Float).double_value(&[]);
-                let actor = (-(q_pi * &m).sum(Kind::Float).double_value(&[]) + reg * cfg.actor_reg) / live;
+                let mut actor = -(&q_pi * &m).sum(Kind::Float).double_value(&[]) + reg * cfg.actor_reg;
+                if let (Some(demo), Some(expert)) = (&batch.demo, &batch.expert) {
+                    let acts = batch.act.copy();
+                    acts.select(1, i).copy_(&expert.select(1, i));
+                    let q_expert =
+                        naive_mlp(&s1, "critic", i, &critic_in(i, &batch.obs, &acts)).squeeze_dim(1);
+                    let keep = q_expert.gt_tensor(&q_pi).to_kind(Kind::Float) * demo * &m;
+                    let bc = (&pi - expert.select(1, i)).square().sum_dim_intlist(1, false, Kind::Float);
+                    let cloned = (bc * &keep).sum(Kind::Float).double_value(&[]) * cfg.guide_bc;
+                    // Agent 0 is trained and live: some of its demonstrations pass the filter and some not.
+                    if i == 0 {
+                        let kept = keep.sum(Kind::Float).double_value(&[]);
+                        let demos = (demo * &m).sum(Kind::Float).double_value(&[]);
+                        assert!(
+                            kept > 0.0 && kept < demos && cloned > 1e-3,
+                            "{algo:?}: {kept}/{demos}, {cloned}"
+                        );
+                    }
+                    actor += cloned;
+                }
+                let actor = actor / live;
 
                 let (got_c, got_a) =
                     (stats.critic_loss[i as usize] as f64, stats.actor_loss[i as usize] as f64);
@@ -906,7 +937,7 @@ mod tests {
             &mut ChaCha8Rng::seed_from_u64(1),
             Device::Cpu,
         );
-        let replay = replay_with(2, &[1.0, 1.0], 2);
+        let replay = replay_with(2, &[1.0, 1.0], 2, false);
         let mut srng = ChaCha8Rng::seed_from_u64(9);
         a.update(&replay.sample(16, &mut srng, Device::Cpu)).unwrap();
         let state: HashMap<String, Tensor> = a.state().into_iter().map(|(k, v)| (k, v.copy())).collect();

@@ -27,9 +27,12 @@ pub struct Transition<'a> {
     /// γᵐ, the discount of the bootstrap at `S'` when `S'` is m > 1 steps on (n-step returns, `rew` then
     /// the discounted sum of the m rewards); ignored by a buffer that stores one-step transitions.
     pub discount: f32,
-    /// The trained agents acted by the scripted guide (a demonstration, `guide_scripted`); ignored by a
-    /// buffer that keeps no demonstration flags.
+    /// The transition is a demonstration for behaviour cloning (`guide_bc`); ignored by a buffer that
+    /// keeps no demonstrations.
     pub demo: bool,
+    /// `[N][act_dim]`: the demonstrated actions at `S` (the scripted policy's, or the guide's taken
+    /// action); ignored by a buffer that keeps no demonstrations.
+    pub expert: &'a [f32],
 }
 
 /// Fixed-capacity ring of transitions.
@@ -53,6 +56,8 @@ pub struct Replay {
     discount: Option<Vec<f32>>,
     /// Per transition 1.0 where it is a demonstration ([`Transition::demo`]); kept only when asked for.
     demo: Option<Vec<f32>>,
+    /// Per transition the demonstrated actions ([`Transition::expert`]); kept with `demo`.
+    expert: Option<Vec<f32>>,
 }
 
 /// A sampled minibatch as tensors, agent-major where the update wants it.
@@ -76,8 +81,10 @@ pub struct Batch {
     pub terminated: Tensor,
     /// `[B]` γᵐ of each transition's bootstrap (n-step buffers); `None`: γ for all (one-step).
     pub discount: Option<Tensor>,
-    /// `[B]` 1.0 where the transition is a demonstration (buffers that keep the flags).
+    /// `[B]` 1.0 where the transition is a demonstration (buffers that keep demonstrations).
     pub demo: Option<Tensor>,
+    /// `[B, N, A]` the demonstrated actions (buffers that keep demonstrations).
+    pub expert: Option<Tensor>,
 }
 
 impl Replay {
@@ -87,8 +94,8 @@ impl Replay {
     }
 
     /// An empty buffer that also keeps each transition's bootstrap discount when `discounts` (n-step
-    /// returns) and its demonstration flag when `demos` (the checkpoint then holds `replay.discount`,
-    /// `replay.demo` too).
+    /// returns) and its demonstration flag and actions when `demos` (the checkpoint then holds
+    /// `replay.discount`, `replay.demo` and `replay.expert` too).
     pub fn with_columns(
         capacity: usize,
         n: usize,
@@ -114,6 +121,7 @@ impl Replay {
             terminated: Vec::new(),
             discount: discounts.then(Vec::new),
             demo: demos.then(Vec::new),
+            expert: demos.then(Vec::new),
         }
     }
 
@@ -153,6 +161,10 @@ impl Replay {
         if let Some(d) = &mut self.demo {
             put(d, h, 1, &[if t.demo { 1.0 } else { 0.0 }]);
         }
+        if let Some(e) = &mut self.expert {
+            debug_assert_eq!(t.expert.len(), na);
+            put(e, h, na, t.expert);
+        }
         self.head = (self.head + 1) % self.capacity;
         self.len = (self.len + 1).min(self.capacity);
     }
@@ -190,10 +202,18 @@ impl Replay {
             "checkpoint `replay.cursor` is out of range"
         );
         let (no, na, n) = (self.n * self.obs_dim, self.n * self.act_dim, self.n);
-        let widths = [no, na, n, no, na, n, n, 1, 1, 1];
-        let mut columns = Vec::new();
+        let mut widths = vec![no, na, n, no, na, n, n, 1];
+        widths.extend(self.discount.as_ref().map(|_| 1));
+        widths.extend(self.demo.as_ref().map(|_| 1));
+        widths.extend(self.expert.as_ref().map(|_| na));
+        let mut columns: Vec<Vec<f32>> = Vec::new();
         for ((name, _), width) in self.columns().iter().zip(widths) {
-            let v: Vec<f32> = Vec::try_from(get(&format!("replay.{name}"))?)?;
+            let key = format!("replay.{name}");
+            let v: Vec<f32> = match state.get(&key) {
+                // Checkpoints from before `guide_label` cloned toward the action taken.
+                None if *name == "expert" => columns[1].clone(),
+                _ => Vec::try_from(get(&key)?)?,
+            };
             anyhow::ensure!(
                 v.len() == len as usize * width,
                 "checkpoint `replay.{name}` holds {} values, expected {} × {width}",
@@ -221,12 +241,16 @@ impl Replay {
         if let Some(d) = &mut self.demo {
             *d = it.next().expect("the demo column");
         }
+        if let Some(e) = &mut self.expert {
+            *e = it.next().expect("the expert column");
+        }
         self.len = len as usize;
         self.head = head as usize;
         Ok(())
     }
 
-    /// The storage columns by name, in one fixed order (`discount`, then `demo` last, where kept).
+    /// The storage columns by name, in one fixed order (`discount`, then `demo` and `expert` last, where
+    /// kept).
     fn columns(&self) -> Vec<(&'static str, &Vec<f32>)> {
         let mut columns = vec![
             ("obs", &self.obs),
@@ -240,6 +264,7 @@ impl Replay {
         ];
         columns.extend(self.discount.as_ref().map(|d| ("discount", d)));
         columns.extend(self.demo.as_ref().map(|d| ("demo", d)));
+        columns.extend(self.expert.as_ref().map(|e| ("expert", e)));
         columns
     }
 
@@ -272,6 +297,63 @@ impl Replay {
             terminated: take(&self.terminated, 1, &[b]),
             discount: self.discount.as_ref().map(|d| take(d, 1, &[b])),
             demo: self.demo.as_ref().map(|d| take(d, 1, &[b])),
+            expert: self.expert.as_ref().map(|e| take(e, na, &[b, n, a])),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Three transitions of two agents with one-float observations and actions; the expert action is the
+    /// taken one plus 10, so the two columns can be told apart.
+    fn filled() -> Replay {
+        let mut r = Replay::with_columns(4, 2, 1, 1, false, true);
+        for k in 0..3 {
+            let x = k as f32;
+            r.push(&Transition {
+                obs: &[x, x],
+                act: &[x, -x],
+                rew: &[0.0, 0.0],
+                next_obs: &[x, x],
+                next_act: &[0.0, 0.0],
+                mask: &[1.0, 1.0],
+                next_mask: &[1.0, 1.0],
+                terminated: false,
+                discount: 1.0,
+                demo: k != 1,
+                expert: &[x + 10.0, -x + 10.0],
+            });
+        }
+        r
+    }
+
+    fn column(b: &Batch, t: impl Fn(&Batch) -> &Tensor) -> Vec<f32> {
+        Vec::try_from(t(b).reshape([-1])).unwrap()
+    }
+
+    /// Demonstration flags and actions come back from a checkpoint as stored; a checkpoint from before
+    /// the expert column (`guide_label`) clones toward the action taken, as such runs did.
+    #[test]
+    fn demonstrations_round_trip_and_older_checkpoints_clone_the_taken_action() {
+        let r = filled();
+        let b = r.gather(&[0, 1, 2], Device::Cpu);
+        assert_eq!(column(&b, |b| b.demo.as_ref().unwrap()), vec![1.0, 0.0, 1.0]);
+        assert_eq!(column(&b, |b| b.expert.as_ref().unwrap()), vec![10.0, 10.0, 11.0, 9.0, 12.0, 8.0]);
+
+        let state: HashMap<String, Tensor> = r.to_tensors().into_iter().collect();
+        let mut back = Replay::with_columns(4, 2, 1, 1, false, true);
+        back.load_tensors(&state).unwrap();
+        let b = back.gather(&[0, 1, 2], Device::Cpu);
+        assert_eq!(column(&b, |b| b.expert.as_ref().unwrap()), vec![10.0, 10.0, 11.0, 9.0, 12.0, 8.0]);
+
+        let mut older = state;
+        older.remove("replay.expert");
+        let mut back = Replay::with_columns(4, 2, 1, 1, false, true);
+        back.load_tensors(&older).unwrap();
+        let b = back.gather(&[0, 1, 2], Device::Cpu);
+        assert_eq!(column(&b, |b| b.expert.as_ref().unwrap()), column(&b, |b| &b.act));
+        assert_eq!(column(&b, |b| &b.act), vec![0.0, 0.0, 1.0, -1.0, 2.0, -2.0]);
     }
 }

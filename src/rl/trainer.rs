@@ -363,7 +363,8 @@ pub fn train_env(job: &TrainJob, env: &mut dyn TrainEnv) -> anyhow::Result<Train
         }
     }
 
-    let demos = cfg.guide_scripted > 0.0 && cfg.guide_bc > 0.0;
+    // Behaviour cloning needs demonstrations: guided episodes, or every transition labelled by the script.
+    let demos = cfg.guide_bc > 0.0 && (cfg.guide_scripted > 0.0 || cfg.guide_label);
     let mut replay = Replay::with_columns(cfg.buffer_size, n, o, a, cfg.n_step > 1, demos);
     let team = trained_team(&spec, &actors);
     let mut window: VecDeque<EpisodeRecord> = VecDeque::new();
@@ -374,9 +375,11 @@ pub fn train_env(job: &TrainJob, env: &mut dyn TrainEnv) -> anyhow::Result<Train
     let bar = progress_bar(job);
 
     let acc0 = EpisodeAcc::new(n, spec.max_terms);
-    let shape = Shape { nb, n, o, a, max_terms: spec.max_terms, slots: cfg.n_step };
+    let shape = Shape { nb, n, o, a, max_terms: spec.max_terms, slots: cfg.n_step, demos };
     // γᵐ of an m-step transition's bootstrap.
     let discount = |m: usize| cfg.gamma.powi(m as i32) as f32;
+    // Whether a transition of an environment whose episode is (not) guided is cloned (`guide_bc`).
+    let labelled = |guided: bool| demos && (guided || cfg.guide_label);
     // Environments whose current episode the trained agents play by the scripted guide
     // (`guide_scripted`); no draw at all without a guide, so such runs keep their random streams.
     let draw_guided = |rng: &mut ChaCha8Rng, env_steps: u64| {
@@ -401,7 +404,7 @@ pub fn train_env(job: &TrainJob, env: &mut dyn TrainEnv) -> anyhow::Result<Train
     let mut actions = vec![0f32; nb * n * a];
     let mut scripted = vec![0f32; nb * n * a];
     let mut net_out = vec![0f32; nb * n * a];
-    let any_scripted = actors.contains(&AgentPolicy::Scripted) || cfg.guide_scripted > 0.0;
+    let any_scripted = actors.contains(&AgentPolicy::Scripted) || cfg.guide_scripted > 0.0 || demos;
     let any_net = actors.iter().any(|k| k.uses_actor());
     let zeros_act = vec![0f32; n * a];
     let reward_scale = cfg.reward_scale as f32;
@@ -445,7 +448,7 @@ pub fn train_env(job: &TrainJob, env: &mut dyn TrainEnv) -> anyhow::Result<Train
             if w.len() == cfg.n_step {
                 let t = PendingTransition::n_step(w, cfg.gamma);
                 let act_next = &actions[b * n * a..(b + 1) * n * a];
-                replay.push(&t.as_transition(act_next, discount(w.len()), guided[b]));
+                replay.push(&t.as_transition(act_next, discount(w.len()), labelled(guided[b])));
                 w.pop_front();
             }
         }
@@ -468,6 +471,10 @@ pub fn train_env(job: &TrainJob, env: &mut dyn TrainEnv) -> anyhow::Result<Train
         meta.env_steps += nb as u64;
         meta.update_debt += nb as u64;
 
+        // Behaviour cloning's labels at S: the script's actions (clamped, masked like actions).
+        let expert_rows = |b: usize| -> Vec<f32> {
+            (0..n * a).map(|j| scripted[b * n * a + j].clamp(-1.0, 1.0) * mask[b * n + j / a]).collect()
+        };
         for b in 0..nb {
             let acc = &mut accs[b];
             acc.add(b, &rewards, &term_rewards, &step_mask);
@@ -481,6 +488,11 @@ pub fn train_env(job: &TrainJob, env: &mut dyn TrainEnv) -> anyhow::Result<Train
                 mask: rows(&step_mask, 1),
                 next_mask: if done { rows(&step_mask, 1) } else { rows(&next_mask_all, 1) },
                 terminated: terminated[b],
+                expert: match (demos, cfg.guide_label) {
+                    (false, _) => Vec::new(),
+                    (true, false) => rows(&actions, a),
+                    (true, true) => expert_rows(b),
+                },
             };
             let w = &mut pending[b];
             w.push_back(t);
@@ -488,7 +500,7 @@ pub fn train_env(job: &TrainJob, env: &mut dyn TrainEnv) -> anyhow::Result<Train
                 // The episode's last transitions reach its end in fewer than n steps.
                 while !w.is_empty() {
                     let t = PendingTransition::n_step(w, cfg.gamma);
-                    replay.push(&t.as_transition(&zeros_act, discount(w.len()), guided[b]));
+                    replay.push(&t.as_transition(&zeros_act, discount(w.len()), labelled(guided[b])));
                     w.pop_front();
                 }
                 guided[b] = draw_guided(&mut rng, meta.env_steps);
@@ -594,11 +606,14 @@ struct PendingTransition {
     mask: Vec<f32>,
     next_mask: Vec<f32>,
     terminated: bool,
+    /// The demonstrated actions at `S` for behaviour cloning (empty when the run clones nothing).
+    expert: Vec<f32>,
 }
 
 impl PendingTransition {
     /// Field names in checkpoints (`pending.obs`, ...), in the order of [`PendingTransition::field`].
-    const FIELDS: [&'static str; 7] = ["obs", "act", "rew", "next_obs", "mask", "next_mask", "terminated"];
+    const FIELDS: [&'static str; 8] =
+        ["obs", "act", "rew", "next_obs", "mask", "next_mask", "terminated", "expert"];
 
     /// Field `k` of [`PendingTransition::FIELDS`] as floats.
     fn field(&self, k: usize) -> &[f32] {
@@ -611,13 +626,14 @@ impl PendingTransition {
             3 => &self.next_obs,
             4 => &self.mask,
             5 => &self.next_mask,
+            7 => &self.expert,
             _ if self.terminated => &ONE,
             _ => &ZERO,
         }
     }
 
     /// The length of every field.
-    fn widths(&self) -> [usize; 7] {
+    fn widths(&self) -> [usize; 8] {
         std::array::from_fn(|k| self.field(k).len())
     }
 
@@ -642,10 +658,12 @@ impl PendingTransition {
             mask: first.mask.clone(),
             next_mask: last.next_mask.clone(),
             terminated: last.terminated,
+            expert: first.expert.clone(),
         }
     }
 
-    /// As a [`Transition`]; `demo`: the episode it belongs to was played by the scripted guide.
+    /// As a [`Transition`]; `demo`: behaviour cloning applies to it (its episode was played by the
+    /// scripted guide, or every transition is labelled with the script's action, `guide_label`).
     fn as_transition<'a>(&'a self, next_act: &'a [f32], discount: f32, demo: bool) -> Transition<'a> {
         Transition {
             obs: &self.obs,
@@ -658,6 +676,7 @@ impl PendingTransition {
             terminated: self.terminated,
             discount,
             demo,
+            expert: &self.expert,
         }
     }
 }
@@ -699,6 +718,8 @@ struct Shape {
     max_terms: usize,
     /// Open one-step transitions kept per environment (`n_step`).
     slots: usize,
+    /// Transitions carry demonstrated actions (behaviour cloning is on).
+    demos: bool,
 }
 
 /// What collection carries from one step to the next besides the environments and the buffer: the
@@ -812,11 +833,16 @@ impl Collection {
             sh.slots
         );
         let any = present.iter().any(|&p| p > 0.0);
-        let widths = [n * o, n * a, n, n * o, n, n, 1];
+        let widths = [n * o, n * a, n, n * o, n, n, 1, if sh.demos { n * a } else { 0 }];
         let rows = nb * sh.slots;
-        let mut fields = Vec::new();
+        let mut fields: Vec<Vec<f32>> = Vec::new();
         for (k, name) in PendingTransition::FIELDS.iter().enumerate() {
-            fields.push(read_f32(&format!("pending.{name}"), if any { rows * widths[k] } else { 0 })?);
+            let key = format!("pending.{name}");
+            fields.push(match state.get(&key) {
+                // Checkpoints from before `guide_label` cloned toward the action taken.
+                None if *name == "expert" && sh.demos => fields[1].clone(),
+                _ => read_f32(&key, if any { rows * widths[k] } else { 0 })?,
+            });
         }
         let pending = (0..nb)
             .map(|b| {
@@ -832,6 +858,7 @@ impl Collection {
                             mask: f(4),
                             next_mask: f(5),
                             terminated: fields[6][row] > 0.0,
+                            expert: f(7),
                         }
                     })
                     .collect()
@@ -1114,11 +1141,13 @@ mod tests {
             mask: vec![1.0, k],
             next_mask: vec![1.0, k + 1.0],
             terminated,
+            expert: vec![k + 10.0; 2],
         }
     }
 
     /// Hand-computed with γ = 0.5: rewards (1, 2), (4, 0), (8, −8) sum to 1 + 2 + 2 = 5 and 2 + 0 − 2 = 0;
-    /// `S`, its action and mask from the first step, `S'`, its mask and termination from the last.
+    /// `S`, its action, mask and demonstrated action from the first step, `S'`, its mask and termination
+    /// from the last.
     #[test]
     fn n_step_transition_sums_discounted_rewards() {
         let w: VecDeque<_> = [
@@ -1131,6 +1160,7 @@ mod tests {
         let t = PendingTransition::n_step(&w, 0.5);
         assert_eq!(t.rew, vec![5.0, 0.0]);
         assert_eq!((t.obs, t.act, t.mask), (vec![0.0; 2], vec![0.0; 2], vec![1.0, 0.0]));
+        assert_eq!(t.expert, vec![10.0; 2]);
         assert_eq!((t.next_obs, t.next_mask, t.terminated), (vec![3.0; 2], vec![1.0, 3.0], true));
         // One transition is returned as it is (one-step runs store exactly what they stored before).
         let single: VecDeque<_> = [one_step(4.0, [0.25, -1.0], false)].into_iter().collect();

@@ -70,7 +70,7 @@ pub fn actions(m: &Model, s: &EnvState, out: &mut [f32]) {
             match (target, guarded, role.patrol_area) {
                 (Some(k), Some(area), _) => intercept(m, s, r, k, area),
                 (Some(k), None, _) => s.pos[k] - p,
-                (None, Some(area), _) => guard_post(m, r, area).0 - p,
+                (None, Some(area), _) => guard_post(m, s, r, area).0 - p,
                 (None, None, Some(area)) => {
                     let (lo, hi) = m.areas[area].bounds();
                     // Sweep the patrol area vertically around its centre line.
@@ -103,9 +103,14 @@ pub fn actions(m: &Model, s: &EnvState, out: &mut [f32]) {
 }
 
 /// Robot `r`'s post on the guard line: [`GUARD_MARGIN`] in front of the edge of `area` that faces the
-/// spawn of the robots `r` captures, posts spread evenly along that edge by index within the role; with
-/// the line's direction (a unit vector).
-fn guard_post(m: &Model, r: usize, area: &super::geometry::Solid) -> (Vec2, Vec2) {
+/// spawn of the robots `r` captures, posts spread evenly along that edge among the live robots of its role
+/// in its group (Eq. 4), assigned in their order along the line (ties by robot index); with the line's
+/// direction (a unit vector). Ordered posts never make two guards cross, and they depend only on what
+/// the group knows, so a trained actor can learn them from its observation: posts by index within the
+/// role won 78.2% in scenario 4 (a guard spawned at one end could be posted at the other), ordered posts
+/// among the whole role 98.8%, among the group 95.2%, and actors cloned from them 77.0% / 87.0%
+/// (docs/LEARNING.md, rows 6a–6d).
+fn guard_post(m: &Model, s: &EnvState, r: usize, area: &super::geometry::Solid) -> (Vec2, Vec2) {
     let role = &m.scenario.roles[m.role_of[r]];
     let (lo, hi) = area.bounds();
     let (lo, hi) = (lo.max(Vec2::ZERO), hi.min(m.world));
@@ -114,9 +119,18 @@ fn guard_post(m: &Model, r: usize, area: &super::geometry::Solid) -> (Vec2, Vec2
         (a + b) * 0.5
     });
     let off = from - from.clamp(lo, hi);
-    let count = m.role_of.iter().filter(|&&k| k == m.role_of[r]).count().max(1) as f32;
-    let f = (m.index_in_role[r] as f32 + 0.5) / count;
-    let (post, along) = if off.x.abs() >= off.y.abs() {
+    let along_x = off.x.abs() < off.y.abs();
+    let coord = |v: usize| if along_x { (s.pos[v].x, v) } else { (s.pos[v].y, v) };
+    let mates = s
+        .group
+        .row(r)
+        .iter()
+        .map(|&v| v as usize)
+        .filter(|&v| !s.destroyed[v] && m.role_of[v] == m.role_of[r]);
+    let count = mates.clone().count().max(1) as f32;
+    let rank = mates.filter(|&v| coord(v) < coord(r)).count();
+    let f = (rank as f32 + 0.5) / count;
+    let (post, along) = if !along_x {
         let x = if off.x >= 0.0 { hi.x + GUARD_MARGIN } else { lo.x - GUARD_MARGIN };
         (Vec2::new(x, lo.y + (hi.y - lo.y) * f), Vec2::Y)
     } else {
@@ -146,7 +160,7 @@ fn intercept(m: &Model, s: &EnvState, r: usize, k: usize, area: &super::geometry
         0 => q + s.vel[k] * m.scenario.world.dt * LEAD_STEPS - p,
         1 => q + (q.clamp(lo, hi) - q).normalize_or_zero() * CUT_OFF - p,
         _ => {
-            let (post, along) = guard_post(m, r, area);
+            let (post, along) = guard_post(m, s, r, area);
             post + along * (q - post).dot(along) - p
         }
     }

@@ -54,6 +54,7 @@ fn config() -> Config {
         // seeds gave 73.0%, 58.5% and 93.9%: demonstrations still in play at the end of a short run hold
         // scenario 1 back (at the benchmark's 60k, decaying by 50k, they give 89.8–96.0%).
         guide_scripted: 0.0,
+        guide_label: false,
         ..Config::default()
     }
 }
