@@ -3,10 +3,10 @@
 //! Defaults are the recipe the learning benchmark measures (`mrs bench --learn`, docs/LEARNING.md): γ 0.95,
 //! τ 0.01, 2×64 ReLU and gradient clip 0.5 as openai/maddpg, but Adam 1e-3 (actors) / 3e-3 (critics),
 //! batch 256, one update round every 4 env steps from 2,000 stored transitions, one shared actor per role,
-//! exploration noise 0.3 → 0.05 over 50,000 env steps, half the early episodes played by the scenario's
-//! scripted policy as demonstrations (decaying to none at 50,000 steps), and every transition labelled
-//! with the scripted policy's action and cloned toward it where the critic rates it higher
-//! (`guide_scripted` 0.5, `guide_bc` 10, `guide_label`). openai/maddpg's own (Adam 1e-2, batch 1024, one
+//! exploration noise 0.3 → 0.05 over 100,000 env steps, half the early episodes played by the scenario's
+//! scripted policy as demonstrations (decaying to none at 100,000 steps, so a default 60,000-step run is
+//! guided to its end), and every transition labelled with the scripted policy's action and cloned toward
+//! it where the critic rates it higher (`guide_scripted` 0.5, `guide_bc` 30, `guide_label`). openai/maddpg's own (Adam 1e-2, batch 1024, one
 //! round per 100 env steps from 25,600 transitions) trained almost nothing within minutes.
 //! Precedence: CLI flag > `--config FILE` > default.
 
@@ -76,7 +76,7 @@ config! {
     /// Std of the exploration noise after `explore_decay_steps` (linear decay in between).
     explore_noise_final: f64 = 0.05,
     /// Env steps over which the exploration noise decays linearly.
-    explore_decay_steps: u64 = 50_000,
+    explore_decay_steps: u64 = 100_000,
     /// Share of episodes, at the start, in which trained agents act by the scenario's scripted policy
     /// (plus exploration noise) instead of their actor: off-policy demonstrations that show the critics
     /// what a capture is worth. Decays linearly to 0 over `explore_decay_steps`; 0 turns it off.
@@ -84,7 +84,7 @@ config! {
     /// Weight of behaviour cloning in the actor loss on demonstrations (every transition with
     /// `guide_label`, else guided ones, `guide_scripted`): ‖π(o) − ā‖² toward the demonstrated action ā wherever the critic rates it above the actor's own (the Q filter of
     /// Nair et al. 2018, DDPG from demonstrations). 0 turns it off.
-    guide_bc: f64 = 10.0,
+    guide_bc: f64 = 30.0,
     /// Behaviour cloning (`guide_bc`) on every transition, toward the scripted policy's action at the
     /// transition's state (DAgger's relabelling, Ross et al. 2011): the actor learns the script on the
     /// states it reaches itself, not only on the guide's. false: only guided transitions, toward the
