@@ -4,6 +4,7 @@
 #[path = "../support/mod.rs"]
 mod support;
 
+mod doc_links;
 mod dsl_errors;
 mod dsl_eval;
 mod dsl_fuzz;
