@@ -6,8 +6,9 @@
 //! exploration noise 0.3 → 0.05 over 100,000 env steps, half the early episodes played by the scenario's
 //! scripted policy as demonstrations (decaying to none at 100,000 steps, so a default 60,000-step run is
 //! guided to its end), and every transition labelled with the scripted policy's action and cloned toward
-//! it where the critic rates it higher (`guide_scripted` 0.5, `guide_bc` 30, `guide_label`). openai/maddpg's own (Adam 1e-2, batch 1024, one
-//! round per 100 env steps from 25,600 transitions) trained almost nothing within minutes.
+//! it where the critic rates it higher (`guide_scripted` 0.5, `guide_bc` 30, `guide_label`).
+//! openai/maddpg's own (Adam 1e-2, batch 1024, one round per 100 env steps from 25,600 transitions)
+//! trained almost nothing within minutes.
 //! Precedence: CLI flag > `--config FILE` > default.
 
 use crate::diagnostic::UserError;
@@ -82,8 +83,9 @@ config! {
     /// what a capture is worth. Decays linearly to 0 over `explore_decay_steps`; 0 turns it off.
     guide_scripted: f64 = 0.5,
     /// Weight of behaviour cloning in the actor loss on demonstrations (every transition with
-    /// `guide_label`, else guided ones, `guide_scripted`): ‖π(o) − ā‖² toward the demonstrated action ā wherever the critic rates it above the actor's own (the Q filter of
-    /// Nair et al. 2018, DDPG from demonstrations). 0 turns it off.
+    /// `guide_label`, else guided ones, `guide_scripted`): ‖π(o) − ā‖² toward the demonstrated action ā
+    /// wherever the critic rates it above the actor's own (the Q filter of Nair et al. 2018, DDPG from
+    /// demonstrations). 0 turns it off.
     guide_bc: f64 = 30.0,
     /// Behaviour cloning (`guide_bc`) on every transition, toward the scripted policy's action at the
     /// transition's state (DAgger's relabelling, Ross et al. 2011): the actor learns the script on the

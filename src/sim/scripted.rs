@@ -109,7 +109,7 @@ pub fn actions(m: &Model, s: &EnvState, out: &mut [f32]) {
 /// the group knows, so a trained actor can learn them from its observation: posts by index within the
 /// role won 78.2% in scenario 4 (a guard spawned at one end could be posted at the other), ordered posts
 /// among the whole role 98.8%, among the group 95.2%, and actors cloned from them 77.0% / 87.0%
-/// (docs/LEARNING.md, rows 6a–6d).
+/// (docs/LEARNING.md, rows 6a, 6b, 6k and 6f).
 fn guard_post(m: &Model, s: &EnvState, r: usize, area: &super::geometry::Solid) -> (Vec2, Vec2) {
     let role = &m.scenario.roles[m.role_of[r]];
     let (lo, hi) = area.bounds();
