@@ -64,92 +64,26 @@ pub use crate::run::stop;
 pub mod toy;
 mod trainer;
 
+pub use crate::run::record::{
+    Acting, Algo, CheckpointMeta, InitFrom, JobRecord as JobRecordFile, RolePolicy, read_job_record,
+};
 pub use config::{Config, ConfigFlags};
-pub use trainer::{CheckpointMeta, JobRecord as JobRecordFile, Policy, train_env};
+pub use trainer::{Policy, train_env};
 
 use crate::compile::SlotLayout;
 use crate::diagnostic::UserError;
 use crate::env::VecEnv;
 use crate::scenario::ir::Scenario;
 use anyhow::Context;
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
 /// The budget of `mrs train` and of the learning benchmark when none is given.
 pub const DEFAULT_BUDGET: Budget = Budget::Steps(60_000);
 
-/// Which critic the agents get.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
-#[serde(rename_all = "lowercase")]
-pub enum Algo {
-    /// Centralised critic on all observations and actions (Sect. 3.2).
-    Maddpg,
-    /// Critic on the agent's own observation and action only.
-    Ddpg,
-}
-
-impl Algo {
-    /// `maddpg` or `ddpg`.
-    pub fn name(self) -> &'static str {
-        match self {
-            Algo::Maddpg => "maddpg",
-            Algo::Ddpg => "ddpg",
-        }
-    }
-}
-
 /// How long to train (defined with the run records that hold it).
 pub use crate::run::Budget;
-
-/// How the agents of one role act.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum RolePolicy {
-    /// Trained by this run.
-    Trained,
-    /// The actors of a previous run (run directory or checkpoint file), never updated.
-    Frozen(PathBuf),
-    /// Uniform random actions in −1..1.
-    Random,
-    /// The simulator's scripted policy ([`TrainEnv::scripted_actions`]).
-    Scripted,
-}
-
-impl std::str::FromStr for RolePolicy {
-    type Err = String;
-    /// `trained`, `random`, `scripted`, or a path to a run directory / checkpoint (frozen).
-    fn from_str(s: &str) -> Result<Self, String> {
-        Ok(match s {
-            "trained" => RolePolicy::Trained,
-            "random" => RolePolicy::Random,
-            "scripted" => RolePolicy::Scripted,
-            path => RolePolicy::Frozen(PathBuf::from(path)),
-        })
-    }
-}
-
-/// How one role of a finished run acts when the run is replayed (`mrs eval`, `mrs render`): as it acted
-/// in training. See [`JobRecordFile::acting`].
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Acting {
-    /// Through the checkpoint's actor (the role was trained, or frozen from another run's actors).
-    Actor,
-    /// Uniform random actions in −1..1.
-    Random,
-    /// The simulator's scripted policy.
-    Scripted,
-}
-
-/// Initial weights from a previous run (Eq. 20 transfer).
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
-pub struct InitFrom {
-    /// Run directory or checkpoint file.
-    pub checkpoint: PathBuf,
-    /// `agent_map[i] = Some(j)`: this run's agent `i` starts from the source's agent `j` (actor, critic,
-    /// targets, optimiser state); `None`: fresh. `None` for the whole map: match agents by id (`role#k`).
-    pub agent_map: Option<Vec<Option<usize>>>,
-}
 
 /// Everything a training run needs.
 #[derive(Debug, Clone)]
@@ -282,16 +216,6 @@ pub fn parse_device(s: &str) -> Result<tch::Device, UserError> {
         return Err(UserError::plain(format!("device `{s}` requested but CUDA is not available")));
     }
     Ok(device)
-}
-
-/// Reads `job.json` of a run directory (algorithm, seed, budget, policies, scenario file); a malformed
-/// file is a [`UserError`] at its line and column.
-pub fn read_job_record(dir: &std::path::Path) -> anyhow::Result<JobRecordFile> {
-    let path = dir.join(crate::run::JOB);
-    let text = std::fs::read_to_string(&path)
-        .map_err(|e| UserError::plain(format!("{}: not a run directory ({e})", dir.display())))?;
-    serde_json::from_str(&text)
-        .map_err(|e| crate::diagnostic::json_error(&path, &text, &e, "job record").into())
 }
 
 #[cfg(test)]

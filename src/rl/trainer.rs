@@ -8,114 +8,16 @@ use super::stop::{EarlyStop, StopWatch};
 use super::{Algo, Budget, RolePolicy, TrainEnv, TrainJob, TrainSummary};
 use crate::diagnostic::UserError;
 use crate::env::EnvSpec;
+use crate::run::record::{CheckpointMeta, JobRecord, load_checkpoint};
 use crate::run::{self, EpisodeRecord};
 use anyhow::Context;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::Normal;
-use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, HashMap, VecDeque};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use tch::{Device, Tensor};
-
-/// What a checkpoint records besides tensors (stored as the JSON bytes of the `meta` tensor).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct CheckpointMeta {
-    pub algo: Algo,
-    /// Agent ids (`role#k`) in slot order.
-    pub agents: Vec<String>,
-    /// Role of each agent.
-    pub roles: Vec<String>,
-    /// Agent → network index (parameter sharing).
-    pub group_of: Vec<usize>,
-    pub obs_dim: usize,
-    pub act_dim: usize,
-    pub hidden: Vec<usize>,
-    pub seed: u64,
-    pub episodes: u64,
-    pub env_steps: u64,
-    pub update_rounds: u64,
-    pub wall_s: f64,
-    /// Env steps collected since the last update round.
-    pub update_debt: u64,
-    /// Environment resets so far (each reset uses a fresh seed derived from it).
-    pub resets: u64,
-    /// The trainer RNG: ChaCha8 seed, stream and word position.
-    pub rng_seed: [u8; 32],
-    pub rng_stream: u64,
-    pub rng_word_pos: String,
-    /// The checkpoint also holds the collection state (replay buffer, environments, pending transitions,
-    /// episode accumulators) and resumes exactly; `false` in checkpoints written before it did.
-    #[serde(default)]
-    pub exact: bool,
-    /// SHA-256 of every other tensor ([`run::tensor_digest`]), verified when the checkpoint is read;
-    /// empty in checkpoints written before it was recorded.
-    #[serde(default)]
-    pub checksum: String,
-}
-
-impl CheckpointMeta {
-    fn to_tensor(&self) -> anyhow::Result<Tensor> {
-        Ok(Tensor::from_slice(serde_json::to_string(self)?.as_bytes()))
-    }
-
-    fn from_state(state: &HashMap<String, Tensor>, path: &Path) -> anyhow::Result<CheckpointMeta> {
-        let t = state.get("meta").ok_or_else(|| {
-            UserError::plain(format!("{}: not an mrs checkpoint (no `meta`)", path.display()))
-        })?;
-        let bytes: Vec<u8> = Vec::try_from(t)
-            .map_err(|e| UserError::plain(format!("{}: damaged checkpoint: meta ({e})", path.display())))?;
-        serde_json::from_slice(&bytes).map_err(|e| {
-            UserError::plain(format!("{}: damaged checkpoint: unreadable meta ({e})", path.display())).into()
-        })
-    }
-
-    fn rng(&self) -> anyhow::Result<ChaCha8Rng> {
-        let mut rng = ChaCha8Rng::from_seed(self.rng_seed);
-        rng.set_stream(self.rng_stream);
-        rng.set_word_pos(self.rng_word_pos.parse().context("checkpoint rng position")?);
-        Ok(rng)
-    }
-}
-
-/// Reads a checkpoint (file or run directory) and its meta.
-pub(crate) fn read_checkpoint(path: &Path) -> anyhow::Result<(HashMap<String, Tensor>, CheckpointMeta)> {
-    let file = run::checkpoint_of(path);
-    if !file.exists() {
-        return Err(UserError::plain(format!("{}: no checkpoint found", file.display())).into());
-    }
-    let state = run::read_checkpoint(&file)
-        .map_err(|e| UserError::plain(format!("{}: not a readable checkpoint ({e:#})", file.display())))?;
-    let meta = CheckpointMeta::from_state(&state, &file)?;
-    verify(&state, &meta, &file)?;
-    Ok((state, meta))
-}
-
-/// Checks a checkpoint read from `file`: its checksum (when it records one) and that every float
-/// tensor is finite. Either failure is a [`UserError`]: the file was damaged or edited.
-fn verify(state: &HashMap<String, Tensor>, meta: &CheckpointMeta, file: &Path) -> anyhow::Result<()> {
-    let damaged = |why: String| UserError::plain(format!("{}: damaged checkpoint: {why}", file.display()));
-    if !meta.checksum.is_empty() {
-        let digest =
-            run::tensor_digest(state.iter().filter(|(k, _)| *k != "meta").map(|(k, t)| (k.as_str(), t)))?;
-        if digest != meta.checksum {
-            return Err(damaged("its tensors do not match the checksum it was written with".into()).into());
-        }
-    }
-    let mut names: Vec<&String> = state.keys().collect();
-    names.sort();
-    for name in names {
-        let t = &state[name];
-        if matches!(t.kind(), tch::Kind::Float | tch::Kind::Double) && t.numel() > 0 {
-            let finite = bool::try_from(t.isfinite().all())?;
-            if !finite {
-                return Err(damaged(format!("tensor `{name}` holds NaN or infinite values")).into());
-            }
-        }
-    }
-    Ok(())
-}
 
 /// Trained actors read back from a checkpoint: deterministic actions for evaluation and checks.
 #[derive(Debug)]
@@ -128,7 +30,7 @@ pub struct Policy {
 impl Policy {
     /// Loads the actors from a run directory or a `.safetensors` checkpoint.
     pub fn load(path: &Path, device: Device) -> anyhow::Result<Policy> {
-        let (state, meta) = read_checkpoint(path)?;
+        let (state, meta) = load_checkpoint(path)?;
         let layers = meta.hidden.len() + 1;
         let get = |name: String| -> anyhow::Result<Tensor> {
             Ok(state.get(&name).with_context(|| format!("checkpoint lacks `{name}`"))?.to(device))
@@ -209,337 +111,414 @@ impl EpisodeAcc {
 }
 
 /// Trains on any [`TrainEnv`]; see the module docs of [`crate::rl`] for what is saved and resumed.
+///
+/// The loop, one env step of every environment per pass: act → step → store → update → checkpoint →
+/// log. Opening the run (fresh, resumed, initialised from another run, frozen roles) is
+/// [`Trainer::open`].
 pub fn train_env(job: &TrainJob, env: &mut dyn TrainEnv) -> anyhow::Result<TrainSummary> {
-    let started = Instant::now();
-    let cfg = &job.config;
-    cfg.validate().map_err(UserError::plain)?;
-    let spec = env.spec().clone();
-    if let Some(threads) = cfg.intra_op_threads(spec.agents.len()) {
-        tch::set_num_threads(threads);
-    }
-    let (nb, n, o, a) = (spec.num_envs, spec.agents.len(), spec.obs_dim, spec.act_dim);
-    let roles: Vec<String> = spec.agents.iter().map(|s| s.role.clone()).collect();
-    for role in job.policies.keys() {
-        if !roles.contains(role) {
-            return Err(UserError::plain(format!(
-                "policy given for role `{role}`, which this scenario does not have (roles: {})",
-                unique(&roles).join(", ")
-            ))
-            .into());
+    let mut t = Trainer::open(job, env)?;
+    while !t.finished() {
+        t.act()?;
+        let step = t.step()?;
+        t.store(step);
+        t.update()?;
+        if job.abort_after_steps.is_some_and(|s| t.meta.env_steps >= s) {
+            return t.abort();
         }
+        if t.meta.env_steps >= t.next_ckpt {
+            t.next_ckpt += t.cfg.checkpoint_every.max(1);
+            t.checkpoint()?;
+        }
+        t.log()?;
     }
-    // One actor output buffer for all agents (the learner's batched forward): every actor is net 0.
-    let actors: Vec<AgentPolicy> = roles
-        .iter()
-        .map(|r| match job.policies.get(r).unwrap_or(&RolePolicy::Trained) {
-            RolePolicy::Trained => AgentPolicy::Actor { net: 0, trained: true },
-            RolePolicy::Frozen(_) => AgentPolicy::Actor { net: 0, trained: false },
-            RolePolicy::Random => AgentPolicy::Random,
-            RolePolicy::Scripted => AgentPolicy::Scripted,
-        })
-        .collect();
-    let kinds: Vec<AgentKind> = actors
-        .iter()
-        .map(|k| match k {
-            _ if k.trained() => AgentKind::Trained,
-            _ if k.uses_actor() => AgentKind::Frozen,
-            _ => AgentKind::External,
-        })
-        .collect();
-    let group_of: Vec<usize> = if cfg.share_params {
-        let names = unique(&roles);
-        roles.iter().map(|r| names.iter().position(|x| x == r).unwrap_or(0)).collect()
-    } else {
-        (0..n).collect()
-    };
+    t.finish()
+}
 
-    check_memory(job.algo, cfg, &group_of, o, a)?;
-    let mut rng = ChaCha8Rng::seed_from_u64(job.seed);
-    let mut learner = Learner::new(job.algo, cfg, o, a, group_of.clone(), &kinds, &mut rng, job.device);
-    let ckpt_path = job.run_dir.join(run::CHECKPOINT);
-    let mut meta = CheckpointMeta {
-        algo: job.algo,
-        agents: spec.agents.iter().map(|s| s.id.clone()).collect(),
-        roles: roles.clone(),
-        group_of: group_of.clone(),
-        obs_dim: o,
-        act_dim: a,
-        hidden: cfg.hidden.clone(),
-        seed: job.seed,
-        episodes: 0,
-        env_steps: 0,
-        update_rounds: 0,
-        wall_s: 0.0,
-        update_debt: 0,
-        resets: 0,
-        rng_seed: [0; 32],
-        rng_stream: 0,
-        rng_word_pos: "0".into(),
-        exact: true,
-        checksum: String::new(),
-    };
+/// One training run in progress: the networks and their learner, the replay buffer, the environments
+/// and what collection carries between steps, and the run's records.
+struct Trainer<'a> {
+    job: &'a TrainJob,
+    cfg: &'a super::Config,
+    env: &'a mut dyn TrainEnv,
+    spec: EnvSpec,
+    shape: Shape,
+    /// How each agent acts.
+    actors: Vec<AgentPolicy>,
+    learner: Learner,
+    replay: Replay,
+    /// The trainer's random stream: exploration, guided episodes, minibatches.
+    rng: ChaCha8Rng,
+    /// Counters and everything else the checkpoint records.
+    meta: CheckpointMeta,
+    /// Observations, masks, open episodes and transitions carried from one step to the next.
+    c: Collection,
+    /// Actions of the step being taken, the scripted policy's, and the actors' raw outputs (`[B][N][A]`).
+    actions: Vec<f32>,
+    scripted: Vec<f32>,
+    net_out: Vec<f32>,
+    /// Whether a step needs the scripted actions (scripted roles, the guide, or labels) / an actor forward.
+    any_scripted: bool,
+    any_net: bool,
+    /// The team whose win rate the run tracks, and its last episodes.
+    team: String,
+    window: VecDeque<EpisodeRecord>,
+    /// Finished episodes not yet appended to `metrics.jsonl`.
+    pending_records: Vec<EpisodeRecord>,
+    last_ckpt: Option<PathBuf>,
+    next_ckpt: u64,
+    last_flush: Instant,
+    stop_watch: Option<StopWatch>,
+    stopped: Option<EarlyStop>,
+    /// Wall seconds and env steps of the run before this invocation (resumes), and when it started.
+    wall_before: f64,
+    steps_before: u64,
+    started: Instant,
+    bar: indicatif::ProgressBar,
+    _lock: run::RunLock,
+}
 
-    // One process at a time trains or resumes a run directory; the lock lasts as long as this call.
-    std::fs::create_dir_all(&job.run_dir).with_context(|| format!("creating {}", job.run_dir.display()))?;
-    let _lock = run::lock_run_dir(&job.run_dir)?;
-    // A run killed before its first checkpoint has nothing to continue from: it starts over in its
-    // own directory (metrics truncated to nothing), which is what continuing it means.
-    let resume = job.resume && ckpt_path.exists();
-    let mut restored: Option<HashMap<String, Tensor>> = None;
-    if resume {
-        let (state, saved) = read_checkpoint(&ckpt_path)?;
-        anyhow::ensure!(
-            saved.agents == meta.agents && saved.algo == meta.algo && saved.obs_dim == o,
-            "{}: checkpoint was made for another layout or algorithm",
-            ckpt_path.display()
-        );
-        learner.load_state(&state)?;
-        rng = saved.rng()?;
-        meta = saved;
-        run::truncate_metrics(&job.run_dir, meta.episodes)?;
-        if meta.exact {
-            restored = Some(state);
+/// The agents' data of one env step, copied out of the environment.
+struct StepData {
+    obs: Vec<f32>,
+    final_obs: Vec<f32>,
+    rewards: Vec<f32>,
+    term_rewards: Vec<f32>,
+    /// Live agents during the step, and in the state after it.
+    mask: Vec<f32>,
+    next_mask: Vec<f32>,
+    terminated: Vec<bool>,
+    truncated: Vec<bool>,
+    outcome: Vec<i32>,
+}
+
+impl<'a> Trainer<'a> {
+    /// Validates the job, builds the networks, and opens its run directory: locked, then resumed from
+    /// its checkpoint ([`resume`]) or started fresh ([`start`], with [`TrainJob::init`]'s weights), frozen
+    /// roles loaded ([`freeze_roles`]), and the collection restored or the environments reset.
+    fn open(job: &'a TrainJob, env: &'a mut dyn TrainEnv) -> anyhow::Result<Trainer<'a>> {
+        let started = Instant::now();
+        let cfg = &job.config;
+        cfg.validate().map_err(UserError::plain)?;
+        let spec = env.spec().clone();
+        if let Some(threads) = cfg.intra_op_threads(spec.agents.len()) {
+            tch::set_num_threads(threads);
+        }
+        let (nb, n, o, a) = (spec.num_envs, spec.agents.len(), spec.obs_dim, spec.act_dim);
+        let roles: Vec<String> = spec.agents.iter().map(|s| s.role.clone()).collect();
+        for role in job.policies.keys() {
+            if !roles.contains(role) {
+                return Err(UserError::plain(format!(
+                    "policy given for role `{role}`, which this scenario does not have (roles: {})",
+                    unique(&roles).join(", ")
+                ))
+                .into());
+            }
+        }
+        // One actor output buffer for all agents (the learner's batched forward): every actor is net 0.
+        let actors: Vec<AgentPolicy> = roles
+            .iter()
+            .map(|r| match job.policies.get(r).unwrap_or(&RolePolicy::Trained) {
+                RolePolicy::Trained => AgentPolicy::Actor { net: 0, trained: true },
+                RolePolicy::Frozen(_) => AgentPolicy::Actor { net: 0, trained: false },
+                RolePolicy::Random => AgentPolicy::Random,
+                RolePolicy::Scripted => AgentPolicy::Scripted,
+            })
+            .collect();
+        let kinds: Vec<AgentKind> = actors
+            .iter()
+            .map(|k| match k {
+                _ if k.trained() => AgentKind::Trained,
+                _ if k.uses_actor() => AgentKind::Frozen,
+                _ => AgentKind::External,
+            })
+            .collect();
+        let group_of: Vec<usize> = if cfg.share_params {
+            let names = unique(&roles);
+            roles.iter().map(|r| names.iter().position(|x| x == r).unwrap_or(0)).collect()
         } else {
-            eprintln!(
-                "warning: {}: an older checkpoint without replay buffer and environment states; the run \
-                 continues with an empty buffer and fresh environments",
-                ckpt_path.display()
-            );
-            meta.exact = true;
-        }
-    } else {
-        if ckpt_path.exists() {
-            return Err(UserError::plain(format!(
-                "{} already holds a checkpoint; resume it with --resume or choose another run directory",
-                job.run_dir.display()
-            ))
-            .into());
-        }
+            (0..n).collect()
+        };
+
+        check_memory(job.algo, cfg, &group_of, o, a)?;
+        let mut rng = ChaCha8Rng::seed_from_u64(job.seed);
+        let mut learner = Learner::new(job.algo, cfg, o, a, group_of.clone(), &kinds, &mut rng, job.device);
+        let mut meta = CheckpointMeta {
+            algo: job.algo,
+            agents: spec.agents.iter().map(|s| s.id.clone()).collect(),
+            roles: roles.clone(),
+            group_of: group_of.clone(),
+            obs_dim: o,
+            act_dim: a,
+            hidden: cfg.hidden.clone(),
+            seed: job.seed,
+            episodes: 0,
+            env_steps: 0,
+            update_rounds: 0,
+            wall_s: 0.0,
+            update_debt: 0,
+            resets: 0,
+            rng_seed: [0; 32],
+            rng_stream: 0,
+            rng_word_pos: "0".into(),
+            exact: true,
+            checksum: String::new(),
+        };
+
+        // One process at a time trains or resumes a run directory; the lock lasts as long as the run.
         std::fs::create_dir_all(&job.run_dir)
             .with_context(|| format!("creating {}", job.run_dir.display()))?;
-        run::write_atomic(&job.run_dir.join(run::CONFIG), cfg.to_ron()?.as_bytes())?;
-        if let Some(scenario) = &job.scenario {
-            run::write_atomic(
-                &job.run_dir.join(run::SCENARIO),
-                serde_json::to_string_pretty(scenario)?.as_bytes(),
-            )?;
-        }
-        let record = JobRecord::of(job);
-        run::write_atomic(&job.run_dir.join(run::JOB), serde_json::to_string_pretty(&record)?.as_bytes())?;
-        let _ = std::fs::remove_file(job.run_dir.join(run::METRICS));
-        if let Some(init) = &job.init {
-            let (state, src) = read_checkpoint(&init.checkpoint)?;
-            let map = match &init.agent_map {
-                Some(m) => m.clone(),
-                None => meta.agents.iter().map(|id| src.agents.iter().position(|s| s == id)).collect(),
-            };
-            let only_actor = src.algo != job.algo || src.agents.len() != n;
-            learner.transfer(&state, &src.group_of, &map, only_actor)?;
-        }
-    }
-    // Frozen roles always take their actors from their source (also on resume, where they are in the state).
-    for (role, policy) in &job.policies {
-        if let RolePolicy::Frozen(path) = policy {
-            let (state, src) = read_checkpoint(path)?;
-            let mut map = vec![None; n];
-            for (i, id) in meta.agents.iter().enumerate() {
-                if &roles[i] == role {
-                    map[i] = Some(src.agents.iter().position(|s| s == id).ok_or_else(|| {
-                        UserError::plain(format!(
-                            "{}: has no agent `{id}` for frozen role `{role}`",
-                            path.display()
-                        ))
-                    })?);
+        let lock = run::lock_run_dir(&job.run_dir)?;
+        let ckpt_path = job.run_dir.join(run::CHECKPOINT);
+        // A run killed before its first checkpoint has nothing to continue from: it starts over in its
+        // own directory (metrics truncated to nothing), which is what continuing it means.
+        let resumed = job.resume && ckpt_path.exists();
+        let restored = if resumed {
+            resume(&ckpt_path, &job.run_dir, &mut learner, &mut meta, &mut rng)?
+        } else {
+            start(job, &ckpt_path, &mut learner, &meta)?;
+            None
+        };
+        freeze_roles(job, &mut learner, &meta.agents, &roles, &group_of)?;
+
+        // Behaviour cloning needs demonstrations: guided episodes, or every transition labelled by the
+        // script.
+        let demos = cfg.guide_bc > 0.0 && (cfg.guide_scripted > 0.0 || cfg.guide_label);
+        let mut replay = Replay::with_columns(cfg.buffer_size, n, o, a, cfg.n_step > 1, demos);
+        let shape = Shape { nb, n, o, a, max_terms: spec.max_terms, slots: cfg.n_step, demos };
+        let c = match &restored {
+            Some(state) => Collection::restore(state, shape, &mut replay, env)
+                .with_context(|| format!("{}: resuming the collection state", ckpt_path.display()))?,
+            None => {
+                let reset_seed = job.seed ^ meta.resets.wrapping_mul(0x9E37_79B9_7F4A_7C15);
+                meta.resets += 1;
+                Collection {
+                    obs: env.reset(reset_seed).to_vec(),
+                    mask: env.mask().to_vec(),
+                    accs: vec![EpisodeAcc::new(n, spec.max_terms); nb],
+                    pending: (0..nb).map(|_| VecDeque::new()).collect(),
+                    guided: (0..nb).map(|_| draw_guided(cfg, &mut rng, meta.env_steps)).collect(),
                 }
             }
-            learner.transfer(&state, &src.group_of, &map, true)?;
-            for (i, m) in map.iter().enumerate() {
-                if m.is_some() {
-                    let g = group_of[i] as i64;
-                    let actor = learner.actor.detached_copy();
-                    learner.target_actor.copy_group(g, &actor, g);
+        };
+        drop(restored);
+
+        // The stop rule sees every episode of the run; on resume, those the checkpoint covers, so a run
+        // that had stopped early (killed before its caller recorded that) stops again without training.
+        // The statistics window likewise holds the run's last episodes, not only this invocation's.
+        let mut window = VecDeque::new();
+        let mut stop_watch = job.stop.clone().map(StopWatch::new);
+        let mut stopped = None;
+        if resumed {
+            let records = run::read_metrics(&job.run_dir)?;
+            let skip = records.len().saturating_sub(cfg.stats_window.max(1));
+            window.extend(records[skip..].iter().cloned());
+            if let Some(w) = &mut stop_watch {
+                let last = records.iter().map(|r| w.push(r)).last().flatten();
+                if let (Some(value), Some(r)) = (last, records.last()) {
+                    stopped = Some(EarlyStop { episode: r.episode, env_steps: r.env_steps, value });
                 }
             }
         }
+        let every = cfg.checkpoint_every.max(1);
+        Ok(Trainer {
+            job,
+            cfg,
+            team: trained_team(&spec, &actors),
+            any_scripted: actors.contains(&AgentPolicy::Scripted) || cfg.guide_scripted > 0.0 || demos,
+            any_net: actors.iter().any(|k| k.uses_actor()),
+            actions: vec![0f32; nb * n * a],
+            scripted: vec![0f32; nb * n * a],
+            net_out: vec![0f32; nb * n * a],
+            env,
+            spec,
+            shape,
+            actors,
+            learner,
+            replay,
+            rng,
+            c,
+            window,
+            pending_records: Vec::new(),
+            last_ckpt: resumed.then(|| ckpt_path.clone()),
+            next_ckpt: (meta.env_steps / every + 1) * every,
+            last_flush: Instant::now(),
+            stop_watch,
+            stopped,
+            wall_before: meta.wall_s,
+            steps_before: meta.env_steps,
+            meta,
+            started,
+            bar: progress_bar(job),
+            _lock: lock,
+        })
     }
 
-    // Behaviour cloning needs demonstrations: guided episodes, or every transition labelled by the script.
-    let demos = cfg.guide_bc > 0.0 && (cfg.guide_scripted > 0.0 || cfg.guide_label);
-    let mut replay = Replay::with_columns(cfg.buffer_size, n, o, a, cfg.n_step > 1, demos);
-    let team = trained_team(&spec, &actors);
-    let mut window: VecDeque<EpisodeRecord> = VecDeque::new();
-    let mut pending_records: Vec<EpisodeRecord> = Vec::new();
-    let mut last_ckpt: Option<PathBuf> = resume.then(|| ckpt_path.clone());
-    let wall_before = meta.wall_s;
-    let steps_before = meta.env_steps;
-    let bar = progress_bar(job);
-
-    let acc0 = EpisodeAcc::new(n, spec.max_terms);
-    let shape = Shape { nb, n, o, a, max_terms: spec.max_terms, slots: cfg.n_step, demos };
-    // γᵐ of an m-step transition's bootstrap.
-    let discount = |m: usize| cfg.gamma.powi(m as i32) as f32;
-    // Whether a transition of an environment whose episode is (not) guided is cloned (`guide_bc`).
-    let labelled = |guided: bool| demos && (guided || cfg.guide_label);
-    // Environments whose current episode the trained agents play by the scripted guide
-    // (`guide_scripted`); no draw at all without a guide, so such runs keep their random streams.
-    let draw_guided = |rng: &mut ChaCha8Rng, env_steps: u64| {
-        cfg.guide_scripted > 0.0 && rng.random::<f64>() < cfg.guide_at(env_steps)
-    };
-    let Collection { mut obs, mut mask, mut accs, mut pending, mut guided } = match &restored {
-        Some(state) => Collection::restore(state, shape, &mut replay, env)
-            .with_context(|| format!("{}: resuming the collection state", ckpt_path.display()))?,
-        None => {
-            let reset_seed = job.seed ^ meta.resets.wrapping_mul(0x9E37_79B9_7F4A_7C15);
-            meta.resets += 1;
-            Collection {
-                obs: env.reset(reset_seed).to_vec(),
-                mask: env.mask().to_vec(),
-                accs: vec![acc0.clone(); nb],
-                pending: (0..nb).map(|_| VecDeque::new()).collect(),
-                guided: (0..nb).map(|_| draw_guided(&mut rng, meta.env_steps)).collect(),
-            }
-        }
-    };
-    drop(restored);
-    let mut actions = vec![0f32; nb * n * a];
-    let mut scripted = vec![0f32; nb * n * a];
-    let mut net_out = vec![0f32; nb * n * a];
-    let any_scripted = actors.contains(&AgentPolicy::Scripted) || cfg.guide_scripted > 0.0 || demos;
-    let any_net = actors.iter().any(|k| k.uses_actor());
-    let zeros_act = vec![0f32; n * a];
-    let reward_scale = cfg.reward_scale as f32;
-    let mut next_ckpt = (meta.env_steps / cfg.checkpoint_every.max(1) + 1) * cfg.checkpoint_every.max(1);
-    let mut last_flush = Instant::now();
-
-    let done_budget = |m: &CheckpointMeta| job.budget.reached(m.episodes, m.env_steps);
-    // The stop rule sees every episode of the run; on resume, those the checkpoint covers, so a run that
-    // had stopped early (killed before its caller recorded that) stops again without training.
-    // The statistics window likewise holds the run's last episodes, not only this invocation's.
-    let mut stop_watch = job.stop.clone().map(StopWatch::new);
-    let mut stopped: Option<EarlyStop> = None;
-    if resume {
-        let records = run::read_metrics(&job.run_dir)?;
-        let skip = records.len().saturating_sub(cfg.stats_window.max(1));
-        window.extend(records[skip..].iter().cloned());
-        if let Some(w) = &mut stop_watch {
-            let last = records.iter().map(|r| w.push(r)).last().flatten();
-            if let (Some(value), Some(r)) = (last, records.last()) {
-                stopped = Some(EarlyStop { episode: r.episode, env_steps: r.env_steps, value });
-            }
-        }
+    /// The budget is used up or the stop rule held.
+    fn finished(&self) -> bool {
+        self.budget_done() || self.stopped.is_some()
     }
 
-    while !done_budget(&meta) && stopped.is_none() {
-        // Act: one batched actor forward for all environments and agents, then each role's own policy.
-        if any_net {
-            let x = Tensor::from_slice(&obs).reshape([nb as i64, n as i64, o as i64]).to(job.device);
-            let out = learner.act(&x).contiguous().view(-1).to(Device::Cpu);
-            net_out.copy_from_slice(&Vec::<f32>::try_from(&out)?);
+    fn budget_done(&self) -> bool {
+        self.job.budget.reached(self.meta.episodes, self.meta.env_steps)
+    }
+
+    /// Whether a transition of an environment whose episode is (not) guided is cloned (`guide_bc`).
+    fn labelled(&self, guided: bool) -> bool {
+        self.shape.demos && (guided || self.cfg.guide_label)
+    }
+
+    /// Act: one batched actor forward for all environments and agents, then each agent's own policy
+    /// ([`fill_actions`]) with exploration; the n-step transitions whose `S'` is this state are stored,
+    /// now that the actions taken there are known.
+    fn act(&mut self) -> anyhow::Result<()> {
+        let Shape { nb, n, o, a, .. } = self.shape;
+        if self.any_net {
+            let x =
+                Tensor::from_slice(&self.c.obs).reshape([nb as i64, n as i64, o as i64]).to(self.job.device);
+            let out = self.learner.act(&x).contiguous().view(-1).to(Device::Cpu);
+            self.net_out.copy_from_slice(&Vec::<f32>::try_from(&out)?);
         }
-        if any_scripted {
-            env.scripted_actions(&mut scripted)?;
+        if self.any_scripted {
+            self.env.scripted_actions(&mut self.scripted)?;
         }
-        let sigma = cfg.noise_at(meta.env_steps);
+        let sigma = self.cfg.noise_at(self.meta.env_steps);
         let noise = Normal::new(0.0f32, sigma.max(0.0) as f32).context("exploration noise")?;
-        let explore = Explore { noise, guided: &guided };
-        fill_actions(&actors, &[&net_out], &scripted, &mask, a, Some(&explore), &mut rng, &mut actions);
-        // The n-step transition whose S' is this state now knows the actions taken at its S'.
-        for (b, w) in pending.iter_mut().enumerate() {
-            if w.len() == cfg.n_step {
-                let t = PendingTransition::n_step(w, cfg.gamma);
-                let act_next = &actions[b * n * a..(b + 1) * n * a];
-                replay.push(&t.as_transition(act_next, discount(w.len()), labelled(guided[b])));
-                w.pop_front();
+        let explore = Explore { noise, guided: &self.c.guided };
+        let nets: [&[f32]; 1] = [&self.net_out];
+        let mask = &self.c.mask;
+        fill_actions(
+            &self.actors,
+            &nets,
+            &self.scripted,
+            mask,
+            a,
+            Some(&explore),
+            &mut self.rng,
+            &mut self.actions,
+        );
+        for b in 0..nb {
+            if self.c.pending[b].len() == self.cfg.n_step {
+                let w = &self.c.pending[b];
+                let t = PendingTransition::n_step(w, self.cfg.gamma);
+                let act_next = &self.actions[b * n * a..(b + 1) * n * a];
+                let demo = self.labelled(self.c.guided[b]);
+                self.replay.push(&t.as_transition(act_next, discount(self.cfg, w.len()), demo));
+                self.c.pending[b].pop_front();
             }
         }
+        Ok(())
+    }
 
-        let step = env.step(&actions);
-        let new_obs = step.obs.to_vec();
-        let final_obs = step.final_obs.to_vec();
-        let rewards = step.rewards.to_vec();
-        let term_rewards = step.term_rewards.to_vec();
-        let step_mask = step.mask.to_vec();
-        let terminated = step.terminated.to_vec();
-        let truncated = step.truncated.to_vec();
-        let outcome = step.outcome.to_vec();
-        let next_mask_all = env.mask().to_vec();
-        if let Some(k) = rewards.iter().position(|r| !r.is_finite()) {
+    /// Steps every environment with the actions; a reward that is not a number stops the run.
+    fn step(&mut self) -> anyhow::Result<StepData> {
+        let step = self.env.step(&self.actions);
+        let data = StepData {
+            obs: step.obs.to_vec(),
+            final_obs: step.final_obs.to_vec(),
+            rewards: step.rewards.to_vec(),
+            term_rewards: step.term_rewards.to_vec(),
+            mask: step.mask.to_vec(),
+            terminated: step.terminated.to_vec(),
+            truncated: step.truncated.to_vec(),
+            outcome: step.outcome.to_vec(),
+            next_mask: self.env.mask().to_vec(),
+        };
+        if let Some(k) = data.rewards.iter().position(|r| !r.is_finite()) {
+            let (value, at) = (data.rewards[k], self.meta.env_steps);
             return Err(
-                non_finite_reward(&spec, k, rewards[k], &term_rewards, meta.env_steps, &last_ckpt).into()
+                non_finite_reward(&self.spec, k, value, &data.term_rewards, at, &self.last_ckpt).into()
             );
         }
-        meta.env_steps += nb as u64;
-        meta.update_debt += nb as u64;
+        let nb = self.shape.nb as u64;
+        self.meta.env_steps += nb;
+        self.meta.update_debt += nb;
+        Ok(data)
+    }
 
-        // Behaviour cloning's labels at S: the script's actions (clamped, masked like actions).
-        let expert_rows = |b: usize| -> Vec<f32> {
-            (0..n * a).map(|j| scripted[b * n * a + j].clamp(-1.0, 1.0) * mask[b * n + j / a]).collect()
-        };
+    /// Store: each environment's one-step transition joins its open n-step window (labelled with the
+    /// scripted action at `S` for behaviour cloning); an episode that ended flushes its window into the
+    /// buffer, draws whether its successor is guided, and becomes an [`EpisodeRecord`].
+    fn store(&mut self, s: StepData) {
+        let Shape { nb, n, o, a, .. } = self.shape;
+        let cfg = self.cfg;
+        let zeros_act = vec![0f32; n * a];
         for b in 0..nb {
-            let acc = &mut accs[b];
-            acc.add(b, &rewards, &term_rewards, &step_mask);
-            let done = terminated[b] || truncated[b];
+            self.c.accs[b].add(b, &s.rewards, &s.term_rewards, &s.mask);
+            let done = s.terminated[b] || s.truncated[b];
             let rows = |v: &[f32], w: usize| v[b * n * w..(b + 1) * n * w].to_vec();
             let t = PendingTransition {
-                obs: obs[b * n * o..(b + 1) * n * o].to_vec(),
-                act: rows(&actions, a),
-                rew: rewards[b * n..(b + 1) * n].iter().map(|r| r * reward_scale).collect(),
-                next_obs: rows(&final_obs, o),
-                mask: rows(&step_mask, 1),
-                next_mask: if done { rows(&step_mask, 1) } else { rows(&next_mask_all, 1) },
-                terminated: terminated[b],
-                expert: match (demos, cfg.guide_label) {
+                obs: rows(&self.c.obs, o),
+                act: rows(&self.actions, a),
+                rew: s.rewards[b * n..(b + 1) * n].iter().map(|r| r * cfg.reward_scale as f32).collect(),
+                next_obs: rows(&s.final_obs, o),
+                mask: rows(&s.mask, 1),
+                next_mask: if done { rows(&s.mask, 1) } else { rows(&s.next_mask, 1) },
+                terminated: s.terminated[b],
+                expert: match (self.shape.demos, cfg.guide_label) {
                     (false, _) => Vec::new(),
-                    (true, false) => rows(&actions, a),
-                    (true, true) => expert_rows(b),
+                    (true, false) => rows(&self.actions, a),
+                    // Behaviour cloning's labels at S: the script's actions (clamped, masked like actions).
+                    (true, true) => (0..n * a)
+                        .map(|j| self.scripted[b * n * a + j].clamp(-1.0, 1.0) * self.c.mask[b * n + j / a])
+                        .collect(),
                 },
             };
-            let w = &mut pending[b];
-            w.push_back(t);
-            if done {
-                // The episode's last transitions reach its end in fewer than n steps.
-                while !w.is_empty() {
-                    let t = PendingTransition::n_step(w, cfg.gamma);
-                    replay.push(&t.as_transition(&zeros_act, discount(w.len()), labelled(guided[b])));
-                    w.pop_front();
+            self.c.pending[b].push_back(t);
+            if !done {
+                continue;
+            }
+            // The episode's last transitions reach its end in fewer than n steps.
+            let demo = self.labelled(self.c.guided[b]);
+            let w = &mut self.c.pending[b];
+            while !w.is_empty() {
+                let t = PendingTransition::n_step(w, cfg.gamma);
+                self.replay.push(&t.as_transition(&zeros_act, discount(cfg, w.len()), demo));
+                w.pop_front();
+            }
+            self.c.guided[b] = draw_guided(cfg, &mut self.rng, self.meta.env_steps);
+            let finished = std::mem::replace(&mut self.c.accs[b], EpisodeAcc::new(n, self.spec.max_terms));
+            // Episodes finishing in the step that used the budget up (episode budgets) or after the stop
+            // rule held are not counted.
+            if self.stopped.is_none() && (!self.budget_done() || matches!(self.job.budget, Budget::Steps(_)))
+            {
+                self.meta.episodes += 1;
+                let wall = self.wall_before + self.started.elapsed().as_secs_f64();
+                let rec = episode_record(
+                    &self.spec,
+                    &finished,
+                    s.outcome[b],
+                    self.meta.episodes,
+                    self.meta.env_steps,
+                    wall,
+                );
+                if let Some(value) = self.stop_watch.as_mut().and_then(|w| w.push(&rec)) {
+                    self.stopped = Some(EarlyStop { episode: rec.episode, env_steps: rec.env_steps, value });
                 }
-                guided[b] = draw_guided(&mut rng, meta.env_steps);
-                let finished = std::mem::replace(acc, acc0.clone());
-                // Episodes finishing in the step that used the budget up (episode budgets) or after the
-                // stop rule held are not counted.
-                if stopped.is_none() && (!done_budget(&meta) || matches!(job.budget, Budget::Steps(_))) {
-                    meta.episodes += 1;
-                    let rec = episode_record(
-                        &spec,
-                        &finished,
-                        outcome[b],
-                        meta.episodes,
-                        meta.env_steps,
-                        wall_before + started.elapsed().as_secs_f64(),
-                    );
-                    if let Some(value) = stop_watch.as_mut().and_then(|w| w.push(&rec)) {
-                        stopped = Some(EarlyStop { episode: rec.episode, env_steps: rec.env_steps, value });
-                    }
-                    window.push_back(rec.clone());
-                    if window.len() > cfg.stats_window.max(1) {
-                        window.pop_front();
-                    }
-                    pending_records.push(rec);
+                self.window.push_back(rec.clone());
+                if self.window.len() > cfg.stats_window.max(1) {
+                    self.window.pop_front();
                 }
+                self.pending_records.push(rec);
             }
         }
-        obs = new_obs;
-        mask = next_mask_all;
+        self.c.obs = s.obs;
+        self.c.mask = s.next_mask;
+    }
 
-        // Update rounds: one per `update_every` env steps once the buffer holds `learning_starts`.
-        let ready = replay.len() >= cfg.learning_starts.max(cfg.batch_size);
+    /// Update: one round (every trained agent, Eqs. 15–16) per `update_every` env steps once the buffer
+    /// holds `learning_starts` transitions.
+    fn update(&mut self) -> anyhow::Result<()> {
+        let every = self.cfg.update_every as u64;
+        let ready = self.replay.len() >= self.cfg.learning_starts.max(self.cfg.batch_size);
         if !ready {
-            meta.update_debt %= cfg.update_every as u64;
+            self.meta.update_debt %= every;
         }
-        while ready && meta.update_debt >= cfg.update_every as u64 {
-            meta.update_debt -= cfg.update_every as u64;
-            let batch = replay.sample(cfg.batch_size, &mut rng, job.device);
-            learner.update(&batch).map_err(|e| {
+        while ready && self.meta.update_debt >= every {
+            self.meta.update_debt -= every;
+            let batch = self.replay.sample(self.cfg.batch_size, &mut self.rng, self.job.device);
+            let meta = &self.meta;
+            let last = &self.last_ckpt;
+            self.learner.update(&batch).map_err(|e| {
                 anyhow::anyhow!(
                     "{} loss of agent `{}` is {} at env step {} (update round {}); last good checkpoint kept{}",
                     e.network,
@@ -547,52 +526,206 @@ pub fn train_env(job: &TrainJob, env: &mut dyn TrainEnv) -> anyhow::Result<Train
                     e.value,
                     meta.env_steps,
                     meta.update_rounds + 1,
-                    last_ckpt.as_ref().map_or(String::new(), |p| format!(": {}", p.display()))
+                    last.as_ref().map_or(String::new(), |p| format!(": {}", p.display()))
                 )
             })?;
-            meta.update_rounds += 1;
+            self.meta.update_rounds += 1;
         }
-
-        if job.abort_after_steps.is_some_and(|s| meta.env_steps >= s) {
-            // Like a kill: no final checkpoint, and nothing reported as finished.
-            run::append_metrics(&job.run_dir, &pending_records)?;
-            bar.abandon();
-            return Ok(summary(job, &meta, last_ckpt, &team, &window, started, steps_before, None));
-        }
-        if meta.env_steps >= next_ckpt {
-            next_ckpt += cfg.checkpoint_every.max(1);
-            meta.wall_s = wall_before + started.elapsed().as_secs_f64();
-            let collection = CollectionRef {
-                obs: &obs,
-                mask: &mask,
-                accs: &accs,
-                pending: &pending,
-                slots: cfg.n_step,
-                guided: &guided,
-            };
-            save(&job.run_dir, &learner, &mut meta, &rng, &mut pending_records, &replay, &*env, collection)?;
-            last_ckpt = Some(ckpt_path.clone());
-        }
-        if last_flush.elapsed().as_secs_f64() > 2.0 {
-            run::append_metrics(&job.run_dir, &std::mem::take(&mut pending_records))?;
-            last_flush = Instant::now();
-        }
-        update_bar(&bar, job, &meta, &team, &window, started, steps_before);
+        Ok(())
     }
-    meta.wall_s = wall_before + started.elapsed().as_secs_f64();
-    let collection = CollectionRef {
-        obs: &obs,
-        mask: &mask,
-        accs: &accs,
-        pending: &pending,
-        slots: cfg.n_step,
-        guided: &guided,
-    };
-    save(&job.run_dir, &learner, &mut meta, &rng, &mut pending_records, &replay, &*env, collection)?;
-    bar.finish();
-    // A rule that holds just as the budget runs out did not end the run early.
-    let stopped = stopped.filter(|_| !done_budget(&meta));
-    Ok(summary(job, &meta, Some(ckpt_path), &team, &window, started, steps_before, stopped))
+
+    /// Flushes metrics, then writes the checkpoint atomically (so metrics never lag a checkpoint): the
+    /// learner, the replay buffer, the environments' states, the collection state and the meta.
+    fn checkpoint(&mut self) -> anyhow::Result<()> {
+        self.meta.wall_s = self.wall_before + self.started.elapsed().as_secs_f64();
+        run::append_metrics(&self.job.run_dir, &std::mem::take(&mut self.pending_records))?;
+        self.meta.rng_seed = self.rng.get_seed();
+        self.meta.rng_stream = self.rng.get_stream();
+        self.meta.rng_word_pos = self.rng.get_word_pos().to_string();
+        let mut tensors = self.learner.state();
+        tensors.iter_mut().for_each(|(_, t)| *t = t.to(Device::Cpu));
+        tensors.extend(self.replay.to_tensors());
+        tensors.push(("env.state".into(), Tensor::from_slice(&self.env.save_state()?)));
+        tensors.extend(self.c.to_tensors(self.cfg.n_step));
+        self.meta.checksum = run::tensor_digest(tensors.iter().map(|(k, t)| (k.as_str(), t)))?;
+        tensors.push(("meta".into(), self.meta.to_tensor()?));
+        let path = self.job.run_dir.join(run::CHECKPOINT);
+        run::write_checkpoint(&path, &tensors)?;
+        self.last_ckpt = Some(path);
+        Ok(())
+    }
+
+    /// Log: metrics appended every two seconds, the progress bar every step.
+    fn log(&mut self) -> anyhow::Result<()> {
+        if self.last_flush.elapsed().as_secs_f64() > 2.0 {
+            run::append_metrics(&self.job.run_dir, &std::mem::take(&mut self.pending_records))?;
+            self.last_flush = Instant::now();
+        }
+        if !self.bar.is_hidden() {
+            update_bar(
+                &self.bar,
+                self.job,
+                &self.meta,
+                &self.team,
+                &self.window,
+                self.started,
+                self.steps_before,
+            );
+        }
+        Ok(())
+    }
+
+    /// Ends like a kill (for tests): metrics flushed, no final checkpoint, nothing reported as finished.
+    fn abort(mut self) -> anyhow::Result<TrainSummary> {
+        run::append_metrics(&self.job.run_dir, &self.pending_records)?;
+        self.pending_records.clear();
+        self.bar.abandon();
+        Ok(self.summary(self.last_ckpt.clone(), None))
+    }
+
+    /// The final checkpoint and the summary.
+    fn finish(mut self) -> anyhow::Result<TrainSummary> {
+        self.checkpoint()?;
+        self.bar.finish();
+        // A rule that holds just as the budget runs out did not end the run early.
+        let stopped = self.stopped.filter(|_| !self.budget_done());
+        Ok(self.summary(self.last_ckpt.clone(), stopped))
+    }
+
+    fn summary(&self, checkpoint: Option<PathBuf>, stopped_early: Option<EarlyStop>) -> TrainSummary {
+        let elapsed = self.started.elapsed().as_secs_f64();
+        let (win_rate, returns) = window_stats(&self.window, &self.team);
+        TrainSummary {
+            run_dir: self.job.run_dir.clone(),
+            checkpoint,
+            episodes: self.meta.episodes,
+            env_steps: self.meta.env_steps,
+            update_rounds: self.meta.update_rounds,
+            wall_s: self.meta.wall_s.max(elapsed),
+            env_steps_per_s: (self.meta.env_steps - self.steps_before) as f64 / elapsed.max(1e-9),
+            team: self.team.clone(),
+            win_rate,
+            window_episodes: self.window.len(),
+            returns,
+            stopped_early,
+        }
+    }
+}
+
+/// γᵐ, the bootstrap discount of an m-step transition.
+fn discount(cfg: &super::Config, m: usize) -> f32 {
+    cfg.gamma.powi(m as i32) as f32
+}
+
+/// Whether a newly started episode is played by the scripted guide (`guide_scripted`); no draw at all
+/// without a guide, so such runs keep their random streams.
+fn draw_guided(cfg: &super::Config, rng: &mut ChaCha8Rng, env_steps: u64) -> bool {
+    cfg.guide_scripted > 0.0 && rng.random::<f64>() < cfg.guide_at(env_steps)
+}
+
+/// Resumes from the checkpoint at `ckpt_path`: networks, optimisers, counters and the RNG, metrics cut
+/// back to the episodes it covers. Returns the checkpoint's tensors when it also holds the collection
+/// state (an exact resume), `None` for an older checkpoint without it.
+fn resume(
+    ckpt_path: &Path,
+    run_dir: &Path,
+    learner: &mut Learner,
+    meta: &mut CheckpointMeta,
+    rng: &mut ChaCha8Rng,
+) -> anyhow::Result<Option<HashMap<String, Tensor>>> {
+    let (state, saved) = load_checkpoint(ckpt_path)?;
+    anyhow::ensure!(
+        saved.agents == meta.agents && saved.algo == meta.algo && saved.obs_dim == meta.obs_dim,
+        "{}: checkpoint was made for another layout or algorithm",
+        ckpt_path.display()
+    );
+    learner.load_state(&state)?;
+    *rng = saved.rng()?;
+    *meta = saved;
+    run::truncate_metrics(run_dir, meta.episodes)?;
+    if meta.exact {
+        return Ok(Some(state));
+    }
+    eprintln!(
+        "warning: {}: an older checkpoint without replay buffer and environment states; the run \
+         continues with an empty buffer and fresh environments",
+        ckpt_path.display()
+    );
+    meta.exact = true;
+    Ok(None)
+}
+
+/// Starts a fresh run: writes `config.ron`, `scenario.json` and `job.json`, and loads the weights of
+/// [`TrainJob::init`] (Eq. 20 transfer: agents matched by id unless a map is given; actors only when the
+/// source's algorithm or agents differ).
+fn start(
+    job: &TrainJob,
+    ckpt_path: &Path,
+    learner: &mut Learner,
+    meta: &CheckpointMeta,
+) -> anyhow::Result<()> {
+    if ckpt_path.exists() {
+        return Err(UserError::plain(format!(
+            "{} already holds a checkpoint; resume it with --resume or choose another run directory",
+            job.run_dir.display()
+        ))
+        .into());
+    }
+    run::write_atomic(&job.run_dir.join(run::CONFIG), job.config.to_ron()?.as_bytes())?;
+    if let Some(scenario) = &job.scenario {
+        run::write_atomic(
+            &job.run_dir.join(run::SCENARIO),
+            serde_json::to_string_pretty(scenario)?.as_bytes(),
+        )?;
+    }
+    let record = job_record(job);
+    run::write_atomic(&job.run_dir.join(run::JOB), serde_json::to_string_pretty(&record)?.as_bytes())?;
+    let _ = std::fs::remove_file(job.run_dir.join(run::METRICS));
+    if let Some(init) = &job.init {
+        let (state, src) = load_checkpoint(&init.checkpoint)?;
+        let map = match &init.agent_map {
+            Some(m) => m.clone(),
+            None => meta.agents.iter().map(|id| src.agents.iter().position(|s| s == id)).collect(),
+        };
+        let only_actor = src.algo != job.algo || src.agents.len() != meta.agents.len();
+        learner.transfer(&state, &src.group_of, &map, only_actor)?;
+    }
+    Ok(())
+}
+
+/// Loads every frozen role's actors from its source run (also on resume, where they are in the state),
+/// targets included, matched by agent id.
+fn freeze_roles(
+    job: &TrainJob,
+    learner: &mut Learner,
+    agents: &[String],
+    roles: &[String],
+    group_of: &[usize],
+) -> anyhow::Result<()> {
+    for (role, policy) in &job.policies {
+        let RolePolicy::Frozen(path) = policy else { continue };
+        let (state, src) = load_checkpoint(path)?;
+        let mut map = vec![None; agents.len()];
+        for (i, id) in agents.iter().enumerate() {
+            if &roles[i] == role {
+                map[i] = Some(src.agents.iter().position(|s| s == id).ok_or_else(|| {
+                    UserError::plain(format!(
+                        "{}: has no agent `{id}` for frozen role `{role}`",
+                        path.display()
+                    ))
+                })?);
+            }
+        }
+        learner.transfer(&state, &src.group_of, &map, true)?;
+        for (i, m) in map.iter().enumerate() {
+            if m.is_some() {
+                let g = group_of[i] as i64;
+                let actor = learner.actor.detached_copy();
+                learner.target_actor.copy_group(g, &actor, g);
+            }
+        }
+    }
+    Ok(())
 }
 
 /// One environment's one-step transition, kept until the n-step transition starting at it can be
@@ -681,33 +814,6 @@ impl PendingTransition {
     }
 }
 
-/// Flushes metrics, then writes the checkpoint atomically (so metrics never lag a checkpoint): the
-/// learner, the replay buffer, the environments' states, the collection state and the meta.
-#[allow(clippy::too_many_arguments)]
-fn save(
-    dir: &Path,
-    learner: &Learner,
-    meta: &mut CheckpointMeta,
-    rng: &ChaCha8Rng,
-    pending_records: &mut Vec<EpisodeRecord>,
-    replay: &Replay,
-    env: &dyn TrainEnv,
-    collection: CollectionRef<'_>,
-) -> anyhow::Result<()> {
-    run::append_metrics(dir, &std::mem::take(pending_records))?;
-    meta.rng_seed = rng.get_seed();
-    meta.rng_stream = rng.get_stream();
-    meta.rng_word_pos = rng.get_word_pos().to_string();
-    let mut tensors = learner.state();
-    tensors.iter_mut().for_each(|(_, t)| *t = t.to(Device::Cpu));
-    tensors.extend(replay.to_tensors());
-    tensors.push(("env.state".into(), Tensor::from_slice(&env.save_state()?)));
-    tensors.extend(collection.to_tensors());
-    meta.checksum = run::tensor_digest(tensors.iter().map(|(k, t)| (k.as_str(), t)))?;
-    tensors.push(("meta".into(), meta.to_tensor()?));
-    run::write_checkpoint(&dir.join(run::CHECKPOINT), &tensors)
-}
-
 /// Sizes of the collection state: environments, agents, observation and action widths, reward terms.
 #[derive(Debug, Clone, Copy)]
 struct Shape {
@@ -735,25 +841,14 @@ struct Collection {
     guided: Vec<bool>,
 }
 
-/// [`Collection`] borrowed from the training loop, for [`save`].
-#[derive(Clone, Copy)]
-struct CollectionRef<'a> {
-    obs: &'a [f32],
-    mask: &'a [f32],
-    accs: &'a [EpisodeAcc],
-    pending: &'a [VecDeque<PendingTransition>],
-    /// Slots per environment in the checkpoint's `pending.*` rows (`n_step`).
-    slots: usize,
-    guided: &'a [bool],
-}
-
-impl CollectionRef<'_> {
+impl Collection {
     /// The collection state as flat tensors (`collect.*`, `episode.*`, `pending.*`: per environment
-    /// `slots` rows, the open transitions first and zero rows after them, `pending.present` the count).
-    fn to_tensors(self) -> Vec<(String, Tensor)> {
+    /// `slots` rows (`n_step`), the open transitions first and zero rows after them, `pending.present`
+    /// the count).
+    fn to_tensors(&self, slots: usize) -> Vec<(String, Tensor)> {
         let f32s = |name: &str, v: &[f32]| (name.to_string(), Tensor::from_slice(v));
         let f64s = |name: &str, v: Vec<f64>| (name.to_string(), Tensor::from_slice(&v));
-        let mut out = vec![f32s("collect.obs", self.obs), f32s("collect.mask", self.mask)];
+        let mut out = vec![f32s("collect.obs", &self.obs), f32s("collect.mask", &self.mask)];
         let guided: Vec<f32> = self.guided.iter().map(|&g| f32::from(u8::from(g))).collect();
         out.push(f32s("collect.guided", &guided));
         out.push(f64s("episode.returns", self.accs.iter().flat_map(|x| x.returns.clone()).collect()));
@@ -769,8 +864,8 @@ impl CollectionRef<'_> {
         let width = self.pending.iter().flatten().next().map(PendingTransition::widths);
         for (k, name) in PendingTransition::FIELDS.iter().enumerate() {
             let mut v = Vec::new();
-            for w in self.pending {
-                for j in 0..self.slots {
+            for w in &self.pending {
+                for j in 0..slots {
                     match (w.get(j), width) {
                         (Some(t), _) => v.extend_from_slice(t.field(k)),
                         (None, Some(wd)) => v.extend(std::iter::repeat_n(0.0, wd[k])),
@@ -786,7 +881,7 @@ impl CollectionRef<'_> {
 
 impl Collection {
     /// Restores the replay buffer, the environments and the collection state from a checkpoint that
-    /// [`save`] wrote, checking every size against this run's.
+    /// [`Trainer::checkpoint`] wrote, checking every size against this run's.
     fn restore(
         state: &HashMap<String, Tensor>,
         sh: Shape,
@@ -868,44 +963,17 @@ impl Collection {
     }
 }
 
-/// What `job.json` in a run directory records (enough for `--resume` to rebuild the job).
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct JobRecord {
-    pub scenario: String,
-    /// Scenario file the run was started from.
-    pub scenario_path: PathBuf,
-    pub algo: Algo,
-    pub budget: Budget,
-    pub seed: u64,
-    pub policies: BTreeMap<String, RolePolicy>,
-    pub init: Option<super::InitFrom>,
-    /// The early-stop rule, if any (absent in older files).
-    #[serde(default)]
-    pub stop: Option<super::stop::StopRule>,
-}
-
-impl JobRecord {
-    /// How `role` acts when this run is replayed: the roles it trained or froze through the checkpoint's
-    /// actors, its random and scripted opponents as random and scripted (what it trained against).
-    pub fn acting(&self, role: &str) -> super::Acting {
-        match self.policies.get(role) {
-            Some(RolePolicy::Random) => super::Acting::Random,
-            Some(RolePolicy::Scripted) => super::Acting::Scripted,
-            Some(RolePolicy::Trained | RolePolicy::Frozen(_)) | None => super::Acting::Actor,
-        }
-    }
-
-    fn of(job: &TrainJob) -> JobRecord {
-        JobRecord {
-            scenario: job.scenario.as_ref().map_or_else(|| "env".into(), |s| s.name.clone()),
-            scenario_path: job.scenario.as_ref().map(|s| s.source.clone()).unwrap_or_default(),
-            algo: job.algo,
-            budget: job.budget,
-            seed: job.seed,
-            policies: job.policies.clone(),
-            init: job.init.clone(),
-            stop: job.stop.clone(),
-        }
+/// What `job.json` records of `job`.
+fn job_record(job: &TrainJob) -> JobRecord {
+    JobRecord {
+        scenario: job.scenario.as_ref().map_or_else(|| "env".into(), |s| s.name.clone()),
+        scenario_path: job.scenario.as_ref().map(|s| s.source.clone()).unwrap_or_default(),
+        algo: job.algo,
+        budget: job.budget,
+        seed: job.seed,
+        policies: job.policies.clone(),
+        init: job.init.clone(),
+        stop: job.stop.clone(),
     }
 }
 
@@ -1050,35 +1118,6 @@ pub(crate) fn episode_record(
     }
 }
 
-#[allow(clippy::too_many_arguments)]
-fn summary(
-    job: &TrainJob,
-    meta: &CheckpointMeta,
-    checkpoint: Option<PathBuf>,
-    team: &str,
-    window: &VecDeque<EpisodeRecord>,
-    started: Instant,
-    steps_before: u64,
-    stopped_early: Option<EarlyStop>,
-) -> TrainSummary {
-    let elapsed = started.elapsed().as_secs_f64();
-    let (win_rate, returns) = window_stats(window, team);
-    TrainSummary {
-        run_dir: job.run_dir.clone(),
-        checkpoint,
-        episodes: meta.episodes,
-        env_steps: meta.env_steps,
-        update_rounds: meta.update_rounds,
-        wall_s: meta.wall_s.max(elapsed),
-        env_steps_per_s: (meta.env_steps - steps_before) as f64 / elapsed.max(1e-9),
-        team: team.to_string(),
-        win_rate,
-        window_episodes: window.len(),
-        returns,
-        stopped_early,
-    }
-}
-
 fn window_stats(window: &VecDeque<EpisodeRecord>, team: &str) -> (f64, BTreeMap<String, f64>) {
     let wins = window.iter().filter(|r| r.winner.as_deref() == Some(team)).count();
     let mut returns: BTreeMap<String, f64> = BTreeMap::new();
@@ -1112,9 +1151,6 @@ fn update_bar(
     started: Instant,
     steps_before: u64,
 ) {
-    if bar.is_hidden() {
-        return;
-    }
     bar.set_position(job.budget.progress(meta.episodes, meta.env_steps));
     let (win, returns) = window_stats(window, team);
     let rets: Vec<String> = returns.iter().map(|(k, v)| format!("{k} {v:.2}")).collect();

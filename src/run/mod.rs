@@ -15,9 +15,11 @@
 
 pub mod budget;
 pub mod curriculum;
+pub mod record;
 pub mod stop;
 
 pub use budget::Budget;
+pub use record::{Algo, CheckpointMeta, JobRecord, RolePolicy};
 
 use anyhow::Context;
 use serde::{Deserialize, Serialize};

@@ -1,0 +1,217 @@
+//! The records of a run directory: `job.json` ([`JobRecord`]: algorithm, budget, seed, how each role
+//! acts) and the checkpoint's meta ([`CheckpointMeta`]), with the types they hold and their readers.
+
+use super::{Budget, stop};
+use crate::diagnostic::UserError;
+use anyhow::Context;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::collections::{BTreeMap, HashMap};
+use std::path::{Path, PathBuf};
+use tch::Tensor;
+
+/// Which critic the agents get.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Algo {
+    /// Centralised critic on all observations and actions (Sect. 3.2).
+    Maddpg,
+    /// Critic on the agent's own observation and action only.
+    Ddpg,
+}
+
+impl Algo {
+    /// `maddpg` or `ddpg`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Algo::Maddpg => "maddpg",
+            Algo::Ddpg => "ddpg",
+        }
+    }
+}
+
+/// How the agents of one role act.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RolePolicy {
+    /// Trained by this run.
+    Trained,
+    /// The actors of a previous run (run directory or checkpoint file), never updated.
+    Frozen(PathBuf),
+    /// Uniform random actions in −1..1.
+    Random,
+    /// The simulator's scripted policy (`rl::TrainEnv::scripted_actions`).
+    Scripted,
+}
+
+impl std::str::FromStr for RolePolicy {
+    type Err = String;
+    /// `trained`, `random`, `scripted`, or a path to a run directory / checkpoint (frozen).
+    fn from_str(s: &str) -> Result<Self, String> {
+        Ok(match s {
+            "trained" => RolePolicy::Trained,
+            "random" => RolePolicy::Random,
+            "scripted" => RolePolicy::Scripted,
+            path => RolePolicy::Frozen(PathBuf::from(path)),
+        })
+    }
+}
+
+/// How one role of a finished run acts when the run is replayed (`mrs eval`, `mrs render`): as it acted
+/// in training. See [`JobRecord::acting`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Acting {
+    /// Through the checkpoint's actor (the role was trained, or frozen from another run's actors).
+    Actor,
+    /// Uniform random actions in −1..1.
+    Random,
+    /// The simulator's scripted policy.
+    Scripted,
+}
+
+/// Initial weights from a previous run (Eq. 20 transfer).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct InitFrom {
+    /// Run directory or checkpoint file.
+    pub checkpoint: PathBuf,
+    /// `agent_map[i] = Some(j)`: this run's agent `i` starts from the source's agent `j` (actor, critic,
+    /// targets, optimiser state); `None`: fresh. `None` for the whole map: match agents by id (`role#k`).
+    pub agent_map: Option<Vec<Option<usize>>>,
+}
+
+/// What `job.json` in a run directory records (enough for `--resume` to rebuild the job).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct JobRecord {
+    pub scenario: String,
+    /// Scenario file the run was started from.
+    pub scenario_path: PathBuf,
+    pub algo: Algo,
+    pub budget: Budget,
+    pub seed: u64,
+    pub policies: BTreeMap<String, RolePolicy>,
+    pub init: Option<InitFrom>,
+    /// The early-stop rule, if any (absent in older files).
+    #[serde(default)]
+    pub stop: Option<stop::StopRule>,
+}
+
+impl JobRecord {
+    /// How `role` acts when this run is replayed: the roles it trained or froze through the checkpoint's
+    /// actors, its random and scripted opponents as random and scripted (what it trained against).
+    pub fn acting(&self, role: &str) -> Acting {
+        match self.policies.get(role) {
+            Some(RolePolicy::Random) => Acting::Random,
+            Some(RolePolicy::Scripted) => Acting::Scripted,
+            Some(RolePolicy::Trained | RolePolicy::Frozen(_)) | None => Acting::Actor,
+        }
+    }
+}
+
+/// Reads `job.json` of a run directory (algorithm, seed, budget, policies, scenario file); a malformed
+/// file is a [`UserError`] at its line and column.
+pub fn read_job_record(dir: &Path) -> anyhow::Result<JobRecord> {
+    let path = dir.join(super::JOB);
+    let text = std::fs::read_to_string(&path)
+        .map_err(|e| UserError::plain(format!("{}: not a run directory ({e})", dir.display())))?;
+    serde_json::from_str(&text)
+        .map_err(|e| crate::diagnostic::json_error(&path, &text, &e, "job record").into())
+}
+
+/// What a checkpoint records besides tensors (stored as the JSON bytes of the `meta` tensor).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CheckpointMeta {
+    pub algo: Algo,
+    /// Agent ids (`role#k`) in slot order.
+    pub agents: Vec<String>,
+    /// Role of each agent.
+    pub roles: Vec<String>,
+    /// Agent → network index (parameter sharing).
+    pub group_of: Vec<usize>,
+    pub obs_dim: usize,
+    pub act_dim: usize,
+    pub hidden: Vec<usize>,
+    pub seed: u64,
+    pub episodes: u64,
+    pub env_steps: u64,
+    pub update_rounds: u64,
+    pub wall_s: f64,
+    /// Env steps collected since the last update round.
+    pub update_debt: u64,
+    /// Environment resets so far (each reset uses a fresh seed derived from it).
+    pub resets: u64,
+    /// The trainer RNG: ChaCha8 seed, stream and word position.
+    pub rng_seed: [u8; 32],
+    pub rng_stream: u64,
+    pub rng_word_pos: String,
+    /// The checkpoint also holds the collection state (replay buffer, environments, pending transitions,
+    /// episode accumulators) and resumes exactly; `false` in checkpoints written before it did.
+    #[serde(default)]
+    pub exact: bool,
+    /// SHA-256 of every other tensor ([`super::tensor_digest`]), verified when the checkpoint is read;
+    /// empty in checkpoints written before it was recorded.
+    #[serde(default)]
+    pub checksum: String,
+}
+
+impl CheckpointMeta {
+    pub(crate) fn to_tensor(&self) -> anyhow::Result<Tensor> {
+        Ok(Tensor::from_slice(serde_json::to_string(self)?.as_bytes()))
+    }
+
+    pub(crate) fn from_state(state: &HashMap<String, Tensor>, path: &Path) -> anyhow::Result<CheckpointMeta> {
+        let t = state.get("meta").ok_or_else(|| {
+            UserError::plain(format!("{}: not an mrs checkpoint (no `meta`)", path.display()))
+        })?;
+        let bytes: Vec<u8> = Vec::try_from(t)
+            .map_err(|e| UserError::plain(format!("{}: damaged checkpoint: meta ({e})", path.display())))?;
+        serde_json::from_slice(&bytes).map_err(|e| {
+            UserError::plain(format!("{}: damaged checkpoint: unreadable meta ({e})", path.display())).into()
+        })
+    }
+
+    pub(crate) fn rng(&self) -> anyhow::Result<ChaCha8Rng> {
+        let mut rng = ChaCha8Rng::from_seed(self.rng_seed);
+        rng.set_stream(self.rng_stream);
+        rng.set_word_pos(self.rng_word_pos.parse().context("checkpoint rng position")?);
+        Ok(rng)
+    }
+}
+
+/// Reads a checkpoint (file or run directory) and its meta.
+pub fn load_checkpoint(path: &Path) -> anyhow::Result<(HashMap<String, Tensor>, CheckpointMeta)> {
+    let file = super::checkpoint_of(path);
+    if !file.exists() {
+        return Err(UserError::plain(format!("{}: no checkpoint found", file.display())).into());
+    }
+    let state = super::read_checkpoint(&file)
+        .map_err(|e| UserError::plain(format!("{}: not a readable checkpoint ({e:#})", file.display())))?;
+    let meta = CheckpointMeta::from_state(&state, &file)?;
+    verify(&state, &meta, &file)?;
+    Ok((state, meta))
+}
+
+/// Checks a checkpoint read from `file`: its checksum (when it records one) and that every float
+/// tensor is finite. Either failure is a [`UserError`]: the file was damaged or edited.
+fn verify(state: &HashMap<String, Tensor>, meta: &CheckpointMeta, file: &Path) -> anyhow::Result<()> {
+    let damaged = |why: String| UserError::plain(format!("{}: damaged checkpoint: {why}", file.display()));
+    if !meta.checksum.is_empty() {
+        let digest =
+            super::tensor_digest(state.iter().filter(|(k, _)| *k != "meta").map(|(k, t)| (k.as_str(), t)))?;
+        if digest != meta.checksum {
+            return Err(damaged("its tensors do not match the checksum it was written with".into()).into());
+        }
+    }
+    let mut names: Vec<&String> = state.keys().collect();
+    names.sort();
+    for name in names {
+        let t = &state[name];
+        if matches!(t.kind(), tch::Kind::Float | tch::Kind::Double) && t.numel() > 0 {
+            let finite = bool::try_from(t.isfinite().all())?;
+            if !finite {
+                return Err(damaged(format!("tensor `{name}` holds NaN or infinite values")).into());
+            }
+        }
+    }
+    Ok(())
+}
