@@ -1,8 +1,11 @@
 //! MADDPG / DDPG for all agents at once (Sect. 3.2, Eqs. 15–16): actors on own observations, critics on
 //! all observations and actions (MADDPG) or on the agent's own (DDPG), target networks, one update round.
 //!
-//! Read top to bottom: critic input, TD target, critic step, actor step, soft updates. The two algorithms
-//! differ only in [`Learner::critic_input`].
+//! Read top to bottom: [`Learner::update`] (critic step, actor step, soft target updates), then the
+//! losses it steps on — the critic's first layer on its input, the TD target (Eq. 16), the critic and
+//! actor losses (Eq. 15, with behaviour cloning) — then the machinery that batches agents into parts
+//! and runs them on threads. The two algorithms differ only in `Slice::critic_pre` and
+//! [`own_action_rows`].
 
 use super::nets::{Adam, BatchedMlp, Layers, clip_per_network, flat_grad};
 use super::replay::Batch;
@@ -180,7 +183,152 @@ impl Learner {
         self.target_actor.soft_update(&self.actor, self.tau);
         Ok(UpdateStats { critic_loss: critic.losses, actor_loss: actor.losses })
     }
+}
 
+// The losses (Eqs. 15–16), computed per part of the agents ([`Slice`]); the batching machinery that
+// feeds them (parts, worker threads, views of the batch) follows below.
+
+impl Slice {
+    fn part(&self, t: &Tensor) -> Tensor {
+        t.narrow(0, self.a0 as i64, self.n as i64)
+    }
+
+    /// The pre-activation of the part's critics' first layer, feature-major `[n, H, B]`. DDPG: agent `i`'s
+    /// own observation and action (`[n, O, B]`, `[n, A, B]`) through its own weights (one `baddbmm`).
+    /// MADDPG: every critic reads the same joint input `[S, a_1..a_N]` (`joint_obs: [N·O, B]`,
+    /// `joint_act: [N·A, B]`), so all first layers are one `[n·H, K] × [K, B]` matrix product instead of
+    /// `n` copies of the joint input. This and [`own_action_rows`] are the only places where MADDPG and
+    /// DDPG differ.
+    fn critic_pre(
+        &self,
+        net: &Layers,
+        own_obs: &Tensor,
+        own_act: &Tensor,
+        joint_obs: &Tensor,
+        joint_act: &Tensor,
+    ) -> Tensor {
+        let (w, b) = net.layer(0);
+        let (wt, bt) = (w.transpose(1, 2), b.transpose(1, 2));
+        match self.algo {
+            Algo::Ddpg => bt.baddbmm(&wt, &Tensor::cat(&[own_obs, own_act], 1), 1.0, 1.0),
+            Algo::Maddpg => {
+                let (n, h, k) = (self.n as i64, wt.size()[1], wt.size()[2]);
+                let x = Tensor::cat(&[joint_obs, joint_act], 0);
+                bt.reshape([n * h, 1]).addmm(&wt.reshape([n * h, k]), &x).view([n, h, -1])
+            }
+        }
+    }
+
+    /// Critic gradients `[n, P]` and losses: masked mean squared TD error per agent against
+    /// y = r + γ (1 − terminated) m' Q'(S', a') (Eq. 16), a' from the target actors.
+    fn critic_grads(&self, x: &Inputs) -> Result<(Tensor, Vec<f32>), NonFinite> {
+        let mask = self.part(&x.mask);
+        let live = mask.sum_dim_intlist(1, false, Kind::Float).clamp_min(1.0);
+        let y = tch::no_grad(|| {
+            let own_next = self.target_actor_all.layers().forward_t(&x.next_obs).tanh();
+            let a_next = own_next.where_self(&self.uses_actor_all, &x.next_act) * x.next_mask.unsqueeze(1);
+            let joint_next_act = a_next.reshape([-1, a_next.size()[2]]);
+            let target = self.target_critic.layers();
+            let pre = self.critic_pre(
+                &target,
+                &self.part(&x.next_obs),
+                &self.part(&a_next),
+                &x.joint_next_obs,
+                &joint_next_act,
+            );
+            let q_next = target.forward_from_t(1, pre).squeeze_dim(1);
+            let (rew, next_mask) = (self.part(&x.rew), self.part(&x.next_mask));
+            td_target(&rew, &q_next, &x.terminated, &next_mask, self.gamma, x.discount.as_ref())
+        });
+        let critic = self.critic.layers();
+        let pre =
+            self.critic_pre(&critic, &self.part(&x.obs), &self.part(&x.act), &x.joint_obs, &x.joint_act);
+        let q = critic.forward_from_t(1, pre).squeeze_dim(1);
+        let loss = ((q - &y).square() * &mask).sum_dim_intlist(1, false, Kind::Float) / &live;
+        let values = check_finite(&loss, "critic", self.a0)?;
+        let grads =
+            Tensor::run_backward(&[(&loss * &self.trained).sum(Kind::Float)], &critic.params(), false, false);
+        Ok((flat_grad(&grads), values))
+    }
+
+    /// Actor gradients `[networks, P]` and losses: maximise Q_i with agent i's action from its actor and
+    /// the others' from the batch. Critic i's first layer on that input is its first layer on the batch
+    /// plus (π_i − a_i) through the rows that read agent i's own action: the joint part is computed once,
+    /// without gradient.
+    fn actor_grads(&self, x: &Inputs) -> Result<(Tensor, Vec<f32>), NonFinite> {
+        let (obs, act, mask) = (self.part(&x.obs), self.part(&x.act), self.part(&x.mask));
+        let live = mask.sum_dim_intlist(1, false, Kind::Float).clamp_min(1.0);
+        let actor = self.actor.layers();
+        let pre = actor.forward_t(&obs);
+        let pi = pre.tanh() * mask.unsqueeze(1);
+        let critic = self.critic.layers();
+        let (batch_pre, own_wt) = tch::no_grad(|| {
+            let h = critic.w[0].size()[2];
+            let own_w = critic.w[0].reshape([-1, h]).index_select(0, &self.own_action_rows);
+            let batch_pre = self.critic_pre(&critic, &obs, &act, &x.joint_obs, &x.joint_act);
+            (batch_pre, own_w.view([self.n as i64, self.act_dim as i64, h]).transpose(1, 2))
+        });
+        let q_pi = critic.forward_from_t(1, &batch_pre + own_wt.bmm(&(&pi - &act))).squeeze_dim(1);
+        let reg =
+            (pre.square().mean_dim(1, false, Kind::Float) * &mask).sum_dim_intlist(1, false, Kind::Float);
+        let mut loss = -(&q_pi * &mask).sum_dim_intlist(1, false, Kind::Float) + reg * self.actor_reg;
+        if let (Some(demo), Some(expert), true) = (&x.demo, &x.expert, self.guide_bc > 0.0) {
+            // Behaviour cloning on demonstrations, where the critic rates the demonstrated action ā_i above
+            // the actor's own (the Q filter of Nair et al. 2018): ‖π_i(o) − ā_i‖² weighted by `guide_bc`.
+            let expert = self.part(expert);
+            let keep = tch::no_grad(|| {
+                let q_expert =
+                    critic.forward_from_t(1, &batch_pre + own_wt.bmm(&(&expert - &act))).squeeze_dim(1);
+                q_expert.gt_tensor(&q_pi.detach()).to_kind(Kind::Float) * demo.unsqueeze(0) * &mask
+            });
+            let bc = (&pi - &expert).square().sum_dim_intlist(1, false, Kind::Float) * keep;
+            loss += bc.sum_dim_intlist(1, false, Kind::Float) * self.guide_bc;
+        }
+        let loss = loss / &live;
+        let values = check_finite(&loss, "actor", self.a0)?;
+        let grads =
+            Tensor::run_backward(&[(&loss * &self.trained).sum(Kind::Float)], &actor.params(), false, false);
+        Ok((flat_grad(&grads), values))
+    }
+}
+
+/// Critic input width: own observation and action (DDPG) or all of them (MADDPG).
+pub fn critic_width(algo: Algo, n: usize, obs_dim: usize, act_dim: usize) -> usize {
+    match algo {
+        Algo::Ddpg => obs_dim + act_dim,
+        Algo::Maddpg => n * (obs_dim + act_dim),
+    }
+}
+
+/// The TD target of Eq. 16, `[N, B]`: `y = r + γ · (1 − terminated) · m' · Q'`. Only terminated
+/// transitions cut the bootstrap (truncated ones keep it); `next_mask` (`m'`) also cuts it for an agent
+/// that is no longer live in `S'` (destroyed this step), whose future is empty. With n-step returns
+/// `discount` (`[B]`) replaces γ per transition (γᵐ, `r` then the discounted sum of m rewards).
+pub fn td_target(
+    rew: &Tensor,
+    q_next: &Tensor,
+    terminated: &Tensor,
+    next_mask: &Tensor,
+    gamma: f64,
+    discount: Option<&Tensor>,
+) -> Tensor {
+    let cont = (terminated.ones_like() - terminated).unsqueeze(0) * next_mask;
+    match discount {
+        None => rew + cont * q_next * gamma,
+        Some(d) => rew + cont * q_next * d.unsqueeze(0),
+    }
+}
+
+/// The per-agent loss values; agent `first + i` for entry `i`.
+fn check_finite(loss: &Tensor, network: &'static str, first: usize) -> Result<Vec<f32>, NonFinite> {
+    let values: Vec<f32> = Vec::try_from(&loss.detach().to(Device::Cpu)).unwrap_or_default();
+    match values.iter().position(|v| !v.is_finite()) {
+        Some(i) => Err(NonFinite { agent: first + i, network, value: values[i] }),
+        None => Ok(values),
+    }
+}
+
+impl Learner {
     /// Runs `step` for every part (in parallel when there are several) and gathers gradients and losses
     /// in agent order.
     fn in_parts(&self, slices: Vec<Slice>, batch: &Inputs, step: PartStep) -> Result<Gathered, NonFinite> {
@@ -538,146 +686,6 @@ impl Inputs {
             demo: self.demo.as_ref().map(Tensor::shallow_clone),
             expert: self.expert.as_ref().map(Tensor::shallow_clone),
         }
-    }
-}
-
-impl Slice {
-    fn part(&self, t: &Tensor) -> Tensor {
-        t.narrow(0, self.a0 as i64, self.n as i64)
-    }
-
-    /// The pre-activation of the part's critics' first layer, feature-major `[n, H, B]`. DDPG: agent `i`'s
-    /// own observation and action (`[n, O, B]`, `[n, A, B]`) through its own weights (one `baddbmm`).
-    /// MADDPG: every critic reads the same joint input `[S, a_1..a_N]` (`joint_obs: [N·O, B]`,
-    /// `joint_act: [N·A, B]`), so all first layers are one `[n·H, K] × [K, B]` matrix product instead of
-    /// `n` copies of the joint input. This and [`own_action_rows`] are the only places where MADDPG and
-    /// DDPG differ.
-    fn critic_pre(
-        &self,
-        net: &Layers,
-        own_obs: &Tensor,
-        own_act: &Tensor,
-        joint_obs: &Tensor,
-        joint_act: &Tensor,
-    ) -> Tensor {
-        let (w, b) = net.layer(0);
-        let (wt, bt) = (w.transpose(1, 2), b.transpose(1, 2));
-        match self.algo {
-            Algo::Ddpg => bt.baddbmm(&wt, &Tensor::cat(&[own_obs, own_act], 1), 1.0, 1.0),
-            Algo::Maddpg => {
-                let (n, h, k) = (self.n as i64, wt.size()[1], wt.size()[2]);
-                let x = Tensor::cat(&[joint_obs, joint_act], 0);
-                bt.reshape([n * h, 1]).addmm(&wt.reshape([n * h, k]), &x).view([n, h, -1])
-            }
-        }
-    }
-
-    /// Critic gradients `[n, P]` and losses: masked mean squared TD error per agent against
-    /// y = r + γ (1 − terminated) m' Q'(S', a') (Eq. 16), a' from the target actors.
-    fn critic_grads(&self, x: &Inputs) -> Result<(Tensor, Vec<f32>), NonFinite> {
-        let mask = self.part(&x.mask);
-        let live = mask.sum_dim_intlist(1, false, Kind::Float).clamp_min(1.0);
-        let y = tch::no_grad(|| {
-            let own_next = self.target_actor_all.layers().forward_t(&x.next_obs).tanh();
-            let a_next = own_next.where_self(&self.uses_actor_all, &x.next_act) * x.next_mask.unsqueeze(1);
-            let joint_next_act = a_next.reshape([-1, a_next.size()[2]]);
-            let target = self.target_critic.layers();
-            let pre = self.critic_pre(
-                &target,
-                &self.part(&x.next_obs),
-                &self.part(&a_next),
-                &x.joint_next_obs,
-                &joint_next_act,
-            );
-            let q_next = target.forward_from_t(1, pre).squeeze_dim(1);
-            let (rew, next_mask) = (self.part(&x.rew), self.part(&x.next_mask));
-            td_target(&rew, &q_next, &x.terminated, &next_mask, self.gamma, x.discount.as_ref())
-        });
-        let critic = self.critic.layers();
-        let pre =
-            self.critic_pre(&critic, &self.part(&x.obs), &self.part(&x.act), &x.joint_obs, &x.joint_act);
-        let q = critic.forward_from_t(1, pre).squeeze_dim(1);
-        let loss = ((q - &y).square() * &mask).sum_dim_intlist(1, false, Kind::Float) / &live;
-        let values = check_finite(&loss, "critic", self.a0)?;
-        let grads =
-            Tensor::run_backward(&[(&loss * &self.trained).sum(Kind::Float)], &critic.params(), false, false);
-        Ok((flat_grad(&grads), values))
-    }
-
-    /// Actor gradients `[networks, P]` and losses: maximise Q_i with agent i's action from its actor and
-    /// the others' from the batch. Critic i's first layer on that input is its first layer on the batch
-    /// plus (π_i − a_i) through the rows that read agent i's own action: the joint part is computed once,
-    /// without gradient.
-    fn actor_grads(&self, x: &Inputs) -> Result<(Tensor, Vec<f32>), NonFinite> {
-        let (obs, act, mask) = (self.part(&x.obs), self.part(&x.act), self.part(&x.mask));
-        let live = mask.sum_dim_intlist(1, false, Kind::Float).clamp_min(1.0);
-        let actor = self.actor.layers();
-        let pre = actor.forward_t(&obs);
-        let pi = pre.tanh() * mask.unsqueeze(1);
-        let critic = self.critic.layers();
-        let (batch_pre, own_wt) = tch::no_grad(|| {
-            let h = critic.w[0].size()[2];
-            let own_w = critic.w[0].reshape([-1, h]).index_select(0, &self.own_action_rows);
-            let batch_pre = self.critic_pre(&critic, &obs, &act, &x.joint_obs, &x.joint_act);
-            (batch_pre, own_w.view([self.n as i64, self.act_dim as i64, h]).transpose(1, 2))
-        });
-        let q_pi = critic.forward_from_t(1, &batch_pre + own_wt.bmm(&(&pi - &act))).squeeze_dim(1);
-        let reg =
-            (pre.square().mean_dim(1, false, Kind::Float) * &mask).sum_dim_intlist(1, false, Kind::Float);
-        let mut loss = -(&q_pi * &mask).sum_dim_intlist(1, false, Kind::Float) + reg * self.actor_reg;
-        if let (Some(demo), Some(expert), true) = (&x.demo, &x.expert, self.guide_bc > 0.0) {
-            // Behaviour cloning on demonstrations, where the critic rates the demonstrated action ā_i above
-            // the actor's own (the Q filter of Nair et al. 2018): ‖π_i(o) − ā_i‖² weighted by `guide_bc`.
-            let expert = self.part(expert);
-            let keep = tch::no_grad(|| {
-                let q_expert =
-                    critic.forward_from_t(1, &batch_pre + own_wt.bmm(&(&expert - &act))).squeeze_dim(1);
-                q_expert.gt_tensor(&q_pi.detach()).to_kind(Kind::Float) * demo.unsqueeze(0) * &mask
-            });
-            let bc = (&pi - &expert).square().sum_dim_intlist(1, false, Kind::Float) * keep;
-            loss += bc.sum_dim_intlist(1, false, Kind::Float) * self.guide_bc;
-        }
-        let loss = loss / &live;
-        let values = check_finite(&loss, "actor", self.a0)?;
-        let grads =
-            Tensor::run_backward(&[(&loss * &self.trained).sum(Kind::Float)], &actor.params(), false, false);
-        Ok((flat_grad(&grads), values))
-    }
-}
-
-/// Critic input width: own observation and action (DDPG) or all of them (MADDPG).
-pub fn critic_width(algo: Algo, n: usize, obs_dim: usize, act_dim: usize) -> usize {
-    match algo {
-        Algo::Ddpg => obs_dim + act_dim,
-        Algo::Maddpg => n * (obs_dim + act_dim),
-    }
-}
-
-/// The TD target of Eq. 16, `[N, B]`: `y = r + γ · (1 − terminated) · m' · Q'`. Only terminated
-/// transitions cut the bootstrap (truncated ones keep it); `next_mask` (`m'`) also cuts it for an agent
-/// that is no longer live in `S'` (destroyed this step), whose future is empty. With n-step returns
-/// `discount` (`[B]`) replaces γ per transition (γᵐ, `r` then the discounted sum of m rewards).
-pub fn td_target(
-    rew: &Tensor,
-    q_next: &Tensor,
-    terminated: &Tensor,
-    next_mask: &Tensor,
-    gamma: f64,
-    discount: Option<&Tensor>,
-) -> Tensor {
-    let cont = (terminated.ones_like() - terminated).unsqueeze(0) * next_mask;
-    match discount {
-        None => rew + cont * q_next * gamma,
-        Some(d) => rew + cont * q_next * d.unsqueeze(0),
-    }
-}
-
-/// The per-agent loss values; agent `first + i` for entry `i`.
-fn check_finite(loss: &Tensor, network: &'static str, first: usize) -> Result<Vec<f32>, NonFinite> {
-    let values: Vec<f32> = Vec::try_from(&loss.detach().to(Device::Cpu)).unwrap_or_default();
-    match values.iter().position(|v| !v.is_finite()) {
-        Some(i) => Err(NonFinite { agent: first + i, network, value: values[i] }),
-        None => Ok(values),
     }
 }
 
