@@ -256,7 +256,7 @@ fn run_stage(
     write_done(dir, &summary, init.and_then(|i| i.agent_map))
 }
 
-/// Plays a run's evaluation rounds ([`evaluate_stage`]) and keeps them in its `eval.jsonl`.
+/// Plays a run's evaluation rounds ([`evaluate_stage`]) and keeps them in its `eval_rounds.jsonl`.
 fn write_eval(
     r: &Resolved,
     scenario: &Scenario,
@@ -270,7 +270,7 @@ fn write_eval(
         .with_context(|| format!("{label}: evaluation failed"))?;
     let text: String =
         records.iter().map(|e| serde_json::to_string(e).map(|s| s + "\n")).collect::<Result<_, _>>()?;
-    crate::run::write_atomic(&dir.join(schema::EVAL), text.as_bytes())
+    crate::run::write_atomic(&dir.join(schema::EVAL_ROUNDS), text.as_bytes())
 }
 
 /// Marks a run finished: its `stage.json` from the training summary and the agent map it started from.

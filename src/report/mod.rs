@@ -4,7 +4,7 @@
 //! A curriculum run directory holds `curriculum.json` (the [`Manifest`]: stages, seeds, report settings)
 //! and, per seed, one normal run directory per stage and one for the baseline (see [`stage_dir`]), each
 //! with `metrics.jsonl` (training episodes, [`EpisodeRecord`]) and, for the target stage and the
-//! baseline, `eval.jsonl` (evaluation rounds, same record format), and once the stage finished
+//! baseline, `eval_rounds.jsonl` (evaluation rounds, same record format), and once the stage finished
 //! `stage.json` ([`StageDone`]: where an `until` rule made it advance early). [`write`] turns these into
 //! `report.md` and `plots/*.{svg,png}`; `mrs report RUN_DIR` calls it again at any time.
 //!
@@ -26,7 +26,8 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 pub use crate::run::curriculum::{
-    EVAL, MANIFEST, METRICS, Manifest, ManifestStage, STAGE_DONE, StageDone, best_response_name, stage_dir,
+    EVAL_ROUNDS, MANIFEST, METRICS, Manifest, ManifestStage, STAGE_DONE, StageDone, best_response_name,
+    eval_rounds, stage_dir,
 };
 
 pub use crate::run::read_records;
@@ -60,13 +61,13 @@ pub fn read_runs(run: &Path, manifest: &Manifest) -> Result<Vec<SeedRuns>> {
             s.done.push(StageDone::read(&dir)?);
         }
         let last = manifest.stages.last().map(|s| s.name.as_str()).unwrap_or("");
-        s.eval_scl = read_records(&stage_dir(run, seed, last).join(EVAL))?;
-        s.br_scl = read_records(&stage_dir(run, seed, &best_response_name(last)).join(EVAL))?;
+        s.eval_scl = read_records(&eval_rounds(&stage_dir(run, seed, last)))?;
+        s.br_scl = read_records(&eval_rounds(&stage_dir(run, seed, &best_response_name(last))))?;
         if let Some(b) = &manifest.baseline {
             let base = stage_dir(run, seed, &b.name);
             s.baseline = read_records(&base.join(METRICS))?;
-            s.eval_baseline = read_records(&base.join(EVAL))?;
-            s.br_baseline = read_records(&stage_dir(run, seed, &best_response_name(&b.name)).join(EVAL))?;
+            s.eval_baseline = read_records(&eval_rounds(&base))?;
+            s.br_baseline = read_records(&eval_rounds(&stage_dir(run, seed, &best_response_name(&b.name))))?;
         }
         out.push(s);
     }

@@ -99,7 +99,7 @@ pub struct EvalReport {
     /// Seed of the evaluation environments.
     pub seed: u64,
     /// Every counted round as an episode record (in the order they finished; `wall_s` is 0: rounds are
-    /// not timed), for files such as a curriculum stage's `eval.jsonl`.
+    /// not timed), for files such as a curriculum stage's `eval_rounds.jsonl`.
     #[serde(skip)]
     pub records: Vec<EpisodeRecord>,
 }

@@ -1,5 +1,5 @@
 //! The schema of a curriculum run directory: `curriculum.json` (the [`Manifest`]), one run directory
-//! per seed and stage ([`stage_dir`]), `eval.jsonl` of the evaluated stages and `stage.json`
+//! per seed and stage ([`stage_dir`]), `eval_rounds.jsonl` of the evaluated stages and `stage.json`
 //! ([`StageDone`]) once a stage finished. Written by `curriculum`, read by `report`.
 
 use super::Budget;
@@ -12,8 +12,20 @@ use std::path::{Path, PathBuf};
 pub const MANIFEST: &str = "curriculum.json";
 /// Training metrics of a run directory (the run module's contract).
 pub const METRICS: &str = super::METRICS;
-/// Evaluation rounds of a run directory's final policy.
-pub const EVAL: &str = "eval.jsonl";
+/// Evaluation rounds of a run directory's final policy, one [`super::EpisodeRecord`] per line (summaries
+/// of evaluations are `evals.json`, [`super::EVALS`]: one file name per kind of record).
+pub const EVAL_ROUNDS: &str = "eval_rounds.jsonl";
+
+/// The name [`EVAL_ROUNDS`] had in curriculum runs written before it was renamed.
+const EVAL_ROUNDS_BEFORE: &str = "eval.jsonl";
+
+/// The evaluation rounds file of run directory `dir`: [`EVAL_ROUNDS`], or its older name where only
+/// that exists (curriculum runs written before the rename still report).
+pub fn eval_rounds(dir: &Path) -> PathBuf {
+    let path = dir.join(EVAL_ROUNDS);
+    let before = dir.join(EVAL_ROUNDS_BEFORE);
+    if !path.exists() && before.exists() { before } else { path }
+}
 
 /// What a curriculum run is: written when it starts, read by the report.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -101,4 +113,23 @@ impl Manifest {
 /// The run name of the best response trained against run `arm` (a stage or the baseline).
 pub fn best_response_name(arm: &str) -> String {
     format!("br-{arm}")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A curriculum run written before the rename reports from its `eval.jsonl`; where the new file
+    /// exists (or neither does) the new name is used.
+    #[test]
+    fn eval_rounds_reads_the_older_name_where_only_it_exists() {
+        let dir = std::env::temp_dir().join(format!("mrs-eval-rounds-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        assert_eq!(eval_rounds(&dir), dir.join(EVAL_ROUNDS));
+        std::fs::write(dir.join("eval.jsonl"), "").unwrap();
+        assert_eq!(eval_rounds(&dir), dir.join("eval.jsonl"));
+        std::fs::write(dir.join(EVAL_ROUNDS), "").unwrap();
+        assert_eq!(eval_rounds(&dir), dir.join(EVAL_ROUNDS));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }

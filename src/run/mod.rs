@@ -268,7 +268,7 @@ pub struct Records {
     pub torn_line: Option<usize>,
 }
 
-/// Parses a JSON-lines file of [`EpisodeRecord`]s (`metrics.jsonl`, `eval.jsonl`): the one place that
+/// Parses a JSON-lines file of [`EpisodeRecord`]s (`metrics.jsonl`, `eval_rounds.jsonl`): the one place that
 /// decides what a damaged file means. A missing file is no records; blank lines are skipped. A last
 /// line that does not parse and lacks its newline is a write cut short by a kill: it is skipped and
 /// reported in [`Records::torn_line`]. Any other line that does not parse is an error naming

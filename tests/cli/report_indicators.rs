@@ -103,12 +103,12 @@ fn write_run(dir: &Path) {
         write_jsonl(&d1.join(report::METRICS), &s1);
         write_jsonl(&report::stage_dir(dir, seed, "2-scenario2").join(report::METRICS), &s2);
         write_jsonl(
-            &report::stage_dir(dir, seed, "2-scenario2").join(report::EVAL),
+            &report::stage_dir(dir, seed, "2-scenario2").join(report::EVAL_ROUNDS),
             &evaluation(scl_wins.0, scl_wins.1),
         );
         write_jsonl(&report::stage_dir(dir, seed, "baseline").join(report::METRICS), &baseline);
         write_jsonl(
-            &report::stage_dir(dir, seed, "baseline").join(report::EVAL),
+            &report::stage_dir(dir, seed, "baseline").join(report::EVAL_ROUNDS),
             &evaluation(base_wins.0, base_wins.1),
         );
     }

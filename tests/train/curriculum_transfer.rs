@@ -70,7 +70,7 @@ fn stage_two_starts_from_stage_one_and_the_new_role_is_fresh() {
     assert!(br["rate"].as_f64().is_some_and(|r| (0.0..=1.0).contains(&r)), "best response played: {br}");
     assert_eq!(json["seeds"][0]["straight"]["rounds"], 0, "no baseline in this curriculum");
     let br_dir = mrs::report::stage_dir(&run_dir, 7, &mrs::report::best_response_name("2-iras"));
-    assert!(br_dir.join("eval.jsonl").exists(), "the best response's evaluation rounds are kept");
+    assert!(br_dir.join("eval_rounds.jsonl").exists(), "the best response's evaluation rounds are kept");
 
     let s1 = mrs::report::stage_dir(&run_dir, 7, "1-scenario1");
     let s2 = mrs::report::stage_dir(&run_dir, 7, "2-iras");
@@ -117,6 +117,6 @@ fn stage_two_starts_from_stage_one_and_the_new_role_is_fresh() {
     assert!(steps.get(0).double_value(&[]) > 0.0, "stage 1 predator made no Adam step");
 
     // The evaluation rounds and the report exist, and stage.json marks both stages done.
-    assert_eq!(mrs::report::read_records(&s2.join(mrs::report::EVAL)).unwrap().len(), 4);
+    assert_eq!(mrs::report::read_records(&s2.join(mrs::report::EVAL_ROUNDS)).unwrap().len(), 4);
     assert!(s1.join(run::STAGE_DONE).exists() && s2.join(run::STAGE_DONE).exists());
 }
