@@ -42,6 +42,34 @@ impl SlotLayout {
     }
 }
 
+/// For a block's field enum with `ALL` (its fields in block order) and `size`: `offset`, the sizes of
+/// the fields before a field, and `WIDTH`, the block's width.
+macro_rules! block_fields {
+    ($field:ty) => {
+        impl $field {
+            /// Offset of the field within its block: the sizes of the fields before it.
+            pub const fn offset(self) -> usize {
+                let mut offset = 0;
+                let mut i = 0;
+                while (Self::ALL[i] as usize) < (self as usize) {
+                    offset += Self::ALL[i].size();
+                    i += 1;
+                }
+                offset
+            }
+
+            /// Width of the block: the sizes of all its fields.
+            pub const WIDTH: usize = {
+                let last = Self::ALL[Self::ALL.len() - 1];
+                last.offset() + last.size()
+            };
+        }
+    };
+}
+
+block_fields!(SelfField);
+block_fields!(SlotField);
+
 /// The fields of the block that opens every observation row: the agent's own state.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum SelfField {
@@ -66,17 +94,6 @@ impl SelfField {
             SelfField::Position | SelfField::Velocity => 2,
             SelfField::CommRadius | SelfField::Time => 1,
         }
-    }
-
-    /// Offset of the field in the row: the sizes of the fields before it.
-    pub const fn offset(self) -> usize {
-        let mut offset = 0;
-        let mut i = 0;
-        while (Self::ALL[i] as usize) < (self as usize) {
-            offset += Self::ALL[i].size();
-            i += 1;
-        }
-        offset
     }
 
     /// The field's name in `mrs compile`.
@@ -124,17 +141,6 @@ impl SlotField {
         }
     }
 
-    /// Offset of the field within its slot's block.
-    pub const fn offset(self) -> usize {
-        let mut offset = 0;
-        let mut i = 0;
-        while (Self::ALL[i] as usize) < (self as usize) {
-            offset += Self::ALL[i].size();
-            i += 1;
-        }
-        offset
-    }
-
     /// What a slot block holds, in words (`mrs compile` prints it once per slot).
     pub const MEANING: &'static str = "relative (dx, dy) / world size, visible flag, linked flag; all 0 when not \
                                        visible (absent, destroyed, or under local observation neither in the \
@@ -152,15 +158,9 @@ pub struct ObsLayout {
 
 impl ObsLayout {
     /// Width of the self block.
-    pub const SELF_BLOCK: usize = {
-        let last = SelfField::ALL[SelfField::ALL.len() - 1];
-        last.offset() + last.size()
-    };
+    pub const SELF_BLOCK: usize = SelfField::WIDTH;
     /// Width of one slot block.
-    pub const SLOT_BLOCK: usize = {
-        let last = SlotField::ALL[SlotField::ALL.len() - 1];
-        last.offset() + last.size()
-    };
+    pub const SLOT_BLOCK: usize = SlotField::WIDTH;
 
     /// The layout for `slots`.
     pub fn new(slots: &SlotLayout) -> ObsLayout {

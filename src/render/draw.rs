@@ -1006,21 +1006,10 @@ mod tests {
             when: cond.clone(),
         };
         let role = Role {
-            name: "predator".into(),
-            team: "predators".into(),
-            count: 1,
             speed: (0.0, 1.0),
-            heading_center: 180.0,
-            action: Default::default(),
-            sensing_radius: None,
-            capture_radius: None,
-            captures: vec![],
-            jamming_radius: None,
             comm_modes: vec![mode("conventional", 80.0), mode("strong", 60.0), mode("jammed", 0.0)],
             observation: crate::scenario::ir::ObservationKind::Local,
-            spawn: Shape::Circle { center: glam::Vec2::ZERO, radius: 1.0 },
-            patrol_area: None,
-            rewards: vec![],
+            ..Role::new("predator", "predators", 1, Shape::Circle { center: glam::Vec2::ZERO, radius: 1.0 })
         };
         let robot = |m: &str, r: f32| RobotAudit {
             id: "predator#0".into(),

@@ -85,6 +85,15 @@ pub fn fill_actions(
     }
 }
 
+/// Environment `b`'s rows of `scripted` (`[B][N][act_dim]`) as [`fill_actions`] plays them for scripted
+/// agents — clamped to −1..1, zero for agents masked out (`mask`: `[B][N]`): the labels behaviour cloning
+/// (`guide_label`) clones toward.
+pub fn scripted_rows(scripted: &[f32], mask: &[f32], n: usize, act_dim: usize, b: usize) -> Vec<f32> {
+    let w = n * act_dim;
+    let rows = &scripted[b * w..(b + 1) * w];
+    rows.iter().enumerate().map(|(j, v)| v.clamp(-1.0, 1.0) * mask[b * n + j / act_dim]).collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -113,6 +122,19 @@ mod tests {
         // Evaluation: no exploration, so the trained actor acts by its network in the guided environment too.
         fill_actions(&policies, &[&net0, &net1], &scripted, &mask, 1, None, &mut rng, &mut out);
         assert_eq!(out, [0.5, -1.0, 0.75, -0.25, 0.0, 0.125]);
+    }
+
+    /// The labels of behaviour cloning are what scripted agents play.
+    #[test]
+    fn scripted_rows_are_what_scripted_agents_play() {
+        let policies = [AgentPolicy::Scripted; 3];
+        let scripted = [2.0, -3.0, 0.5, 0.3, 0.2, -0.1, 1.5, 0.0, -0.7, 0.1, 0.9, -2.0];
+        let mask = [1.0, 0.0, 1.0, 1.0, 1.0, 0.0];
+        let mut out = [9.0f32; 12];
+        fill_actions(&policies, &[], &scripted, &mask, 2, None, &mut ChaCha8Rng::seed_from_u64(1), &mut out);
+        let rows: Vec<f32> = (0..2).flat_map(|b| scripted_rows(&scripted, &mask, 3, 2, b)).collect();
+        assert_eq!(rows, out);
+        assert_eq!(rows[..6], [1.0, -1.0, 0.0, 0.0, 0.2, -0.1]);
     }
 
     /// Random agents draw in −1..1 from the given RNG, the same draws for the same seed.

@@ -2,7 +2,7 @@
 //! update every `update_every` env steps, record episodes, checkpoint atomically, resume.
 
 use super::learner::{AgentKind, Learner};
-use super::policy::{AgentPolicy, Explore, fill_actions};
+use super::policy::{AgentPolicy, Explore, fill_actions, scripted_rows};
 use super::replay::{Replay, Transition};
 use super::stop::{EarlyStop, StopWatch};
 use super::{Algo, Budget, RolePolicy, TrainEnv, TrainJob, TrainSummary};
@@ -457,10 +457,7 @@ impl<'a> Trainer<'a> {
                 expert: match (self.shape.demos, cfg.guide_label) {
                     (false, _) => Vec::new(),
                     (true, false) => rows(&self.actions, a),
-                    // Behaviour cloning's labels at S: the script's actions (clamped, masked like actions).
-                    (true, true) => (0..n * a)
-                        .map(|j| self.scripted[b * n * a + j].clamp(-1.0, 1.0) * self.c.mask[b * n + j / a])
-                        .collect(),
+                    (true, true) => scripted_rows(&self.scripted, &self.c.mask, n, a, b),
                 },
             };
             self.c.pending[b].push_back(t);

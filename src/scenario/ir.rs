@@ -146,6 +146,30 @@ pub enum ActionSpace {
 }
 
 impl Role {
+    /// A role of `count` robots of `team` spawning in `spawn`, with nothing declared beyond that: speed
+    /// 0–10 m/s, heading centre 180°, the default action space, global observation, no sensing,
+    /// capture, jamming, communication, patrol area or rewards. Hand-made scenarios (tests, pictures)
+    /// set the rest with struct update syntax: `Role { capture_radius: Some(10.0), ..Role::new(…) }`.
+    pub fn new(name: &str, team: &str, count: u32, spawn: Shape) -> Role {
+        Role {
+            name: name.into(),
+            team: team.into(),
+            count,
+            speed: (0.0, 10.0),
+            heading_center: 180.0,
+            action: ActionSpace::default(),
+            sensing_radius: None,
+            capture_radius: None,
+            captures: vec![],
+            jamming_radius: None,
+            comm_modes: vec![],
+            observation: ObservationKind::Global,
+            spawn,
+            patrol_area: None,
+            rewards: vec![],
+        }
+    }
+
     /// The velocity the policy outputs `out` (clamped to −1..1) command: the action `a = [v, θ]` of
     /// [`Role::action`] as a vector, `v·(cos θ, sin θ)`.
     pub fn velocity(&self, out: [f32; 2]) -> glam::Vec2 {
@@ -249,21 +273,10 @@ mod tests {
 
     fn role(heading_center: f32) -> Role {
         Role {
-            name: "r".into(),
-            team: "t".into(),
-            count: 1,
             speed: (0.0, 1.0),
             heading_center,
             action: ActionSpace::Polar,
-            sensing_radius: None,
-            capture_radius: None,
-            captures: vec![],
-            jamming_radius: None,
-            comm_modes: vec![],
-            observation: ObservationKind::Global,
-            spawn: Shape::Circle { center: Vec2::ZERO, radius: 1.0 },
-            patrol_area: None,
-            rewards: vec![],
+            ..Role::new("r", "t", 1, Shape::Circle { center: Vec2::ZERO, radius: 1.0 })
         }
     }
 

@@ -118,30 +118,23 @@ fn bad_state_file_is_a_located_user_error() {
     let dir = std::env::temp_dir().join(format!("mrs_audit_bad_{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let bad = dir.join("bad.ron");
-    std::fs::write(&bad, "State(\n    robots: {\"predator\": [(1, 2)]},\n    wrong: 1,\n)\n").unwrap();
-    let out = crate::support::mrs()
-        .current_dir(root())
-        .args(["audit", "scenarios/scenario3.ron", "--state"])
-        .arg(&bad)
-        .output()
-        .unwrap();
-    assert_eq!(out.status.code(), Some(2));
-    let err = String::from_utf8_lossy(&out.stderr);
+    // Audits scenario 3 in the state `text`; the run must fail as bad input (exit 2): its stderr.
+    let audit_error = |text: &str| {
+        std::fs::write(&bad, text).unwrap();
+        let out = crate::support::mrs()
+            .current_dir(root())
+            .args(["audit", "scenarios/scenario3.ron", "--state"])
+            .arg(&bad)
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(2));
+        String::from_utf8_lossy(&out.stderr).into_owned()
+    };
+    let err = audit_error("State(\n    robots: {\"predator\": [(1, 2)]},\n    wrong: 1,\n)\n");
     assert!(err.contains("bad.ron:3:"), "{err}");
     // Wrong count for a role.
-    std::fs::write(
-        &bad,
-        "State(robots: {\"predator\": [(1, 2)], \"prey\": [(3, 4)], \"jammer\": [(5, 6)]})\n",
-    )
-    .unwrap();
-    let out = crate::support::mrs()
-        .current_dir(root())
-        .args(["audit", "scenarios/scenario3.ron", "--state"])
-        .arg(&bad)
-        .output()
-        .unwrap();
-    assert_eq!(out.status.code(), Some(2));
-    let err = String::from_utf8_lossy(&out.stderr);
+    let err =
+        audit_error("State(robots: {\"predator\": [(1, 2)], \"prey\": [(3, 4)], \"jammer\": [(5, 6)]})\n");
     assert!(err.contains("needs 4 positions"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -19,29 +19,9 @@ fn rect(x0: f32, y0: f32, x1: f32, y1: f32) -> Shape {
     Shape::Rect { min: Vec2::new(x0, y0), max: Vec2::new(x1, y1) }
 }
 
-fn role(name: &str, team: &str, count: u32, spawn: Shape) -> Role {
-    Role {
-        name: name.into(),
-        team: team.into(),
-        count,
-        speed: (0.0, 10.0),
-        heading_center: 180.0,
-        action: Default::default(),
-        sensing_radius: None,
-        capture_radius: None,
-        captures: vec![],
-        jamming_radius: None,
-        comm_modes: vec![],
-        observation: ObservationKind::Global,
-        spawn,
-        patrol_area: None,
-        rewards: vec![],
-    }
-}
-
 /// The paper's scenario 4 shape: 200 × 200 m, three bands, 4 predators, 1 prey, 1 jammer, obstacles.
 fn paper_scenario() -> Scenario {
-    let mut predator = role("predator", "predators", 4, rect(70.0, 20.0, 120.0, 180.0));
+    let mut predator = Role::new("predator", "predators", 4, rect(70.0, 20.0, 120.0, 180.0));
     predator.sensing_radius = Some(40.0);
     predator.capture_radius = Some(10.0);
     predator.captures = vec![1];
@@ -52,8 +32,8 @@ fn paper_scenario() -> Scenario {
         CommMode { name: "strong".into(), radius: 60.0, when: cond() },
         CommMode { name: "jammed".into(), radius: 0.0, when: cond() },
     ];
-    let prey = role("prey", "opponents", 1, rect(150.0, 20.0, 195.0, 180.0));
-    let mut jammer = role("jammer", "opponents", 1, rect(150.0, 20.0, 195.0, 180.0));
+    let prey = Role::new("prey", "opponents", 1, rect(150.0, 20.0, 195.0, 180.0));
+    let mut jammer = Role::new("jammer", "opponents", 1, rect(150.0, 20.0, 195.0, 180.0));
     jammer.jamming_radius = Some(40.0);
     Scenario {
         name: "paper4".into(),

@@ -54,19 +54,12 @@ pub fn scenario(random_obstacles: u32) -> Scenario {
         CommMode { name: "jammed".into(), radius: 0.0, when: expr("true", Ty::Bool, Scope::Robot) },
     ];
     let predator = Role {
-        name: "predator".into(),
-        team: "defenders".into(),
-        count: 4,
-        speed: (0.0, 10.0),
         heading_center: 0.0, // heading output 0 points along +x (toward the prey)
-        action: Default::default(),
         sensing_radius: Some(40.0),
         capture_radius: Some(10.0),
         captures: vec![1],
-        jamming_radius: None,
         comm_modes: modes,
         observation: ObservationKind::Local,
-        spawn: rect(60.0, 20.0, 100.0, 180.0),
         patrol_area: Some(1),
         rewards: vec![
             term("obstacle", "6", "if hit_obstacle then -a else 0"),
@@ -79,47 +72,25 @@ pub fn scenario(random_obstacles: u32) -> Scenario {
                 "if in_area(\"sensitive\") and count(joint_sensed(prey)) == 0 then 1 else 0",
             ),
         ],
+        ..Role::new("predator", "defenders", 4, rect(60.0, 20.0, 100.0, 180.0))
     };
     let prey = Role {
-        name: "prey".into(),
-        team: "intruders".into(),
-        count: 1,
         speed: (0.0, 12.0),
-        heading_center: 180.0,
-        action: Default::default(),
-        sensing_radius: None,
-        capture_radius: None,
-        captures: vec![],
-        jamming_radius: None,
-        comm_modes: vec![],
-        observation: ObservationKind::Global,
-        spawn: rect(160.0, 20.0, 195.0, 180.0),
-        patrol_area: None,
         rewards: vec![
             term("obstacle", "6", "if hit_obstacle then -a else 0"),
             term("confrontation", "11", "rho1 * (min(dist(predator)) ?? 0)"),
             term("task", "12", "0.01 * (140 - x)"),
         ],
+        ..Role::new("prey", "intruders", 1, rect(160.0, 20.0, 195.0, 180.0))
     };
     let jammer = Role {
-        name: "jammer".into(),
-        team: "intruders".into(),
-        count: 1,
         speed: (0.0, 8.0),
-        heading_center: 180.0,
-        action: Default::default(),
-        sensing_radius: None,
-        capture_radius: None,
-        captures: vec![],
         jamming_radius: Some(40.0),
-        comm_modes: vec![],
-        observation: ObservationKind::Global,
-        spawn: rect(160.0, 20.0, 195.0, 180.0),
-        patrol_area: None,
         rewards: vec![
             term("obstacle", "6", "if hit_obstacle then -a else 0"),
             term("jamming", "13", "count(jamming)"),
         ],
+        ..Role::new("jammer", "intruders", 1, rect(160.0, 20.0, 195.0, 180.0))
     };
     Scenario {
         name: "sim_test".into(),
