@@ -14,17 +14,24 @@ const STEER_STEPS: usize = 12;
 /// Steps of look-ahead along a heading that must stay clear of obstacles.
 const LOOK_AHEAD: f32 = 2.0;
 
-/// Metres in front of the guarded area's facing edge where the guard line runs. The three constants are
-/// OUR choice, tuned on scenario 4 against the scripted prey and jammer (400 rounds, eval seed 12345):
-/// margins 5–20 m won 72–75%, 30 m 68%; cut-offs 5 / 20 / 40 m 65 / 75 / 47%; leads 0 / 3 steps 64 / 78%.
-/// The chase of the nearest prey this replaced won 20.5%.
+/// Metres in front of the guarded area's facing edge where the guard line runs. OUR choice, tuned on
+/// scenario 4 against the scripted prey and jammer (400 rounds, eval seed 12345) with the first guard:
+/// margins 5–20 m won 72–75%, 30 m 68% (the chase of the nearest prey it replaced won 20.5%).
 const GUARD_MARGIN: f32 = 15.0;
 
 /// Metres ahead of a chased prey, toward the area it heads for, where the second predator cuts it off.
-const CUT_OFF: f32 = 20.0;
+/// OUR choice, swept with the intercept below (1000 rounds each, eval seed 12345, scripted predators vs
+/// the scripted prey, scenario 1 / scenario 4 with the jammer): cut-offs 15 / 20 / 25 / 30 m won
+/// 99.7 / 99.7 / 99.7 / 99.4% and 89.4 / 96.5 / 97.2 / 96.4% with a 12-step cap.
+const CUT_OFF: f32 = 25.0;
 
-/// Steps of a prey's velocity the chasing predator leads it by.
-const LEAD_STEPS: f32 = 3.0;
+/// Most steps ahead the chasing predator aims at, where it would meet the prey ([`intercept_time`]).
+/// OUR choice: caps of 3 / 8 / 12 / 16 / 20 / 40 steps / none won 96.3 / 99.3 / 99.7 / 99.7 / 99.4 /
+/// 98.1 / 93.2% in scenario 1 (20 m cut-off) and 92.6 / 97.0 / 96.5 / 97.8 / 97.2 / 95.1 / 80.6% in
+/// scenario 4 (a far-off meeting point draws the chaser away from the line); with a 25 m cut-off and
+/// 16 steps 99.7% and 98.6% (eval seed 999: 97.9%). Leading the prey by a fixed 3 steps of its velocity,
+/// which this replaced, won 96.3% and 92.7%.
+const INTERCEPT_STEPS: f32 = 16.0;
 
 /// The scripted policy of every robot of one environment: actions `[N][act_dim]` in −1..1.
 pub fn actions(m: &Model, s: &EnvState, out: &mut [f32]) {
@@ -141,9 +148,10 @@ fn guard_post(m: &Model, s: &EnvState, r: usize, area: &super::geometry::Solid) 
 }
 
 /// Where robot `r` heads once its group senses capturable robot `k` that is making for `area`: ranked
-/// by distance to `k` among the live robots of its role in its group, the nearest leads `k` by
-/// [`LEAD_STEPS`], the second cuts it off [`CUT_OFF`] ahead toward `area`, the others slide along the
-/// guard line to where `k` would cross it (halfway there won 72%, all the way 75%).
+/// by distance to `k` among the live robots of its role in its group, the nearest heads for where it
+/// would meet `k` ([`intercept_time`], at most [`INTERCEPT_STEPS`] ahead), the second cuts it off
+/// [`CUT_OFF`] ahead toward `area`, the others slide along the guard line to where `k` would cross it
+/// (halfway there won 72%, all the way 75%).
 fn intercept(m: &Model, s: &EnvState, r: usize, k: usize, area: &super::geometry::Solid) -> Vec2 {
     let (p, q) = (s.pos[r], s.pos[k]);
     let d = p.distance(q);
@@ -157,13 +165,33 @@ fn intercept(m: &Model, s: &EnvState, r: usize, k: usize, area: &super::geometry
         .count();
     let (lo, hi) = area.bounds();
     match rank {
-        0 => q + s.vel[k] * m.scenario.world.dt * LEAD_STEPS - p,
+        0 => {
+            let speed = m.scenario.roles[m.role_of[r]].speed.1;
+            let cap = INTERCEPT_STEPS * m.scenario.world.dt;
+            q + s.vel[k] * intercept_time(p, speed, q, s.vel[k], cap) - p
+        }
         1 => q + (q.clamp(lo, hi) - q).normalize_or_zero() * CUT_OFF - p,
         _ => {
             let (post, along) = guard_post(m, s, r, area);
             post + along * (q - post).dot(along) - p
         }
     }
+}
+
+/// Seconds until a pursuer at `p` moving at `speed` can meet a target at `q` that keeps its velocity
+/// `v`: the smallest `t > 0` with `|q + v·t − p| = speed·t`, at most `cap` (also `cap` when they never
+/// meet, a faster target moving away).
+fn intercept_time(p: Vec2, speed: f32, q: Vec2, v: Vec2, cap: f32) -> f32 {
+    // (v·v − s²) t² + 2 (q − p)·v t + |q − p|² = 0
+    let d = q - p;
+    let (a, b, c) = (v.length_squared() - speed * speed, 2.0 * d.dot(v), d.length_squared());
+    let roots: Vec<f32> = if a.abs() < 1e-6 {
+        if b.abs() < 1e-9 { vec![] } else { vec![-c / b] }
+    } else {
+        let disc = b * b - 4.0 * a * c;
+        if disc < 0.0 { vec![] } else { vec![(-b - disc.sqrt()) / (2.0 * a), (-b + disc.sqrt()) / (2.0 * a)] }
+    };
+    roots.into_iter().filter(|t| *t > 0.0).fold(cap, f32::min)
 }
 
 /// `dir` turned by the smallest multiple of 15° (alternating sides, the side nearer `dir` first) whose
@@ -197,4 +225,33 @@ fn steer_clear(m: &Model, s: &EnvState, r: usize, dir: Vec2) -> Vec2 {
         }
     }
     dir
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Meeting times worked by hand: a still target 10 m off at 2 m/s meets after 5 s; one 10 m ahead
+    /// coming at 1 m/s toward a 1 m/s pursuer meets halfway after 5 s; one running away as fast as the
+    /// pursuer, or one sideways out of reach, is never met (the cap); the cap bounds everything.
+    #[test]
+    fn intercept_times() {
+        let close = |a: f32, b: f32| (a - b).abs() < 1e-4;
+        assert!(close(intercept_time(Vec2::ZERO, 2.0, Vec2::new(10.0, 0.0), Vec2::ZERO, 99.0), 5.0));
+        assert!(close(
+            intercept_time(Vec2::ZERO, 1.0, Vec2::new(10.0, 0.0), Vec2::new(-1.0, 0.0), 99.0),
+            5.0
+        ));
+        assert!(close(
+            intercept_time(Vec2::ZERO, 1.0, Vec2::new(10.0, 0.0), Vec2::new(1.0, 0.0), 99.0),
+            99.0
+        ));
+        assert!(close(
+            intercept_time(Vec2::ZERO, 1.0, Vec2::new(10.0, 0.0), Vec2::new(0.0, 3.0), 99.0),
+            99.0
+        ));
+        // A crossing target: 3-4-5 triangle, target at (0, 3) moving +x at 4 m/s, pursuer 5 m/s → 1 s.
+        assert!(close(intercept_time(Vec2::ZERO, 5.0, Vec2::new(0.0, 3.0), Vec2::new(4.0, 0.0), 99.0), 1.0));
+        assert!(close(intercept_time(Vec2::ZERO, 2.0, Vec2::new(10.0, 0.0), Vec2::ZERO, 3.0), 3.0));
+    }
 }
