@@ -127,22 +127,26 @@ pub enum SlotField {
     Visible,
     /// 1 when the robot is directly linked to the observer, 1 float.
     Linked,
+    /// The robot's velocity of its last move over the observer's own v_max, 2 floats: what the scripted
+    /// predators intercept with (`sim::scripted`), so a trained actor can see it too.
+    Velocity,
 }
 
 impl SlotField {
     /// The fields in block order.
-    pub const ALL: [SlotField; 3] = [SlotField::Relative, SlotField::Visible, SlotField::Linked];
+    pub const ALL: [SlotField; 4] =
+        [SlotField::Relative, SlotField::Visible, SlotField::Linked, SlotField::Velocity];
 
     /// Floats the field takes.
     pub const fn size(self) -> usize {
         match self {
-            SlotField::Relative => 2,
+            SlotField::Relative | SlotField::Velocity => 2,
             SlotField::Visible | SlotField::Linked => 1,
         }
     }
 
     /// What a slot block holds, in words (`mrs compile` prints it once per slot).
-    pub const MEANING: &'static str = "relative (dx, dy) / world size, visible flag, linked flag; all 0 when not \
+    pub const MEANING: &'static str = "relative (dx, dy) / world size, visible flag, linked flag, velocity (vx, vy) / own v_max; all 0 when not \
                                        visible (absent, destroyed, or under local observation neither in the \
                                        group nor joint-sensed)";
 }
@@ -201,7 +205,8 @@ mod tests {
             at += f.size();
         }
         assert_eq!(at, ObsLayout::SLOT_BLOCK);
-        assert_eq!(ObsLayout { slots: 5 }.dim(), 6 + 4 * 5);
-        assert_eq!(ObsLayout::slot(1, SlotField::Linked), 6 + 4 + 3);
+        assert_eq!(ObsLayout { slots: 5 }.dim(), 6 + 6 * 5);
+        assert_eq!(ObsLayout::slot(1, SlotField::Linked), 6 + 6 + 3);
+        assert_eq!(ObsLayout::slot(1, SlotField::Velocity), 6 + 6 + 4);
     }
 }

@@ -524,6 +524,8 @@ pub fn observe(m: &Model, s: &EnvState, obs: &mut [f32], mask: &mut [f32]) {
             row[at(SlotField::Relative)..][..2].copy_from_slice(&[rel.x, rel.y]);
             row[at(SlotField::Visible)] = 1.0;
             row[at(SlotField::Linked)] = if linked & (1 << k) != 0 { 1.0 } else { 0.0 };
+            let vk = s.vel[k] / vmax;
+            row[at(SlotField::Velocity)..][..2].copy_from_slice(&[vk.x, vk.y]);
         }
     }
 }

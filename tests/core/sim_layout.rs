@@ -3,7 +3,7 @@
 
 use crate::support;
 
-use mrs::compile::{RoleSlots, SlotLayout};
+use mrs::compile::{ObsLayout, RoleSlots, SlotField, SlotLayout};
 use mrs::env::VecEnv;
 use mrs::scenario::ir::ObservationKind;
 use mrs::sim::SimEnv;
@@ -30,14 +30,14 @@ fn obs_dim_depends_only_on_slots() {
     let slots = layout(5, 2, 1);
     let a = mrs::compile::plan(&local, Some(&slots)).expect("plan");
     let b = mrs::compile::plan(&global, Some(&slots)).expect("plan");
-    // 6 self floats + 4 per slot × 8 slots.
-    assert_eq!(a.obs_dim, 6 + 4 * 8);
+    // 6 self floats + 6 per slot × 8 slots.
+    assert_eq!(a.obs_dim, 6 + 6 * 8);
     assert_eq!(
         serde_json::to_value(&a.observations[0].fields).unwrap(),
         serde_json::to_value(&b.observations[0].fields).unwrap()
     );
     let own = mrs::compile::plan(&local, None).expect("plan");
-    assert_eq!(own.obs_dim, 6 + 4 * 6);
+    assert_eq!(own.obs_dim, 6 + 6 * 6);
     // A role missing from the layout is a user error.
     let short = SlotLayout { roles: layout(5, 2, 1).roles[..2].to_vec() };
     let err = mrs::compile::plan(&local, Some(&short)).unwrap_err();
@@ -62,7 +62,7 @@ fn absent_slots_are_masked_and_zero() {
         // The prey (global observation) sees every present robot: visible flags of present slots are 1,
         // absent slots 0.
         let prey = &obs[(b * 8 + 5) * d..(b * 8 + 6) * d];
-        let flags: Vec<f32> = (0..8).map(|k| prey[6 + 4 * k + 2]).collect();
+        let flags: Vec<f32> = (0..8).map(|k| prey[ObsLayout::slot(k, SlotField::Visible)]).collect();
         assert_eq!(flags, [1.0, 1.0, 1.0, 1.0, 0.0, 1.0, 0.0, 1.0]);
     }
     let actions = vec![0.5; 3 * 8 * 2];
