@@ -971,6 +971,9 @@ fn job_record(job: &TrainJob) -> JobRecord {
         policies: job.policies.clone(),
         init: job.init.clone(),
         stop: job.stop.clone(),
+        mrs_version: env!("CARGO_PKG_VERSION").into(),
+        git_commit: env!("MRS_GIT_COMMIT").into(),
+        command: std::env::args().collect(),
     }
 }
 

@@ -94,6 +94,15 @@ pub struct JobRecord {
     /// The early-stop rule, if any (absent in older files).
     #[serde(default)]
     pub stop: Option<stop::StopRule>,
+    /// The `mrs` version that started the run (empty in older files).
+    #[serde(default)]
+    pub mrs_version: String,
+    /// The git commit that `mrs` was built from (empty in older files and builds outside git).
+    #[serde(default)]
+    pub git_commit: String,
+    /// The command line that started the run (empty in older files).
+    #[serde(default)]
+    pub command: Vec<String>,
 }
 
 impl JobRecord {

@@ -54,6 +54,12 @@ fn train_kill_resume_eval() {
     for f in ["config.ron", "scenario.json", "job.json"] {
         assert!(run.join(f).exists(), "{f} missing");
     }
+    // The run records what made it: version, commit (a git checkout here) and the command line.
+    let job = mrs::rl::read_job_record(&run).unwrap();
+    assert_eq!(job.mrs_version, env!("CARGO_PKG_VERSION"));
+    let in_git = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/.git")).exists();
+    assert!(!in_git || (job.git_commit.len() == 40 && job.git_commit.chars().all(|c| c.is_ascii_hexdigit())));
+    assert_eq!(job.command[1..4], ["train", scenario, "--steps"]);
 
     // Resume to 2000 steps past the last checkpoint the killed run left (however far it got: the machine's
     // speed decides that), a multiple of the 8 environments.
