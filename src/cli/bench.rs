@@ -1,6 +1,7 @@
 //! `mrs bench`: simulator throughput (env-steps/s), with `--train` MADDPG update rounds/s, with `--learn`
 //! the learning benchmark (trained vs scripted vs random predators over seeds, [`crate::rl::learnbench`]).
 
+use super::Format;
 use crate::diagnostic::UserError;
 use std::path::PathBuf;
 
@@ -43,8 +44,11 @@ pub struct Args {
     /// Seed.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Print one JSON object instead of text.
-    #[arg(long)]
+    /// Output format (json: one JSON object).
+    #[arg(long, value_enum, default_value_t = Format::Text)]
+    pub format: Format,
+    /// The same as `--format json` (kept for scripts written before `--format`).
+    #[arg(long, hide = true)]
     pub json: bool,
 }
 
@@ -70,9 +74,9 @@ impl Args {
         }
     }
 
-    /// Prints a benchmark's result: one JSON object (keys sorted) with `--json`, else its text.
+    /// Prints a benchmark's result: one JSON object (keys sorted) with `--format json`, else its text.
     fn print(&self, json: &impl serde::Serialize, text: &impl std::fmt::Display) -> anyhow::Result<()> {
-        if self.json {
+        if self.json || self.format == Format::Json {
             println!("{}", serde_json::to_value(json)?);
         } else {
             println!("{text}");
@@ -103,7 +107,7 @@ impl Args {
             out: self.out.clone(),
         };
         let report = crate::rl::learnbench::run(&bench)?;
-        if self.json {
+        if self.json || self.format == Format::Json {
             println!("{}", serde_json::to_string_pretty(&report)?);
         } else {
             print!("{}", report.markdown());

@@ -4,6 +4,7 @@
 //! the run's own, so a run trained against the scripted prey is evaluated against the scripted prey.
 //! `--save` keeps the result in the run directory's `evals.json` for `mrs report --compare`.
 
+use super::Format;
 use crate::rl::eval::{SavedEval, Source};
 use std::path::PathBuf;
 
@@ -34,8 +35,11 @@ pub struct Args {
     /// cpu, cuda or cuda:N.
     #[arg(long, default_value = "cpu")]
     pub device: String,
-    /// Print one JSON object instead of text.
-    #[arg(long)]
+    /// Output format (json: one JSON object).
+    #[arg(long, value_enum, default_value_t = Format::Text)]
+    pub format: Format,
+    /// The same as `--format json` (kept for scripts written before `--format`).
+    #[arg(long, hide = true)]
     pub json: bool,
     /// Also keep the result in the run directory's `evals.json` (replacing one of the same sides,
     /// scenario and seed).
@@ -60,7 +64,7 @@ impl Args {
         let report =
             crate::rl::eval::evaluate_env(&mut env, &predators, &opponents, self.rounds, self.seed, device)?;
         let saved = SavedEval { scenario: scenario.name.clone(), report };
-        if self.json {
+        if self.json || self.format == Format::Json {
             println!("{}", serde_json::to_string_pretty(&saved)?);
         } else {
             println!("{}", saved.report);

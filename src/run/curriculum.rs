@@ -97,10 +97,21 @@ pub fn stage_dir(run: &Path, seed: u64, stage: &str) -> PathBuf {
 impl Manifest {
     pub fn read(run: &Path) -> Result<Manifest> {
         let path = run.join(MANIFEST);
-        let text = std::fs::read_to_string(&path).with_context(|| {
-            format!("{}: not a curriculum run directory (cannot read it)", path.display())
+        let text = std::fs::read_to_string(&path).map_err(|e| {
+            let plain = run.join(super::JOB).exists();
+            crate::diagnostic::UserError::plain(format!(
+                "{}: not a curriculum run directory ({}: {e})",
+                run.display(),
+                path.display()
+            ))
+            .with_help(if plain {
+                "it is a training run: compare training runs with `mrs report --compare RUN_DIR...`"
+            } else {
+                "`mrs report` takes the directory `mrs curriculum` wrote (holding curriculum.json)"
+            })
         })?;
-        serde_json::from_str(&text).with_context(|| format!("{}: malformed manifest", path.display()))
+        serde_json::from_str(&text)
+            .map_err(|e| crate::diagnostic::json_error(&path, &text, &e, "curriculum manifest").into())
     }
 
     /// Writes the manifest atomically (temp file + rename).

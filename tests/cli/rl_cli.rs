@@ -80,7 +80,7 @@ fn train_kill_resume_eval() {
     let out = mrs()
         .arg("eval")
         .arg(&run)
-        .args(["--opponents", "scripted", "--rounds", "40", "--json"])
+        .args(["--opponents", "scripted", "--rounds", "40", "--format", "json"])
         .output()
         .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));

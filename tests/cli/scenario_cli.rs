@@ -126,6 +126,33 @@ fn check_reports_every_invalid_file_and_accepts_valid_ones() {
     assert!(text(&out.stdout).contains("ok: scenarios/scenario1.ron"));
     let missing = mrs(&["check", "no/such/file.ron"]);
     assert_eq!(missing.status.code(), Some(2));
+    // The same as JSON for tools: one entry per file, still exit 2, diagnostics still on stderr.
+    let out = mrs(&["check", "scenarios/scenario1.ron", "tests/invalid/count_zero.ron", "--format", "json"]);
+    assert_eq!(out.status.code(), Some(2));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("check --format json prints JSON");
+    assert_eq!(v[0]["valid"], true);
+    assert_eq!(v[0]["what"], "scenario `scenario1`");
+    assert_eq!(v[1]["valid"], false);
+    assert!(v[1]["error"].as_str().unwrap().contains("count"), "{v}");
+    assert!(text(&out.stderr).contains("count_zero.ron:4:39"));
+}
+
+/// `mrs report` on a directory that is not a curriculum run is bad input (exit 2) with a hint: a
+/// training run points at `--compare`.
+#[test]
+fn report_of_a_training_run_points_at_compare() {
+    let dir = std::env::temp_dir().join(format!("mrs-report-plain-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("job.json"), "{}").unwrap();
+    let out = mrs(&["report", dir.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = text(&out.stderr);
+    assert!(err.contains("not a curriculum run directory") && err.contains("--compare"), "{err}");
+    std::fs::remove_file(dir.join("job.json")).unwrap();
+    let out = mrs(&["report", dir.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(text(&out.stderr).contains("curriculum.json"));
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// A reader that closes the pipe early (`mrs compile … | head -1`) ends `mrs` quietly, never a panic.
