@@ -88,6 +88,66 @@ pub fn episodes_to_threshold(xs: &[f64], window: usize, threshold: f64) -> Optio
     (window - 1..xs.len()).find(|&i| smooth[i] >= threshold).map(|i| i + 1)
 }
 
+/// Interquartile mean: the mean of the middle half of the values' distribution (rliable's IQM). Each of
+/// the `n` sorted values holds `1/n` of it, and counts with the part of that share lying between the 25%
+/// and 75% points, so it is defined for any `n` (the mean for one or two values). `None` for no values
+/// or a value that is not finite.
+pub fn iqm(xs: &[f64]) -> Option<f64> {
+    if xs.is_empty() || xs.iter().any(|x| !x.is_finite()) {
+        return None;
+    }
+    let mut sorted = xs.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    let n = sorted.len() as f64;
+    // Value i holds the share [i/n, (i+1)/n]; its weight is the part of that within [0.25, 0.75].
+    let middle = |q: f64| q.clamp(0.25, 0.75);
+    let sum: f64 = sorted
+        .iter()
+        .enumerate()
+        .map(|(i, x)| x * (middle((i as f64 + 1.0) / n) - middle(i as f64 / n)))
+        .sum();
+    Some(sum / 0.5)
+}
+
+/// The `p`-quantile (0..=1) of sorted values, linearly interpolated between neighbours; `None` for none.
+pub fn quantile_sorted(sorted: &[f64], p: f64) -> Option<f64> {
+    let last = sorted.len().checked_sub(1)?;
+    let at = p.clamp(0.0, 1.0) * last as f64;
+    let (lo, hi) = (at.floor() as usize, at.ceil() as usize);
+    Some(sorted[lo] + (sorted[hi] - sorted[lo]) * (at - lo as f64))
+}
+
+/// Resamples of a [`bootstrap_ci`] in reports.
+pub const BOOTSTRAP_RESAMPLES: usize = 2_000;
+
+/// Percentile bootstrap interval at `level` (e.g. 0.95) of `stat` over `xs`: `resamples` resamples of
+/// `xs` with replacement, drawn by a ChaCha8 generator seeded with `seed` (the same values always give
+/// the same interval), and the `(1 − level)/2` and `(1 + level)/2` quantiles of the statistic over them.
+/// `None` for no values.
+pub fn bootstrap_ci(
+    xs: &[f64],
+    stat: impl Fn(&[f64]) -> Option<f64>,
+    resamples: usize,
+    level: f64,
+    seed: u64,
+) -> Option<(f64, f64)> {
+    use rand::{Rng, SeedableRng};
+    if xs.is_empty() {
+        return None;
+    }
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let mut sample = vec![0.0; xs.len()];
+    let mut stats: Vec<f64> = Vec::with_capacity(resamples);
+    for _ in 0..resamples.max(1) {
+        for s in &mut sample {
+            *s = xs[rng.random_range(0..xs.len())];
+        }
+        stats.extend(stat(&sample));
+    }
+    stats.sort_by(f64::total_cmp);
+    Some((quantile_sorted(&stats, (1.0 - level) / 2.0)?, quantile_sorted(&stats, (1.0 + level) / 2.0)?))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -121,5 +181,22 @@ mod tests {
         assert_eq!(b.seeds, 2);
         assert_eq!(band(&[(&[1.0], &[1.0]), (&[2.0], &[2.0])], 4), None, "spans that do not overlap");
         assert_eq!(band(&[], 4), None);
+    }
+
+    #[test]
+    fn interquartile_mean_and_bootstrap() {
+        assert_eq!(iqm(&[4.0, 1.0, 3.0, 2.0]), Some(2.5), "the middle two of four");
+        assert_eq!(iqm(&[1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 100.0]), Some(4.5), "the middle four of eight");
+        assert!((iqm(&[1.0, 2.0, 3.0]).unwrap() - 2.0).abs() < 1e-12, "a third of each outer value's share");
+        assert!((iqm(&[1.0, 2.0, 3.0, 4.0, 50.0]).unwrap() - 3.0).abs() < 1e-12);
+        assert_eq!(iqm(&[1.0, 3.0]), Some(2.0));
+        assert_eq!(iqm(&[]), None);
+        assert_eq!(quantile_sorted(&[0.0, 10.0], 0.25), Some(2.5));
+        let xs = [0.1, 0.4, 0.5, 0.9, 0.3];
+        let a = bootstrap_ci(&xs, iqm, 500, 0.95, 7).unwrap();
+        assert_eq!(a, bootstrap_ci(&xs, iqm, 500, 0.95, 7).unwrap(), "same seed, same interval");
+        assert!(a.0 >= 0.1 && a.1 <= 0.9 && a.0 < iqm(&xs).unwrap() && iqm(&xs).unwrap() < a.1, "{a:?}");
+        assert_eq!(bootstrap_ci(&[2.0], iqm, 50, 0.95, 1), Some((2.0, 2.0)));
+        assert_eq!(bootstrap_ci(&[], iqm, 50, 0.95, 1), None);
     }
 }
