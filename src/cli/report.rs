@@ -1,5 +1,6 @@
 //! `mrs report`: regenerates a curriculum run's `report.md` and plots from its metrics alone, or, with
-//! `--compare`, compares plain training runs (Fig. 8 curves, Fig. 7 win rates) in `compare.md`.
+//! `--compare`, compares plain training runs (Fig. 8 curves, Fig. 7 win rates) in `compare.md`; with
+//! `--sweep`, reports a sweep directory (`sweep.md`, `sweep.json`).
 
 use std::path::PathBuf;
 
@@ -7,12 +8,15 @@ use std::path::PathBuf;
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// A curriculum run directory (holding `curriculum.json`).
-    #[arg(required_unless_present = "compare", conflicts_with = "compare")]
+    #[arg(required_unless_present_any = ["compare", "sweep"], conflicts_with_all = ["compare", "sweep"])]
     pub run_dir: Option<PathBuf>,
     /// Compare training runs instead: run directories, or directories with run directories below them;
     /// grouped by algorithm, a group's runs being its seeds.
     #[arg(long, num_args = 1.., value_name = "RUN_DIR")]
     pub compare: Vec<PathBuf>,
+    /// Report a sweep directory instead (`mrs sweep`): `sweep.md`, `sweep.json` and a plot in it.
+    #[arg(long, value_name = "SWEEP_DIR", conflicts_with = "compare")]
+    pub sweep: Option<PathBuf>,
     /// Where `compare.md` and `plots/` go (default: the deepest directory holding every run).
     #[arg(long, requires = "compare")]
     pub out: Option<PathBuf>,
@@ -23,9 +27,21 @@ pub struct Args {
 
 impl Args {
     pub fn run(self) -> anyhow::Result<()> {
-        let path = match &self.run_dir {
-            Some(dir) => crate::report::write(dir)?,
-            None => crate::report::compare::write(&self.compare, self.out.as_deref(), self.window)?,
+        let path = match (&self.run_dir, &self.sweep) {
+            (Some(dir), _) => crate::report::write(dir)?,
+            (None, Some(dir)) => {
+                let (report, path) = crate::report::sweep::write(dir)?;
+                if !report.complete {
+                    eprintln!(
+                        "incomplete sweep: {} of {} tasks finished; missing: {}",
+                        report.finished,
+                        report.tasks,
+                        report.missing.join(", ")
+                    );
+                }
+                path
+            }
+            (None, None) => crate::report::compare::write(&self.compare, self.out.as_deref(), self.window)?,
         };
         println!("{}", path.display());
         Ok(())

@@ -18,6 +18,7 @@
 pub mod compare;
 pub mod plots;
 pub mod stats;
+pub mod sweep;
 
 use crate::run::EpisodeRecord;
 use anyhow::Result;

@@ -13,7 +13,7 @@ use std::ops::Range;
 use std::path::Path;
 use std::sync::OnceLock;
 
-const FONT: &str = "sans-serif";
+pub(super) const FONT: &str = "sans-serif";
 const SIZE_WIDE: (u32, u32) = (1200, 420);
 const SIZE_BARS: (u32, u32) = (520, 420);
 /// Width of one role's panel in the comparison figure.
@@ -26,7 +26,7 @@ pub const PALETTE: [RGBColor; 5] =
 
 /// Registers the font for text in bitmaps: `MRS_FONT` when set, else Ubuntu Light as shipped inside the
 /// `epaint_default_fonts` crate (the one `render` uses), so no system font is needed.
-fn ensure_font() -> Result<()> {
+pub(super) fn ensure_font() -> Result<()> {
     static FONT_READY: OnceLock<Result<(), String>> = OnceLock::new();
     FONT_READY
         .get_or_init(|| {
@@ -72,11 +72,11 @@ fn per_episode(values: &[f64]) -> impl Iterator<Item = (f64, f64)> + '_ {
     values.iter().enumerate().map(|(k, &v)| ((k + 1) as f64, v))
 }
 
-type DrawResult = Result<(), Box<dyn std::error::Error>>;
+pub(super) type DrawResult = Result<(), Box<dyn std::error::Error>>;
 type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
 
 /// A figure drawn the same way on the SVG and the bitmap backend.
-trait Figure {
+pub(super) trait Figure {
     fn size(&self) -> (u32, u32);
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult
     where
@@ -84,7 +84,7 @@ trait Figure {
 }
 
 /// Draws `fig` as `dir/name.svg` and `dir/name.png`.
-fn save(dir: &Path, name: &str, fig: &impl Figure) -> Result<()> {
+pub(super) fn save(dir: &Path, name: &str, fig: &impl Figure) -> Result<()> {
     let svg = dir.join(format!("{name}.svg"));
     fig.draw(&SVGBackend::new(&svg, fig.size()).into_drawing_area())
         .map_err(|e| anyhow!("{}: {e}", svg.display()))?;

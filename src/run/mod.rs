@@ -16,6 +16,7 @@
 pub mod budget;
 pub mod curriculum;
 pub mod stop;
+pub mod sweep;
 
 pub use budget::Budget;
 
