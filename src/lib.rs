@@ -18,7 +18,8 @@
 //! 8. `rl` — MADDPG/DDPG on tch: networks, replay, losses, training and evaluation loops.
 //! 9. `report`, `render` — reports and plots from run directories; pictures of states and episodes.
 //! 10. `curriculum` — S-SCL/A-SCL: stages, one shared layout, weight transfer, then the report.
-//! 11. `cli` — the command line, one file per subcommand; prints what the layers below return.
+//! 11. `sweep` — grids of seeds, algorithms and settings: tasks, a local process pool, Slurm job arrays.
+//! 12. `cli` — the command line, one file per subcommand; prints what the layers below return.
 //!
 //! Where to look: a reward is computed in `sim::systems::rewards` (the DSL terms of `scenario`); the
 //! step's systems and the observation row are `compile::System` and `compile::ObsLayout`.
@@ -40,6 +41,7 @@ pub mod run;
 pub mod scenario;
 pub mod sim;
 pub mod spans;
+pub mod sweep;
 
 #[cfg(test)]
 mod layers;

@@ -13,6 +13,7 @@ mod curriculum;
 mod eval;
 mod render;
 mod report;
+mod sweep;
 mod train;
 
 /// Output format of the commands that print either a table for people or JSON (`mrs audit`, `mrs compile`).
@@ -52,6 +53,8 @@ pub enum Command {
     Report(report::Args),
     /// Draw a state, a scenario layout or an evaluation episode.
     Render(render::Args),
+    /// Run a sweep file's grid (seeds, algorithms, settings) locally or as a Slurm job array.
+    Sweep(sweep::Args),
 }
 
 /// Parses arguments, runs the subcommand, prints any error, and returns the process exit code.
@@ -107,5 +110,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Curriculum(a) => a.run(),
         Command::Report(a) => a.run(),
         Command::Render(a) => a.run(),
+        Command::Sweep(a) => a.run(),
     }
 }

@@ -32,8 +32,10 @@ macro_rules! config {
             }
         }
 
-        /// Command-line overrides of [`Config`]: every field as an optional `--flag`.
-        #[derive(Debug, Clone, Default, clap::Args)]
+        /// Command-line overrides of [`Config`]: every field as an optional `--flag` (also read from
+        /// JSON, where a sweep passes a grid cell's settings on to a curriculum).
+        #[derive(Debug, Clone, Default, clap::Args, Deserialize)]
+        #[serde(default, deny_unknown_fields)]
         pub struct ConfigFlags {
             $( $(#[doc = $doc])+ #[arg(long)] pub $name: Option<$ty>, )+
         }
