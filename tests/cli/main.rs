@@ -11,3 +11,5 @@ mod report_indicators;
 mod rl_cli;
 mod scenario_cli;
 mod sim_audit;
+mod sweep_cli;
+mod sweep_invalid;
