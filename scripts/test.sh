@@ -6,3 +6,5 @@ source scripts/env.sh
 cargo fmt --check
 cargo clippy --all-targets --locked -- -D warnings
 cargo test --locked "$@"
+# `mrs sweep --on slurm` against a real one-node Slurm (prints SKIPPED where Slurm cannot be installed).
+scripts/test-slurm.sh
