@@ -1,7 +1,8 @@
 //! `mrs sweep`: expansion into tasks with stable ids, the Slurm job scripts of `--dry-run`, and a tiny
 //! local sweep end to end (tests/sweeps/tiny.ron: 2 seeds × 2 batch sizes, 240 env steps a task): its
 //! resume (finished tasks skipped with their files untouched, an unmarked one completed again to the same
-//! result) and `mrs report --sweep`, complete and incomplete.
+//! result) and `mrs report --sweep`, complete and incomplete; and a task killed mid-training that resumes
+//! from its checkpoint to the result of an uninterrupted run.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -246,4 +247,74 @@ fn tiny_local_sweep_resumes_and_reports() {
     let (code, err) = crate::support::code_and_stderr(&["sweep", other.to_str().unwrap(), "--out", o]);
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("holds another sweep"), "{err}");
+}
+
+/// A task killed mid-training (SIGKILL after its first checkpoint) resumes from its checkpoint when the
+/// sweep runs again, and ends exactly as the same task run without a kill.
+#[test]
+fn a_killed_task_resumes_to_the_same_result() {
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = crate::support::scenario("scenario1");
+    let text = format!(
+        r#"Sweep(
+    run: Train(scenario: {:?}, budget: Steps(1600), policies: {{"prey": "scripted"}}),
+    grid: (seeds: [5]),
+    trainer: (num_envs: 4, learning_starts: 64, batch_size: 16, torch_threads: 1, buffer_size: 4000,
+              hidden: [16], checkpoint_every: 100),
+    eval: (rounds: 8, envs: 4),
+)"#,
+        scenario.display().to_string()
+    );
+    let file = dir.path().join("resume.ron");
+    std::fs::write(&file, text).unwrap();
+    let f = file.to_str().unwrap();
+    let (killed, whole) = (dir.path().join("killed"), dir.path().join("whole"));
+    let task = killed.join("000__algo-maddpg__seed-5");
+
+    let mut child = crate::support::mrs()
+        .args(["sweep", f, "--out", killed.to_str().unwrap(), "--task", "0", "--quiet"])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let start = std::time::Instant::now();
+    while !task.join("checkpoint.safetensors").exists() {
+        assert!(start.elapsed().as_secs() < 120, "no checkpoint within 2 minutes");
+        assert!(child.try_wait().unwrap().is_none(), "the task ended before its first checkpoint was seen");
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(!task.join("task.json").exists(), "killed before it finished");
+    let job = json(&task.join("job.json"));
+    assert!(job.is_object(), "the run record survives the kill");
+
+    let resumed = mrs(&["sweep", f, "--out", killed.to_str().unwrap(), "--quiet"]);
+    assert!(stdout(&resumed).trim_end().ends_with("sweep.md"));
+    mrs(&["sweep", f, "--out", whole.to_str().unwrap(), "--quiet"]);
+    let strip = |p: &Path| -> Vec<String> {
+        std::fs::read_to_string(p)
+            .unwrap()
+            .lines()
+            .filter(|l| !l.contains("\"wall s\""))
+            .map(String::from)
+            .collect()
+    };
+    let other = whole.join("000__algo-maddpg__seed-5");
+    assert_eq!(
+        strip(&task.join("task.json")),
+        strip(&other.join("task.json")),
+        "same result as without the kill"
+    );
+    let episodes = |p: &Path| -> Vec<(u64, u64)> {
+        std::fs::read_to_string(p.join("metrics.jsonl"))
+            .unwrap()
+            .lines()
+            .map(|l| {
+                let r: serde_json::Value = serde_json::from_str(l).unwrap();
+                (r["episode"].as_u64().unwrap(), r["env_steps"].as_u64().unwrap())
+            })
+            .collect()
+    };
+    assert_eq!(episodes(&task), episodes(&other), "every episode once, at the same env steps");
 }
