@@ -27,8 +27,16 @@ pub struct Plan {
     pub budget_scale: f64,
     /// Whether the cells of one seed are evaluated against each other after all tasks.
     pub cross_play: bool,
-    /// Evaluation rounds per pairing.
+    /// Evaluation rounds per pairing, the evaluation environments' seed and count, and the episodes
+    /// averaged for a task's final returns.
     pub rounds: u64,
+    pub eval_seed: u64,
+    pub eval_envs: usize,
+    pub window: usize,
+    /// The budget of every `train` task before scaling (`None` for a curriculum: its stages').
+    pub budget: Option<super::Budget>,
+    /// The trainer settings of every task, `(field, RON value)`, before the grid's.
+    pub trainer: Vec<(String, String)>,
     pub tasks: Vec<PlanTask>,
 }
 

@@ -83,6 +83,14 @@ pub fn plan(sweep: &Sweep, budget_scale: f64) -> Plan {
         budget_scale,
         cross_play: sweep.eval.cross_play,
         rounds: sweep.eval.rounds,
+        eval_seed: sweep.eval.seed,
+        eval_envs: sweep.eval.envs,
+        window: sweep.eval.window,
+        budget: match &sweep.run {
+            super::Run::Train { budget, .. } => Some(*budget),
+            super::Run::Curriculum { .. } => None,
+        },
+        trainer: sweep.trainer.clone(),
         tasks: tasks(sweep, budget_scale),
     }
 }

@@ -39,8 +39,8 @@ pub fn ensure_plan(out: &Path, plan: &Plan) -> Result<()> {
             let same = Plan { source: plan.source.clone(), ..old.clone() } == *plan;
             if !same {
                 return Err(crate::diagnostic::UserError::plain(format!(
-                    "{} holds another sweep (its {} differs: other tasks, budget scale or evaluation); \
-                     choose another --out",
+                    "{} holds another sweep (its {} differs: other tasks, budget, trainer settings or \
+                     evaluation); choose another --out",
                     out.display(),
                     crate::run::sweep::PLAN
                 ))

@@ -247,6 +247,18 @@ fn tiny_local_sweep_resumes_and_reports() {
     let (code, err) = crate::support::code_and_stderr(&["sweep", other.to_str().unwrap(), "--out", o]);
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("holds another sweep"), "{err}");
+    // So is the same grid with other trainer settings for every task (its tasks would resume differently).
+    let tiny = std::fs::read_to_string(crate::support::root().join(TINY)).unwrap();
+    let scenario = crate::support::scenario("scenario1").display().to_string();
+    let edited = tiny
+        .replace("\"../../scenarios/scenario1.ron\"", &format!("{scenario:?}"))
+        .replace("num_envs: 4", "num_envs: 2");
+    assert_ne!(edited, tiny);
+    let copy = dir.path().join("tiny.ron");
+    std::fs::write(&copy, edited).unwrap();
+    let (code, err) = crate::support::code_and_stderr(&["sweep", copy.to_str().unwrap(), "--out", o]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("holds another sweep"), "{err}");
 }
 
 /// A task killed mid-training (SIGKILL after its first checkpoint) resumes from its checkpoint when the
