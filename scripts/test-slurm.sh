@@ -25,6 +25,9 @@ if ((${#missing[@]})); then
   apt-get install -y -q slurm-wlm munge >/tmp/mrs-test-slurm-apt.log 2>&1 ||
     { apt-get update -q && apt-get install -y -q slurm-wlm munge; } >>/tmp/mrs-test-slurm-apt.log 2>&1 ||
     skip "apt-get install slurm-wlm munge failed (no network or no package source?); see /tmp/mrs-test-slurm-apt.log"
+  for b in "${missing[@]}"; do
+    command -v "$b" >/dev/null || skip "$b is still not on PATH after installing slurm-wlm and munge"
+  done
 fi
 [[ $(id -u) == 0 ]] || skip "slurmctld and slurmd run as root in this test, and this is not root"
 
