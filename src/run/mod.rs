@@ -18,6 +18,7 @@ pub mod budget;
 pub mod curriculum;
 pub mod record;
 pub mod stop;
+pub mod sweep;
 
 pub use budget::Budget;
 pub use record::{Algo, CheckpointMeta, JobRecord, RolePolicy};
