@@ -22,7 +22,11 @@
 //! 12. `cli` — the command line, one file per subcommand; prints what the layers below return.
 //!
 //! Where to look: a reward is computed in `sim::systems::rewards` (the DSL terms of `scenario`); the
-//! step's systems and the observation row are `compile::System` and `compile::ObsLayout`.
+//! step's systems and the observation row are `compile::System` and `compile::ObsLayout`; an agent's
+//! action comes from `rl::policy` (`AgentPolicy`, `fill_actions`; the scripted ones from `sim::scripted`);
+//! MADDPG's losses (Eqs. 15–16) are `rl::learner`, right after `Learner::update`; the training loop
+//! (act → step → store → update → checkpoint → log) is `rl::trainer::train_env`; what a run directory
+//! records is `run::record`.
 
 // User errors carry their source text for located diagnostics; they are cold paths, so their size is fine.
 #![allow(clippy::result_large_err)]
