@@ -5,7 +5,7 @@
 //! losses it steps on — the critic's first layer on its input, the TD target (Eq. 16), the critic and
 //! actor losses (Eq. 15, with behaviour cloning) — then the machinery that batches agents into parts
 //! and runs them on threads. The two algorithms differ only in `Slice::critic_pre` and
-//! [`own_action_rows`].
+//! `own_action_rows`.
 
 use super::nets::{Adam, BatchedMlp, Layers, clip_per_network, flat_grad};
 use super::replay::Batch;
