@@ -96,11 +96,18 @@ impl Default for Resources {
 }
 
 impl Sweep {
-    /// The trainer settings of a cell: the file's `trainer`, then the cell's grid values (which win).
+    /// The trainer settings of a cell: the file's `trainer`, then the cell's grid values (which win),
+    /// and `torch_threads` = the task's declared `resources.cpus` where neither sets it. A task then
+    /// computes with the same number of libtorch threads wherever it runs (the same bits locally and on
+    /// Slurm), and `--jobs` tasks of one cpu each do not oversubscribe the cores (libtorch's default is
+    /// one thread per core in every process, whose spinning threads slow two runs on two cores ~4×).
     pub fn settings(&self, cell: &[(String, String)]) -> Vec<(String, String)> {
         let mut out: Vec<(String, String)> =
             self.trainer.iter().filter(|(f, _)| !cell.iter().any(|(c, _)| c == f)).cloned().collect();
         out.extend(cell.iter().cloned());
+        if !out.iter().any(|(f, _)| f == "torch_threads") {
+            out.push(("torch_threads".into(), self.resources.cpus.to_string()));
+        }
         out
     }
 
