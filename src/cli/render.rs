@@ -33,9 +33,10 @@ pub struct Args {
     /// Draw one episode of the scenario played by `--policy` (implied by a .gif or .html output).
     #[arg(long)]
     pub episode: bool,
-    /// Actions for an episode rendered from a scenario file.
-    #[arg(long, value_enum, default_value_t = PolicyKind::Scripted)]
-    pub policy: PolicyKind,
+    /// Actions for an episode rendered from a scenario file (default: scripted). A run plays its own
+    /// trained policy, so `--policy` with a run is an error rather than ignored.
+    #[arg(long, value_enum)]
+    pub policy: Option<PolicyKind>,
     /// Episode seed (for a layout: the placement of random obstacles shown).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -61,6 +62,15 @@ impl Args {
             if self.state.is_some() {
                 return Err(UserError::plain("--state draws a state of a scenario file, not of a run").into());
             }
+            if let Some(p) = self.policy {
+                return Err(UserError::plain(format!(
+                    "--policy {}: a run's episode is played by its trained policy (its opponents as it \
+                     trained against them); --policy chooses the actions of a scenario file's episode",
+                    policy_name(p)
+                ))
+                .with_help("render the scenario file instead: mrs render SCENARIO.ron --episode --policy …")
+                .into());
+            }
             let mut run = episode::open_run(&self.input, self.seed)?;
             let title = format!("trained policy of {}, seed {}", run.name, self.seed);
             let ep = episode::record(&run.scenario, Some(&run.slots), &mut run.policy, self.seed, title)?;
@@ -75,8 +85,9 @@ impl Args {
             render::check_state(&scenario, &state, state_path)?;
             render::write_state(&scenario, &state, &self.output, &opts)?;
         } else if wants_episode {
-            let title = format!("{} policy, seed {}", policy_name(self.policy), self.seed);
-            let ep = match self.policy {
+            let policy = self.policy.unwrap_or(PolicyKind::Scripted);
+            let title = format!("{} policy, seed {}", policy_name(policy), self.seed);
+            let ep = match policy {
                 PolicyKind::Scripted => {
                     episode::record(&scenario, None, &mut episode::Scripted, self.seed, title)?
                 }

@@ -207,6 +207,10 @@ fn episode_of_a_trained_policy_from_its_run_directory() {
     let ckpt = run_dir.join("checkpoint.safetensors");
     let (code, err) = mrs(&["render", &s(&ckpt), "--seed", "5", "-o", &out("b.svg")]);
     assert_eq!(code, 0, "{err}");
+    // `--policy` chooses a scenario file's actions; with a run it is refused, not ignored.
+    let (code, err) = mrs(&["render", &s(&run_dir), "--policy", "random", "-o", &out("c.svg")]);
+    assert_eq!(code, 2);
+    assert!(err.contains("--policy random") && err.contains("trained policy"), "{err}");
     let a = std::fs::read_to_string(d.join("a.svg")).unwrap();
     let b = std::fs::read_to_string(d.join("b.svg")).unwrap();
     // Same run, same seed: the same episode, whether named by its folder or its checkpoint.
