@@ -1,30 +1,11 @@
 //! Every file under tests/invalid_curricula/ is rejected with its pinned, located diagnostic
 //! (file:line:column, the source line with a caret, what was expected).
 
-use std::path::{Path, PathBuf};
-
-/// Renders a user error the way `mrs` prints it (miette, no colours).
-fn render(e: &mrs::diagnostic::UserError) -> String {
-    let handler =
-        miette::GraphicalReportHandler::new_themed(miette::GraphicalTheme::unicode_nocolor()).with_width(110);
-    let mut out = String::new();
-    handler.render_report(&mut out, e).unwrap();
-    out
-}
-
-fn cases() -> Vec<PathBuf> {
-    let mut files: Vec<PathBuf> = std::fs::read_dir("tests/invalid_curricula")
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|x| x == "ron"))
-        .collect();
-    files.sort();
-    files
-}
+use std::path::Path;
 
 #[test]
 fn every_invalid_curriculum_has_its_pinned_diagnostic() {
-    let files = cases();
+    let files = crate::support::ron_files(Path::new("tests/invalid_curricula"));
     assert!(files.len() >= 15, "only {} cases", files.len());
     for path in files {
         let err = match mrs::curriculum::check(Path::new(&path)) {
@@ -36,7 +17,12 @@ fn every_invalid_curriculum_has_its_pinned_diagnostic() {
         let cwd = regex_lite_escape(&std::env::current_dir().unwrap().display().to_string());
         let mut settings = crate::support::snapshot_settings();
         settings.add_filter(&cwd, "[ROOT]");
-        settings.bind(|| insta::assert_snapshot!(format!("invalid_curriculum__{name}"), render(&err)));
+        settings.bind(|| {
+            insta::assert_snapshot!(
+                format!("invalid_curriculum__{name}"),
+                crate::support::render_user_error(&err)
+            )
+        });
     }
 }
 
@@ -77,6 +63,10 @@ fn misspelt_fields_get_a_suggestion() {
             }
             Err(e) => e,
         };
-        assert!(err.help.as_deref().is_some_and(|h| h.contains(expected)), "case {k}: {}", render(&err));
+        assert!(
+            err.help.as_deref().is_some_and(|h| h.contains(expected)),
+            "case {k}: {}",
+            crate::support::render_user_error(&err)
+        );
     }
 }

@@ -1,30 +1,9 @@
 //! Every file under tests/invalid_sweeps/ is rejected with its pinned, located diagnostic (file:line:column,
 //! the source line with a caret, what was expected), by the library and by `mrs sweep` with exit code 2.
 
-use std::path::PathBuf;
-
-/// Renders a user error the way `mrs` prints it (miette, no colours).
-fn render(e: &mrs::diagnostic::UserError) -> String {
-    let handler =
-        miette::GraphicalReportHandler::new_themed(miette::GraphicalTheme::unicode_nocolor()).with_width(110);
-    let mut out = String::new();
-    handler.render_report(&mut out, e).unwrap();
-    out
-}
-
-fn cases() -> Vec<PathBuf> {
-    let mut files: Vec<PathBuf> = std::fs::read_dir(crate::support::root().join("tests/invalid_sweeps"))
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|x| x == "ron"))
-        .collect();
-    files.sort();
-    files
-}
-
 #[test]
 fn every_invalid_sweep_has_its_pinned_diagnostic() {
-    let files = cases();
+    let files = crate::support::ron_files(&crate::support::root().join("tests/invalid_sweeps"));
     assert!(files.len() >= 15, "only {} cases", files.len());
     for path in files {
         let rel = path.strip_prefix(crate::support::root()).unwrap();
@@ -34,7 +13,10 @@ fn every_invalid_sweep_has_its_pinned_diagnostic() {
         };
         assert!(err.location.is_some(), "{}: error has no location: {}", path.display(), err.message);
         let name = path.file_stem().unwrap().to_string_lossy().into_owned();
-        crate::support::assert_snapshot(&format!("invalid_sweep__{name}"), &render(&err));
+        crate::support::assert_snapshot(
+            &format!("invalid_sweep__{name}"),
+            &crate::support::render_user_error(&err),
+        );
     }
 }
 

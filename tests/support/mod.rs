@@ -53,3 +53,24 @@ pub fn snapshot_settings() -> insta::Settings {
 pub fn assert_snapshot(name: &str, value: &str) {
     snapshot_settings().bind(|| insta::assert_snapshot!(name.to_string(), value));
 }
+
+/// Renders a user error the way `mrs` prints it (miette, no colours), 110 columns wide: the text the
+/// invalid-input snapshots pin.
+pub fn render_user_error(e: &mrs::diagnostic::UserError) -> String {
+    let handler =
+        miette::GraphicalReportHandler::new_themed(miette::GraphicalTheme::unicode_nocolor()).with_width(110);
+    let mut out = String::new();
+    handler.render_report(&mut out, e).unwrap();
+    out
+}
+
+/// The `.ron` files directly in `dir`, sorted, as `dir` joined with their names.
+pub fn ron_files(dir: &Path) -> Vec<PathBuf> {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "ron"))
+        .collect();
+    files.sort();
+    files
+}
