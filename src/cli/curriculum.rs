@@ -30,6 +30,10 @@ pub struct Args {
     /// Hide the progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// Chains trained side by side (per seed: the stages in order, and the baseline; each followed by
+    /// its best response). Default: one per core. Results are the same for any value.
+    #[arg(long)]
+    pub jobs: Option<usize>,
     /// Trainer settings for every stage; they beat the curriculum file's `trainer` overrides.
     #[command(flatten)]
     pub config: Box<ConfigFlags>,
@@ -85,6 +89,7 @@ impl Args {
             progress: !self.quiet,
             abort_after_steps: None,
             flags: *self.config,
+            jobs: self.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
         };
         let report = curriculum::run::run(&resolved, &opts)?;
         println!("{}", report.display());

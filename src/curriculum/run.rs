@@ -38,6 +38,10 @@ pub struct Options {
     pub abort_after_steps: Option<u64>,
     /// Trainer flags from the command line: they beat the curriculum file's overrides.
     pub flags: ConfigFlags,
+    /// Chains (one seed's stages, or its baseline, each with its best response) trained side by side.
+    /// Results do not depend on it: every run trains on one libtorch thread unless its config says
+    /// otherwise ([`stage_config`]).
+    pub jobs: usize,
 }
 
 impl Options {
@@ -50,6 +54,7 @@ impl Options {
             progress: false,
             abort_after_steps: None,
             flags: ConfigFlags::default(),
+            jobs: 1,
         }
     }
 }
@@ -99,6 +104,11 @@ pub fn stage_config(r: &Resolved, stage: &Stage, flags: &ConfigFlags) -> Result<
     }
     flags.apply(&mut config);
     config.buffer_size = stage.replay as usize;
+    // One libtorch thread per run unless asked otherwise, so that results do not depend on how many
+    // chains train side by side (`Options::jobs`).
+    if config.torch_threads == 0 {
+        config.torch_threads = 1;
+    }
     config.validate().map_err(|m| {
         let span = if m.contains("buffer_size") {
             stage.replay_span.clone()
@@ -140,70 +150,141 @@ pub fn run(r: &Resolved, opts: &Options) -> Result<PathBuf> {
         c.stages.iter().map(|s| stage_config(r, s, &opts.flags)).collect::<Result<_, _>>()?;
     let base_config = c.baseline.as_ref().map(|b| stage_config(r, b, &opts.flags)).transpose()?;
 
-    // Every stage and the baseline, then a best response against each arm's final policy.
-    let last_budget = c.stages.last().map_or(0, |s| s.budget.amount());
-    let arms = 1 + u64::from(c.baseline.is_some());
-    let per_seed = c
-        .stages
-        .iter()
-        .chain(c.baseline.iter())
-        .fold(0u64, |t, s| t.saturating_add(s.budget.amount()))
-        .saturating_add(arms.saturating_mul(last_budget));
-    let total: u64 = (c.seeds.len() as u64).saturating_mul(per_seed);
-    let bar = Progress::new(opts.progress, total);
-    let mut done_before = 0u64;
+    // Chains of runs, each finished by a best response against its final policy: per seed the stages in
+    // order (each initialised from the one before), and the baseline. Chains share nothing but the
+    // progress bar, so `jobs` of them train side by side.
+    let mut chains = Vec::new();
     for &seed in &c.seeds {
-        let mut previous: Option<PathBuf> = None;
-        for (i, stage) in c.stages.iter().enumerate() {
-            let dir = schema::stage_dir(&opts.run_dir, seed, &stage.name);
-            let init = previous.as_ref().map(|p| InitFrom {
-                checkpoint: p.clone(),
-                agent_map: Some(transfer::agent_map(&r.transfer[i])),
+        chains.push(Chain { seed, arm: Arm::Scl });
+        if c.baseline.is_some() {
+            chains.push(Chain { seed, arm: Arm::Straight });
+        }
+    }
+    let last_budget = c.stages.last().map_or(0, |s| s.budget.amount());
+    let chain_total = |chain: &Chain| match chain.arm {
+        Arm::Scl => c.stages.iter().fold(0u64, |t, s| t.saturating_add(s.budget.amount())),
+        Arm::Straight => c.baseline.as_ref().map_or(0, |b| b.budget.amount()),
+    };
+    let total =
+        chains.iter().fold(0u64, |t, ch| t.saturating_add(chain_total(ch)).saturating_add(last_budget));
+    let bar = Progress::new(opts.progress, total, chains.len());
+    let ctx = ChainCtx { r, opts, configs: &configs, base_config: base_config.as_ref(), bar: &bar };
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let failure: std::sync::Mutex<Option<anyhow::Error>> = std::sync::Mutex::new(None);
+    std::thread::scope(|scope| {
+        for _ in 0..opts.jobs.clamp(1, chains.len().max(1)) {
+            scope.spawn(|| {
+                loop {
+                    let k = next.fetch_add(1, Ordering::SeqCst);
+                    let Some(chain) = chains.get(k) else { break };
+                    if failure.lock().map_or(true, |f| f.is_some()) {
+                        break;
+                    }
+                    if let Err(e) = ctx.run(k, chain) {
+                        if let Ok(mut f) = failure.lock() {
+                            f.get_or_insert(e);
+                        }
+                        break;
+                    }
+                }
             });
-            let label = format!("seed {seed} · stage {}/{} {}", i + 1, c.stages.len(), stage.name);
-            let eval = i + 1 == c.stages.len();
-            let stage_seed = stage_seed(seed, i);
-            run_stage(
-                r,
-                opts,
-                &configs[i],
-                &r.scenarios[i],
-                stage,
-                stage_seed,
-                &dir,
-                init,
-                eval,
-                &bar,
-                &label,
-                done_before,
-            )?;
-            done_before = done_before.saturating_add(stage.budget.amount());
-            previous = Some(dir);
         }
-        if let (Some(b), Some(sc), Some(cfg)) = (&c.baseline, &r.baseline_scenario, &base_config) {
-            let dir = schema::stage_dir(&opts.run_dir, seed, &b.name);
-            let label = format!("seed {seed} · baseline (straight training)");
-            run_stage(r, opts, cfg, sc, b, seed, &dir, None, true, &bar, &label, done_before)?;
-            done_before = done_before.saturating_add(b.budget.amount());
-        }
-        // Exploitability: fresh opponents trained against each arm's frozen final policy.
-        let (Some(last), Some(cfg)) = (c.stages.last(), configs.last()) else { continue };
-        let target = &r.scenarios[r.scenarios.len() - 1];
-        let mut arms = vec![(last.name.clone(), "SCL")];
-        if let Some(b) = &c.baseline {
-            arms.push((b.name.clone(), "straight"));
-        }
-        for (name, what) in arms {
-            let label = format!("seed {seed} · best response to {what}");
-            let against = schema::stage_dir(&opts.run_dir, seed, &name);
-            let dir = schema::stage_dir(&opts.run_dir, seed, &schema::best_response_name(&name));
-            let br = BestResponse { config: cfg, scenario: target, budget: last.budget, against: &against };
-            best_response(r, opts, &br, seed, &dir, &bar, &label, done_before)?;
-            done_before = done_before.saturating_add(last.budget.amount());
-        }
+    });
+    if let Some(e) = failure.into_inner().ok().flatten() {
+        bar.abandon();
+        return Err(e);
     }
     bar.finish();
     crate::report::write(&opts.run_dir)
+}
+
+/// Which arm a [`Chain`] trains.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Arm {
+    /// The curriculum's stages in order.
+    Scl,
+    /// The baseline: straight training on the target scenario.
+    Straight,
+}
+
+/// One seed's arm: its runs in order, then a best response against its final policy.
+#[derive(Debug, Clone, Copy)]
+struct Chain {
+    seed: u64,
+    arm: Arm,
+}
+
+/// What every chain reads.
+struct ChainCtx<'a> {
+    r: &'a Resolved,
+    opts: &'a Options,
+    configs: &'a [Config],
+    base_config: Option<&'a Config>,
+    bar: &'a Progress,
+}
+
+impl ChainCtx<'_> {
+    /// Runs (or resumes) chain number `slot`: its stages or its baseline, then the best response.
+    fn run(&self, slot: usize, chain: &Chain) -> Result<()> {
+        let (r, opts) = (self.r, self.opts);
+        let c = &r.curriculum;
+        let seed = chain.seed;
+        let mut done_before = 0u64;
+        let (final_name, what) = match chain.arm {
+            Arm::Scl => {
+                let mut previous: Option<PathBuf> = None;
+                for (i, stage) in c.stages.iter().enumerate() {
+                    let dir = schema::stage_dir(&opts.run_dir, seed, &stage.name);
+                    let init = previous.as_ref().map(|p| InitFrom {
+                        checkpoint: p.clone(),
+                        agent_map: Some(transfer::agent_map(&r.transfer[i])),
+                    });
+                    let label = format!("seed {seed} · stage {}/{} {}", i + 1, c.stages.len(), stage.name);
+                    let eval = i + 1 == c.stages.len();
+                    let at = Progressed { slot, done_before };
+                    let cfg = &self.configs[i];
+                    run_stage(
+                        r,
+                        opts,
+                        cfg,
+                        &r.scenarios[i],
+                        stage,
+                        stage_seed(seed, i),
+                        &dir,
+                        init,
+                        eval,
+                        self.bar,
+                        &label,
+                        at,
+                    )?;
+                    done_before = done_before.saturating_add(stage.budget.amount());
+                    previous = Some(dir);
+                }
+                let Some(last) = c.stages.last() else { return Ok(()) };
+                (last.name.clone(), "SCL")
+            }
+            Arm::Straight => {
+                let (Some(b), Some(sc), Some(cfg)) = (&c.baseline, &r.baseline_scenario, self.base_config)
+                else {
+                    return Ok(());
+                };
+                let dir = schema::stage_dir(&opts.run_dir, seed, &b.name);
+                let label = format!("seed {seed} · baseline (straight training)");
+                let at = Progressed { slot, done_before };
+                run_stage(r, opts, cfg, sc, b, seed, &dir, None, true, self.bar, &label, at)?;
+                done_before = done_before.saturating_add(b.budget.amount());
+                (b.name.clone(), "straight")
+            }
+        };
+        // Exploitability: fresh opponents trained against the arm's frozen final policy.
+        let (Some(last), Some(cfg)) = (c.stages.last(), self.configs.last()) else { return Ok(()) };
+        let target = &r.scenarios[r.scenarios.len() - 1];
+        let label = format!("seed {seed} · best response to {what}");
+        let against = schema::stage_dir(&opts.run_dir, seed, &final_name);
+        let dir = schema::stage_dir(&opts.run_dir, seed, &schema::best_response_name(&final_name));
+        let br = BestResponse { config: cfg, scenario: target, budget: last.budget, against: &against };
+        best_response(r, opts, &br, seed, &dir, self.bar, &label, Progressed { slot, done_before })
+    }
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -219,9 +300,10 @@ fn run_stage(
     evaluate: bool,
     bar: &Progress,
     label: &str,
-    done_before: u64,
+    at: Progressed,
 ) -> Result<()> {
     if dir.join(STAGE_DONE).exists() {
+        bar.done(at, stage.budget.amount());
         return Ok(());
     }
     let resume = dir.join(crate::run::CHECKPOINT).exists();
@@ -237,7 +319,7 @@ fn run_stage(
         role: r.curriculum.report.role.clone(),
         team: r.team.clone(),
     });
-    let watch = bar.watch(dir, label, stage.budget, done_before);
+    let watch = bar.watch(dir, label, stage.budget, at);
     let summary = rl::train(&job).with_context(|| format!("{label}: training failed"));
     watch.stop();
     let summary = summary?;
@@ -307,9 +389,10 @@ fn best_response(
     dir: &Path,
     bar: &Progress,
     label: &str,
-    done_before: u64,
+    at: Progressed,
 ) -> Result<()> {
     if dir.join(STAGE_DONE).exists() {
+        bar.done(at, br.budget.amount());
         return Ok(());
     }
     let seed = seed ^ BEST_RESPONSE_SEED;
@@ -323,7 +406,7 @@ fn best_response(
     for role in br.scenario.roles.iter().filter(|role| role.team == r.team) {
         job.policies.insert(role.name.clone(), rl::RolePolicy::Frozen(br.against.to_path_buf()));
     }
-    let watch = bar.watch(dir, label, br.budget, done_before);
+    let watch = bar.watch(dir, label, br.budget, at);
     let summary = rl::train(&job).with_context(|| format!("{label}: training failed"));
     watch.stop();
     let summary = summary?;
@@ -360,10 +443,19 @@ fn evaluate_stage(
 /// Mixed into a stage's seed for its evaluation environments.
 const EVAL_SEED: u64 = 0x5eed_e7a1;
 
-/// The curriculum's progress bar: one bar over every stage of every seed, its position the finished
-/// episodes (or steps) so far, read from the running stage's `metrics.jsonl`.
+/// The curriculum's progress bar: one bar over every run of every chain, its position the finished
+/// episodes (or steps) so far summed over the chains, read from each running stage's `metrics.jsonl`.
 struct Progress {
     bar: indicatif::ProgressBar,
+    /// Per chain: its finished budget so far.
+    chains: Arc<Vec<std::sync::atomic::AtomicU64>>,
+}
+
+/// Where a run sits in the progress: its chain, and the budget its chain finished before it.
+#[derive(Debug, Clone, Copy)]
+struct Progressed {
+    slot: usize,
+    done_before: u64,
 }
 
 /// Polls one stage's metrics while it trains; stops on [`Watch::stop`].
@@ -382,7 +474,7 @@ impl Watch {
 }
 
 impl Progress {
-    fn new(show: bool, total: u64) -> Progress {
+    fn new(show: bool, total: u64, chains: usize) -> Progress {
         let bar = if show { indicatif::ProgressBar::new(total) } else { indicatif::ProgressBar::hidden() };
         bar.set_style(
             indicatif::ProgressStyle::with_template(
@@ -391,12 +483,32 @@ impl Progress {
             .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
             .progress_chars("=> "),
         );
-        Progress { bar }
+        let chains = Arc::new((0..chains).map(|_| std::sync::atomic::AtomicU64::new(0)).collect());
+        Progress { bar, chains }
     }
 
-    fn watch(&self, dir: &Path, label: &str, budget: Budget, done_before: u64) -> Watch {
+    /// Sets chain `at.slot`'s progress to `at.done_before + amount` and the bar to the sum.
+    fn set(
+        bar: &indicatif::ProgressBar,
+        chains: &[std::sync::atomic::AtomicU64],
+        at: Progressed,
+        amount: u64,
+    ) {
+        if let Some(c) = chains.get(at.slot) {
+            c.store(at.done_before.saturating_add(amount), Ordering::Relaxed);
+        }
+        bar.set_position(chains.iter().fold(0u64, |t, c| t.saturating_add(c.load(Ordering::Relaxed))));
+    }
+
+    /// A run finished before (a resumed curriculum skips it).
+    fn done(&self, at: Progressed, amount: u64) {
+        Progress::set(&self.bar, &self.chains, at, amount);
+    }
+
+    fn watch(&self, dir: &Path, label: &str, budget: Budget, at: Progressed) -> Watch {
         let stop = Arc::new(AtomicBool::new(false));
-        let (bar, dir, label, flag) = (self.bar.clone(), dir.to_path_buf(), label.to_string(), stop.clone());
+        let (bar, chains) = (self.bar.clone(), self.chains.clone());
+        let (dir, label, flag) = (dir.to_path_buf(), label.to_string(), stop.clone());
         let handle = std::thread::spawn(move || {
             loop {
                 // The trainer is appending: a half-written last line is expected here, so no warning.
@@ -404,8 +516,7 @@ impl Progress {
                     .ok()
                     .and_then(|r| r.records.last().cloned());
                 let (episode, steps) = last.map_or((0, 0), |r| (r.episode, r.env_steps));
-                let at = budget.progress(episode, steps).min(budget.amount());
-                bar.set_position(done_before + at);
+                Progress::set(&bar, &chains, at, budget.progress(episode, steps).min(budget.amount()));
                 bar.set_message(format!("{label} · episode {episode}"));
                 if flag.load(Ordering::Relaxed) {
                     break;
@@ -418,5 +529,9 @@ impl Progress {
 
     fn finish(&self) {
         self.bar.finish_with_message("curriculum finished");
+    }
+
+    fn abandon(&self) {
+        self.bar.abandon_with_message("curriculum stopped");
     }
 }

@@ -94,6 +94,10 @@ config! {
     /// states it reaches itself, not only on the guide's. false: only guided transitions, toward the
     /// action taken there.
     guide_label: bool = true,
+    /// The roles that take demonstrations and cloning (`guide_scripted`, `guide_bc`, `guide_label`); empty:
+    /// every trained role. A curriculum can guide its predators by the scripted guard while the prey and
+    /// jammers it trains against learn from their rewards alone.
+    guide_roles: Vec<String> = Vec::new(),
     /// Factor on every reward stored for learning (episode returns and reports stay unscaled): keeps Q
     /// values near unit scale when a scenario's terminal bonuses are large.
     reward_scale: f64 = 1.0,

@@ -63,8 +63,11 @@ pub struct Learner {
     tau: f64,
     grad_clip: f64,
     actor_reg: f64,
-    /// Weight of behaviour cloning on demonstrations ([`Config::guide_bc`]).
-    guide_bc: f64,
+    /// `[N]` weight of behaviour cloning on each agent's demonstrations: [`Config::guide_bc`] for the
+    /// agents of [`Config::guide_roles`], 0 for the others ([`Learner::clone_only`]).
+    guide_bc: Tensor,
+    /// Whether any agent clones (a weight above 0).
+    cloning: bool,
     pub device: Device,
 }
 
@@ -154,9 +157,18 @@ impl Learner {
             tau: cfg.tau,
             grad_clip: cfg.grad_clip,
             actor_reg: cfg.actor_reg,
-            guide_bc: cfg.guide_bc,
+            guide_bc: Tensor::full([n as i64], cfg.guide_bc, (Kind::Float, device)),
+            cloning: cfg.guide_bc > 0.0,
             device,
         }
+    }
+
+    /// Behaviour cloning ([`Config::guide_bc`]) only for the agents where `cloned[i]` holds
+    /// ([`Config::guide_roles`]); the others learn from their critics alone.
+    pub fn clone_only(&mut self, cloned: &[bool], guide_bc: f64) {
+        let w: Vec<f32> = cloned.iter().map(|&c| if c { guide_bc as f32 } else { 0.0 }).collect();
+        self.cloning = guide_bc > 0.0 && cloned.iter().any(|&c| c);
+        self.guide_bc = Tensor::from_slice(&w).to(self.device);
     }
 
     /// Deterministic actions `[B, N, A]` in −1..1 for observations `[B, N, O]` (one batched forward).
@@ -272,7 +284,7 @@ impl Slice {
         let reg =
             (pre.square().mean_dim(1, false, Kind::Float) * &mask).sum_dim_intlist(1, false, Kind::Float);
         let mut loss = -(&q_pi * &mask).sum_dim_intlist(1, false, Kind::Float) + reg * self.actor_reg;
-        if let (Some(demo), Some(expert), true) = (&x.demo, &x.expert, self.guide_bc > 0.0) {
+        if let (Some(demo), Some(expert), true) = (&x.demo, &x.expert, self.cloning) {
             // Behaviour cloning on demonstrations, where the critic rates the demonstrated action ā_i above
             // the actor's own (the Q filter of Nair et al. 2018): ‖π_i(o) − ā_i‖² weighted by `guide_bc`.
             let expert = self.part(expert);
@@ -282,7 +294,7 @@ impl Slice {
                 q_expert.gt_tensor(&q_pi.detach()).to_kind(Kind::Float) * demo.unsqueeze(0) * &mask
             });
             let bc = (&pi - &expert).square().sum_dim_intlist(1, false, Kind::Float) * keep;
-            loss += bc.sum_dim_intlist(1, false, Kind::Float) * self.guide_bc;
+            loss += bc.sum_dim_intlist(1, false, Kind::Float) * &self.guide_bc;
         }
         let loss = loss / &live;
         let values = check_finite(&loss, "actor", self.a0)?;
@@ -377,7 +389,8 @@ impl Learner {
             own_action_rows: self.part_rows[k].shallow_clone(),
             gamma: self.gamma,
             actor_reg: self.actor_reg,
-            guide_bc: self.guide_bc,
+            guide_bc: self.guide_bc.narrow(0, a0 as i64, na as i64),
+            cloning: self.cloning,
         }
     }
 
@@ -615,7 +628,9 @@ struct Slice {
     own_action_rows: Tensor,
     gamma: f64,
     actor_reg: f64,
-    guide_bc: f64,
+    /// `[n]` per-agent cloning weight, see [`Learner`].
+    guide_bc: Tensor,
+    cloning: bool,
 }
 
 /// A batch in the learner's feature-major layout (see [`Layers::forward_t`]), computed once per round
@@ -797,8 +812,9 @@ mod tests {
     /// The update's losses equal the equations evaluated the plain way, agent by agent: critic input by
     /// concatenation (Eq. 15 with the joint or own input), y from Eq. 16, the actor loss on the critic after
     /// its step with agent i's action from its actor and the others' from the batch, plus, on
-    /// demonstrations, `guide_bc`·‖π_i − ā_i‖² where that critic rates ā_i above π_i (the Q filter). Guards
-    /// the batched, feature-major computation in [`Learner::update`].
+    /// demonstrations, `guide_bc`·‖π_i − ā_i‖² where that critic rates ā_i above π_i (the Q filter), for the
+    /// agents that clone (all, or those [`Learner::clone_only`] keeps: `guide_roles`). Guards the batched,
+    /// feature-major computation in [`Learner::update`].
     #[test]
     fn update_losses_match_a_per_agent_reference() {
         // Own actors, then agents 0 and 2 sharing one actor (parameter sharing within a role); gradients in
@@ -809,8 +825,12 @@ mod tests {
             (Algo::Maddpg, [0, 1, 0]),
             (Algo::Ddpg, [0, 1, 0]),
         ];
-        let runs = cases.into_iter().flat_map(|c| [(c, 1, false), (c, 3, false), (c, 1, true)]);
-        for ((algo, group_of), update_threads, demos) in runs {
+        // Cloning for every agent, or for agents 1 and 2 only (agent 0 learns from its critic alone).
+        let some = Some([false, true, true]);
+        let runs = cases
+            .into_iter()
+            .flat_map(|c| [(c, 1, false, None), (c, 3, false, None), (c, 1, true, None), (c, 3, true, some)]);
+        for ((algo, group_of), update_threads, demos, cloned) in runs {
             let cfg = Config { hidden: vec![8, 8], update_threads, ..Config::default() };
             let (n, o, a) = (3usize, 3usize, 2usize);
             let kinds = [AgentKind::Trained, AgentKind::External, AgentKind::Trained];
@@ -825,6 +845,10 @@ mod tests {
                 &mut ChaCha8Rng::seed_from_u64(2),
                 Device::Cpu,
             );
+            if let Some(cloned) = cloned {
+                l.clone_only(&cloned, cfg.guide_bc);
+            }
+            let clones = |i: i64| cloned.is_none_or(|c| c[i as usize]);
             let replay = replay_with(n, &mask, 6, demos);
             let batch = replay.sample(32, &mut ChaCha8Rng::seed_from_u64(8), Device::Cpu);
             let s0: HashMap<String, Tensor> = l.state().into_iter().map(|(k, v)| (k, v.copy())).collect();
@@ -875,7 +899,7 @@ mod tests {
                 let reg =
                     (pre.square().mean_dim(1, false, Kind::Float) * &m).sum(Kind::Float).double_value(&[]);
                 let mut actor = -(&q_pi * &m).sum(Kind::Float).double_value(&[]) + reg * cfg.actor_reg;
-                if let (Some(demo), Some(expert)) = (&batch.demo, &batch.expert) {
+                if let (Some(demo), Some(expert), true) = (&batch.demo, &batch.expert, clones(i)) {
                     let acts = batch.act.copy();
                     acts.select(1, i).copy_(&expert.select(1, i));
                     let q_expert =

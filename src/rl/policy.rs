@@ -41,10 +41,12 @@ impl AgentPolicy {
 }
 
 /// Exploration of trained actors during collection: Gaussian noise on every action, and per environment
-/// whether its episode is played by the scripted guide (`guide_scripted`) instead of the actor.
+/// whether its episode is played by the scripted guide (`guide_scripted`) instead of the actor, for the
+/// agents `guide_agents` marks (`guide_roles`).
 pub struct Explore<'a> {
     pub noise: Normal<f32>,
     pub guided: &'a [bool],
+    pub guide_agents: &'a [bool],
 }
 
 /// Writes `out` (`[B][N][act_dim]`) for `policies` (`[N]`): actor outputs from `nets[k]` (each
@@ -72,7 +74,7 @@ pub fn fill_actions(
                 let j = (b * n + i) * act_dim + k;
                 let v = match (*policy, explore) {
                     (AgentPolicy::Actor { net, trained: true }, Some(e)) => {
-                        let base = if e.guided[b] { scripted[j] } else { nets[net][j] };
+                        let base = if e.guided[b] && e.guide_agents[i] { scripted[j] } else { nets[net][j] };
                         (base + e.noise.sample(rng)).clamp(-1.0, 1.0)
                     }
                     (AgentPolicy::Actor { net, .. }, _) => nets[net][j],
@@ -114,7 +116,9 @@ mod tests {
         let scripted = [2.0, -3.0, 0.0, 0.3, 0.2, 0.0];
         let mask = [1.0, 1.0, 1.0, 1.0, 0.0, 1.0];
         let guided = [false, true];
-        let explore = Explore { noise: Normal::new(0.0, 0.0).unwrap(), guided: &guided };
+        let guide_agents = [true; 3];
+        let explore =
+            Explore { noise: Normal::new(0.0, 0.0).unwrap(), guided: &guided, guide_agents: &guide_agents };
         let mut rng = ChaCha8Rng::seed_from_u64(1);
         let mut out = [9.0f32; 6];
         fill_actions(&policies, &[&net0, &net1], &scripted, &mask, 1, Some(&explore), &mut rng, &mut out);

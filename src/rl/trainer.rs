@@ -158,6 +158,8 @@ struct Trainer<'a> {
     net_out: Vec<f32>,
     /// Whether a step needs the scripted actions (scripted roles, the guide, or labels) / an actor forward.
     any_scripted: bool,
+    /// Per agent: whether it takes demonstrations and cloning ([`super::Config::guide_roles`]).
+    guide_agents: Vec<bool>,
     any_net: bool,
     /// The team whose win rate the run tracks, and its last episodes.
     team: String,
@@ -242,6 +244,8 @@ impl<'a> Trainer<'a> {
         check_memory(job.algo, cfg, &group_of, o, a)?;
         let mut rng = ChaCha8Rng::seed_from_u64(job.seed);
         let mut learner = Learner::new(job.algo, cfg, o, a, group_of.clone(), &kinds, &mut rng, job.device);
+        let guide_agents = guide_agents(cfg, &roles)?;
+        learner.clone_only(&guide_agents, cfg.guide_bc);
         let mut meta = CheckpointMeta {
             algo: job.algo,
             agents: spec.agents.iter().map(|s| s.id.clone()).collect(),
@@ -326,6 +330,7 @@ impl<'a> Trainer<'a> {
             team: trained_team(&spec, &actors),
             any_scripted: actors.contains(&AgentPolicy::Scripted) || cfg.guide_scripted > 0.0 || demos,
             any_net: actors.iter().any(|k| k.uses_actor()),
+            guide_agents,
             actions: vec![0f32; nb * n * a],
             scripted: vec![0f32; nb * n * a],
             net_out: vec![0f32; nb * n * a],
@@ -383,7 +388,7 @@ impl<'a> Trainer<'a> {
         }
         let sigma = self.cfg.noise_at(self.meta.env_steps);
         let noise = Normal::new(0.0f32, sigma.max(0.0) as f32).context("exploration noise")?;
-        let explore = Explore { noise, guided: &self.c.guided };
+        let explore = Explore { noise, guided: &self.c.guided, guide_agents: &self.guide_agents };
         let nets: [&[f32]; 1] = [&self.net_out];
         let mask = &self.c.mask;
         fill_actions(
@@ -612,6 +617,19 @@ impl<'a> Trainer<'a> {
 /// γᵐ, the bootstrap discount of an m-step transition.
 fn discount(cfg: &super::Config, m: usize) -> f32 {
     cfg.gamma.powi(m as i32) as f32
+}
+
+/// Per agent (`roles[i]` its role): whether it takes demonstrations and cloning ([`super::Config::guide_roles`],
+/// empty: every agent). A role the scenario does not have is a user error.
+fn guide_agents(cfg: &super::Config, roles: &[String]) -> anyhow::Result<Vec<bool>> {
+    if let Some(r) = cfg.guide_roles.iter().find(|r| !roles.contains(r)) {
+        return Err(UserError::plain(format!(
+            "guide_roles: the scenario has no role `{r}` (its roles: {})",
+            unique(roles).join(", ")
+        ))
+        .into());
+    }
+    Ok(roles.iter().map(|r| cfg.guide_roles.is_empty() || cfg.guide_roles.contains(r)).collect())
 }
 
 /// Whether a newly started episode is played by the scripted guide (`guide_scripted`); no draw at all
@@ -1167,6 +1185,22 @@ fn update_bar(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `guide_roles` picks the agents that take demonstrations and cloning; empty is every agent, and a
+    /// role the scenario lacks is named in the error with the roles it has.
+    #[test]
+    fn guide_roles_pick_agents_and_unknown_roles_are_errors() {
+        let roles: Vec<String> = ["predator", "predator", "prey", "jammer"].map(String::from).to_vec();
+        let cfg = |r: &[&str]| super::super::Config {
+            guide_roles: r.iter().map(|s| s.to_string()).collect(),
+            ..Default::default()
+        };
+        assert_eq!(guide_agents(&cfg(&[]), &roles).unwrap(), [true; 4]);
+        assert_eq!(guide_agents(&cfg(&["predator"]), &roles).unwrap(), [true, true, false, false]);
+        assert_eq!(guide_agents(&cfg(&["jammer", "prey"]), &roles).unwrap(), [false, false, true, true]);
+        let err = guide_agents(&cfg(&["predators"]), &roles).unwrap_err().to_string();
+        assert!(err.contains("`predators`") && err.contains("predator, prey, jammer"), "{err}");
+    }
 
     fn one_step(k: f32, rew: [f32; 2], terminated: bool) -> PendingTransition {
         PendingTransition {

@@ -1,6 +1,7 @@
 //! A killed curriculum resumes: finished stages are skipped, the stage that was running continues from
 //! its checkpoint, and the run ends with every stage done and the report written, every stage's
-//! checkpoint and metrics equal to those of the same curriculum never killed.
+//! checkpoint and metrics equal to those of the same curriculum never killed, trained with its chains
+//! side by side (`jobs: 2`): neither a kill nor parallel chains change a bit.
 
 use mrs::curriculum::{self, run};
 use std::path::Path;
@@ -59,10 +60,15 @@ fn killed_curriculum_skips_finished_stages_and_resumes_the_running_one() {
     assert_eq!(episodes, (1..=episodes.len() as u64).collect::<Vec<_>>(), "no episode counted twice");
     assert!(run_dir.join("report.md").exists());
 
-    // Exact: every stage ends as in a curriculum never killed (all tensors; metrics but wall seconds).
+    // Exact: every stage ends as in a curriculum never killed (all tensors; metrics but wall seconds),
+    // whose stages and baseline (two chains) trained side by side.
     let straight = tmp.path().join("straight");
-    run::run(&resolved, &run::Options::new(straight.clone())).unwrap();
-    for stage in ["1-scenario1", "2-iras", "baseline"] {
+    let mut parallel = run::Options::new(straight.clone());
+    parallel.jobs = 2;
+    run::run(&resolved, &parallel).unwrap();
+    let br = mrs::run::curriculum::best_response_name;
+    for stage in ["1-scenario1".into(), "2-iras".into(), "baseline".into(), br("2-iras"), br("baseline")] {
+        let stage = stage.as_str();
         let (a, b) =
             (mrs::report::stage_dir(&run_dir, 3, stage), mrs::report::stage_dir(&straight, 3, stage));
         let tensors = |d: &Path| {
