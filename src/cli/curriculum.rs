@@ -34,6 +34,9 @@ pub struct Args {
     /// its best response). Default: one per core. Results are the same for any value.
     #[arg(long)]
     pub jobs: Option<usize>,
+    /// Logs for other tools in every run directory, comma-separated: `tensorboard` and/or `csv`.
+    #[arg(long, value_enum, value_delimiter = ',')]
+    pub log: Vec<crate::run::log::LogFormat>,
     /// Trainer settings for every stage; they beat the curriculum file's `trainer` overrides.
     #[command(flatten)]
     pub config: Box<ConfigFlags>,
@@ -89,6 +92,7 @@ impl Args {
             progress: !self.quiet,
             abort_after_steps: None,
             flags: *self.config,
+            log: self.log.clone(),
             jobs: self.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
         };
         let report = curriculum::run::run(&resolved, &opts)?;

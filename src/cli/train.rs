@@ -46,6 +46,13 @@ pub struct Args {
     pub run_dir: Option<PathBuf>,
     #[command(flatten)]
     pub overrides: Box<ConfigFlags>,
+    /// Logs for other tools, comma-separated: `tensorboard` (event files in the run directory, for
+    /// `tensorboard --logdir runs/`) and/or `csv` (`scalars.csv`). A resume keeps the run's own.
+    #[arg(long, value_enum, value_delimiter = ',')]
+    pub log: Vec<crate::run::log::LogFormat>,
+    /// No progress output.
+    #[arg(long)]
+    pub quiet: bool,
 }
 
 impl Args {
@@ -82,6 +89,7 @@ impl Args {
             job.config = config;
             job.policies = if policies.is_empty() { record.policies } else { policies };
             job.stop = record.stop;
+            job.log = if self.log.is_empty() { record.log } else { self.log.clone() };
             // Used only when the run was killed before its first checkpoint (it then starts over).
             job.init = record.init;
             job.resume = true;
@@ -120,11 +128,12 @@ impl Args {
             job.config = config;
             job.policies = policies;
             job.init = self.init.clone().map(|checkpoint| InitFrom { checkpoint, agent_map: None });
+            job.log = self.log.clone();
             job
         };
         let mut job = job;
         job.device = device;
-        job.progress = true;
+        job.progress = !self.quiet;
         let summary = match crate::rl::train(&job) {
             Ok(s) => s,
             Err(e) => {

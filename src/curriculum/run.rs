@@ -42,6 +42,8 @@ pub struct Options {
     /// Results do not depend on it: every run trains on one libtorch thread unless its config says
     /// otherwise ([`stage_config`]).
     pub jobs: usize,
+    /// Logs for other tools in every run directory (`--log`).
+    pub log: Vec<crate::run::log::LogFormat>,
 }
 
 impl Options {
@@ -55,6 +57,7 @@ impl Options {
             abort_after_steps: None,
             flags: ConfigFlags::default(),
             jobs: 1,
+            log: Vec::new(),
         }
     }
 }
@@ -314,6 +317,7 @@ fn run_stage(
     job.resume = resume;
     job.device = opts.device;
     job.abort_after_steps = opts.abort_after_steps;
+    job.log = opts.log.clone();
     job.stop = stage.until.map(|criterion| rl::stop::StopRule {
         criterion,
         role: r.curriculum.report.role.clone(),
@@ -403,6 +407,7 @@ fn best_response(
     job.resume = resume;
     job.device = opts.device;
     job.abort_after_steps = opts.abort_after_steps;
+    job.log = opts.log.clone();
     for role in br.scenario.roles.iter().filter(|role| role.team == r.team) {
         job.policies.insert(role.name.clone(), rl::RolePolicy::Frozen(br.against.to_path_buf()));
     }
@@ -443,10 +448,11 @@ fn evaluate_stage(
 /// Mixed into a stage's seed for its evaluation environments.
 const EVAL_SEED: u64 = 0x5eed_e7a1;
 
-/// The curriculum's progress bar: one bar over every run of every chain, its position the finished
-/// episodes (or steps) so far summed over the chains, read from each running stage's `metrics.jsonl`.
+/// The curriculum's progress: one display over every run of every chain ([`crate::run::progress`]), its
+/// position the finished episodes (or steps) so far summed over the chains, read from each running
+/// stage's `metrics.jsonl`.
 struct Progress {
-    bar: indicatif::ProgressBar,
+    bar: crate::run::progress::Progress,
     /// Per chain: its finished budget so far.
     chains: Arc<Vec<std::sync::atomic::AtomicU64>>,
 }
@@ -475,34 +481,28 @@ impl Watch {
 
 impl Progress {
     fn new(show: bool, total: u64, chains: usize) -> Progress {
-        let bar = if show { indicatif::ProgressBar::new(total) } else { indicatif::ProgressBar::hidden() };
-        bar.set_style(
-            indicatif::ProgressStyle::with_template(
-                "{msg} [{bar:30}] {pos}/{len} ({elapsed} elapsed, ETA {eta})",
-            )
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
-            .progress_chars("=> "),
-        );
+        let bar = crate::run::progress::Progress::new(show, total, "budget units");
         let chains = Arc::new((0..chains).map(|_| std::sync::atomic::AtomicU64::new(0)).collect());
         Progress { bar, chains }
     }
 
-    /// Sets chain `at.slot`'s progress to `at.done_before + amount` and the bar to the sum.
+    /// Sets chain `at.slot`'s progress to `at.done_before + amount`, and the display to the sum.
     fn set(
-        bar: &indicatif::ProgressBar,
+        bar: &crate::run::progress::Progress,
         chains: &[std::sync::atomic::AtomicU64],
         at: Progressed,
         amount: u64,
+        msg: String,
     ) {
         if let Some(c) = chains.get(at.slot) {
             c.store(at.done_before.saturating_add(amount), Ordering::Relaxed);
         }
-        bar.set_position(chains.iter().fold(0u64, |t, c| t.saturating_add(c.load(Ordering::Relaxed))));
+        bar.set(chains.iter().fold(0u64, |t, c| t.saturating_add(c.load(Ordering::Relaxed))), msg);
     }
 
     /// A run finished before (a resumed curriculum skips it).
     fn done(&self, at: Progressed, amount: u64) {
-        Progress::set(&self.bar, &self.chains, at, amount);
+        Progress::set(&self.bar, &self.chains, at, amount, "skipping finished runs".into());
     }
 
     fn watch(&self, dir: &Path, label: &str, budget: Budget, at: Progressed) -> Watch {
@@ -515,9 +515,17 @@ impl Progress {
                 let last = crate::run::load_records(&dir.join(schema::METRICS))
                     .ok()
                     .and_then(|r| r.records.last().cloned());
+                let msg = match &last {
+                    Some(r) => {
+                        let rets: Vec<String> =
+                            r.returns.iter().map(|(k, v)| format!("{k} {v:.1}")).collect();
+                        format!("{label} · episode {} ({}) {}", r.episode, r.outcome, rets.join(" "))
+                    }
+                    None => format!("{label} · starting"),
+                };
                 let (episode, steps) = last.map_or((0, 0), |r| (r.episode, r.env_steps));
-                Progress::set(&bar, &chains, at, budget.progress(episode, steps).min(budget.amount()));
-                bar.set_message(format!("{label} · episode {episode}"));
+                let amount = budget.progress(episode, steps).min(budget.amount());
+                Progress::set(&bar, &chains, at, amount, msg);
                 if flag.load(Ordering::Relaxed) {
                     break;
                 }
@@ -528,10 +536,10 @@ impl Progress {
     }
 
     fn finish(&self) {
-        self.bar.finish_with_message("curriculum finished");
+        self.bar.finish("curriculum finished");
     }
 
     fn abandon(&self) {
-        self.bar.abandon_with_message("curriculum stopped");
+        self.bar.abandon("curriculum stopped");
     }
 }

@@ -122,6 +122,14 @@ config! {
     update_threads: usize = 1,
     /// Episodes averaged for the progress bar's returns and win rate.
     stats_window: usize = 100,
+    /// Update rounds between logged update statistics (losses, Q, gradient norms; `--log`).
+    log_every: u64 = 50,
+    /// Env steps between greedy evaluations during training (no exploration; trained roles by their
+    /// current actors, the others as in training), logged as `eval/*` and shown on the progress line.
+    /// 0: none.
+    eval_every: u64 = 0,
+    /// Rounds of each greedy evaluation (`eval_every`), the same rounds every time.
+    eval_rounds: u64 = 100,
 }
 
 /// Bounds [`Config::validate`] holds sizes to, so that a typo cannot ask for more memory than a

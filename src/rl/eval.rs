@@ -193,7 +193,7 @@ pub fn evaluate_team(
     device: tch::Device,
 ) -> anyhow::Result<EvalReport> {
     let spec = env.spec().clone();
-    let (nb, n, a) = (spec.num_envs, spec.agents.len(), spec.act_dim);
+    let n = spec.agents.len();
     let team = team.to_string();
     let mut policies: Vec<(PathBuf, Policy)> = Vec::new();
     // A side is random, scripted, or a run's policy with its job record (how each role acts).
@@ -238,6 +238,48 @@ pub fn evaluate_team(
         per_agent.push(act);
     }
 
+    let nets = |obs: &[f32]| policies.iter().map(|(_, p)| p.act(obs)).collect::<anyhow::Result<Vec<_>>>();
+    let played = play_rounds(env, &team, &per_agent, nets, rounds, seed)?;
+    Ok(EvalReport {
+        team,
+        rounds,
+        wins: Rate::of(played.wins, rounds),
+        draws: Rate::of(played.draws, rounds),
+        losses: Rate::of(played.losses, rounds),
+        outcomes: played.outcomes,
+        predators: own.to_string(),
+        opponents: others.to_string(),
+        roles,
+        seed,
+        records: played.records,
+    })
+}
+
+/// What [`play_rounds`] counted, from its team's point of view.
+pub(crate) struct Played {
+    pub wins: u64,
+    pub draws: u64,
+    pub losses: u64,
+    /// Rounds per outcome name.
+    pub outcomes: BTreeMap<String, u64>,
+    /// Every counted round, in the order they finished.
+    pub records: Vec<EpisodeRecord>,
+}
+
+/// Plays `rounds` rounds without exploration and counts them for `team`: agent `i` acts by
+/// `per_agent[i]`, actors from `nets(obs)` (one `[B][N][act_dim]` buffer per network source). Environment
+/// `b` plays its own fixed share of the rounds, so short outcomes are not over-counted. The one loop
+/// behind `mrs eval`, curriculum evaluations and the trainer's periodic greedy evaluation.
+pub(crate) fn play_rounds(
+    env: &mut dyn TrainEnv,
+    team: &str,
+    per_agent: &[AgentPolicy],
+    mut nets: impl FnMut(&[f32]) -> anyhow::Result<Vec<Vec<f32>>>,
+    rounds: u64,
+    seed: u64,
+) -> anyhow::Result<Played> {
+    let spec = env.spec().clone();
+    let (nb, n, a) = (spec.num_envs, spec.agents.len(), spec.act_dim);
     let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(seed);
     let quota: Vec<u64> =
         (0..nb as u64).map(|b| rounds / nb as u64 + u64::from(b < rounds % nb as u64)).collect();
@@ -253,13 +295,12 @@ pub fn evaluate_team(
     let needs_script = per_agent.contains(&AgentPolicy::Scripted);
     let mut guard = 0u64;
     while played.iter().zip(&quota).any(|(p, q)| p < q) {
-        let net_actions: Vec<Vec<f32>> =
-            policies.iter().map(|(_, p)| p.act(&obs)).collect::<anyhow::Result<_>>()?;
+        let net_actions = nets(&obs)?;
         if needs_script {
             env.scripted_actions(&mut scripted)?;
         }
         let nets: Vec<&[f32]> = net_actions.iter().map(Vec::as_slice).collect();
-        fill_actions(&per_agent, &nets, &scripted, &mask, a, None, &mut rng, &mut actions);
+        fill_actions(per_agent, &nets, &scripted, &mask, a, None, &mut rng, &mut actions);
         let step = env.step(&actions);
         for b in 0..nb {
             accs[b].add(b, step.rewards, step.term_rewards, step.mask);
@@ -289,19 +330,7 @@ pub fn evaluate_team(
             "evaluation did not finish: episodes never end"
         );
     }
-    Ok(EvalReport {
-        team,
-        rounds,
-        wins: Rate::of(wins, rounds),
-        draws: Rate::of(draws, rounds),
-        losses: Rate::of(losses, rounds),
-        outcomes,
-        predators: own.to_string(),
-        opponents: others.to_string(),
-        roles,
-        seed,
-        records,
-    })
+    Ok(Played { wins, draws, losses, outcomes, records })
 }
 
 #[cfg(test)]

@@ -22,11 +22,27 @@ pub struct NonFinite {
     pub value: f32,
 }
 
-/// Per-agent losses of one update round.
-#[derive(Debug, Clone, Default)]
+/// What one update round measured, per agent (critics) or per actor network.
+#[derive(Debug)]
 pub struct UpdateStats {
+    /// Mean squared TD error per agent (Eq. 16).
     pub critic_loss: Vec<f32>,
+    /// Actor loss per agent (−Q plus regularisation and cloning).
     pub actor_loss: Vec<f32>,
+    /// Mean Q_i(S, a) over the live rows of the batch, per agent.
+    pub q: Vec<f32>,
+    /// Global gradient norm before clipping: per critic `[N]` / per actor network `[G]`, left on the
+    /// device until read ([`UpdateStats::grad_norms`]).
+    critic_grad_norm: Tensor,
+    actor_grad_norm: Tensor,
+}
+
+impl UpdateStats {
+    /// The pre-clip gradient norms (critics per agent, actors per network), copied to the host.
+    pub fn grad_norms(&self) -> (Vec<f32>, Vec<f32>) {
+        let host = |t: &Tensor| Vec::<f32>::try_from(&t.to(Device::Cpu)).unwrap_or_default();
+        (host(&self.critic_grad_norm), host(&self.actor_grad_norm))
+    }
 }
 
 /// Actors, critics, their targets and optimisers for `N` agents.
@@ -184,16 +200,24 @@ impl Learner {
         let slices = |l: &Learner| (0..l.parts.len()).map(|k| l.slice(k)).collect::<Vec<_>>();
         let batch = Inputs::new(batch);
         let critic = self.in_parts(slices(self), &batch, Slice::critic_grads)?;
-        let grad = clip_per_network(&Tensor::cat(&critic.grads, 0), self.grad_clip);
+        let (grad, critic_grad_norm) = clip_per_network(&Tensor::cat(&critic.grads, 0), self.grad_clip);
         self.critic_opt.step(&mut self.critic, &grad, &self.trained);
 
         let actor = self.in_parts(slices(self), &batch, Slice::actor_grads)?;
-        let grad = clip_per_network(&Tensor::cat(&actor.grads, 0), self.grad_clip);
+        let (grad, actor_grad_norm) = clip_per_network(&Tensor::cat(&actor.grads, 0), self.grad_clip);
         self.actor_opt.step(&mut self.actor, &grad, &self.trained_groups);
 
         self.target_critic.soft_update(&self.critic, self.tau);
         self.target_actor.soft_update(&self.actor, self.tau);
-        Ok(UpdateStats { critic_loss: critic.losses, actor_loss: actor.losses })
+        // Critic parts report each agent's loss, then its mean Q.
+        let (mut critic_loss, mut q) = (Vec::with_capacity(self.n), Vec::with_capacity(self.n));
+        for (part, chunk) in self.parts.iter().zip(critic.chunks()) {
+            let na = part.agents.len();
+            critic_loss.extend_from_slice(&chunk[..na]);
+            q.extend_from_slice(&chunk[na..]);
+        }
+        let actor_loss = actor.values.concat();
+        Ok(UpdateStats { critic_loss, actor_loss, q, critic_grad_norm, actor_grad_norm })
     }
 }
 
@@ -256,8 +280,11 @@ impl Slice {
         let pre =
             self.critic_pre(&critic, &self.part(&x.obs), &self.part(&x.act), &x.joint_obs, &x.joint_act);
         let q = critic.forward_from_t(1, pre).squeeze_dim(1);
+        let q_mean = tch::no_grad(|| (&q * &mask).sum_dim_intlist(1, false, Kind::Float) / &live);
         let loss = ((q - &y).square() * &mask).sum_dim_intlist(1, false, Kind::Float) / &live;
-        let values = check_finite(&loss, "critic", self.a0)?;
+        // One copy to the host: the losses (checked), then the mean Q values.
+        // (A non-finite Q makes its loss non-finite, so the first bad value found is a loss.)
+        let values = check_finite(&Tensor::cat(&[&loss, &q_mean], 0), "critic", self.a0)?;
         let grads =
             Tensor::run_backward(&[(&loss * &self.trained).sum(Kind::Float)], &critic.params(), false, false);
         Ok((flat_grad(&grads), values))
@@ -353,11 +380,11 @@ impl Learner {
             });
             self.workers.run(jobs.collect())
         };
-        let mut out = Gathered { grads: Vec::new(), losses: Vec::new() };
+        let mut out = Gathered { grads: Vec::new(), values: Vec::new() };
         for r in results {
-            let (grad, losses) = r?;
+            let (grad, values) = r?;
             out.grads.push(grad);
-            out.losses.extend(losses);
+            out.values.push(values);
         }
         Ok(out)
     }
@@ -607,7 +634,14 @@ impl std::fmt::Debug for Workers {
 /// Gradients (`[networks, P]` per part) and per-agent losses, in agent order.
 struct Gathered {
     grads: Vec<Tensor>,
-    losses: Vec<f32>,
+    /// Per part, in agent order: what its step reported (losses, then for critics the mean Q values).
+    values: Vec<Vec<f32>>,
+}
+
+impl Gathered {
+    fn chunks(&self) -> impl Iterator<Item = &[f32]> {
+        self.values.iter().map(Vec::as_slice)
+    }
 }
 
 /// What one part's gradient computation reads: views of the learner's networks for agents

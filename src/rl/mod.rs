@@ -112,6 +112,8 @@ pub struct TrainJob {
     pub abort_after_steps: Option<u64>,
     /// End before the budget once this rule holds after a finished episode ([`stop`]).
     pub stop: Option<stop::StopRule>,
+    /// Logs for other tools (`--log tensorboard,csv`, [`crate::run::log`]).
+    pub log: Vec<crate::run::log::LogFormat>,
 }
 
 impl TrainJob {
@@ -138,6 +140,7 @@ impl TrainJob {
             progress: false,
             abort_after_steps: None,
             stop: None,
+            log: Vec::new(),
         }
     }
 }

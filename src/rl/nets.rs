@@ -176,14 +176,15 @@ pub fn flat_grad(grads: &[Tensor]) -> Tensor {
     Tensor::cat(&grads.iter().map(|t| t.reshape([g, -1])).collect::<Vec<_>>(), 1)
 }
 
-/// Scales each network's gradient `[G, P]` so that its global norm (over all its layers) is at most `clip`.
-pub fn clip_per_network(grad: &Tensor, clip: f64) -> Tensor {
-    if clip <= 0.0 {
-        return grad.shallow_clone();
-    }
+/// Scales each network's gradient `[G, P]` so that its global norm (over all its layers) is at most `clip`;
+/// also returns the norms before clipping, `[G]`.
+pub fn clip_per_network(grad: &Tensor, clip: f64) -> (Tensor, Tensor) {
     let norm = grad.square().sum_dim_intlist(1, true, Kind::Float).sqrt();
-    let scale = (norm + 1e-6).reciprocal().g_mul_scalar(clip).clamp_max(1.0);
-    grad * scale
+    if clip <= 0.0 {
+        return (grad.shallow_clone(), norm.squeeze_dim(1));
+    }
+    let scale = (&norm + 1e-6).reciprocal().g_mul_scalar(clip).clamp_max(1.0);
+    (grad * scale, norm.squeeze_dim(1))
 }
 
 /// Adam with one step count per network, so networks can be frozen (`active` = 0) or transferred

@@ -8,6 +8,8 @@ use super::stop::{EarlyStop, StopWatch};
 use super::{Algo, Budget, RolePolicy, TrainEnv, TrainJob, TrainSummary};
 use crate::diagnostic::UserError;
 use crate::env::EnvSpec;
+use crate::run::log::ScalarLog;
+use crate::run::progress::Progress;
 use crate::run::record::{CheckpointMeta, JobRecord, load_checkpoint};
 use crate::run::{self, EpisodeRecord};
 use anyhow::Context;
@@ -175,7 +177,16 @@ struct Trainer<'a> {
     wall_before: f64,
     steps_before: u64,
     started: Instant,
-    bar: indicatif::ProgressBar,
+    bar: Progress,
+    /// TensorBoard / CSV scalars (`--log`).
+    logs: ScalarLog,
+    /// Names of the actor networks (the role with parameter sharing, else the agent), for the logs.
+    nets: Vec<String>,
+    /// Environments of the periodic greedy evaluation (`eval_every`), the env step of the next one, and
+    /// the last result (win rate) for the progress line.
+    eval_env: Option<crate::sim::SimEnv>,
+    next_eval: u64,
+    last_eval: Option<f64>,
     _lock: run::RunLock,
 }
 
@@ -324,6 +335,18 @@ impl<'a> Trainer<'a> {
             }
         }
         let every = cfg.checkpoint_every.max(1);
+        let logs = ScalarLog::open(&job.run_dir, &job.log, resumed.then_some((meta.env_steps, meta.wall_s)))?;
+        let nets: Vec<String> = (0..=group_of.iter().copied().max().unwrap_or(0))
+            .map(|g| {
+                let i = group_of.iter().position(|&x| x == g).unwrap_or(0);
+                if cfg.share_params { roles[i].clone() } else { meta.agents[i].clone() }
+            })
+            .collect();
+        let eval_env = match (&job.scenario, cfg.eval_every) {
+            (Some(sc), e) if e > 0 => Some(crate::sim::SimEnv::new(sc, job.slots.as_ref(), cfg.num_envs)?),
+            _ => None,
+        };
+        let next_eval = cfg.eval_every.max(1) * (meta.env_steps / cfg.eval_every.max(1) + 1);
         Ok(Trainer {
             job,
             cfg,
@@ -353,7 +376,12 @@ impl<'a> Trainer<'a> {
             steps_before: meta.env_steps,
             meta,
             started,
-            bar: progress_bar(job),
+            bar: Progress::new(job.progress, job.budget.amount(), &format!("{}s", job.budget.unit())),
+            logs,
+            nets,
+            eval_env,
+            next_eval,
+            last_eval: None,
             _lock: lock,
         })
     }
@@ -500,6 +528,7 @@ impl<'a> Trainer<'a> {
                 if self.window.len() > cfg.stats_window.max(1) {
                     self.window.pop_front();
                 }
+                self.log_episode(&rec);
                 self.pending_records.push(rec);
             }
         }
@@ -520,7 +549,7 @@ impl<'a> Trainer<'a> {
             let batch = self.replay.sample(self.cfg.batch_size, &mut self.rng, self.job.device);
             let meta = &self.meta;
             let last = &self.last_ckpt;
-            self.learner.update(&batch).map_err(|e| {
+            let stats = self.learner.update(&batch).map_err(|e| {
                 anyhow::anyhow!(
                     "{} loss of agent `{}` is {} at env step {} (update round {}); last good checkpoint kept{}",
                     e.network,
@@ -532,7 +561,96 @@ impl<'a> Trainer<'a> {
                 )
             })?;
             self.meta.update_rounds += 1;
+            if self.logs.active() && self.meta.update_rounds.is_multiple_of(self.cfg.log_every.max(1)) {
+                self.log_update(&stats)?;
+            }
         }
+        if self.eval_env.is_some() && self.meta.env_steps >= self.next_eval {
+            self.next_eval += self.cfg.eval_every;
+            self.greedy_eval()?;
+        }
+        Ok(())
+    }
+
+    /// Logs a finished episode: returns per role and per term, and over the last `stats_window` episodes
+    /// the trained team's win rate and each outcome's share.
+    fn log_episode(&mut self, rec: &EpisodeRecord) {
+        if !self.logs.active() {
+            return;
+        }
+        let step = rec.env_steps;
+        let mut values: Vec<(String, f64)> = Vec::new();
+        values.extend(rec.returns.iter().map(|(k, v)| (format!("return/{k}"), *v)));
+        values.extend(rec.term_returns.iter().map(|(k, v)| (format!("term/{k}"), *v)));
+        let (win, _) = window_stats(&self.window, &self.team);
+        values.push((format!("win_rate/{}", self.team), win));
+        let n = self.window.len().max(1) as f64;
+        for name in &self.spec.outcomes {
+            let k = self.window.iter().filter(|r| &r.outcome == name).count();
+            values.push((format!("outcome/{name}"), k as f64 / n));
+        }
+        for (tag, v) in values {
+            // A failed write shows at the next flush (`log`), which returns the error.
+            let _ = self.logs.scalar(&tag, step, v);
+        }
+    }
+
+    /// Logs one update round's statistics, per role (mean over its trained agents): critic and actor
+    /// losses, mean Q, gradient norms before clipping; and the exploration noise, the guide's share,
+    /// update rounds and throughput.
+    fn log_update(&mut self, stats: &super::learner::UpdateStats) -> anyhow::Result<()> {
+        let step = self.meta.env_steps;
+        let roles = &self.meta.roles;
+        let trained: Vec<bool> = self.actors.iter().map(|k| k.trained()).collect();
+        let mut by_role: BTreeMap<String, Vec<usize>> = BTreeMap::new();
+        for (i, r) in roles.iter().enumerate().filter(|(i, _)| trained[*i]) {
+            by_role.entry(r.clone()).or_default().push(i);
+        }
+        let (critic_norm, actor_norm) = stats.grad_norms();
+        let mean =
+            |v: &[f32], idx: &[usize]| idx.iter().map(|&i| f64::from(v[i])).sum::<f64>() / idx.len() as f64;
+        for (role, idx) in &by_role {
+            self.logs.scalar(&format!("loss/critic/{role}"), step, mean(&stats.critic_loss, idx))?;
+            self.logs.scalar(&format!("loss/actor/{role}"), step, mean(&stats.actor_loss, idx))?;
+            self.logs.scalar(&format!("q/{role}"), step, mean(&stats.q, idx))?;
+            self.logs.scalar(&format!("grad_norm/critic/{role}"), step, mean(&critic_norm, idx))?;
+        }
+        let group_of = &self.meta.group_of;
+        for (g, name) in self.nets.iter().enumerate() {
+            if group_of.iter().zip(&trained).any(|(&x, &t)| x == g && t) {
+                self.logs.scalar(&format!("grad_norm/actor/{name}"), step, f64::from(actor_norm[g]))?;
+            }
+        }
+        let elapsed = self.started.elapsed().as_secs_f64().max(1e-9);
+        self.logs.scalar("train/noise", step, self.cfg.noise_at(step))?;
+        self.logs.scalar("train/guide_share", step, self.cfg.guide_at(step))?;
+        self.logs.scalar("train/update_rounds", step, self.meta.update_rounds as f64)?;
+        self.logs.scalar("train/env_steps_per_s", step, (step - self.steps_before) as f64 / elapsed)?;
+        Ok(())
+    }
+
+    /// Plays `eval_rounds` greedy rounds on the evaluation environments: every agent acts as in training
+    /// but without exploration or the guide (trained and frozen roles by their current actors).
+    fn greedy_eval(&mut self) -> anyhow::Result<()> {
+        let Some(env) = self.eval_env.as_mut() else { return Ok(()) };
+        let (n, o) = (self.shape.n, self.shape.o);
+        let (learner, device) = (&self.learner, self.job.device);
+        let nets = |obs: &[f32]| -> anyhow::Result<Vec<Vec<f32>>> {
+            let x = Tensor::from_slice(obs).reshape([-1, n as i64, o as i64]).to(device);
+            let out = learner.act(&x).contiguous().view(-1).to(Device::Cpu);
+            Ok(vec![Vec::<f32>::try_from(&out)?])
+        };
+        let seed = self.job.seed ^ GREEDY_EVAL_SEED;
+        let rounds = self.cfg.eval_rounds.max(1);
+        let played = super::eval::play_rounds(env, &self.team, &self.actors, nets, rounds, seed)?;
+        let step = self.meta.env_steps;
+        let win = played.wins as f64 / rounds as f64;
+        self.logs.scalar(&format!("eval/win_rate/{}", self.team), step, win)?;
+        for name in &self.spec.outcomes {
+            let k = played.outcomes.get(name).copied().unwrap_or(0);
+            self.logs.scalar(&format!("eval/outcome/{name}"), step, k as f64 / rounds as f64)?;
+        }
+        self.last_eval = Some(win);
         Ok(())
     }
 
@@ -561,11 +679,11 @@ impl<'a> Trainer<'a> {
     fn log(&mut self) -> anyhow::Result<()> {
         if self.last_flush.elapsed().as_secs_f64() > 2.0 {
             run::append_metrics(&self.job.run_dir, &std::mem::take(&mut self.pending_records))?;
+            self.logs.flush()?;
             self.last_flush = Instant::now();
         }
-        if !self.bar.is_hidden() {
-            update_bar(
-                &self.bar,
+        if self.bar.shown() {
+            let (pos, mut msg) = progress_line(
                 self.job,
                 &self.meta,
                 &self.team,
@@ -573,6 +691,10 @@ impl<'a> Trainer<'a> {
                 self.started,
                 self.steps_before,
             );
+            if let Some(w) = self.last_eval {
+                msg.push_str(&format!(" | greedy win {:.0}%", w * 100.0));
+            }
+            self.bar.set(pos, msg);
         }
         Ok(())
     }
@@ -581,14 +703,16 @@ impl<'a> Trainer<'a> {
     fn abort(mut self) -> anyhow::Result<TrainSummary> {
         run::append_metrics(&self.job.run_dir, &self.pending_records)?;
         self.pending_records.clear();
-        self.bar.abandon();
+        self.logs.flush()?;
+        self.bar.abandon("aborted");
         Ok(self.summary(self.last_ckpt.clone(), None))
     }
 
     /// The final checkpoint and the summary.
     fn finish(mut self) -> anyhow::Result<TrainSummary> {
         self.checkpoint()?;
-        self.bar.finish();
+        self.logs.flush()?;
+        self.bar.finish("done");
         // A rule that holds just as the budget runs out did not end the run early.
         let stopped = self.stopped.filter(|_| !self.budget_done());
         Ok(self.summary(self.last_ckpt.clone(), stopped))
@@ -992,6 +1116,7 @@ fn job_record(job: &TrainJob) -> JobRecord {
         mrs_version: env!("CARGO_PKG_VERSION").into(),
         git_commit: env!("MRS_GIT_COMMIT").into(),
         command: std::env::args().collect(),
+        log: job.log.clone(),
     }
 }
 
@@ -1147,40 +1272,31 @@ fn window_stats(window: &VecDeque<EpisodeRecord>, team: &str) -> (f64, BTreeMap<
     (wins as f64 / window.len().max(1) as f64, returns)
 }
 
-fn progress_bar(job: &TrainJob) -> indicatif::ProgressBar {
-    if !job.progress {
-        return indicatif::ProgressBar::hidden();
-    }
-    let bar = indicatif::ProgressBar::new(job.budget.amount());
-    let unit = job.budget.unit();
-    let style =
-        indicatif::ProgressStyle::with_template(&format!("{{bar:30}} {{pos}}/{{len}} {unit}s {{msg}}"))
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar());
-    bar.set_style(style);
-    bar
-}
-
-fn update_bar(
-    bar: &indicatif::ProgressBar,
+/// The progress position (episodes or env steps of the budget) and message: episodes, mean return
+/// per role and the trained team's win rate over the last `stats_window` episodes, throughput.
+fn progress_line(
     job: &TrainJob,
     meta: &CheckpointMeta,
     team: &str,
     window: &VecDeque<EpisodeRecord>,
     started: Instant,
     steps_before: u64,
-) {
-    bar.set_position(job.budget.progress(meta.episodes, meta.env_steps));
+) -> (u64, String) {
     let (win, returns) = window_stats(window, team);
     let rets: Vec<String> = returns.iter().map(|(k, v)| format!("{k} {v:.2}")).collect();
     let sps = (meta.env_steps - steps_before) as f64 / started.elapsed().as_secs_f64().max(1e-9);
-    bar.set_message(format!(
+    let msg = format!(
         "ep {} | {} | {team} win {:.0}% | {:.0} steps/s",
         meta.episodes,
         rets.join(" "),
         win * 100.0,
         sps
-    ));
+    );
+    (job.budget.progress(meta.episodes, meta.env_steps), msg)
 }
+
+/// Mixed into the run's seed for the periodic greedy evaluation's environments.
+const GREEDY_EVAL_SEED: u64 = 0x9ee_d1e5;
 
 #[cfg(test)]
 mod tests {

@@ -8,7 +8,8 @@
 //! `job.json` (algorithm, seed, budget, role policies; the mrs version, git commit and command line that
 //! started it), `metrics.jsonl`,
 //! `checkpoint.safetensors` (the latest checkpoint, replaced atomically), `run.lock` (held by the process
-//! training the run) and, once `mrs eval --save` has run, `evals.json` (evaluation results).
+//! training the run) and, once `mrs eval --save` has run, `evals.json` (evaluation results); with
+//! `--log tensorboard,csv`, TensorBoard event files and `scalars.csv` ([`log`]).
 //!
 //! New run directories are created exclusively ([`create_run_dir`]: a suffix when two runs start in the
 //! same second), scenario names become one safe file-name component ([`safe_component`]), and a write
@@ -16,6 +17,8 @@
 
 pub mod budget;
 pub mod curriculum;
+pub mod log;
+pub mod progress;
 pub mod record;
 pub mod stop;
 pub mod sweep;

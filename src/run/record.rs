@@ -103,6 +103,9 @@ pub struct JobRecord {
     /// The command line that started the run (empty in older files).
     #[serde(default)]
     pub command: Vec<String>,
+    /// Logs for other tools the run writes (`--log`; a resume keeps them).
+    #[serde(default)]
+    pub log: Vec<super::log::LogFormat>,
 }
 
 impl JobRecord {

@@ -63,16 +63,12 @@ impl Pool {
             }
         }
         std::fs::create_dir_all(self.out.join(LOGS))?;
-        let bar = if self.progress {
-            indicatif::ProgressBar::new(plan.tasks.len() as u64)
-        } else {
-            indicatif::ProgressBar::hidden()
+        let bar = crate::run::progress::Progress::new(self.progress, plan.tasks.len() as u64, "tasks");
+        let mut done = summary.skipped.len() as u64;
+        let status_line = |running: &[(&PlanTask, Child)], failed: usize| {
+            let ids: Vec<&str> = running.iter().map(|(t, _)| t.id.as_str()).collect();
+            format!("{failed} failed · running {}", ids.join(", "))
         };
-        bar.set_style(
-            indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} tasks · {elapsed} · {msg}")
-                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-        );
-        bar.set_position(summary.skipped.len() as u64);
         let mut running: Vec<(&PlanTask, Child)> = Vec::new();
         let mut next = queue.into_iter();
         loop {
@@ -92,6 +88,7 @@ impl Pool {
                     .spawn()
                     .with_context(|| format!("starting {}", self.exe.display()))?;
                 running.push((t, child));
+                bar.set(done, status_line(&running, summary.failed.len()));
             }
             if running.is_empty() {
                 break;
@@ -104,6 +101,7 @@ impl Pool {
                 }
             }
             let Some((k, status)) = finished else {
+                bar.set(done, status_line(&running, summary.failed.len()));
                 std::thread::sleep(Duration::from_millis(50));
                 continue;
             };
@@ -113,10 +111,15 @@ impl Pool {
             } else {
                 summary.failed.push((t.id.clone(), status.to_string(), log_path(&self.out, t)));
             }
-            bar.inc(1);
-            bar.set_message(format!("{} failed", summary.failed.len()));
+            done += 1;
+            bar.set(done, status_line(&running, summary.failed.len()));
         }
-        bar.finish_and_clear();
+        bar.finish(&format!(
+            "{} ran, {} failed, {} skipped",
+            summary.ran.len(),
+            summary.failed.len(),
+            summary.skipped.len()
+        ));
         Ok(summary)
     }
 }

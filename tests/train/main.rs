@@ -7,5 +7,6 @@ mod support;
 mod curriculum_early;
 mod curriculum_resume;
 mod curriculum_transfer;
+mod logs;
 mod rl_learns_scenario1;
 mod rl_train;
