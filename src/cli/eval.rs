@@ -45,6 +45,9 @@ pub struct Args {
     /// scenario and seed).
     #[arg(long)]
     pub save: bool,
+    /// No progress output.
+    #[arg(long)]
+    pub quiet: bool,
 }
 
 impl Args {
@@ -61,8 +64,19 @@ impl Args {
         let predators = parse(&self.predators).map_err(crate::diagnostic::UserError::plain)?;
         let opponents = parse(&self.opponents).map_err(crate::diagnostic::UserError::plain)?;
         let mut env = crate::sim::SimEnv::new(&scenario, None, self.envs.max(1))?;
-        let report =
-            crate::rl::eval::evaluate_env(&mut env, &predators, &opponents, self.rounds, self.seed, device)?;
+        let team = crate::rl::eval::primary_team(crate::env::VecEnv::spec(&env));
+        let progress = crate::run::progress::Progress::new(!self.quiet, self.rounds, "rounds");
+        let report = crate::rl::eval::evaluate_team_shown(
+            &mut env,
+            &team,
+            &predators,
+            &opponents,
+            self.rounds,
+            self.seed,
+            device,
+            Some(&progress),
+        )?;
+        progress.finish("done");
         let saved = SavedEval { scenario: scenario.name.clone(), report };
         if self.json || self.format == Format::Json {
             println!("{}", serde_json::to_string_pretty(&saved)?);

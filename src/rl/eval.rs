@@ -192,6 +192,21 @@ pub fn evaluate_team(
     seed: u64,
     device: tch::Device,
 ) -> anyhow::Result<EvalReport> {
+    evaluate_team_shown(env, team, own, others, rounds, seed, device, None)
+}
+
+/// [`evaluate_team`] with the rounds shown on `progress` (`mrs eval`).
+#[allow(clippy::too_many_arguments)]
+pub fn evaluate_team_shown(
+    env: &mut dyn TrainEnv,
+    team: &str,
+    own: &Source,
+    others: &Source,
+    rounds: u64,
+    seed: u64,
+    device: tch::Device,
+    progress: Option<&crate::run::progress::Progress>,
+) -> anyhow::Result<EvalReport> {
     let spec = env.spec().clone();
     let n = spec.agents.len();
     let team = team.to_string();
@@ -239,7 +254,7 @@ pub fn evaluate_team(
     }
 
     let nets = |obs: &[f32]| policies.iter().map(|(_, p)| p.act(obs)).collect::<anyhow::Result<Vec<_>>>();
-    let played = play_rounds(env, &team, &per_agent, nets, rounds, seed)?;
+    let played = play_rounds(env, &team, &per_agent, nets, rounds, seed, progress)?;
     Ok(EvalReport {
         team,
         rounds,
@@ -277,6 +292,7 @@ pub(crate) fn play_rounds(
     mut nets: impl FnMut(&[f32]) -> anyhow::Result<Vec<Vec<f32>>>,
     rounds: u64,
     seed: u64,
+    progress: Option<&crate::run::progress::Progress>,
 ) -> anyhow::Result<Played> {
     let spec = env.spec().clone();
     let (nb, n, a) = (spec.num_envs, spec.agents.len(), spec.act_dim);
@@ -320,6 +336,12 @@ pub(crate) fn play_rounds(
                     Some(_) => losses += 1,
                 }
                 records.push(record);
+                if let Some(p) = progress {
+                    p.set(
+                        records.len() as u64,
+                        format!("{team} wins {wins}, draws {draws}, losses {losses}"),
+                    );
+                }
             }
         }
         obs = step.obs.to_vec();

@@ -642,7 +642,7 @@ impl<'a> Trainer<'a> {
         };
         let seed = self.job.seed ^ GREEDY_EVAL_SEED;
         let rounds = self.cfg.eval_rounds.max(1);
-        let played = super::eval::play_rounds(env, &self.team, &self.actors, nets, rounds, seed)?;
+        let played = super::eval::play_rounds(env, &self.team, &self.actors, nets, rounds, seed, None)?;
         let step = self.meta.env_steps;
         let win = played.wins as f64 / rounds as f64;
         self.logs.scalar(&format!("eval/win_rate/{}", self.team), step, win)?;
