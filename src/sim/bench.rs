@@ -2,7 +2,6 @@
 //! `MRS_SIM_THREADS` sets the thread count).
 
 use crate::env::VecEnv;
-use rand::{Rng, SeedableRng};
 use std::time::Instant;
 
 /// What one simulator benchmark measured (`mrs bench --json` prints it as one object).
@@ -40,14 +39,14 @@ pub fn run(path: &std::path::Path, envs: usize, steps: usize, seed: u64) -> anyh
             )
         })
         .collect();
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed ^ 0x5EED);
+    let mut rng = ActionRng(seed ^ 0x5EED_5EED_5EED_5EED);
     let mut actions = vec![0.0f32; spec.num_envs * spec.agents.len() * spec.act_dim];
     env.reset(seed);
     let mut episodes = 0u64;
     let start = Instant::now();
     for _ in 0..steps {
         for a in actions.iter_mut() {
-            *a = rng.random_range(-1.0..1.0);
+            *a = rng.next();
         }
         let step = env.step(&actions);
         episodes += step.terminated.iter().zip(step.truncated).filter(|(t, u)| **t || **u).count() as u64;
@@ -64,6 +63,21 @@ pub fn run(path: &std::path::Path, envs: usize, steps: usize, seed: u64) -> anyh
         env_steps_per_s: (envs * steps) as f64 / seconds,
         warnings,
     })
+}
+
+/// The benchmark's random actions: xorshift64 (as cheap as the plain-loop reference's generator, so
+/// that the benchmark times the simulator rather than a cryptographic-grade action generator).
+struct ActionRng(u64);
+
+impl ActionRng {
+    /// The next action value, uniform in [−1, 1).
+    fn next(&mut self) -> f32 {
+        let s = &mut self.0;
+        *s ^= *s << 13;
+        *s ^= *s >> 7;
+        *s ^= *s << 17;
+        (*s >> 40) as f32 / (1u64 << 23) as f32 - 1.0
+    }
 }
 
 impl std::fmt::Display for SimBench {

@@ -6,6 +6,7 @@
 
 pub mod bench;
 pub mod model;
+mod pool;
 pub mod scripted;
 mod snapshot;
 pub mod spawn;
@@ -75,8 +76,10 @@ pub struct SimEnv {
     spec: EnvSpec,
     model: Arc<Model>,
     shards: Vec<Shard>,
-    /// Worker threads stepping the shards.
+    /// Worker threads stepping the shards (the calling thread and the pool's).
     threads: usize,
+    /// The persistent workers besides the calling thread (none for a single shard).
+    pool: pool::Pool,
     /// The whole batch's buffers, filled from the shards' own when there are several.
     out: Outputs,
 }
@@ -160,7 +163,8 @@ impl SimEnv {
             start += len;
         }
         let out = if count > 1 { Outputs::new(num_envs, na, d, t) } else { Outputs::default() };
-        let mut env = SimEnv { spec, model, shards, threads, out };
+        let workers = if count > 1 { threads - 1 } else { 0 };
+        let mut env = SimEnv { spec, model, shards, threads, out, pool: pool::Pool::new(workers) };
         env.reset(0);
         Ok(env)
     }
@@ -374,7 +378,6 @@ impl VecEnv for SimEnv {
 
     fn step(&mut self, actions: &[f32]) -> Step<'_> {
         let per_env = self.spec.agents.len() * self.spec.act_dim;
-        let workers = self.threads;
         match self.shards.as_mut_slice() {
             [one] => one.step(actions, None),
             shards => {
@@ -400,12 +403,7 @@ impl VecEnv for SimEnv {
                         }
                     }
                 };
-                std::thread::scope(|scope| {
-                    for _ in 1..workers.min(jobs.len()) {
-                        scope.spawn(work);
-                    }
-                    work();
-                });
+                self.pool.run(&work);
             }
         }
         let out = self.outputs();
