@@ -224,6 +224,14 @@ pub struct Vars {
     pub slots: [RobotIx; MAX_VARS],
 }
 
+impl Vars {
+    /// `self` is robot `me` (any robot in environment scope), no variable bound yet.
+    #[inline]
+    pub fn new(me: RobotIx) -> Vars {
+        Vars { me, slots: [0; MAX_VARS] }
+    }
+}
+
 /// Static data every evaluation needs besides the tree.
 #[derive(Debug, Clone, Default)]
 pub struct Tables {

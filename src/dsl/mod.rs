@@ -10,12 +10,15 @@
 mod ast;
 mod check;
 mod eval;
+mod lower;
 mod parse;
 
 use glam::Vec2;
 use serde::Serialize;
 
 pub use check::reserved_names;
+pub use eval::Vars;
+pub use lower::{Areas, BoolF, Columns, NumF};
 
 /// Index of a role: its position in the scenario's roles ([`DslEnv::roles`] order).
 pub type RoleId = usize;
@@ -149,9 +152,30 @@ enum Root {
 #[derive(Debug, Clone)]
 struct Compiled {
     root: Root,
+    /// The lowered form of a number or condition (what the simulator evaluates).
+    lowered: Lowered,
     tables: eval::Tables,
     /// Whether evaluation needs `me` (the expression refers to `self`).
     uses_self: bool,
+}
+
+/// The lowered closures of an expression ([`lower`]); sets and number sets are not lowered (the
+/// simulator evaluates none).
+#[derive(Clone)]
+enum Lowered {
+    Number(lower::NumF),
+    Bool(lower::BoolF),
+    None,
+}
+
+impl std::fmt::Debug for Lowered {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Lowered::Number(_) => "Lowered::Number",
+            Lowered::Bool(_) => "Lowered::Bool",
+            Lowered::None => "Lowered::None",
+        })
+    }
 }
 
 impl Expr {
@@ -202,10 +226,15 @@ pub fn compile(source: &str, expected: Ty, scope: Scope, env: &DslEnv) -> Result
         ));
     };
     let tables = eval::Tables { roles: env.roles.len(), team_mask };
+    let lowered = match &root {
+        Root::Number(e) => Lowered::Number(lower::num(e, &tables)),
+        Root::Bool(e) => Lowered::Bool(lower::boolean(e, &tables)),
+        Root::Robots(_) | Root::Numbers(_) => Lowered::None,
+    };
     Ok(Expr {
         source: source.to_string(),
         ty: expected,
-        compiled: Compiled { root, tables, uses_self: checker.uses_self },
+        compiled: Compiled { root, lowered, tables, uses_self: checker.uses_self },
     })
 }
 
@@ -238,7 +267,56 @@ impl Expr {
         eval::Vars { me, slots: [0; eval::MAX_VARS] }
     }
 
-    /// Evaluates a `Number` expression; `me` is `self` (`None` in environment scope).
+    /// The value of a `Number` expression for the state `c`, by its lowered form: what the simulator
+    /// computes (bit for bit the value [`Expr::eval_number`] gives on the same state). `me` is `self`
+    /// (`None` in environment scope).
+    ///
+    /// Panics if the expression is not a `Number`, or refers to `self` and `me` is `None` (both are
+    /// bugs of the caller: check [`Expr::ty`] and the [`Scope`] it was compiled for).
+    #[inline]
+    pub fn number(&self, c: &Columns<'_>, me: Option<RobotIx>) -> f32 {
+        let mut v = self.vars(me);
+        match &self.compiled.lowered {
+            Lowered::Number(f) => f(c, &mut v) as f32,
+            _ => panic!("`{}` is a {:?}, not a number", self.source, self.ty),
+        }
+    }
+
+    /// The value of a `Bool` expression for the state `c`, by its lowered form (see [`Expr::number`]).
+    ///
+    /// Panics if the expression is not a `Bool`, or refers to `self` and `me` is `None`.
+    #[inline]
+    pub fn condition(&self, c: &Columns<'_>, me: Option<RobotIx>) -> bool {
+        let mut v = self.vars(me);
+        match &self.compiled.lowered {
+            Lowered::Bool(f) => f(c, &mut v),
+            _ => panic!("`{}` is a {:?}, not a condition", self.source, self.ty),
+        }
+    }
+
+    /// The lowered closure of a `Number` expression (what [`Expr::number`] calls), for callers that
+    /// evaluate many expressions per state with one [`Vars`] (`Vars::new(me)`).
+    ///
+    /// Panics if the expression is not a `Number`.
+    pub fn lowered_number(&self) -> &NumF {
+        match &self.compiled.lowered {
+            Lowered::Number(f) => f,
+            _ => panic!("`{}` is a {:?}, not a number", self.source, self.ty),
+        }
+    }
+
+    /// The lowered closure of a `Bool` expression (what [`Expr::condition`] calls).
+    ///
+    /// Panics if the expression is not a `Bool`.
+    pub fn lowered_condition(&self) -> &BoolF {
+        match &self.compiled.lowered {
+            Lowered::Bool(f) => f,
+            _ => panic!("`{}` is a {:?}, not a condition", self.source, self.ty),
+        }
+    }
+
+    /// Evaluates a `Number` expression with the reference tree evaluator; `me` is `self` (`None` in
+    /// environment scope). The simulator evaluates [`Expr::number`]; this is what tests compare it to.
     ///
     /// Panics if the expression is not a `Number`, or refers to `self` and `me` is `None` (both are
     /// bugs of the caller: check [`Expr::ty`] and the [`Scope`] it was compiled for).
@@ -250,7 +328,8 @@ impl Expr {
         }
     }
 
-    /// Evaluates a `Bool` expression; `me` is `self` (`None` in environment scope).
+    /// Evaluates a `Bool` expression with the reference tree evaluator (see [`Expr::eval_number`]);
+    /// `me` is `self` (`None` in environment scope).
     ///
     /// Panics if the expression is not a `Bool`, or refers to `self` and `me` is `None`.
     pub fn eval_bool<Q: Quantities>(&self, q: &Q, me: Option<RobotIx>) -> bool {

@@ -3,8 +3,8 @@
 
 use super::geometry::Solid;
 use crate::compile::{Plan, SlotLayout};
-use crate::dsl::{Quantities, RobotIx};
-use crate::scenario::ir::{AreaId, ObservationKind, RoleId, Scenario};
+use crate::dsl::{AreaId, Areas, Columns, Quantities, RobotIx};
+use crate::scenario::ir::{ObservationKind, RoleId, Scenario};
 use bevy_ecs::component::Component;
 use glam::Vec2;
 
@@ -33,6 +33,8 @@ pub struct Model {
     pub observation: Vec<ObservationKind>,
     /// Per robot: number of reward terms of its role.
     pub term_count: Vec<usize>,
+    /// Per role: the mask of its robots (bit `k` = robot `k`).
+    pub role_robots: Vec<u64>,
     /// Per robot: its destruction radius and the bit mask of roles it captures (0: captures nothing).
     pub capture: Vec<(f32, u64)>,
     /// Random obstacle generators (by index) whose constraints admitted a placement in a trial run;
@@ -114,8 +116,13 @@ impl Model {
                 }
             }
         }
+        let mut role_robots = vec![0u64; scenario.roles.len()];
+        for (r, &role) in role_of.iter().enumerate().take(64) {
+            role_robots[role] |= 1 << r;
+        }
         let mut model = Model {
             n,
+            role_robots,
             goal_areas,
             guarded_areas,
             capture,
@@ -156,6 +163,28 @@ impl Model {
     /// `role#index` of robot `r`.
     pub fn robot_id(&self, r: usize) -> String {
         format!("{}#{}", self.scenario.roles[self.role_of[r]].name, self.index_in_role[r])
+    }
+
+    /// The lowered DSL evaluator's view of state `s` ([`crate::dsl::Expr::number`]): the same quantities
+    /// [`View`] shows, as columns and bit masks.
+    #[inline]
+    pub fn columns<'a>(&'a self, s: &'a EnvState) -> Columns<'a> {
+        Columns {
+            pos: &s.pos,
+            comm_radius: &s.comm_radius,
+            role_of: &self.role_of,
+            role_robots: &self.role_robots,
+            live: s.live_mask,
+            hit: s.hit_mask,
+            scope_hits: s.scope_mask,
+            sensed: &s.sensed_mask,
+            joint_sensed: &s.joint_mask,
+            linked: &s.link_mask,
+            group: &s.group_mask,
+            jamming: &s.jamming_mask,
+            step: s.step,
+            areas: &self.areas,
+        }
     }
 
     /// Whether robots `a` and `b` are teammates.
@@ -248,6 +277,21 @@ pub struct EnvState {
     pub link_mask: Vec<u64>,
     /// Per robot: `sensed` as a bit mask.
     pub sensed_mask: Vec<u64>,
+    /// Per robot: `joint_sensed`, `group` and `jamming` as bit masks (derived each step: not saved).
+    #[serde(skip)]
+    pub joint_mask: Vec<u64>,
+    #[serde(skip)]
+    pub group_mask: Vec<u64>,
+    #[serde(skip)]
+    pub jamming_mask: Vec<u64>,
+    /// Robots not destroyed, robots whose move was blocked (`hit`) and robots whose group's comm scope
+    /// touches an obstacle (`scope_hits`), as bit masks (derived each step: not saved).
+    #[serde(skip)]
+    pub live_mask: u64,
+    #[serde(skip)]
+    pub hit_mask: u64,
+    #[serde(skip)]
+    pub scope_mask: u64,
     /// Group index per robot (groups numbered by their smallest member).
     pub group_id: Vec<u32>,
     /// Index of the comm mode in the role's list, −1 for none (Eq. 3).
@@ -276,7 +320,8 @@ pub struct EnvState {
 macro_rules! env_state_fields {
     ($m:ident, $dst:ident, $src:ident) => {
         $m!($dst, $src; pos, vel, destroyed, live_at_start, hit, role_live, sensed, joint_sensed, linked,
-            group, jamming, visible, link_mask, sensed_mask, group_id, comm_mode, comm_radius, scope_hits, step, seed, episode,
+            group, jamming, visible, link_mask, sensed_mask, joint_mask, group_mask, jamming_mask, live_mask,
+            hit_mask, scope_mask, group_id, comm_mode, comm_radius, scope_hits, step, seed, episode,
             obstacles, terms, total, outcome, terminated, truncated)
     };
 }
@@ -323,6 +368,12 @@ impl EnvState {
             visible: vec![0; n],
             link_mask: vec![0; n],
             sensed_mask: vec![0; n],
+            joint_mask: vec![0; n],
+            group_mask: vec![0; n],
+            jamming_mask: vec![0; n],
+            live_mask: if n >= 64 { u64::MAX } else { (1u64 << n) - 1 },
+            hit_mask: 0,
+            scope_mask: 0,
             group_id: vec![0; n],
             comm_mode: vec![-1; n],
             comm_radius: vec![0.0; n],
@@ -341,6 +392,24 @@ impl EnvState {
 }
 
 impl EnvState {
+    /// Gives a state read back from a checkpoint (that [`EnvState::fits`] `like`, a fresh state of the same
+    /// model) the derived masks its file does not hold; the next step recomputes them before they are read.
+    pub fn restore_derived(&mut self, like: &EnvState) {
+        let derived = [
+            (&mut self.joint_mask, &like.joint_mask),
+            (&mut self.group_mask, &like.group_mask),
+            (&mut self.jamming_mask, &like.jamming_mask),
+        ];
+        for (mine, fresh) in derived {
+            mine.clone_from(fresh);
+        }
+        self.live_mask =
+            self.destroyed.iter().enumerate().fold(0, |m, (r, &d)| if d { m } else { m | 1 << r });
+        self.hit_mask = self.hit.iter().enumerate().fold(0, |m, (r, &h)| if h { m | 1 << r } else { m });
+        self.scope_mask =
+            self.scope_hits.iter().enumerate().fold(0, |m, (r, &h)| if h { m | 1 << r } else { m });
+    }
+
     /// Whether a state read back from a checkpoint has the sizes of `like` (a fresh state of the same
     /// model) and only finite positions, so stepping it cannot index out of bounds.
     pub fn fits(&self, like: &EnvState) -> bool {
@@ -372,6 +441,17 @@ impl EnvState {
         sizes.iter().all(|(a, b)| a == b)
             && sets.iter().all(|(a, b)| a.fits(b, n))
             && self.pos.iter().chain(&self.vel).all(|p| p.is_finite())
+    }
+}
+
+impl Areas for Vec<Solid> {
+    #[inline]
+    fn contains(&self, area: AreaId, p: Vec2) -> bool {
+        self[area].contains(p)
+    }
+    #[inline]
+    fn depth(&self, area: AreaId, p: Vec2) -> f32 {
+        self[area].depth(p)
     }
 }
 

@@ -35,7 +35,10 @@ impl SimEnv {
         if let Some(b) = states.iter().position(|s| !s.fits(&like)) {
             return Err(bad(format!("environment {b} does not fit this scenario's robots")).into());
         }
-        let mut states = states.into_iter();
+        let mut states = states.into_iter().map(|mut s| {
+            s.restore_derived(&like);
+            s
+        });
         for shard in &mut self.shards {
             for &e in &shard.entities {
                 let s = states.next().expect("one state per environment, checked above");

@@ -44,6 +44,7 @@ pub fn start_episode(m: &Model, s: &mut EnvState) {
     s.destroyed.fill(false);
     s.live_at_start.fill(true);
     s.hit.fill(false);
+    s.hit_mask = 0;
     s.step = 0;
     s.terms.fill(0.0);
     s.total.fill(0.0);

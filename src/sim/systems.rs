@@ -2,9 +2,9 @@
 //! schedule that runs them over every environment in chained phases
 //! (Act → Move → Sense → Communicate → Reward → Outcome → Observe).
 
-use super::model::{EnvId, EnvState, Finished, Model, View};
+use super::model::{EnvId, EnvState, Finished, Model};
 use crate::compile::{ObsLayout, Phase, SelfField, SlotField, System};
-use crate::dsl::RobotIx;
+use crate::dsl::{RobotIx, Vars};
 use bevy_ecs::prelude::*;
 use bevy_ecs::schedule::{Schedule, SingleThreadedExecutor};
 use glam::Vec2;
@@ -231,6 +231,7 @@ pub fn act(m: &Model, s: &mut EnvState, actions: &[f32]) {
 pub fn motion(m: &Model, s: &mut EnvState) {
     let dt = m.scenario.world.dt;
     s.step += 1;
+    s.hit_mask = 0;
     for r in 0..m.n {
         s.hit[r] = false;
         if s.destroyed[r] {
@@ -239,6 +240,7 @@ pub fn motion(m: &Model, s: &mut EnvState) {
         let next = (s.pos[r] + s.vel[r] * dt).clamp(Vec2::ZERO, m.world);
         if s.obstacles.iter().any(|o| o.contains(next)) {
             s.hit[r] = true;
+            s.hit_mask |= 1 << r;
         } else {
             s.pos[r] = next;
         }
@@ -262,9 +264,11 @@ pub fn capture(m: &Model, s: &mut EnvState) {
     for role in 0..m.scenario.roles.len() {
         s.role_live.clear(role);
     }
+    s.live_mask = 0;
     for r in 0..m.n {
         if !s.destroyed[r] {
             s.role_live.push(m.role_of[r], r as RobotIx);
+            s.live_mask |= 1 << r;
         }
     }
 }
@@ -297,6 +301,7 @@ pub fn perception(m: &Model, s: &mut EnvState) {
 pub fn jamming(m: &Model, s: &mut EnvState) {
     for r in 0..m.n {
         s.jamming.clear(r);
+        s.jamming_mask[r] = 0;
         if s.destroyed[r] {
             continue;
         }
@@ -304,6 +309,7 @@ pub fn jamming(m: &Model, s: &mut EnvState) {
         for p in 0..m.n {
             if !s.destroyed[p] && m.has_comm[p] && p != r && s.pos[r].distance(s.pos[p]) < ro {
                 s.jamming.push(r, p as RobotIx);
+                s.jamming_mask[r] |= 1 << p;
             }
         }
     }
@@ -316,9 +322,9 @@ pub fn comm_mode(m: &Model, s: &mut EnvState) {
         let mut mode = -1i16;
         let mut radius = 0.0;
         if m.has_comm[r] && !s.destroyed[r] {
-            let view = View { m, s };
+            let c = m.columns(s);
             for (k, cm) in m.scenario.roles[m.role_of[r]].comm_modes.iter().enumerate() {
-                if cm.when.eval_bool(&view, Some(r as RobotIx)) {
+                if cm.when.condition(&c, Some(r as RobotIx)) {
                     mode = k as i16;
                     radius = cm.radius;
                     break;
@@ -364,6 +370,7 @@ pub fn links(m: &Model, s: &mut EnvState) {
     // Groups: DFS over links (on bit masks) from each not-yet-grouped robot, in index order (Eq. 4).
     let all = if n == 64 { u64::MAX } else { (1u64 << n) - 1 };
     let mut unassigned = all;
+    s.scope_mask = 0;
     let mut next_group = 0u32;
     while unassigned != 0 {
         let start = unassigned.trailing_zeros() as usize;
@@ -393,6 +400,9 @@ pub fn links(m: &Model, s: &mut EnvState) {
             bits &= bits - 1;
             s.group_id[v] = next_group;
             s.scope_hits[v] = scope_hits;
+            s.scope_mask |= u64::from(scope_hits) << v;
+            s.group_mask[v] = members;
+            s.joint_mask[v] = joint;
             s.group.clear(v);
             s.joint_sensed.clear(v);
             push_bits(&mut s.group, v, members);
@@ -431,21 +441,30 @@ fn push_bits(sets: &mut super::model::Sets, row: usize, mut bits: u64) {
 /// `total` is their sum (terminal rewards are added by [`outcome`]).
 pub fn rewards(m: &Model, s: &mut EnvState) {
     let t = m.max_terms;
+    // Taken out while the state is read (no allocation: the vectors are moved, then put back).
+    let (mut terms_out, mut totals) = (std::mem::take(&mut s.terms), std::mem::take(&mut s.total));
+    let c = m.columns(s);
     for r in 0..m.n {
-        let mut total = 0.0;
         let terms = &m.scenario.roles[m.role_of[r]].rewards;
-        for (k, term) in terms.iter().enumerate() {
-            let v = if s.live_at_start[r] {
-                term.expr.eval_number(&View { m, s }, Some(r as RobotIx))
-            } else {
-                0.0
-            };
+        let out = &mut terms_out[r * t..r * t + terms.len()];
+        if !s.live_at_start[r] {
+            out.fill(0.0);
+            totals[r] = 0.0;
+            continue;
+        }
+        // The role's terms in one pass, with one set of variables.
+        let mut vars = Vars::new(r as RobotIx);
+        let mut total = 0.0;
+        for (term, o) in terms.iter().zip(out) {
+            let v = term.expr.lowered_number()(&c, &mut vars) as f32;
             // `+ 0.0` turns a negative zero (e.g. `k2 · 0`) into 0.
-            s.terms[r * t + k] = v + 0.0;
+            *o = v + 0.0;
             total += v;
         }
-        s.total[r] = total;
+        totals[r] = total;
     }
+    s.terms = terms_out;
+    s.total = totals;
 }
 
 /// Outcome: the first outcome whose condition holds, in priority order, ends the episode (terminated, or
@@ -455,7 +474,7 @@ pub fn outcome(m: &Model, s: &mut EnvState) {
     s.terminated = false;
     s.truncated = false;
     for (k, o) in m.scenario.outcomes.iter().enumerate() {
-        if !o.when.eval_bool(&View { m, s }, None) {
+        if !o.when.condition(&m.columns(s), None) {
             continue;
         }
         s.outcome = k as i32;
@@ -464,14 +483,16 @@ pub fn outcome(m: &Model, s: &mut EnvState) {
         } else {
             s.terminated = true;
         }
+        let mut totals = std::mem::take(&mut s.total);
+        let c = m.columns(s);
         for (role, expr) in &o.rewards {
             for r in 0..m.n {
                 if m.role_of[r] == *role && s.live_at_start[r] {
-                    let v = expr.eval_number(&View { m, s }, Some(r as RobotIx));
-                    s.total[r] += v;
+                    totals[r] += expr.number(&c, Some(r as RobotIx));
                 }
             }
         }
+        s.total = totals;
         break;
     }
     if s.outcome < 0 && s.step >= m.scenario.world.horizon {

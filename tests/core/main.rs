@@ -8,6 +8,7 @@ mod doc_links;
 mod dsl_errors;
 mod dsl_eval;
 mod dsl_fuzz;
+mod dsl_lowered;
 mod libtorch_link;
 mod render_pictures;
 mod run_checkpoint;

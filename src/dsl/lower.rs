@@ -1,0 +1,516 @@
+//! The lowered form of a checked expression, the one the simulator evaluates: a tree of closures, each
+//! specialised at compile time on its operator and on constant operands, reading one environment's
+//! quantities as [`Columns`] (per-robot columns and `u64` robot sets) instead of through a trait.
+//!
+//! It computes exactly what the reference tree evaluator ([`super::eval`]) computes, bit for bit: the
+//! same `f64` operations in the same order, sets visited in ascending robot index (the order the
+//! [`super::Quantities`] slices list them, robots being numbered role by role), the same short cuts of
+//! `and`/`or`/`any`/`all`. The property test `tests/core/dsl_lowered.rs` checks it on random
+//! expressions and simulator states.
+
+use super::eval::{
+    Arith, BoolE, Cmp, MAX_VARS, Math1, NumAgg, NumE, NumSrc, Relation, RobotBool, RobotNum, RobotRef,
+    RoleMask, SetE, Tables, Vars,
+};
+use super::{AreaId, RobotIx};
+use glam::Vec2;
+use std::sync::Arc;
+
+/// Area queries of the lowered evaluator (the geometry lives in the scenario layer).
+pub trait Areas {
+    /// Whether `p` is inside area `area`.
+    fn contains(&self, area: AreaId, p: Vec2) -> bool;
+    /// Signed depth of `p` in area `area` (positive inside).
+    fn depth(&self, area: AreaId, p: Vec2) -> f32;
+}
+
+/// One environment's quantities as the lowered evaluator reads them: per-robot columns and robot sets
+/// as bit masks (bit `k` = robot `k`; at most 64 robots). Every value is computed by the simulator and
+/// only read here; it is the same state the [`super::Quantities`] view of the environment shows.
+#[derive(Clone, Copy)]
+pub struct Columns<'a> {
+    /// Position of each robot after this step's move.
+    pub pos: &'a [Vec2],
+    /// Comm radius `r_c` of each robot (Eq. 3).
+    pub comm_radius: &'a [f32],
+    /// The role of each robot.
+    pub role_of: &'a [usize],
+    /// Per role: the mask of its robots, destroyed or not.
+    pub role_robots: &'a [u64],
+    /// Robots not destroyed.
+    pub live: u64,
+    /// Robots whose move was blocked this step (Eq. 6).
+    pub hit: u64,
+    /// Robots whose group's joint comm scope touches an obstacle (Eq. 7).
+    pub scope_hits: u64,
+    /// Per robot: opponents sensed (Eq. 1).
+    pub sensed: &'a [u64],
+    /// Per robot: opponents joint-sensed by its group (Eq. 5).
+    pub joint_sensed: &'a [u64],
+    /// Per robot: directly linked teammates (Eq. 2).
+    pub linked: &'a [u64],
+    /// Per robot: its group, itself included (Eq. 4).
+    pub group: &'a [u64],
+    /// Per jammer: the robots it jams (Eq. 13); 0 for other robots.
+    pub jamming: &'a [u64],
+    /// Steps taken in the episode.
+    pub step: u32,
+    pub areas: &'a dyn Areas,
+}
+
+/// A lowered number.
+pub type NumF = Arc<dyn Fn(&Columns<'_>, &mut Vars) -> f64 + Send + Sync>;
+/// A lowered condition.
+pub type BoolF = Arc<dyn Fn(&Columns<'_>, &mut Vars) -> bool + Send + Sync>;
+
+#[inline(always)]
+fn robot(r: RobotRef, v: &Vars) -> RobotIx {
+    match r {
+        RobotRef::Me => v.me,
+        RobotRef::Var(s) => v.slots[usize::from(s) % MAX_VARS],
+    }
+}
+
+#[inline(always)]
+fn dist(c: &Columns<'_>, a: RobotIx, b: RobotIx) -> f64 {
+    f64::from(c.pos[a as usize].distance(c.pos[b as usize]))
+}
+
+/// Calls `f` on each robot of `mask` in ascending index until it returns `false`.
+#[inline(always)]
+fn bits(mut mask: u64, mut f: impl FnMut(RobotIx) -> bool) {
+    while mask != 0 {
+        let r = mask.trailing_zeros();
+        mask &= mask - 1;
+        if !f(r) {
+            return;
+        }
+    }
+}
+
+/// A set, lowered: evaluated to a robot mask.
+#[derive(Clone, Copy)]
+enum SetL {
+    /// Live robots of one role.
+    Role(usize),
+    /// Live robots of several roles (a role mask, restricted to existing roles).
+    Roles(RoleMask),
+    /// A relation of a robot, filtered by role.
+    Rel { rel: Relation, of: RobotRef, roles: Filter },
+    /// Live robots of `of`'s team or the other teams, `of` excluded.
+    Team { of: RobotRef, same: bool, roles: RoleMask },
+}
+
+/// A role filter on a relation's members.
+#[derive(Clone, Copy)]
+enum Filter {
+    All,
+    One(usize),
+    Many(RoleMask),
+}
+
+/// The robots of the roles of `roles`, destroyed or not.
+#[inline(always)]
+fn robots_of(c: &Columns<'_>, roles: RoleMask) -> u64 {
+    let mut m = 0;
+    let mut b = roles;
+    while b != 0 {
+        let role = b.trailing_zeros() as usize;
+        b &= b - 1;
+        m |= c.role_robots.get(role).copied().unwrap_or(0);
+    }
+    m
+}
+
+impl SetL {
+    fn new(set: &SetE, t: &Tables) -> SetL {
+        let all = if t.roles >= 64 { u64::MAX } else { (1u64 << t.roles) - 1 };
+        match *set {
+            SetE::Roles(mask) if (mask & all).count_ones() == 1 => {
+                SetL::Role((mask & all).trailing_zeros() as usize)
+            }
+            SetE::Roles(mask) => SetL::Roles(mask & all),
+            SetE::Rel { rel, of, roles } => {
+                let roles = match roles & all {
+                    r if r == all => Filter::All,
+                    r if r.count_ones() == 1 => Filter::One(r.trailing_zeros() as usize),
+                    r => Filter::Many(r),
+                };
+                SetL::Rel { rel, of, roles }
+            }
+            SetE::Team { of, same, roles } => SetL::Team { of, same, roles },
+        }
+    }
+
+    #[inline(always)]
+    fn mask(&self, c: &Columns<'_>, v: &Vars, t: &Tables) -> u64 {
+        match *self {
+            SetL::Role(role) => c.live & c.role_robots.get(role).copied().unwrap_or(0),
+            SetL::Roles(roles) => c.live & robots_of(c, roles),
+            SetL::Rel { rel, of, roles } => {
+                let of = robot(of, v) as usize;
+                let m = match rel {
+                    Relation::Sensed => c.sensed[of],
+                    Relation::JointSensed => c.joint_sensed[of],
+                    Relation::Linked => c.linked[of],
+                    Relation::Group => c.group[of],
+                    Relation::Jamming => c.jamming[of],
+                };
+                match roles {
+                    Filter::All => m,
+                    Filter::One(role) => m & c.role_robots.get(role).copied().unwrap_or(0),
+                    Filter::Many(roles) => m & robots_of(c, roles),
+                }
+            }
+            SetL::Team { of, same, roles } => {
+                let of = robot(of, v);
+                let team = t.team_mask.get(c.role_of[of as usize]).copied().unwrap_or(0);
+                let all = if t.roles >= 64 { u64::MAX } else { (1u64 << t.roles) - 1 };
+                let mask = if same { team } else { !team } & roles & all;
+                c.live & robots_of(c, mask) & !(1u64 << of)
+            }
+        }
+    }
+}
+
+/// Lowers a number.
+pub fn num(e: &NumE, t: &Tables) -> NumF {
+    match e {
+        NumE::Const(k) => {
+            let k = *k;
+            Arc::new(move |_, _| k)
+        }
+        NumE::Arith(op, a, b) => arith(*op, a, b, t),
+        NumE::Math(f, a) => {
+            let a = num(a, t);
+            match f {
+                Math1::Exp => Arc::new(move |c, v| a(c, v).exp()),
+                Math1::Ln => Arc::new(move |c, v| a(c, v).ln()),
+                Math1::Sqrt => Arc::new(move |c, v| a(c, v).sqrt()),
+                Math1::Abs => Arc::new(move |c, v| a(c, v).abs()),
+                Math1::Neg => Arc::new(move |c, v| -a(c, v)),
+            }
+        }
+        NumE::Min(a, b) => {
+            let (a, b) = (num(a, t), num(b, t));
+            Arc::new(move |c, v| {
+                let x = a(c, v);
+                x.min(b(c, v))
+            })
+        }
+        NumE::Max(a, b) => {
+            let (a, b) = (num(a, t), num(b, t));
+            Arc::new(move |c, v| {
+                let x = a(c, v);
+                x.max(b(c, v))
+            })
+        }
+        NumE::Clamp(x, lo, hi) => {
+            let (x, lo, hi) = (num(x, t), num(lo, t), num(hi, t));
+            Arc::new(move |c, v| {
+                let (x, lo, hi) = (x(c, v), lo(c, v), hi(c, v));
+                x.max(lo).min(hi)
+            })
+        }
+        NumE::If(cond, a, b) => match (&**cond, &**a, &**b) {
+            (BoolE::Robot(which, r), NumE::Const(a), NumE::Const(b)) => {
+                let (r, a, b) = (*r, *a, *b);
+                match which {
+                    RobotBool::HitObstacle => {
+                        Arc::new(move |c, v| if c.hit >> robot(r, v) & 1 != 0 { a } else { b })
+                    }
+                    RobotBool::GroupScopeHitsObstacle => {
+                        Arc::new(move |c, v| if c.scope_hits >> robot(r, v) & 1 != 0 { a } else { b })
+                    }
+                    RobotBool::Destroyed => {
+                        Arc::new(move |c, v| if c.live >> robot(r, v) & 1 == 0 { a } else { b })
+                    }
+                }
+            }
+            (_, NumE::Const(a), NumE::Const(b)) => {
+                let (cond, a, b) = (boolean(cond, t), *a, *b);
+                Arc::new(move |c, v| if cond(c, v) { a } else { b })
+            }
+            _ => {
+                let (cond, a, b) = (boolean(cond, t), num(a, t), num(b, t));
+                Arc::new(move |c, v| if cond(c, v) { a(c, v) } else { b(c, v) })
+            }
+        },
+        NumE::Robot(which, r) => {
+            let r = *r;
+            match which {
+                RobotNum::CommRadius => Arc::new(move |c, v| f64::from(c.comm_radius[robot(r, v) as usize])),
+                RobotNum::X => Arc::new(move |c, v| f64::from(c.pos[robot(r, v) as usize].x)),
+                RobotNum::Y => Arc::new(move |c, v| f64::from(c.pos[robot(r, v) as usize].y)),
+            }
+        }
+        NumE::Dist(a, b) => {
+            let (a, b) = (*a, *b);
+            Arc::new(move |c, v| dist(c, robot(a, v), robot(b, v)))
+        }
+        NumE::Depth(r, area) => {
+            let (r, area) = (*r, *area);
+            Arc::new(move |c, v| f64::from(c.areas.depth(area, c.pos[robot(r, v) as usize])))
+        }
+        NumE::Step => Arc::new(|c, _| f64::from(c.step)),
+        NumE::Agg { op, src, empty } => agg(*op, src, empty, t),
+        NumE::Count { set, cond, empty } => {
+            let (set, empty, tab) = (SetL::new(set, t), num(empty, t), t.clone());
+            match cond {
+                None => Arc::new(move |c, v| {
+                    let m = set.mask(c, v, &tab);
+                    if m != 0 { f64::from(m.count_ones()) } else { empty(c, v) }
+                }),
+                Some((slot, cond)) => {
+                    let (s, cond) = (usize::from(*slot) % MAX_VARS, boolean(cond, t));
+                    Arc::new(move |c, v| {
+                        let m = set.mask(c, v, &tab);
+                        if m == 0 {
+                            return empty(c, v);
+                        }
+                        let mut n = 0u32;
+                        bits(m, |r| {
+                            v.slots[s] = r;
+                            n += u32::from(cond(c, v));
+                            true
+                        });
+                        f64::from(n)
+                    })
+                }
+            }
+        }
+    }
+}
+
+/// `a op b`, with a constant operand folded into the closure.
+fn arith(op: Arith, a: &NumE, b: &NumE, t: &Tables) -> NumF {
+    macro_rules! by_op {
+        ($x:ident, $y:ident, $ex:expr, $ey:expr) => {
+            match op {
+                Arith::Add => Arc::new(move |c, v| {
+                    let ($x, $y) = ($ex(c, v), $ey(c, v));
+                    $x + $y
+                }),
+                Arith::Sub => Arc::new(move |c, v| {
+                    let ($x, $y) = ($ex(c, v), $ey(c, v));
+                    $x - $y
+                }),
+                Arith::Mul => Arc::new(move |c, v| {
+                    let ($x, $y) = ($ex(c, v), $ey(c, v));
+                    $x * $y
+                }),
+                Arith::Div => Arc::new(move |c, v| {
+                    let ($x, $y) = ($ex(c, v), $ey(c, v));
+                    $x / $y
+                }),
+            }
+        };
+    }
+    match (a, b) {
+        (NumE::Const(k), b) => {
+            let (k, b) = (*k, num(b, t));
+            by_op!(x, y, |_: &Columns<'_>, _: &mut Vars| k, b)
+        }
+        (a, NumE::Const(k)) => {
+            let (a, k) = (num(a, t), *k);
+            by_op!(x, y, a, |_: &Columns<'_>, _: &mut Vars| k)
+        }
+        (a, b) => {
+            let (a, b) = (num(a, t), num(b, t));
+            by_op!(x, y, a, b)
+        }
+    }
+}
+
+/// Where an aggregate's numbers come from, lowered.
+enum SrcL {
+    Dist { from: RobotRef, set: SetL },
+    Bind { slot: usize, set: SetL, body: NumF },
+}
+
+impl SrcL {
+    /// Calls `f` on each number, members in ascending robot index.
+    #[inline(always)]
+    fn each(&self, c: &Columns<'_>, v: &mut Vars, t: &Tables, mut f: impl FnMut(f64)) {
+        match self {
+            SrcL::Dist { from, set } => {
+                // A robot's distance to itself is never a member (see `eval::each_number`).
+                let from = robot(*from, v);
+                let m = set.mask(c, v, t) & !(1u64 << from);
+                let p = c.pos[from as usize];
+                bits(m, |r| {
+                    f(f64::from(p.distance(c.pos[r as usize])));
+                    true
+                });
+            }
+            SrcL::Bind { slot, set, body } => {
+                let m = set.mask(c, v, t);
+                bits(m, |r| {
+                    v.slots[*slot] = r;
+                    f(body(c, v));
+                    true
+                });
+            }
+        }
+    }
+}
+
+/// An aggregate over numbers: the closure specialised on the operator.
+fn agg(op: NumAgg, src: &NumSrc, empty: &NumE, t: &Tables) -> NumF {
+    let empty = num(empty, t);
+    let tab = t.clone();
+    let src = match src {
+        NumSrc::Dist { from, set } => SrcL::Dist { from: *from, set: SetL::new(set, t) },
+        NumSrc::Bind { slot, set, body } => {
+            SrcL::Bind { slot: usize::from(*slot) % MAX_VARS, set: SetL::new(set, t), body: num(body, t) }
+        }
+    };
+    // Folds the numbers of `src` from `init` with `step`; no number gives the empty value.
+    macro_rules! fold {
+        ($init:expr, |$acc:ident, $x:ident| $step:expr, |$n:ident, $res:ident| $finish:expr) => {
+            Arc::new(move |c, v| {
+                let (mut $n, mut $acc) = (0usize, $init);
+                src.each(c, v, &tab, |$x: f64| {
+                    $n += 1;
+                    $acc = $step;
+                });
+                if $n == 0 {
+                    empty(c, v)
+                } else {
+                    let $res = $acc;
+                    $finish
+                }
+            })
+        };
+    }
+    match op {
+        NumAgg::Min => fold!(f64::INFINITY, |acc, x| acc.min(x), |n, r| r),
+        NumAgg::Max => fold!(f64::NEG_INFINITY, |acc, x| acc.max(x), |n, r| r),
+        NumAgg::Sum => fold!(0.0f64, |acc, x| acc + x, |n, r| r),
+        NumAgg::Mean => fold!(0.0f64, |acc, x| acc + x, |n, r| r / n as f64),
+        NumAgg::Count => fold!(0.0f64, |acc, _x| acc + 1.0, |n, r| r),
+    }
+}
+
+/// Lowers a condition.
+pub fn boolean(e: &BoolE, t: &Tables) -> BoolF {
+    match e {
+        BoolE::Const(b) => {
+            let b = *b;
+            Arc::new(move |_, _| b)
+        }
+        BoolE::Not(a) => {
+            let a = boolean(a, t);
+            Arc::new(move |c, v| !a(c, v))
+        }
+        BoolE::And(a, b) => {
+            let (a, b) = (boolean(a, t), boolean(b, t));
+            Arc::new(move |c, v| a(c, v) && b(c, v))
+        }
+        BoolE::Or(a, b) => {
+            let (a, b) = (boolean(a, t), boolean(b, t));
+            Arc::new(move |c, v| a(c, v) || b(c, v))
+        }
+        BoolE::Cmp(op, a, b) => cmp(*op, a, b, t),
+        BoolE::BoolEq(eq, a, b) => {
+            let (eq, a, b) = (*eq, boolean(a, t), boolean(b, t));
+            Arc::new(move |c, v| {
+                let x = a(c, v);
+                (x == b(c, v)) == eq
+            })
+        }
+        BoolE::If(cond, a, b) => {
+            let (cond, a, b) = (boolean(cond, t), boolean(a, t), boolean(b, t));
+            Arc::new(move |c, v| if cond(c, v) { a(c, v) } else { b(c, v) })
+        }
+        BoolE::Robot(which, r) => {
+            let r = *r;
+            match which {
+                RobotBool::HitObstacle => Arc::new(move |c, v| c.hit >> robot(r, v) & 1 != 0),
+                RobotBool::GroupScopeHitsObstacle => {
+                    Arc::new(move |c, v| c.scope_hits >> robot(r, v) & 1 != 0)
+                }
+                RobotBool::Destroyed => Arc::new(move |c, v| c.live >> robot(r, v) & 1 == 0),
+            }
+        }
+        BoolE::InArea(r, area) => {
+            let (r, area) = (*r, *area);
+            Arc::new(move |c, v| c.areas.contains(area, c.pos[robot(r, v) as usize]))
+        }
+        BoolE::Quant { all, set, cond, empty } => {
+            let (all, set, empty, tab) = (*all, SetL::new(set, t), boolean(empty, t), t.clone());
+            match cond {
+                None => Arc::new(move |c, v| if set.mask(c, v, &tab) != 0 { true } else { empty(c, v) }),
+                Some((slot, cond)) => {
+                    let (s, cond) = (usize::from(*slot) % MAX_VARS, boolean(cond, t));
+                    Arc::new(move |c, v| {
+                        let m = set.mask(c, v, &tab);
+                        if m == 0 {
+                            return empty(c, v);
+                        }
+                        // `any` stops at the first true member, `all` at the first false one.
+                        let mut result = all;
+                        bits(m, |r| {
+                            v.slots[s] = r;
+                            let holds = cond(c, v);
+                            if holds != all {
+                                result = holds;
+                                return false;
+                            }
+                            true
+                        });
+                        result
+                    })
+                }
+            }
+        }
+    }
+}
+
+/// `a op b` on numbers, with a constant operand folded into the closure.
+fn cmp(op: Cmp, a: &NumE, b: &NumE, t: &Tables) -> BoolF {
+    macro_rules! by_op {
+        ($ex:expr, $ey:expr) => {
+            match op {
+                Cmp::Eq => Arc::new(move |c, v| {
+                    let (x, y) = ($ex(c, v), $ey(c, v));
+                    x == y
+                }),
+                Cmp::Ne => Arc::new(move |c, v| {
+                    let (x, y) = ($ex(c, v), $ey(c, v));
+                    x != y
+                }),
+                Cmp::Lt => Arc::new(move |c, v| {
+                    let (x, y) = ($ex(c, v), $ey(c, v));
+                    x < y
+                }),
+                Cmp::Le => Arc::new(move |c, v| {
+                    let (x, y) = ($ex(c, v), $ey(c, v));
+                    x <= y
+                }),
+                Cmp::Gt => Arc::new(move |c, v| {
+                    let (x, y) = ($ex(c, v), $ey(c, v));
+                    x > y
+                }),
+                Cmp::Ge => Arc::new(move |c, v| {
+                    let (x, y) = ($ex(c, v), $ey(c, v));
+                    x >= y
+                }),
+            }
+        };
+    }
+    match (a, b) {
+        (a, NumE::Const(k)) => {
+            let (a, k) = (num(a, t), *k);
+            by_op!(a, |_: &Columns<'_>, _: &mut Vars| k)
+        }
+        (NumE::Const(k), b) => {
+            let (k, b) = (*k, num(b, t));
+            by_op!(|_: &Columns<'_>, _: &mut Vars| k, b)
+        }
+        (a, b) => {
+            let (a, b) = (num(a, t), num(b, t));
+            by_op!(a, b)
+        }
+    }
+}
