@@ -41,6 +41,10 @@ pub struct Args {
     /// Steps per environment (simulator bench).
     #[arg(long, default_value_t = 1000)]
     pub steps: usize,
+    /// Simulator bench: also time every system of the schedule (a second run of as many steps) and
+    /// print the time per system per step.
+    #[arg(long, conflicts_with_all = ["train", "learn"])]
+    pub profile: bool,
     /// Seed.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -66,7 +70,7 @@ impl Args {
             let bench = crate::rl::bench::run(scenario, self.seed)?;
             self.print(&bench, &bench)
         } else {
-            let bench = crate::sim::bench::run(scenario, self.envs, self.steps, self.seed)?;
+            let bench = crate::sim::bench::run(scenario, self.envs, self.steps, self.seed, self.profile)?;
             for w in &bench.warnings {
                 eprintln!("warning: {w}");
             }

@@ -15,14 +15,46 @@ pub struct SimBench {
     pub seconds: f64,
     pub episodes: u64,
     pub env_steps_per_s: f64,
+    /// With `--profile`: a second run of as many steps with every system timed.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub profile: Option<Profile>,
     /// Problems worth a warning on stderr (random obstacle groups that never place).
     #[serde(skip)]
     pub warnings: Vec<String>,
 }
 
+/// Time per system per step, from a run with every system timed (`mrs bench --profile`).
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct Profile {
+    /// Wall seconds of the timed run (timing adds two clock reads per system and shard per step).
+    pub seconds: f64,
+    /// The schedule's systems in order, then `other`: the rest of a step (copying actions in and
+    /// buffers out, waking and waiting for the workers), the wall time less the systems' time per thread.
+    pub systems: Vec<SystemTime>,
+}
+
+/// One row of a [`Profile`].
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct SystemTime {
+    pub system: String,
+    pub phase: String,
+    /// Microseconds per step (of the whole batch), summed over threads.
+    pub us_per_step: f64,
+    /// Nanoseconds per env-step.
+    pub ns_per_env_step: f64,
+    /// Fraction of the systems' and `other`'s total.
+    pub share: f64,
+}
+
 /// Runs the simulator benchmark: `steps` steps of `envs` environments of the scenario at `path` on
-/// random actions.
-pub fn run(path: &std::path::Path, envs: usize, steps: usize, seed: u64) -> anyhow::Result<SimBench> {
+/// random actions; with `profile`, a second run of as many steps times every system.
+pub fn run(
+    path: &std::path::Path,
+    envs: usize,
+    steps: usize,
+    seed: u64,
+    profile: bool,
+) -> anyhow::Result<SimBench> {
     let scenario = crate::scenario::load(path)?;
     anyhow::ensure!(envs >= 1 && steps >= 1, "--envs and --steps must be at least 1");
     let mut env = super::SimEnv::new(&scenario, None, envs)?;
@@ -52,6 +84,40 @@ pub fn run(path: &std::path::Path, envs: usize, steps: usize, seed: u64) -> anyh
         episodes += step.terminated.iter().zip(step.truncated).filter(|(t, u)| **t || **u).count() as u64;
     }
     let seconds = start.elapsed().as_secs_f64();
+    let profile = profile.then(|| {
+        env.set_profiling(true);
+        let start = Instant::now();
+        for _ in 0..steps {
+            for a in actions.iter_mut() {
+                *a = rng.next();
+            }
+            env.step(&actions);
+        }
+        let wall = start.elapsed().as_secs_f64();
+        env.set_profiling(false);
+        let mut rows: Vec<(String, String, f64)> = env
+            .profile()
+            .into_iter()
+            .map(|(s, secs)| (s.name().to_string(), s.phase().name().to_string(), secs))
+            .collect();
+        let threads = env.threads() as f64;
+        let in_systems: f64 = rows.iter().map(|r| r.2).sum();
+        rows.push(("other".into(), "-".into(), (wall * threads - in_systems).max(0.0)));
+        let total: f64 = rows.iter().map(|r| r.2).sum();
+        Profile {
+            seconds: wall,
+            systems: rows
+                .into_iter()
+                .map(|(system, phase, secs)| SystemTime {
+                    system,
+                    phase,
+                    us_per_step: secs / steps as f64 * 1e6,
+                    ns_per_env_step: secs / (steps * envs) as f64 * 1e9,
+                    share: if total > 0.0 { secs / total } else { 0.0 },
+                })
+                .collect(),
+        }
+    });
     Ok(SimBench {
         scenario: scenario.name.clone(),
         envs,
@@ -61,6 +127,7 @@ pub fn run(path: &std::path::Path, envs: usize, steps: usize, seed: u64) -> anyh
         seconds,
         episodes,
         env_steps_per_s: (envs * steps) as f64 / seconds,
+        profile,
         warnings,
     })
 }
@@ -92,6 +159,27 @@ impl std::fmt::Display for SimBench {
             self.seconds,
             self.episodes,
             self.env_steps_per_s
-        )
+        )?;
+        if let Some(p) = &self.profile {
+            writeln!(f)?;
+            writeln!(f, "profile ({:.3} s with every system timed; times summed over threads):", p.seconds)?;
+            writeln!(
+                f,
+                "{:<12} {:<12} {:>10} {:>14} {:>7}",
+                "system", "phase", "µs/step", "ns/env-step", "share"
+            )?;
+            for row in &p.systems {
+                writeln!(
+                    f,
+                    "{:<12} {:<12} {:>10.1} {:>14.1} {:>6.1}%",
+                    row.system,
+                    row.phase,
+                    row.us_per_step,
+                    row.ns_per_env_step,
+                    row.share * 100.0
+                )?;
+            }
+        }
+        Ok(())
     }
 }

@@ -153,6 +153,7 @@ impl SimEnv {
             world.insert_resource(ShardStart(start));
             world.insert_resource(Actions(vec![0.0; len * na * crate::compile::ACT_DIM]));
             world.insert_resource(Outputs::new(len, na, d, t));
+            world.insert_resource(systems::Profile::default());
             let entities = (start..start + len)
                 .map(|b| {
                     let state = EnvState::new(&model);
@@ -177,6 +178,34 @@ impl SimEnv {
     /// The number of shards (Worlds) the environments are split into.
     pub fn shards(&self) -> usize {
         self.shards.len()
+    }
+
+    /// Starts (clearing what was measured) or stops timing every system of every shard's schedule.
+    pub fn set_profiling(&mut self, on: bool) {
+        for shard in &mut self.shards {
+            let mut p = shard.world.resource_mut::<systems::Profile>();
+            p.on = on;
+            if on {
+                p.nanos = [0; crate::compile::System::ALL.len()];
+            }
+        }
+    }
+
+    /// Seconds spent in each system since profiling started, summed over shards (thread time, so with
+    /// several threads it exceeds the wall time), for the systems of the plan in schedule order.
+    pub fn profile(&self) -> Vec<(crate::compile::System, f64)> {
+        let all = crate::compile::System::ALL;
+        self.model
+            .plan
+            .systems
+            .iter()
+            .map(|&system| {
+                let k = all.iter().position(|&s| s == system).unwrap_or(0);
+                let nanos: u64 =
+                    self.shards.iter().map(|sh| sh.world.resource::<systems::Profile>().nanos[k]).sum();
+                (system, nanos as f64 * 1e-9)
+            })
+            .collect()
     }
 
     /// The static model (scenario, plan, per-robot lookups).

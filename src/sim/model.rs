@@ -35,6 +35,14 @@ pub struct Model {
     pub term_count: Vec<usize>,
     /// Per role: the mask of its robots (bit `k` = robot `k`).
     pub role_robots: Vec<u64>,
+    /// Per robot: the robots of the other teams (who it may sense).
+    pub opponents: Vec<u64>,
+    /// Per robot: its teammates with comm modes (itself excluded; empty when it has none).
+    pub comm_mates: Vec<u64>,
+    /// The robots with comm modes.
+    pub comm_robots: u64,
+    /// Per robot: the robots of the roles it captures (0: captures nothing).
+    pub capture_targets: Vec<u64>,
     /// Per robot: its destruction radius and the bit mask of roles it captures (0: captures nothing).
     pub capture: Vec<(f32, u64)>,
     /// Random obstacle generators (by index) whose constraints admitted a placement in a trial run;
@@ -51,6 +59,8 @@ pub struct Model {
     pub agent_robot: Vec<Option<RobotIx>>,
     /// Per robot: its agent slot.
     pub robot_agent: Vec<usize>,
+    /// The robots that fill an agent slot.
+    pub slotted: u64,
     pub obs_dim: usize,
     pub max_terms: usize,
 }
@@ -120,9 +130,24 @@ impl Model {
         for (r, &role) in role_of.iter().enumerate().take(64) {
             role_robots[role] |= 1 << r;
         }
+        let team_robots =
+            |r: usize| (0..n).filter(|&k| team_of[k] == team_of[r]).fold(0u64, |m, k| m | 1 << k);
+        let comm_robots = (0..n).filter(|&k| has_comm[k]).fold(0u64, |m, k| m | 1 << k);
+        let all = if n >= 64 { u64::MAX } else { (1u64 << n) - 1 };
+        let opponents = (0..n).map(|r| all & !team_robots(r)).collect();
+        let comm_mates = (0..n)
+            .map(|r| if has_comm[r] { team_robots(r) & comm_robots & !(1u64 << r) } else { 0 })
+            .collect();
+        let capture_targets = (0..n)
+            .map(|r| (0..n).filter(|&v| capture[r].1 & (1 << role_of[v]) != 0).fold(0u64, |m, v| m | 1 << v))
+            .collect();
         let mut model = Model {
             n,
             role_robots,
+            opponents,
+            comm_mates,
+            comm_robots,
+            capture_targets,
             goal_areas,
             guarded_areas,
             capture,
@@ -140,6 +165,7 @@ impl Model {
             world: scenario.world.size,
             obs_dim: plan.obs_dim,
             max_terms: scenario.roles.iter().map(|r| r.rewards.len()).max().unwrap_or(0),
+            slotted: agent_robot.iter().flatten().filter(|&&r| r < 64).fold(0u64, |m, &r| m | 1 << r),
             agent_robot,
             robot_agent,
             plan,
@@ -229,6 +255,18 @@ impl Sets {
         let l = self.len[r] as usize;
         self.data[r * self.width + l] = x;
         self.len[r] += 1;
+    }
+    /// Sets row `r` to the robots of bit mask `bits` (at most the row's width), in index order.
+    #[inline]
+    pub fn set_row(&mut self, r: usize, mut bits: u64) {
+        let row = &mut self.data[r * self.width..(r + 1) * self.width];
+        let mut l = 0;
+        while bits != 0 && l < row.len() {
+            row[l] = bits.trailing_zeros();
+            bits &= bits - 1;
+            l += 1;
+        }
+        self.len[r] = l as u32;
     }
     #[inline]
     pub fn contains(&self, r: usize, x: RobotIx) -> bool {

@@ -122,6 +122,30 @@ impl OutputsMut<'_> {
     }
 }
 
+/// Time spent in each system of the schedule while [`Profile::on`] (`mrs bench --profile`); off, a
+/// system only reads the flag.
+#[derive(Resource, Default)]
+pub struct Profile {
+    pub on: bool,
+    /// Nanoseconds per system, indexed as [`System::ALL`].
+    pub nanos: [u64; System::ALL.len()],
+}
+
+impl Profile {
+    /// Runs `f`, adding its time to `system`'s when profiling.
+    #[inline]
+    fn time<R>(&mut self, system: System, f: impl FnOnce() -> R) -> R {
+        if !self.on {
+            return f();
+        }
+        let start = std::time::Instant::now();
+        let r = f();
+        let k = System::ALL.iter().position(|&s| s == system).unwrap_or(0);
+        self.nanos[k] += start.elapsed().as_nanos() as u64;
+        r
+    }
+}
+
 /// A per-environment computation of the pipeline.
 pub type Stage = fn(&Model, &mut EnvState);
 
@@ -181,12 +205,16 @@ pub fn schedule(systems: &[System]) -> Schedule {
                 schedule.add_systems(observe_system.in_set(sets.0).in_set(sets.1));
             }
             Runs::Stage(f) => {
-                let system = move |model: Res<ModelRes>, mut q: Query<&mut EnvState>| {
-                    let m = &*model.0;
-                    for mut s in &mut q {
-                        f(m, &mut s);
-                    }
-                };
+                let which = system;
+                let system =
+                    move |model: Res<ModelRes>, mut profile: ResMut<Profile>, mut q: Query<&mut EnvState>| {
+                        let m = &*model.0;
+                        profile.bypass_change_detection().time(which, || {
+                            for mut s in &mut q {
+                                f(m, s.bypass_change_detection());
+                            }
+                        });
+                    };
                 match prev {
                     Some(p) => schedule.add_systems(system.in_set(sets.0).in_set(sets.1).after(Label(p))),
                     None => schedule.add_systems(system.in_set(sets.0).in_set(sets.1)),
@@ -202,15 +230,18 @@ fn act_system(
     model: Res<ModelRes>,
     actions: Res<Actions>,
     start: Res<ShardStart>,
+    mut profile: ResMut<Profile>,
     mut q: Query<(&EnvId, &mut EnvState)>,
 ) {
     let m = &*model.0;
     let per_env = m.agent_robot.len() * crate::compile::ACT_DIM;
-    for (id, mut s) in &mut q {
-        let b = id.0 - start.0;
-        let row = &actions.0[b * per_env..(b + 1) * per_env];
-        act(m, &mut s, row);
-    }
+    profile.bypass_change_detection().time(System::Act, || {
+        for (id, mut s) in &mut q {
+            let b = id.0 - start.0;
+            let row = &actions.0[b * per_env..(b + 1) * per_env];
+            act(m, s.bypass_change_detection(), row);
+        }
+    });
 }
 
 /// Act: maps each live robot's policy outputs (−1..1) to a velocity through its role's action space
@@ -250,68 +281,90 @@ pub fn motion(m: &Model, s: &mut EnvState) {
 /// Move: robots of a captured role within a capturer's destruction radius are destroyed (Sect. 3.1 (3));
 /// they leave the world (masked, excluded from every set). Refreshes the live robots per role.
 pub fn capture(m: &Model, s: &mut EnvState) {
+    let mut live = live_mask(m, s);
     for r in 0..m.n {
-        let (radius, roles) = m.capture[r];
-        if roles == 0 || s.destroyed[r] {
+        let targets = m.capture_targets[r];
+        if targets == 0 || live & (1 << r) == 0 {
             continue;
         }
-        for v in 0..m.n {
-            if !s.destroyed[v] && roles & (1 << m.role_of[v]) != 0 && s.pos[r].distance(s.pos[v]) <= radius {
+        let (radius, p) = (m.capture[r].0, s.pos[r]);
+        let mut bits = live & targets;
+        while bits != 0 {
+            let v = bits.trailing_zeros() as usize;
+            bits &= bits - 1;
+            if p.distance(s.pos[v]) <= radius {
                 s.destroyed[v] = true;
+                live &= !(1 << v);
             }
         }
     }
     for role in 0..m.scenario.roles.len() {
         s.role_live.clear(role);
     }
-    s.live_mask = 0;
-    for r in 0..m.n {
-        if !s.destroyed[r] {
-            s.role_live.push(m.role_of[r], r as RobotIx);
-            s.live_mask |= 1 << r;
-        }
+    s.live_mask = live;
+    let mut bits = live;
+    while bits != 0 {
+        let r = bits.trailing_zeros() as usize;
+        bits &= bits - 1;
+        s.role_live.push(m.role_of[r], r as RobotIx);
     }
+}
+
+/// The robots of `s` not destroyed, as a bit mask.
+fn live_mask(m: &Model, s: &EnvState) -> u64 {
+    (0..m.n).filter(|&r| !s.destroyed[r]).fold(0u64, |acc, r| acc | 1 << r)
 }
 
 /// Sense: opponents within `r_s` (Eq. 1), or every opponent under global observation.
 pub fn perception(m: &Model, s: &mut EnvState) {
+    let live = s.live_mask;
     for r in 0..m.n {
         s.sensed.clear(r);
         s.sensed_mask[r] = 0;
-        if s.destroyed[r] {
+        if live & (1 << r) == 0 {
             continue;
         }
         let role = &m.scenario.roles[m.role_of[r]];
         let global = role.observation == crate::scenario::ir::ObservationKind::Global;
         let rs = role.sensing_radius.unwrap_or(0.0);
-        for o in 0..m.n {
-            if s.destroyed[o] || m.teammates(r, o) {
-                continue;
-            }
-            if global || s.pos[r].distance(s.pos[o]) <= rs {
-                s.sensed.push(r, o as RobotIx);
-                s.sensed_mask[r] |= 1 << o;
+        let p = s.pos[r];
+        let mut sensed = 0u64;
+        let mut bits = live & m.opponents[r];
+        while bits != 0 {
+            let o = bits.trailing_zeros() as usize;
+            bits &= bits - 1;
+            if global || p.distance(s.pos[o]) <= rs {
+                sensed |= 1 << o;
             }
         }
+        s.sensed_mask[r] = sensed;
+        push_bits(&mut s.sensed, r, sensed);
     }
 }
 
 /// Sense: for each jammer, the live robots with comm modes strictly within its jamming radius `r_o`
 /// (Eq. 13's set; strict, matching Eq. 3's `d_il < r_o`).
 pub fn jamming(m: &Model, s: &mut EnvState) {
+    let live = s.live_mask;
     for r in 0..m.n {
         s.jamming.clear(r);
         s.jamming_mask[r] = 0;
-        if s.destroyed[r] {
+        if live & (1 << r) == 0 {
             continue;
         }
         let Some(ro) = m.scenario.roles[m.role_of[r]].jamming_radius else { continue };
-        for p in 0..m.n {
-            if !s.destroyed[p] && m.has_comm[p] && p != r && s.pos[r].distance(s.pos[p]) < ro {
-                s.jamming.push(r, p as RobotIx);
-                s.jamming_mask[r] |= 1 << p;
+        let p = s.pos[r];
+        let mut jammed = 0u64;
+        let mut bits = live & m.comm_robots & !(1 << r);
+        while bits != 0 {
+            let v = bits.trailing_zeros() as usize;
+            bits &= bits - 1;
+            if p.distance(s.pos[v]) < ro {
+                jammed |= 1 << v;
             }
         }
+        s.jamming_mask[r] = jammed;
+        push_bits(&mut s.jamming, r, jammed);
     }
 }
 
@@ -342,30 +395,31 @@ pub fn comm_mode(m: &Model, s: &mut EnvState) {
 pub fn links(m: &Model, s: &mut EnvState) {
     let n = m.n;
     let block = m.scenario.obstacles.block_links;
-    for r in 0..n {
-        s.linked.clear(r);
-    }
+    let live = s.live_mask;
+    s.link_mask.fill(0);
     for i in 0..n {
-        if s.destroyed[i] || !m.has_comm[i] {
+        // Live teammates with comm modes after `i` (pairs once each).
+        let mut bits = live & m.comm_mates[i] & !(u64::MAX >> (63 - i));
+        if live & (1 << i) == 0 || bits == 0 {
             continue;
         }
-        for k in i + 1..n {
-            if s.destroyed[k] || !m.has_comm[k] || !m.teammates(i, k) {
+        let (pi, ri) = (s.pos[i], s.comm_radius[i]);
+        while bits != 0 {
+            let k = bits.trailing_zeros() as usize;
+            bits &= bits - 1;
+            let range = ri.min(s.comm_radius[k]);
+            if range <= 0.0 || pi.distance(s.pos[k]) > range {
                 continue;
             }
-            let range = s.comm_radius[i].min(s.comm_radius[k]);
-            if range <= 0.0 || s.pos[i].distance(s.pos[k]) > range {
+            if block && s.obstacles.iter().any(|o| o.blocks_segment(pi, s.pos[k])) {
                 continue;
             }
-            if block && s.obstacles.iter().any(|o| o.blocks_segment(s.pos[i], s.pos[k])) {
-                continue;
-            }
-            s.linked.push(i, k as RobotIx);
-            s.linked.push(k, i as RobotIx);
+            s.link_mask[i] |= 1 << k;
+            s.link_mask[k] |= 1 << i;
         }
     }
     for r in 0..n {
-        s.link_mask[r] = s.linked.row(r).iter().fold(0u64, |acc, &k| acc | 1 << k);
+        push_bits(&mut s.linked, r, s.link_mask[r]);
     }
     // Groups: DFS over links (on bit masks) from each not-yet-grouped robot, in index order (Eq. 4).
     let all = if n == 64 { u64::MAX } else { (1u64 << n) - 1 };
@@ -403,38 +457,26 @@ pub fn links(m: &Model, s: &mut EnvState) {
             s.scope_mask |= u64::from(scope_hits) << v;
             s.group_mask[v] = members;
             s.joint_mask[v] = joint;
-            s.group.clear(v);
-            s.joint_sensed.clear(v);
             push_bits(&mut s.group, v, members);
             push_bits(&mut s.joint_sensed, v, joint);
         }
         next_group += 1;
     }
     // What each robot sees in its observation ([`visible`]), as bit masks.
-    let mut live = 0u64;
-    for k in 0..n {
-        if !s.destroyed[k] {
-            live |= 1 << k;
-        }
-    }
     for r in 0..n {
         let seen = if m.observation[r] == crate::scenario::ir::ObservationKind::Global {
             live
         } else {
             // Group members are teammates by construction; joint-sensed robots are opponents.
-            let group = s.group.row(r).iter().fold(0u64, |acc, &k| acc | 1 << k);
-            (group | s.joint_sensed.row(r).iter().fold(0u64, |acc, &k| acc | 1 << k)) & live
+            (s.group_mask[r] | s.joint_mask[r]) & live
         };
         s.visible[r] = seen | 1 << r;
     }
 }
 
-/// Appends the robots of bit mask `bits` to row `row`, in index order.
-fn push_bits(sets: &mut super::model::Sets, row: usize, mut bits: u64) {
-    while bits != 0 {
-        sets.push(row, bits.trailing_zeros());
-        bits &= bits - 1;
-    }
+/// Sets row `row` to the robots of bit mask `bits`, in index order.
+fn push_bits(sets: &mut super::model::Sets, row: usize, bits: u64) {
+    sets.set_row(row, bits);
 }
 
 /// Reward: each role's reward terms (compiled DSL) for every robot live at the start of the step;
@@ -500,6 +542,19 @@ pub fn outcome(m: &Model, s: &mut EnvState) {
     }
 }
 
+/// The slot block [`observe`] writes in one piece: relative (2), visible, linked, velocity (2).
+const SLOT_ORDER: [(SlotField, usize); 4] =
+    [(SlotField::Relative, 0), (SlotField::Visible, 2), (SlotField::Linked, 3), (SlotField::Velocity, 4)];
+const _: () = {
+    let mut i = 0;
+    while i < SLOT_ORDER.len() {
+        let at = ObsLayout::slot(0, SLOT_ORDER[i].0) - ObsLayout::slot(0, SlotField::Relative);
+        assert!(at == SLOT_ORDER[i].1, "slot layout changed: update observe");
+        i += 1;
+    }
+    assert!(ObsLayout::SLOT_BLOCK == 6, "slot layout changed: update observe");
+};
+
 /// Whether robot `r` sees robot `k` in its observation: itself always; otherwise not when `k` is
 /// destroyed; every robot under global observation; under local observation teammates in its group
 /// (Eq. 4) and joint-sensed opponents (Eq. 5). Computed as bit masks at the end of [`links`].
@@ -534,19 +589,17 @@ pub fn observe(m: &Model, s: &EnvState, obs: &mut [f32], mask: &mut [f32]) {
         row[at(SelfField::CommRadius)] = s.comm_radius[r] / side;
         row[at(SelfField::Time)] = s.step as f32 / horizon;
         let linked = s.link_mask[r];
-        for (b, other) in m.agent_robot.iter().enumerate() {
-            let Some(k) = *other else { continue };
-            let k = k as usize;
-            if !visible(s, r, k) {
-                continue;
-            }
+        // The visible robots that fill an agent slot, each written into its slot.
+        let mut bits = s.visible[r] & m.slotted;
+        while bits != 0 {
+            let k = bits.trailing_zeros() as usize;
+            bits &= bits - 1;
             let rel = (s.pos[k] - s.pos[r]) / m.world;
-            let at = |field| ObsLayout::slot(b, field);
-            row[at(SlotField::Relative)..][..2].copy_from_slice(&[rel.x, rel.y]);
-            row[at(SlotField::Visible)] = 1.0;
-            row[at(SlotField::Linked)] = if linked & (1 << k) != 0 { 1.0 } else { 0.0 };
             let vk = s.vel[k] / vmax;
-            row[at(SlotField::Velocity)..][..2].copy_from_slice(&[vk.x, vk.y]);
+            let link = if linked & (1 << k) != 0 { 1.0 } else { 0.0 };
+            // The slot's whole block in one write, fields in `SLOT_ORDER`.
+            let at = ObsLayout::slot(m.robot_agent[k], SlotField::Relative);
+            row[at..at + ObsLayout::SLOT_BLOCK].copy_from_slice(&[rel.x, rel.y, 1.0, link, vk.x, vk.y]);
         }
     }
 }
@@ -555,15 +608,27 @@ pub fn observe(m: &Model, s: &EnvState, obs: &mut [f32], mask: &mut [f32]) {
 fn observe_system(
     model: Res<ModelRes>,
     start: Res<ShardStart>,
+    out: ResMut<Outputs>,
+    mut profile: ResMut<Profile>,
+    q: Query<(&EnvId, &mut EnvState, &mut Finished)>,
+) {
+    profile.bypass_change_detection().time(System::Observe, || observe_all(&model.0, start.0, out, q));
+}
+
+/// [`observe_system`]'s work: rewards, flags and observations into the shard's buffers, and the
+/// automatic reset of finished environments.
+#[allow(clippy::type_complexity)]
+fn observe_all(
+    m: &Model,
+    start: usize,
     mut out: ResMut<Outputs>,
     mut q: Query<(&EnvId, &mut EnvState, &mut Finished)>,
 ) {
-    let m = &*model.0;
     let (na, d, t) = (m.agent_robot.len(), m.obs_dim, m.max_terms);
     let out = &mut *out;
     for (id, mut s, mut fin) in &mut q {
         // `b` indexes this shard's buffers; the global `id.0` seeds the next episode.
-        let b = id.0 - start.0;
+        let b = id.0 - start;
         let s = &mut *s;
         for (a, robot) in m.agent_robot.iter().enumerate() {
             let i = b * na + a;
