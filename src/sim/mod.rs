@@ -149,11 +149,10 @@ impl SimEnv {
         for k in 0..count {
             let len = num_envs / count + usize::from(k < num_envs % count);
             let mut world = World::new();
-            world.insert_resource(ModelRes(model.clone()));
+            world.insert_resource(ModelRes(model.clone(), systems::Profile::default()));
             world.insert_resource(ShardStart(start));
             world.insert_resource(Actions(vec![0.0; len * na * crate::compile::ACT_DIM]));
             world.insert_resource(Outputs::new(len, na, d, t));
-            world.insert_resource(systems::Profile::default());
             let entities = (start..start + len)
                 .map(|b| {
                     let state = EnvState::new(&model);
@@ -182,27 +181,21 @@ impl SimEnv {
 
     /// Starts (clearing what was measured) or stops timing every system of every shard's schedule.
     pub fn set_profiling(&mut self, on: bool) {
-        for shard in &mut self.shards {
-            let mut p = shard.world.resource_mut::<systems::Profile>();
-            p.on = on;
-            if on {
-                p.nanos = [0; crate::compile::System::ALL.len()];
-            }
+        for shard in &self.shards {
+            shard.world.resource::<ModelRes>().1.set(on);
         }
     }
 
     /// Seconds spent in each system since profiling started, summed over shards (thread time, so with
     /// several threads it exceeds the wall time), for the systems of the plan in schedule order.
     pub fn profile(&self) -> Vec<(crate::compile::System, f64)> {
-        let all = crate::compile::System::ALL;
         self.model
             .plan
             .systems
             .iter()
             .map(|&system| {
-                let k = all.iter().position(|&s| s == system).unwrap_or(0);
                 let nanos: u64 =
-                    self.shards.iter().map(|sh| sh.world.resource::<systems::Profile>().nanos[k]).sum();
+                    self.shards.iter().map(|sh| sh.world.resource::<ModelRes>().1.nanos(system)).sum();
                 (system, nanos as f64 * 1e-9)
             })
             .collect()

@@ -9,6 +9,7 @@ use bevy_ecs::prelude::*;
 use bevy_ecs::schedule::{Schedule, SingleThreadedExecutor};
 use glam::Vec2;
 use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
 /// The bevy set of one phase of the plan; the sets run in [`Phase::ALL`] order.
 #[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -18,9 +19,10 @@ struct PhaseSet(Phase);
 #[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
 struct Label(System);
 
-/// The static model, shared by all systems.
-#[derive(Resource, Clone)]
-pub struct ModelRes(pub Arc<Model>);
+/// The static model, shared by all systems, and the shard's [`Profile`] (one resource, so that a
+/// system fetches one parameter besides its query).
+#[derive(Resource)]
+pub struct ModelRes(pub Arc<Model>, pub Profile);
 
 /// The batch of actions `[B][N][2]` for the next step (this shard's environments only).
 #[derive(Resource, Default)]
@@ -122,26 +124,41 @@ impl OutputsMut<'_> {
     }
 }
 
-/// Time spent in each system of the schedule while [`Profile::on`] (`mrs bench --profile`); off, a
-/// system only reads the flag.
-#[derive(Resource, Default)]
+/// Time spent in each system of a shard's schedule while on (`mrs bench --profile`); off, a system
+/// only reads the flag.
+#[derive(Default)]
 pub struct Profile {
-    pub on: bool,
+    on: AtomicBool,
     /// Nanoseconds per system, indexed as [`System::ALL`].
-    pub nanos: [u64; System::ALL.len()],
+    nanos: [AtomicU64; System::ALL.len()],
 }
 
 impl Profile {
-    /// Runs `f`, adding its time to `system`'s when profiling.
+    /// Starts (clearing what was measured) or stops timing.
+    pub fn set(&self, on: bool) {
+        if on {
+            for n in &self.nanos {
+                n.store(0, Ordering::Relaxed);
+            }
+        }
+        self.on.store(on, Ordering::Relaxed);
+    }
+
+    /// Nanoseconds measured in `system`.
+    pub fn nanos(&self, system: System) -> u64 {
+        System::ALL.iter().position(|&s| s == system).map_or(0, |k| self.nanos[k].load(Ordering::Relaxed))
+    }
+
+    /// Runs `f`, adding its time to `system`'s when on.
     #[inline]
-    fn time<R>(&mut self, system: System, f: impl FnOnce() -> R) -> R {
-        if !self.on {
+    fn time<R>(&self, system: System, f: impl FnOnce() -> R) -> R {
+        if !self.on.load(Ordering::Relaxed) {
             return f();
         }
         let start = std::time::Instant::now();
         let r = f();
         let k = System::ALL.iter().position(|&s| s == system).unwrap_or(0);
-        self.nanos[k] += start.elapsed().as_nanos() as u64;
+        self.nanos[k].fetch_add(start.elapsed().as_nanos() as u64, Ordering::Relaxed);
         r
     }
 }
@@ -206,15 +223,14 @@ pub fn schedule(systems: &[System]) -> Schedule {
             }
             Runs::Stage(f) => {
                 let which = system;
-                let system =
-                    move |model: Res<ModelRes>, mut profile: ResMut<Profile>, mut q: Query<&mut EnvState>| {
-                        let m = &*model.0;
-                        profile.bypass_change_detection().time(which, || {
-                            for mut s in &mut q {
-                                f(m, s.bypass_change_detection());
-                            }
-                        });
-                    };
+                let system = move |model: Res<ModelRes>, mut q: Query<&mut EnvState>| {
+                    let m = &*model.0;
+                    model.1.time(which, || {
+                        for mut s in &mut q {
+                            f(m, s.bypass_change_detection());
+                        }
+                    });
+                };
                 match prev {
                     Some(p) => schedule.add_systems(system.in_set(sets.0).in_set(sets.1).after(Label(p))),
                     None => schedule.add_systems(system.in_set(sets.0).in_set(sets.1)),
@@ -230,12 +246,11 @@ fn act_system(
     model: Res<ModelRes>,
     actions: Res<Actions>,
     start: Res<ShardStart>,
-    mut profile: ResMut<Profile>,
     mut q: Query<(&EnvId, &mut EnvState)>,
 ) {
     let m = &*model.0;
     let per_env = m.agent_robot.len() * crate::compile::ACT_DIM;
-    profile.bypass_change_detection().time(System::Act, || {
+    model.1.time(System::Act, || {
         for (id, mut s) in &mut q {
             let b = id.0 - start.0;
             let row = &actions.0[b * per_env..(b + 1) * per_env];
@@ -609,10 +624,9 @@ fn observe_system(
     model: Res<ModelRes>,
     start: Res<ShardStart>,
     out: ResMut<Outputs>,
-    mut profile: ResMut<Profile>,
     q: Query<(&EnvId, &mut EnvState, &mut Finished)>,
 ) {
-    profile.bypass_change_detection().time(System::Observe, || observe_all(&model.0, start.0, out, q));
+    model.1.time(System::Observe, || observe_all(&model.0, start.0, out, q));
 }
 
 /// [`observe_system`]'s work: rewards, flags and observations into the shard's buffers, and the
