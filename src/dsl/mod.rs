@@ -3,8 +3,11 @@
 //! CONTRACT (shared by the dsl, scenario, sim and audit layers; change only with care):
 //! - [`compile`] turns the source text of one expression into an [`Expr`], or a [`DslError`] whose span
 //!   points *into that text* (byte offsets); the scenario layer shifts it to file:line:column.
-//! - An [`Expr`] is evaluated against any [`Quantities`] implementation (the simulator's state for one
-//!   environment) with no allocation per evaluation.
+//! - An [`Expr`] is evaluated with no allocation per evaluation, two ways that give the same bits: its
+//!   lowered form ([`Expr::number`], [`Expr::condition`]: closures specialised when compiled, reading
+//!   one environment as [`Columns`], per-robot columns and `u64` robot sets), which is what the
+//!   simulator runs; and the reference tree evaluator against any [`Quantities`] implementation
+//!   ([`Expr::eval_number`], [`Expr::eval_bool`]), which tests compare the lowered form with.
 //! - The dsl layer knows nothing of ECS, tch or files.
 
 mod ast;

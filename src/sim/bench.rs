@@ -1,5 +1,5 @@
 //! `mrs bench` for the simulator: random actions through the full pipeline, env-steps/s (and threads used;
-//! `MRS_SIM_THREADS` sets the thread count).
+//! `MRS_SIM_THREADS` sets the thread count); with `--profile`, the time per system per step.
 
 use crate::env::VecEnv;
 use std::time::Instant;

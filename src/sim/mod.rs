@@ -1,8 +1,10 @@
 //! Plan → bevy_ecs World holding B environments + Schedule (shape queries: `scenario::geometry`).
 //!
 //! One entity per environment carries its [`model::EnvState`] and [`model::EnvId`]; a single-threaded
-//! schedule of coarse systems ([`systems`]) steps all of them. Every quantity of MODEL.md is computed by
-//! one function of [`systems`] and read by rewards, observations and audits alike.
+//! schedule of coarse systems ([`systems`]) steps all of them. Large batches are split into shards, each
+//! its own World and schedule, stepped in parallel by a persistent worker pool (`pool`). Every quantity
+//! of MODEL.md is computed by one function of [`systems`] and read by rewards, observations and audits
+//! alike; DSL expressions are evaluated in their lowered form ([`crate::dsl::Expr::number`]).
 
 pub mod bench;
 pub mod model;
@@ -31,8 +33,8 @@ use systems::{Actions, ModelRes, Outputs, ShardStart};
 /// Most robots one environment may hold (sets are bit masks of this width).
 pub use crate::scenario::ir::MAX_ROBOTS;
 
-/// Fewest environments per shard: smaller batches are not split across threads (a thread start per
-/// step would cost more than it saves).
+/// Fewest environments per shard: smaller batches are not split across threads (waking a worker and
+/// waiting for it each step would cost more than it saves).
 pub const MIN_ENVS_PER_SHARD: usize = 128;
 
 /// Most environments one [`SimEnv`] holds (each costs its state and observation rows; more would

@@ -543,9 +543,9 @@ pub fn outcome(m: &Model, s: &mut EnvState) {
         let mut totals = std::mem::take(&mut s.total);
         let c = m.columns(s);
         for (role, expr) in &o.rewards {
-            for r in 0..m.n {
+            for (r, total) in totals.iter_mut().enumerate() {
                 if m.role_of[r] == *role && s.live_at_start[r] {
-                    totals[r] += expr.number(&c, Some(r as RobotIx));
+                    *total += expr.number(&c, Some(r as RobotIx));
                 }
             }
         }
