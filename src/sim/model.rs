@@ -126,20 +126,22 @@ impl Model {
                 }
             }
         }
+        // Robot sets as bit masks (bit `k` = robot `k`); robots past the 64th (refused by the simulator,
+        // see `MAX_ROBOTS`) get no bit.
+        let bit = |k: usize| 1u64.checked_shl(k as u32).unwrap_or(0);
         let mut role_robots = vec![0u64; scenario.roles.len()];
-        for (r, &role) in role_of.iter().enumerate().take(64) {
-            role_robots[role] |= 1 << r;
+        for (r, &role) in role_of.iter().enumerate() {
+            role_robots[role] |= bit(r);
         }
         let team_robots =
-            |r: usize| (0..n).filter(|&k| team_of[k] == team_of[r]).fold(0u64, |m, k| m | 1 << k);
-        let comm_robots = (0..n).filter(|&k| has_comm[k]).fold(0u64, |m, k| m | 1 << k);
-        let all = if n >= 64 { u64::MAX } else { (1u64 << n) - 1 };
+            |r: usize| (0..n).filter(|&k| team_of[k] == team_of[r]).fold(0u64, |m, k| m | bit(k));
+        let comm_robots = (0..n).filter(|&k| has_comm[k]).fold(0u64, |m, k| m | bit(k));
+        let all = (0..n).fold(0u64, |m, k| m | bit(k));
         let opponents = (0..n).map(|r| all & !team_robots(r)).collect();
-        let comm_mates = (0..n)
-            .map(|r| if has_comm[r] { team_robots(r) & comm_robots & !(1u64 << r) } else { 0 })
-            .collect();
+        let comm_mates =
+            (0..n).map(|r| if has_comm[r] { team_robots(r) & comm_robots & !bit(r) } else { 0 }).collect();
         let capture_targets = (0..n)
-            .map(|r| (0..n).filter(|&v| capture[r].1 & (1 << role_of[v]) != 0).fold(0u64, |m, v| m | 1 << v))
+            .map(|r| (0..n).filter(|&v| capture[r].1 & bit(role_of[v]) != 0).fold(0u64, |m, v| m | bit(v)))
             .collect();
         let mut model = Model {
             n,
@@ -165,7 +167,7 @@ impl Model {
             world: scenario.world.size,
             obs_dim: plan.obs_dim,
             max_terms: scenario.roles.iter().map(|r| r.rewards.len()).max().unwrap_or(0),
-            slotted: agent_robot.iter().flatten().filter(|&&r| r < 64).fold(0u64, |m, &r| m | 1 << r),
+            slotted: agent_robot.iter().flatten().fold(0u64, |m, &r| m | bit(r as usize)),
             agent_robot,
             robot_agent,
             plan,
