@@ -1,11 +1,14 @@
 //! Plan → bevy_ecs World holding B environments + Schedule (shape queries: `scenario::geometry`).
 //!
 //! One entity per environment carries its [`model::EnvState`] and [`model::EnvId`]; a single-threaded
-//! schedule of coarse systems ([`systems`]) steps all of them. Every quantity of MODEL.md is computed by
-//! one function of [`systems`] and read by rewards, observations and audits alike.
+//! schedule of coarse systems ([`systems`]) steps all of them. Large batches are split into shards, each
+//! its own World and schedule, stepped in parallel by a persistent worker pool (`pool`). Every quantity
+//! of MODEL.md is computed by one function of [`systems`] and read by rewards, observations and audits
+//! alike; DSL expressions are evaluated in their lowered form ([`crate::dsl::Expr::number`]).
 
 pub mod bench;
 pub mod model;
+mod pool;
 pub mod scripted;
 mod snapshot;
 pub mod spawn;
@@ -30,8 +33,8 @@ use systems::{Actions, ModelRes, Outputs, ShardStart};
 /// Most robots one environment may hold (sets are bit masks of this width).
 pub use crate::scenario::ir::MAX_ROBOTS;
 
-/// Fewest environments per shard: smaller batches are not split across threads (a thread start per
-/// step would cost more than it saves).
+/// Fewest environments per shard: smaller batches are not split across threads (waking a worker and
+/// waiting for it each step would cost more than it saves).
 pub const MIN_ENVS_PER_SHARD: usize = 128;
 
 /// Most environments one [`SimEnv`] holds (each costs its state and observation rows; more would
@@ -75,8 +78,10 @@ pub struct SimEnv {
     spec: EnvSpec,
     model: Arc<Model>,
     shards: Vec<Shard>,
-    /// Worker threads stepping the shards.
+    /// Worker threads stepping the shards (the calling thread and the pool's).
     threads: usize,
+    /// The persistent workers besides the calling thread (none for a single shard).
+    pool: pool::Pool,
     /// The whole batch's buffers, filled from the shards' own when there are several.
     out: Outputs,
 }
@@ -146,7 +151,7 @@ impl SimEnv {
         for k in 0..count {
             let len = num_envs / count + usize::from(k < num_envs % count);
             let mut world = World::new();
-            world.insert_resource(ModelRes(model.clone()));
+            world.insert_resource(ModelRes(model.clone(), systems::Profile::default()));
             world.insert_resource(ShardStart(start));
             world.insert_resource(Actions(vec![0.0; len * na * crate::compile::ACT_DIM]));
             world.insert_resource(Outputs::new(len, na, d, t));
@@ -160,7 +165,8 @@ impl SimEnv {
             start += len;
         }
         let out = if count > 1 { Outputs::new(num_envs, na, d, t) } else { Outputs::default() };
-        let mut env = SimEnv { spec, model, shards, threads, out };
+        let workers = if count > 1 { threads - 1 } else { 0 };
+        let mut env = SimEnv { spec, model, shards, threads, out, pool: pool::Pool::new(workers) };
         env.reset(0);
         Ok(env)
     }
@@ -173,6 +179,28 @@ impl SimEnv {
     /// The number of shards (Worlds) the environments are split into.
     pub fn shards(&self) -> usize {
         self.shards.len()
+    }
+
+    /// Starts (clearing what was measured) or stops timing every system of every shard's schedule.
+    pub fn set_profiling(&mut self, on: bool) {
+        for shard in &self.shards {
+            shard.world.resource::<ModelRes>().1.set(on);
+        }
+    }
+
+    /// Seconds spent in each system since profiling started, summed over shards (thread time, so with
+    /// several threads it exceeds the wall time), for the systems of the plan in schedule order.
+    pub fn profile(&self) -> Vec<(crate::compile::System, f64)> {
+        self.model
+            .plan
+            .systems
+            .iter()
+            .map(|&system| {
+                let nanos: u64 =
+                    self.shards.iter().map(|sh| sh.world.resource::<ModelRes>().1.nanos(system)).sum();
+                (system, nanos as f64 * 1e-9)
+            })
+            .collect()
     }
 
     /// The static model (scenario, plan, per-robot lookups).
@@ -374,7 +402,6 @@ impl VecEnv for SimEnv {
 
     fn step(&mut self, actions: &[f32]) -> Step<'_> {
         let per_env = self.spec.agents.len() * self.spec.act_dim;
-        let workers = self.threads;
         match self.shards.as_mut_slice() {
             [one] => one.step(actions, None),
             shards => {
@@ -400,12 +427,7 @@ impl VecEnv for SimEnv {
                         }
                     }
                 };
-                std::thread::scope(|scope| {
-                    for _ in 1..workers.min(jobs.len()) {
-                        scope.spawn(work);
-                    }
-                    work();
-                });
+                self.pool.run(&work);
             }
         }
         let out = self.outputs();

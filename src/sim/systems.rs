@@ -2,13 +2,14 @@
 //! schedule that runs them over every environment in chained phases
 //! (Act → Move → Sense → Communicate → Reward → Outcome → Observe).
 
-use super::model::{EnvId, EnvState, Finished, Model, View};
+use super::model::{EnvId, EnvState, Finished, Model};
 use crate::compile::{ObsLayout, Phase, SelfField, SlotField, System};
-use crate::dsl::RobotIx;
+use crate::dsl::{RobotIx, Vars};
 use bevy_ecs::prelude::*;
 use bevy_ecs::schedule::{Schedule, SingleThreadedExecutor};
 use glam::Vec2;
 use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
 /// The bevy set of one phase of the plan; the sets run in [`Phase::ALL`] order.
 #[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -18,9 +19,10 @@ struct PhaseSet(Phase);
 #[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
 struct Label(System);
 
-/// The static model, shared by all systems.
-#[derive(Resource, Clone)]
-pub struct ModelRes(pub Arc<Model>);
+/// The static model, shared by all systems, and the shard's [`Profile`] (one resource, so that a
+/// system fetches one parameter besides its query).
+#[derive(Resource)]
+pub struct ModelRes(pub Arc<Model>, pub Profile);
 
 /// The batch of actions `[B][N][2]` for the next step (this shard's environments only).
 #[derive(Resource, Default)]
@@ -122,6 +124,45 @@ impl OutputsMut<'_> {
     }
 }
 
+/// Time spent in each system of a shard's schedule while on (`mrs bench --profile`); off, a system
+/// only reads the flag.
+#[derive(Default)]
+pub struct Profile {
+    on: AtomicBool,
+    /// Nanoseconds per system, indexed as [`System::ALL`].
+    nanos: [AtomicU64; System::ALL.len()],
+}
+
+impl Profile {
+    /// Starts (clearing what was measured) or stops timing.
+    pub fn set(&self, on: bool) {
+        if on {
+            for n in &self.nanos {
+                n.store(0, Ordering::Relaxed);
+            }
+        }
+        self.on.store(on, Ordering::Relaxed);
+    }
+
+    /// Nanoseconds measured in `system`.
+    pub fn nanos(&self, system: System) -> u64 {
+        System::ALL.iter().position(|&s| s == system).map_or(0, |k| self.nanos[k].load(Ordering::Relaxed))
+    }
+
+    /// Runs `f`, adding its time to `system`'s when on.
+    #[inline]
+    fn time<R>(&self, system: System, f: impl FnOnce() -> R) -> R {
+        if !self.on.load(Ordering::Relaxed) {
+            return f();
+        }
+        let start = std::time::Instant::now();
+        let r = f();
+        let k = System::ALL.iter().position(|&s| s == system).unwrap_or(0);
+        self.nanos[k].fetch_add(start.elapsed().as_nanos() as u64, Ordering::Relaxed);
+        r
+    }
+}
+
 /// A per-environment computation of the pipeline.
 pub type Stage = fn(&Model, &mut EnvState);
 
@@ -181,11 +222,14 @@ pub fn schedule(systems: &[System]) -> Schedule {
                 schedule.add_systems(observe_system.in_set(sets.0).in_set(sets.1));
             }
             Runs::Stage(f) => {
+                let which = system;
                 let system = move |model: Res<ModelRes>, mut q: Query<&mut EnvState>| {
                     let m = &*model.0;
-                    for mut s in &mut q {
-                        f(m, &mut s);
-                    }
+                    model.1.time(which, || {
+                        for mut s in &mut q {
+                            f(m, s.bypass_change_detection());
+                        }
+                    });
                 };
                 match prev {
                     Some(p) => schedule.add_systems(system.in_set(sets.0).in_set(sets.1).after(Label(p))),
@@ -206,11 +250,13 @@ fn act_system(
 ) {
     let m = &*model.0;
     let per_env = m.agent_robot.len() * crate::compile::ACT_DIM;
-    for (id, mut s) in &mut q {
-        let b = id.0 - start.0;
-        let row = &actions.0[b * per_env..(b + 1) * per_env];
-        act(m, &mut s, row);
-    }
+    model.1.time(System::Act, || {
+        for (id, mut s) in &mut q {
+            let b = id.0 - start.0;
+            let row = &actions.0[b * per_env..(b + 1) * per_env];
+            act(m, s.bypass_change_detection(), row);
+        }
+    });
 }
 
 /// Act: maps each live robot's policy outputs (−1..1) to a velocity through its role's action space
@@ -231,6 +277,7 @@ pub fn act(m: &Model, s: &mut EnvState, actions: &[f32]) {
 pub fn motion(m: &Model, s: &mut EnvState) {
     let dt = m.scenario.world.dt;
     s.step += 1;
+    s.hit_mask = 0;
     for r in 0..m.n {
         s.hit[r] = false;
         if s.destroyed[r] {
@@ -239,6 +286,7 @@ pub fn motion(m: &Model, s: &mut EnvState) {
         let next = (s.pos[r] + s.vel[r] * dt).clamp(Vec2::ZERO, m.world);
         if s.obstacles.iter().any(|o| o.contains(next)) {
             s.hit[r] = true;
+            s.hit_mask |= 1 << r;
         } else {
             s.pos[r] = next;
         }
@@ -248,64 +296,90 @@ pub fn motion(m: &Model, s: &mut EnvState) {
 /// Move: robots of a captured role within a capturer's destruction radius are destroyed (Sect. 3.1 (3));
 /// they leave the world (masked, excluded from every set). Refreshes the live robots per role.
 pub fn capture(m: &Model, s: &mut EnvState) {
+    let mut live = live_mask(m, s);
     for r in 0..m.n {
-        let (radius, roles) = m.capture[r];
-        if roles == 0 || s.destroyed[r] {
+        let targets = m.capture_targets[r];
+        if targets == 0 || live & (1 << r) == 0 {
             continue;
         }
-        for v in 0..m.n {
-            if !s.destroyed[v] && roles & (1 << m.role_of[v]) != 0 && s.pos[r].distance(s.pos[v]) <= radius {
+        let (radius, p) = (m.capture[r].0, s.pos[r]);
+        let mut bits = live & targets;
+        while bits != 0 {
+            let v = bits.trailing_zeros() as usize;
+            bits &= bits - 1;
+            if p.distance(s.pos[v]) <= radius {
                 s.destroyed[v] = true;
+                live &= !(1 << v);
             }
         }
     }
     for role in 0..m.scenario.roles.len() {
         s.role_live.clear(role);
     }
-    for r in 0..m.n {
-        if !s.destroyed[r] {
-            s.role_live.push(m.role_of[r], r as RobotIx);
-        }
+    s.live_mask = live;
+    let mut bits = live;
+    while bits != 0 {
+        let r = bits.trailing_zeros() as usize;
+        bits &= bits - 1;
+        s.role_live.push(m.role_of[r], r as RobotIx);
     }
+}
+
+/// The robots of `s` not destroyed, as a bit mask.
+fn live_mask(m: &Model, s: &EnvState) -> u64 {
+    (0..m.n).filter(|&r| !s.destroyed[r]).fold(0u64, |acc, r| acc | 1 << r)
 }
 
 /// Sense: opponents within `r_s` (Eq. 1), or every opponent under global observation.
 pub fn perception(m: &Model, s: &mut EnvState) {
+    let live = s.live_mask;
     for r in 0..m.n {
         s.sensed.clear(r);
         s.sensed_mask[r] = 0;
-        if s.destroyed[r] {
+        if live & (1 << r) == 0 {
             continue;
         }
         let role = &m.scenario.roles[m.role_of[r]];
         let global = role.observation == crate::scenario::ir::ObservationKind::Global;
         let rs = role.sensing_radius.unwrap_or(0.0);
-        for o in 0..m.n {
-            if s.destroyed[o] || m.teammates(r, o) {
-                continue;
-            }
-            if global || s.pos[r].distance(s.pos[o]) <= rs {
-                s.sensed.push(r, o as RobotIx);
-                s.sensed_mask[r] |= 1 << o;
+        let p = s.pos[r];
+        let mut sensed = 0u64;
+        let mut bits = live & m.opponents[r];
+        while bits != 0 {
+            let o = bits.trailing_zeros() as usize;
+            bits &= bits - 1;
+            if global || p.distance(s.pos[o]) <= rs {
+                sensed |= 1 << o;
             }
         }
+        s.sensed_mask[r] = sensed;
+        push_bits(&mut s.sensed, r, sensed);
     }
 }
 
 /// Sense: for each jammer, the live robots with comm modes strictly within its jamming radius `r_o`
 /// (Eq. 13's set; strict, matching Eq. 3's `d_il < r_o`).
 pub fn jamming(m: &Model, s: &mut EnvState) {
+    let live = s.live_mask;
     for r in 0..m.n {
         s.jamming.clear(r);
-        if s.destroyed[r] {
+        s.jamming_mask[r] = 0;
+        if live & (1 << r) == 0 {
             continue;
         }
         let Some(ro) = m.scenario.roles[m.role_of[r]].jamming_radius else { continue };
-        for p in 0..m.n {
-            if !s.destroyed[p] && m.has_comm[p] && p != r && s.pos[r].distance(s.pos[p]) < ro {
-                s.jamming.push(r, p as RobotIx);
+        let p = s.pos[r];
+        let mut jammed = 0u64;
+        let mut bits = live & m.comm_robots & !(1 << r);
+        while bits != 0 {
+            let v = bits.trailing_zeros() as usize;
+            bits &= bits - 1;
+            if p.distance(s.pos[v]) < ro {
+                jammed |= 1 << v;
             }
         }
+        s.jamming_mask[r] = jammed;
+        push_bits(&mut s.jamming, r, jammed);
     }
 }
 
@@ -316,9 +390,9 @@ pub fn comm_mode(m: &Model, s: &mut EnvState) {
         let mut mode = -1i16;
         let mut radius = 0.0;
         if m.has_comm[r] && !s.destroyed[r] {
-            let view = View { m, s };
+            let c = m.columns(s);
             for (k, cm) in m.scenario.roles[m.role_of[r]].comm_modes.iter().enumerate() {
-                if cm.when.eval_bool(&view, Some(r as RobotIx)) {
+                if cm.when.condition(&c, Some(r as RobotIx)) {
                     mode = k as i16;
                     radius = cm.radius;
                     break;
@@ -336,34 +410,36 @@ pub fn comm_mode(m: &Model, s: &mut EnvState) {
 pub fn links(m: &Model, s: &mut EnvState) {
     let n = m.n;
     let block = m.scenario.obstacles.block_links;
-    for r in 0..n {
-        s.linked.clear(r);
-    }
+    let live = s.live_mask;
+    s.link_mask.fill(0);
     for i in 0..n {
-        if s.destroyed[i] || !m.has_comm[i] {
+        // Live teammates with comm modes after `i` (pairs once each).
+        let mut bits = live & m.comm_mates[i] & !(u64::MAX >> (63 - i));
+        if live & (1 << i) == 0 || bits == 0 {
             continue;
         }
-        for k in i + 1..n {
-            if s.destroyed[k] || !m.has_comm[k] || !m.teammates(i, k) {
+        let (pi, ri) = (s.pos[i], s.comm_radius[i]);
+        while bits != 0 {
+            let k = bits.trailing_zeros() as usize;
+            bits &= bits - 1;
+            let range = ri.min(s.comm_radius[k]);
+            if range <= 0.0 || pi.distance(s.pos[k]) > range {
                 continue;
             }
-            let range = s.comm_radius[i].min(s.comm_radius[k]);
-            if range <= 0.0 || s.pos[i].distance(s.pos[k]) > range {
+            if block && s.obstacles.iter().any(|o| o.blocks_segment(pi, s.pos[k])) {
                 continue;
             }
-            if block && s.obstacles.iter().any(|o| o.blocks_segment(s.pos[i], s.pos[k])) {
-                continue;
-            }
-            s.linked.push(i, k as RobotIx);
-            s.linked.push(k, i as RobotIx);
+            s.link_mask[i] |= 1 << k;
+            s.link_mask[k] |= 1 << i;
         }
     }
     for r in 0..n {
-        s.link_mask[r] = s.linked.row(r).iter().fold(0u64, |acc, &k| acc | 1 << k);
+        push_bits(&mut s.linked, r, s.link_mask[r]);
     }
     // Groups: DFS over links (on bit masks) from each not-yet-grouped robot, in index order (Eq. 4).
     let all = if n == 64 { u64::MAX } else { (1u64 << n) - 1 };
     let mut unassigned = all;
+    s.scope_mask = 0;
     let mut next_group = 0u32;
     while unassigned != 0 {
         let start = unassigned.trailing_zeros() as usize;
@@ -393,59 +469,59 @@ pub fn links(m: &Model, s: &mut EnvState) {
             bits &= bits - 1;
             s.group_id[v] = next_group;
             s.scope_hits[v] = scope_hits;
-            s.group.clear(v);
-            s.joint_sensed.clear(v);
+            s.scope_mask |= u64::from(scope_hits) << v;
+            s.group_mask[v] = members;
+            s.joint_mask[v] = joint;
             push_bits(&mut s.group, v, members);
             push_bits(&mut s.joint_sensed, v, joint);
         }
         next_group += 1;
     }
     // What each robot sees in its observation ([`visible`]), as bit masks.
-    let mut live = 0u64;
-    for k in 0..n {
-        if !s.destroyed[k] {
-            live |= 1 << k;
-        }
-    }
     for r in 0..n {
         let seen = if m.observation[r] == crate::scenario::ir::ObservationKind::Global {
             live
         } else {
             // Group members are teammates by construction; joint-sensed robots are opponents.
-            let group = s.group.row(r).iter().fold(0u64, |acc, &k| acc | 1 << k);
-            (group | s.joint_sensed.row(r).iter().fold(0u64, |acc, &k| acc | 1 << k)) & live
+            (s.group_mask[r] | s.joint_mask[r]) & live
         };
         s.visible[r] = seen | 1 << r;
     }
 }
 
-/// Appends the robots of bit mask `bits` to row `row`, in index order.
-fn push_bits(sets: &mut super::model::Sets, row: usize, mut bits: u64) {
-    while bits != 0 {
-        sets.push(row, bits.trailing_zeros());
-        bits &= bits - 1;
-    }
+/// Sets row `row` to the robots of bit mask `bits`, in index order.
+fn push_bits(sets: &mut super::model::Sets, row: usize, bits: u64) {
+    sets.set_row(row, bits);
 }
 
 /// Reward: each role's reward terms (compiled DSL) for every robot live at the start of the step;
 /// `total` is their sum (terminal rewards are added by [`outcome`]).
 pub fn rewards(m: &Model, s: &mut EnvState) {
     let t = m.max_terms;
+    // Taken out while the state is read (no allocation: the vectors are moved, then put back).
+    let (mut terms_out, mut totals) = (std::mem::take(&mut s.terms), std::mem::take(&mut s.total));
+    let c = m.columns(s);
     for r in 0..m.n {
-        let mut total = 0.0;
         let terms = &m.scenario.roles[m.role_of[r]].rewards;
-        for (k, term) in terms.iter().enumerate() {
-            let v = if s.live_at_start[r] {
-                term.expr.eval_number(&View { m, s }, Some(r as RobotIx))
-            } else {
-                0.0
-            };
+        let out = &mut terms_out[r * t..r * t + terms.len()];
+        if !s.live_at_start[r] {
+            out.fill(0.0);
+            totals[r] = 0.0;
+            continue;
+        }
+        // The role's terms in one pass, with one set of variables.
+        let mut vars = Vars::new(r as RobotIx);
+        let mut total = 0.0;
+        for (term, o) in terms.iter().zip(out) {
+            let v = term.expr.lowered_number()(&c, &mut vars) as f32;
             // `+ 0.0` turns a negative zero (e.g. `k2 · 0`) into 0.
-            s.terms[r * t + k] = v + 0.0;
+            *o = v + 0.0;
             total += v;
         }
-        s.total[r] = total;
+        totals[r] = total;
     }
+    s.terms = terms_out;
+    s.total = totals;
 }
 
 /// Outcome: the first outcome whose condition holds, in priority order, ends the episode (terminated, or
@@ -455,7 +531,7 @@ pub fn outcome(m: &Model, s: &mut EnvState) {
     s.terminated = false;
     s.truncated = false;
     for (k, o) in m.scenario.outcomes.iter().enumerate() {
-        if !o.when.eval_bool(&View { m, s }, None) {
+        if !o.when.condition(&m.columns(s), None) {
             continue;
         }
         s.outcome = k as i32;
@@ -464,20 +540,35 @@ pub fn outcome(m: &Model, s: &mut EnvState) {
         } else {
             s.terminated = true;
         }
+        let mut totals = std::mem::take(&mut s.total);
+        let c = m.columns(s);
         for (role, expr) in &o.rewards {
-            for r in 0..m.n {
+            for (r, total) in totals.iter_mut().enumerate() {
                 if m.role_of[r] == *role && s.live_at_start[r] {
-                    let v = expr.eval_number(&View { m, s }, Some(r as RobotIx));
-                    s.total[r] += v;
+                    *total += expr.number(&c, Some(r as RobotIx));
                 }
             }
         }
+        s.total = totals;
         break;
     }
     if s.outcome < 0 && s.step >= m.scenario.world.horizon {
         s.truncated = true;
     }
 }
+
+/// The slot block [`observe`] writes in one piece: relative (2), visible, linked, velocity (2).
+const SLOT_ORDER: [(SlotField, usize); 4] =
+    [(SlotField::Relative, 0), (SlotField::Visible, 2), (SlotField::Linked, 3), (SlotField::Velocity, 4)];
+const _: () = {
+    let mut i = 0;
+    while i < SLOT_ORDER.len() {
+        let at = ObsLayout::slot(0, SLOT_ORDER[i].0) - ObsLayout::slot(0, SlotField::Relative);
+        assert!(at == SLOT_ORDER[i].1, "slot layout changed: update observe");
+        i += 1;
+    }
+    assert!(ObsLayout::SLOT_BLOCK == 6, "slot layout changed: update observe");
+};
 
 /// Whether robot `r` sees robot `k` in its observation: itself always; otherwise not when `k` is
 /// destroyed; every robot under global observation; under local observation teammates in its group
@@ -513,19 +604,17 @@ pub fn observe(m: &Model, s: &EnvState, obs: &mut [f32], mask: &mut [f32]) {
         row[at(SelfField::CommRadius)] = s.comm_radius[r] / side;
         row[at(SelfField::Time)] = s.step as f32 / horizon;
         let linked = s.link_mask[r];
-        for (b, other) in m.agent_robot.iter().enumerate() {
-            let Some(k) = *other else { continue };
-            let k = k as usize;
-            if !visible(s, r, k) {
-                continue;
-            }
+        // The visible robots that fill an agent slot, each written into its slot.
+        let mut bits = s.visible[r] & m.slotted;
+        while bits != 0 {
+            let k = bits.trailing_zeros() as usize;
+            bits &= bits - 1;
             let rel = (s.pos[k] - s.pos[r]) / m.world;
-            let at = |field| ObsLayout::slot(b, field);
-            row[at(SlotField::Relative)..][..2].copy_from_slice(&[rel.x, rel.y]);
-            row[at(SlotField::Visible)] = 1.0;
-            row[at(SlotField::Linked)] = if linked & (1 << k) != 0 { 1.0 } else { 0.0 };
             let vk = s.vel[k] / vmax;
-            row[at(SlotField::Velocity)..][..2].copy_from_slice(&[vk.x, vk.y]);
+            let link = if linked & (1 << k) != 0 { 1.0 } else { 0.0 };
+            // The slot's whole block in one write, fields in `SLOT_ORDER`.
+            let at = ObsLayout::slot(m.robot_agent[k], SlotField::Relative);
+            row[at..at + ObsLayout::SLOT_BLOCK].copy_from_slice(&[rel.x, rel.y, 1.0, link, vk.x, vk.y]);
         }
     }
 }
@@ -534,15 +623,26 @@ pub fn observe(m: &Model, s: &EnvState, obs: &mut [f32], mask: &mut [f32]) {
 fn observe_system(
     model: Res<ModelRes>,
     start: Res<ShardStart>,
+    out: ResMut<Outputs>,
+    q: Query<(&EnvId, &mut EnvState, &mut Finished)>,
+) {
+    model.1.time(System::Observe, || observe_all(&model.0, start.0, out, q));
+}
+
+/// [`observe_system`]'s work: rewards, flags and observations into the shard's buffers, and the
+/// automatic reset of finished environments.
+#[allow(clippy::type_complexity)]
+fn observe_all(
+    m: &Model,
+    start: usize,
     mut out: ResMut<Outputs>,
     mut q: Query<(&EnvId, &mut EnvState, &mut Finished)>,
 ) {
-    let m = &*model.0;
     let (na, d, t) = (m.agent_robot.len(), m.obs_dim, m.max_terms);
     let out = &mut *out;
     for (id, mut s, mut fin) in &mut q {
         // `b` indexes this shard's buffers; the global `id.0` seeds the next episode.
-        let b = id.0 - start.0;
+        let b = id.0 - start;
         let s = &mut *s;
         for (a, robot) in m.agent_robot.iter().enumerate() {
             let i = b * na + a;
