@@ -5,12 +5,12 @@
 #
 #   scripts/speed-vs-plain.sh [BENCH_DIR] [REPS]
 #
-# BENCH_DIR holds the reference (plain_loop_step.rs and its Cargo.toml; default /work/shared/bench); it
+# BENCH_DIR holds the reference (plain_loop_step.rs and its Cargo.toml; default ../shared/bench beside the clone); it
 # is copied to a temporary directory and built there, never into this repository. REPS defaults to 7.
 # MRS_BIN overrides the mrs binary (default: the release build, built first).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-bench_dir="${1:-/work/shared/bench}"
+bench_dir="${1:-../shared/bench}"
 reps="${2:-7}"
 scenario=scenarios/scenario4.ron
 tmp="$(mktemp -d)"
