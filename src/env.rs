@@ -40,7 +40,9 @@ pub struct EnvSpec {
     pub horizon: u32,
 }
 
-/// What one [`VecEnv::step`] returns, borrowed from the env's buffers.
+/// What one [`VecEnv::step`] returns, borrowed from the env's buffers. An implementation keeps each
+/// buffer at one address for its whole life (the Python package hands out views of them, and checks
+/// this on every step).
 pub struct Step<'a> {
     /// Observations to act on next: for finished envs, the first observation of the new episode.
     pub obs: &'a [f32],

@@ -1,6 +1,7 @@
 //! Pictures of states, layouts and episodes in the style of the paper's Fig. 9 (`mrs render`).
 //!
-//! - [`state_svg`] / [`write_state`]: one state as `mrs audit` sees it ([`AuditReport`]).
+//! - [`state_svg`] / [`write_state`] / [`state_rgb`]: one state as `mrs audit` sees it ([`AuditReport`]);
+//!   `state_rgb` is the PNG's pixels in memory (the Python package's `render()`).
 //! - [`layout_svg`] / [`write_layout`]: a scenario's layout alone (areas, obstacles, spawn regions,
 //!   patrol areas), for scenario authors.
 //! - [`episode`]: one evaluation episode as an animated SVG (SMIL), a GIF, or an HTML page with a slider.
@@ -115,6 +116,35 @@ pub fn state_svg(scenario: &Scenario, state: &AuditReport, opts: &Options) -> an
     Ok(out)
 }
 
+/// One state as the pixels [`write_state`] writes to a PNG: `(width, height, rgb)`, `rgb` row-major with
+/// three bytes per pixel.
+pub fn state_rgb(
+    scenario: &Scenario,
+    state: &AuditReport,
+    opts: &Options,
+) -> anyhow::Result<(u32, u32, Vec<u8>)> {
+    font::fonts()?;
+    let geo = Geometry::new(scenario, View::State, opts.plot_px, state.robots.len(), true);
+    let mut rgb = vec![0u8; geo.width as usize * geo.height as usize * 3];
+    {
+        let area = BitMapBackend::with_buffer(&mut rgb, (geo.width, geo.height)).into_drawing_area();
+        draw_state_raster(&area, scenario, &geo, state)?;
+    }
+    Ok((geo.width, geo.height, rgb))
+}
+
+/// Draws one state on a bitmap drawing area laid out by `geo` (a raster [`Geometry`]).
+fn draw_state_raster<DB: DrawingBackend>(
+    area: &DrawingArea<DB, plotters::coord::Shift>,
+    scenario: &Scenario,
+    geo: &Geometry,
+    state: &AuditReport,
+) -> anyhow::Result<()> {
+    draw::draw_background(area, scenario, geo, View::State, &state.obstacles)?;
+    draw::draw_state(area, scenario, geo, state, &[], &state_header(scenario, state))?;
+    area.present().drawn()
+}
+
 /// One placement of a scenario's random obstacles (Sect. 5.4), as the simulator draws them for `seed`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ObstacleSample {
@@ -205,9 +235,7 @@ pub fn write_state(
             font::fonts()?;
             let geo = Geometry::new(scenario, View::State, opts.plot_px, state.robots.len(), true);
             let area = BitMapBackend::new(path, (geo.width, geo.height)).into_drawing_area();
-            draw::draw_background(&area, scenario, &geo, View::State, &state.obstacles)?;
-            draw::draw_state(&area, scenario, &geo, state, &[], &state_header(scenario, state))?;
-            area.present().drawn()
+            draw_state_raster(&area, scenario, &geo, state)
         }
         Format::Gif | Format::Html => Err(UserError::plain(format!(
             "{}: a single state is drawn as .svg or .png; .gif and .html are for episodes",

@@ -313,6 +313,22 @@ fn state_png_has_the_svg_size_and_shows_the_robots_and_text() {
     assert!(below.is_empty(), "{} drawn pixels below the world, e.g. {:?}", below.len(), below.first());
 }
 
+/// `state_rgb` (the Python package's `render()`) holds exactly the pixels of the PNG `write_state` writes.
+#[test]
+fn state_rgb_is_the_png_in_memory() {
+    let scenario = paper_scenario();
+    let state = paper_state();
+    let opts = Options { plot_px: 300, ..Options::default() };
+    let path = out_dir().join("state-rgb.png");
+    render::write_state(&scenario, &state, &path, &opts).expect("writes PNG");
+    let png = image::load_from_memory(&std::fs::read(&path).unwrap()).expect("decodes").to_rgb8();
+    let (w, h, rgb) = render::state_rgb(&scenario, &state, &opts).unwrap();
+    assert_eq!((w, h), png.dimensions());
+    assert_eq!(rgb.len(), (w * h * 3) as usize);
+    assert!(rgb == png.as_raw().as_slice(), "the in-memory pixels differ from the PNG's");
+    assert!(rgb.chunks(3).any(|p| p == [214, 39, 40]), "a predator marker is drawn");
+}
+
 #[test]
 fn layout_png_and_svg_write_files() {
     let scenario = paper_scenario();
