@@ -81,6 +81,12 @@ class Agent(nn.Module):
         return action, dist.log_prob(action).sum(-1), dist.entropy().sum(-1), self.value(x)
 
 
+def winner(env, outcome):
+    """The team that won an episode ended by outcome index `outcome` (-1: cut by the horizon without a
+    declared outcome), None for a draw."""
+    return env.outcome_winners[outcome] if outcome >= 0 else None
+
+
 def opponent_actions(env, rng, kind, out):
     return env.scripted_actions(out) if kind == "scripted" else env.random_actions(rng, out)
 
@@ -103,8 +109,8 @@ def evaluate(scenario, policy, rounds, seed, opponents, num_envs=64):
         for k in np.flatnonzero(step.terminated | step.truncated):
             if played[k] < quota[k]:
                 played[k] += 1
-                winner = env.outcome_winners[step.outcome[k]]
-                counts["wins" if winner == "predators" else "draws" if winner is None else "losses"] += 1
+                won = winner(env, step.outcome[k])
+                counts["wins" if won == "predators" else "draws" if won is None else "losses"] += 1
     return {k: counts[k] / rounds for k in ("wins", "draws", "losses")}
 
 
@@ -153,7 +159,7 @@ def train(args):
             dones[t] = torch.from_numpy(done.astype(np.float32))
             episode_return += step.rewards[:, pred].mean(axis=1)
             for k in np.flatnonzero(done):
-                recent.append((episode_return[k], env.outcome_winners[step.outcome[k]] == "predators"))
+                recent.append((episode_return[k], winner(env, step.outcome[k]) == "predators"))
                 episode_return[k] = 0.0
             next_obs = torch.from_numpy(step.obs[:, pred].copy())
 

@@ -158,7 +158,7 @@ def eval_counts(path, rounds, envs, seed):
         for b in np.flatnonzero(s.terminated | s.truncated):
             if played[b] < quota[b]:
                 played[b] += 1
-                outcomes[env.outcomes[s.outcome[b]]] += 1
+                outcomes[env.outcomes[s.outcome[b]] if s.outcome[b] >= 0 else "timeout"] += 1
     return dict(outcomes)
 
 
