@@ -1,14 +1,14 @@
 """python/Cargo.lock pins every package it shares with the root's Cargo.lock at the root's version, so the
 extension is built from the same dependencies as `mrs` (and reuses the root build's artifacts)."""
 
-import tomllib
+import re
 
 from conftest import ROOT
 
 
 def packages(path):
-    with open(path, "rb") as f:
-        return {(p["name"], p["version"]) for p in tomllib.load(f)["package"]}
+    """The (name, version) of every `[[package]]` of a Cargo.lock."""
+    return set(re.findall(r'^\[\[package\]\]\nname = "([^"]+)"\nversion = "([^"]+)"', path.read_text(), re.M))
 
 
 def test_the_extension_lock_agrees_with_the_root_lock():
