@@ -8,7 +8,7 @@ use std::path::PathBuf;
 pub struct Args {
     /// The scenario file (RON).
     pub file: PathBuf,
-    /// Output format (json: `{"scenario": ..., "plan": ...}`).
+    /// Output format (json: `{"version": 1, "scenario": ..., "plan": ...}`, docs/PLAN.md).
     #[arg(long, value_enum, default_value_t = Format::Text)]
     pub format: Format,
 }
@@ -27,7 +27,11 @@ impl Args {
                 print!("{plan}");
             }
             Format::Json => {
-                let json = serde_json::json!({ "scenario": scenario, "plan": plan });
+                let json = serde_json::json!({
+                    "version": crate::compile::SCHEMA_VERSION,
+                    "scenario": scenario,
+                    "plan": plan,
+                });
                 println!("{}", serde_json::to_string_pretty(&json)?);
             }
         }

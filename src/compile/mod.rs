@@ -14,6 +14,10 @@ use crate::diagnostic::UserError;
 use crate::scenario::ir::{ObservationKind, Scenario};
 use std::fmt;
 
+/// Version of the JSON schema `mrs compile --format json` prints (docs/PLAN.md); raised when a field
+/// changes meaning or is removed.
+pub const SCHEMA_VERSION: u32 = 1;
+
 /// Action width: speed and heading, each in −1..1.
 pub const ACT_DIM: usize = 2;
 

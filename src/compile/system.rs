@@ -7,6 +7,7 @@ use serde::{Serialize, Serializer};
 
 /// The phases of a step, run in this order.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
+#[serde(rename_all = "snake_case")]
 pub enum Phase {
     Act,
     Move,

@@ -389,7 +389,12 @@ pub fn compile_command(path: &Path, json: bool) -> anyhow::Result<()> {
             .zip(&resolved.transfer)
             .map(|(s, t)| serde_json::json!({ "name": s.name, "scenario": s.scenario, "transfer": t }))
             .collect();
-        let out = serde_json::json!({ "curriculum": resolved.curriculum.name, "layout": resolved.layout, "stages": stages });
+        let out = serde_json::json!({
+            "version": crate::compile::SCHEMA_VERSION,
+            "curriculum": resolved.curriculum.name,
+            "layout": resolved.layout,
+            "stages": stages,
+        });
         println!("{}", serde_json::to_string_pretty(&out)?);
     } else {
         print!("{}", resolved.describe());

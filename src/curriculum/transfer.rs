@@ -59,6 +59,7 @@ pub fn shared_layout(stages: &[Vec<StageRole>]) -> Result<SlotLayout, LayoutConf
 
 /// Where one agent slot's starting weights come from in a stage.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
 pub enum Source {
     /// From this agent slot of the previous stage (index into the layout's agents).
     Previous(usize),

@@ -34,6 +34,7 @@ pub type RobotIx = u32;
 
 /// The static type of an expression.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
 pub enum Ty {
     Number,
     Bool,

@@ -47,11 +47,17 @@ pub struct World {
     pub horizon: u32,
 }
 
-/// A 2-D shape in world coordinates (metres).
+/// A 2-D shape in world coordinates (metres). Written in JSON as `{"circle": {...}}` (snake case, as
+/// every enum of `mrs compile --format json` and `mrs audit --format json`); read as state files spell it
+/// (`Circle(center: ..., radius: ...)`) and in either case from JSON.
 #[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+#[serde(rename_all(serialize = "snake_case"))]
 pub enum Shape {
+    #[serde(alias = "circle")]
     Circle { center: Vec2, radius: f32 },
+    #[serde(alias = "rect")]
     Rect { min: Vec2, max: Vec2 },
+    #[serde(alias = "polygon")]
     Polygon { points: Vec<Vec2> },
 }
 
@@ -85,6 +91,7 @@ pub struct RandomObstacles {
 
 /// The shape family of a random obstacle; sizes are drawn uniformly in the ranges.
 #[derive(Debug, Clone, Serialize)]
+#[serde(rename_all = "snake_case")]
 pub enum RandomShape {
     Circle { radius: (f32, f32) },
     Rect { width: (f32, f32), height: (f32, f32) },
@@ -92,6 +99,7 @@ pub enum RandomShape {
 
 /// How a role perceives the world (Eq. 1 vs. global observation).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
 pub enum ObservationKind {
     /// Every robot is sensed (scenario 1, IRAS, and the prey everywhere).
     Global,
@@ -135,7 +143,9 @@ pub struct Role {
 }
 
 /// How a role's two policy outputs (each in −1..1) become its action `a = [v, θ]` (MODEL.md, Sect. 2.2).
+/// Written in JSON in snake case (`"cartesian"`), read as scenario files spell it (`action: Cartesian`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, serde::Deserialize)]
+#[serde(rename_all(serialize = "snake_case"))]
 pub enum ActionSpace {
     /// `[speed, heading]`: `v` linear onto `[v_min, v_max]`, `θ = c + a·π` ([`Role::heading`]).
     #[default]
