@@ -17,7 +17,7 @@ pub struct Args {
     /// `--learn`: training seeds, e.g. `1-5` or `1,3,7`.
     #[arg(long, default_value = "1-5")]
     pub seeds: String,
-    /// `--learn`: evaluation rounds per cell.
+    /// `--learn`: evaluation rounds per cell (played with the evaluation seed 12345, as `mrs eval`).
     #[arg(long, default_value_t = 400)]
     pub rounds: u64,
     /// `--learn`: training runs at a time (each on one libtorch thread when more than one).
@@ -29,15 +29,15 @@ pub struct Args {
     /// `--learn`: env steps of training per seed (default: `mrs train`'s default budget).
     #[arg(long)]
     pub train_steps: Option<u64>,
-    /// `--learn`: directory for the runs, `learn.json` and `learn.md`.
-    #[arg(long, default_value = "runs/learn-bench")]
+    /// `--learn`: the directory for the runs, `learn.json` and `learn.md`.
+    #[arg(short = 'o', long, default_value = "runs/learn-bench")]
     pub out: PathBuf,
     /// Benchmark MADDPG updates (update rounds/s at batch 1024) instead of the simulator.
     #[arg(long)]
     pub train: bool,
     /// Number of environments stepped together (simulator bench).
-    #[arg(long, default_value_t = 1024)]
-    pub envs: usize,
+    #[arg(long, alias = "envs", default_value_t = 1024)]
+    pub num_envs: usize,
     /// Steps per environment (simulator bench).
     #[arg(long, default_value_t = 1000)]
     pub steps: usize,
@@ -45,7 +45,8 @@ pub struct Args {
     /// print the time per system per step.
     #[arg(long, conflicts_with_all = ["train", "learn"])]
     pub profile: bool,
-    /// Seed.
+    /// Seed of the environments and random actions (simulator bench) or of the networks (`--train`);
+    /// default 0, as `mrs train`. `--learn` takes `--seeds` instead.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Output format (json: one JSON object).
@@ -70,7 +71,7 @@ impl Args {
             let bench = crate::rl::bench::run(scenario, self.seed)?;
             self.print(&bench, &bench)
         } else {
-            let bench = crate::sim::bench::run(scenario, self.envs, self.steps, self.seed, self.profile)?;
+            let bench = crate::sim::bench::run(scenario, self.num_envs, self.steps, self.seed, self.profile)?;
             for w in &bench.warnings {
                 eprintln!("warning: {w}");
             }
@@ -99,11 +100,15 @@ impl Args {
             Some(f) => crate::rl::Config::load(f)?,
             None => crate::rl::Config::default(),
         };
+        if self.rounds == 0 || self.jobs == 0 {
+            let flag = if self.rounds == 0 { "--rounds" } else { "--jobs" };
+            return Err(UserError::plain(format!("{flag} 0: at least one is needed")).into());
+        }
         let bench = crate::rl::learnbench::LearnBench {
             scenarios,
             seeds: parse_seeds(&self.seeds).map_err(UserError::plain)?,
             rounds: self.rounds,
-            eval_seed: 12_345,
+            eval_seed: crate::rl::eval::EVAL_SEED,
             config,
             budget: self.train_steps.map_or(crate::rl::DEFAULT_BUDGET, crate::rl::Budget::Steps),
             algo: crate::rl::Algo::Maddpg,

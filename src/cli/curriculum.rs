@@ -13,11 +13,12 @@ pub struct Args {
     /// budgets (20,000 episodes per stage, Sect. 6.2).
     #[arg(long, default_value = "1")]
     pub budget: BudgetChoice,
-    /// Train only these seeds (default: the file's), e.g. `--seeds 1,2`.
+    /// Train only these seeds (default: the file's `seeds`), e.g. `--seeds 1,2`. Each stage's evaluation
+    /// rounds are played from its seed mixed with a fixed constant, apart from its training episodes.
     #[arg(long, value_delimiter = ',')]
     pub seeds: Vec<u64>,
-    /// The curriculum run directory (default: runs/<name>__<algo>__<time>).
-    #[arg(long)]
+    /// The curriculum run directory (a directory; default: runs/<name>__<algo>__<time>).
+    #[arg(short = 'o', long)]
     pub out: Option<PathBuf>,
     /// Resume the curriculum run in this directory: finished stages are skipped, the running one resumed.
     #[arg(long, conflicts_with = "out")]

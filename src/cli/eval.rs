@@ -5,6 +5,7 @@
 //! `--save` keeps the result in the run directory's `evals.json` for `mrs report --compare`.
 
 use super::Format;
+use crate::diagnostic::UserError;
 use crate::rl::eval::{SavedEval, Source};
 use std::path::PathBuf;
 
@@ -27,10 +28,11 @@ pub struct Args {
     #[arg(long)]
     pub scenario: Option<PathBuf>,
     /// Environments played in parallel.
-    #[arg(long, default_value_t = 64)]
-    pub envs: usize,
-    /// Seed of the evaluation environments.
-    #[arg(long, default_value_t = 12_345)]
+    #[arg(long, alias = "envs", default_value_t = 64)]
+    pub num_envs: usize,
+    /// Seed of the evaluation environments. The default (12345) differs from the training seeds on
+    /// purpose, so that evaluation rounds are not the episodes the run trained on.
+    #[arg(long, default_value_t = crate::rl::eval::EVAL_SEED)]
     pub seed: u64,
     /// cpu, cuda or cuda:N.
     #[arg(long, default_value = "cpu")]
@@ -52,6 +54,10 @@ pub struct Args {
 
 impl Args {
     pub fn run(self) -> anyhow::Result<()> {
+        if self.rounds == 0 || self.num_envs == 0 {
+            let flag = if self.rounds == 0 { "--rounds" } else { "--num-envs" };
+            return Err(UserError::plain(format!("{flag} 0: at least one is needed")).into());
+        }
         let device = crate::rl::parse_device(&self.device)?;
         let run_dir = crate::run::run_dir_of(&self.run);
         let scenario_path = match &self.scenario {
@@ -60,10 +66,23 @@ impl Args {
         };
         let scenario = crate::scenario::load(&scenario_path)?;
         let own = Source::Run(self.run.clone());
-        let parse = |s: &Option<String>| s.as_deref().map_or(Ok(own.clone()), str::parse::<Source>);
-        let predators = parse(&self.predators).map_err(crate::diagnostic::UserError::plain)?;
-        let opponents = parse(&self.opponents).map_err(crate::diagnostic::UserError::plain)?;
-        let mut env = crate::sim::SimEnv::new(&scenario, None, self.envs.max(1))?;
+        let parse = |flag: &str, s: &Option<String>| -> Result<Source, UserError> {
+            let source =
+                s.as_deref().map_or(Ok(own.clone()), str::parse::<Source>).map_err(UserError::plain)?;
+            match &source {
+                Source::Run(path) if !path.exists() => Err(UserError::plain(format!(
+                    "{flag} {}: no such run directory or checkpoint",
+                    path.display()
+                ))
+                .with_help(
+                    "expected RUN_DIR (a directory `mrs train` wrote), a checkpoint, random or scripted",
+                )),
+                _ => Ok(source),
+            }
+        };
+        let predators = parse("--predators", &self.predators)?;
+        let opponents = parse("--opponents", &self.opponents)?;
+        let mut env = crate::sim::SimEnv::new(&scenario, None, self.num_envs)?;
         let team = crate::rl::eval::primary_team(crate::env::VecEnv::spec(&env));
         let progress = crate::run::progress::Progress::new(!self.quiet, self.rounds, "rounds");
         let report = crate::rl::eval::evaluate_team_shown(

@@ -24,9 +24,10 @@ pub enum PolicyKind {
 pub struct Args {
     /// A scenario file (.ron), or a run directory / checkpoint for an episode of a trained policy.
     pub input: PathBuf,
-    /// Output picture: .svg or .png for a state or layout; .svg (animated), .gif or .html for an episode.
-    #[arg(short = 'o', long = "output")]
-    pub output: PathBuf,
+    /// The picture file to write: .svg or .png for a state or layout; .svg (animated), .gif or .html for
+    /// an episode.
+    #[arg(short = 'o', long, alias = "output")]
+    pub out: PathBuf,
     /// Draw this state: a STATE.ron as `mrs audit` reads it, or the JSON `mrs audit --format json` prints.
     #[arg(long, conflicts_with = "episode")]
     pub state: Option<PathBuf>,
@@ -37,7 +38,8 @@ pub struct Args {
     /// trained policy, so `--policy` with a run is an error rather than ignored.
     #[arg(long, value_enum)]
     pub policy: Option<PolicyKind>,
-    /// Episode seed (for a layout: the placement of random obstacles shown).
+    /// Episode seed (for a layout: the placement of random obstacles shown); default 0, as `mrs train`
+    /// and `mrs bench` (`mrs eval` plays its rounds from 12345).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Pixels along the world's longer side.
@@ -46,6 +48,9 @@ pub struct Args {
     /// Frames per second of animations.
     #[arg(long, default_value_t = 5.0)]
     pub fps: f32,
+    /// Do not print the `wrote PATH` line.
+    #[arg(long)]
+    pub quiet: bool,
 }
 
 impl Args {
@@ -57,7 +62,7 @@ impl Args {
             return Err(UserError::plain(format!("--size {}: expected 50 to 8000 pixels", self.size)).into());
         }
         let opts = Options { plot_px: self.size, fps: self.fps };
-        let format = Format::from_path(&self.output)?;
+        let format = Format::from_path(&self.out)?;
         if self.input.is_dir() || is_checkpoint(&self.input) {
             if self.state.is_some() {
                 return Err(UserError::plain("--state draws a state of a scenario file, not of a run").into());
@@ -74,16 +79,15 @@ impl Args {
             let mut run = episode::open_run(&self.input, self.seed)?;
             let title = format!("trained policy of {}, seed {}", run.name, self.seed);
             let ep = episode::record(&run.scenario, Some(&run.slots), &mut run.policy, self.seed, title)?;
-            episode::write(&run.scenario, &ep, &self.output, &opts)?;
-            eprintln!("wrote {}", self.output.display());
-            return Ok(());
+            episode::write(&run.scenario, &ep, &self.out, &opts)?;
+            return self.wrote();
         }
         let scenario = crate::scenario::load(&self.input)?;
         let wants_episode = self.episode || matches!(format, Format::Gif | Format::Html);
         if let Some(state_path) = &self.state {
             let state = read_state(&scenario, state_path)?;
             render::check_state(&scenario, &state, state_path)?;
-            render::write_state(&scenario, &state, &self.output, &opts)?;
+            render::write_state(&scenario, &state, &self.out, &opts)?;
         } else if wants_episode {
             let policy = self.policy.unwrap_or(PolicyKind::Scripted);
             let title = format!("{} policy, seed {}", policy_name(policy), self.seed);
@@ -95,12 +99,19 @@ impl Args {
                     episode::record(&scenario, None, &mut episode::Random::new(self.seed), self.seed, title)?
                 }
             };
-            episode::write(&scenario, &ep, &self.output, &opts)?;
+            episode::write(&scenario, &ep, &self.out, &opts)?;
         } else {
             let sample = render::sample_obstacles(&scenario, self.seed)?;
-            render::write_layout(&scenario, sample.as_ref(), &self.output, &opts)?;
+            render::write_layout(&scenario, sample.as_ref(), &self.out, &opts)?;
         }
-        eprintln!("wrote {}", self.output.display());
+        self.wrote()
+    }
+
+    /// Reports the file written (unless `--quiet`).
+    fn wrote(&self) -> anyhow::Result<()> {
+        if !self.quiet {
+            eprintln!("wrote {}", self.out.display());
+        }
         Ok(())
     }
 }

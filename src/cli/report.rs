@@ -17,8 +17,8 @@ pub struct Args {
     /// Report a sweep directory instead (`mrs sweep`): `sweep.md`, `sweep.json` and a plot in it.
     #[arg(long, value_name = "SWEEP_DIR", conflicts_with = "compare")]
     pub sweep: Option<PathBuf>,
-    /// Where `compare.md` and `plots/` go (default: the deepest directory holding every run).
-    #[arg(long, requires = "compare")]
+    /// The directory `compare.md` and `plots/` go to (default: the deepest directory holding every run).
+    #[arg(short = 'o', long, requires = "compare")]
     pub out: Option<PathBuf>,
     /// Smoothing window of the compared return curves, in episodes.
     #[arg(long, default_value_t = 50, requires = "compare")]

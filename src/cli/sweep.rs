@@ -23,8 +23,8 @@ pub struct Args {
     /// Where the tasks run.
     #[arg(long, value_enum, default_value_t = On::Local)]
     pub on: On,
-    /// The sweep directory (default: runs/sweeps/<file stem>).
-    #[arg(long)]
+    /// The sweep directory (a directory; default: runs/sweeps/<file stem>).
+    #[arg(short = 'o', long)]
     pub out: Option<PathBuf>,
     /// Tasks running at once (local processes, or the Slurm array's `%` throttle).
     #[arg(long, default_value_t = 1)]

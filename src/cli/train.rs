@@ -19,7 +19,8 @@ pub struct Args {
     /// Budget in env steps (summed over all environments). Default: 60000 steps.
     #[arg(long)]
     pub steps: Option<u64>,
-    /// Seed of networks, exploration, sampling and environments.
+    /// Seed of networks, exploration, sampling and environments (default 0; `mrs eval` plays from
+    /// 12345, so that evaluation rounds are not the episodes trained on).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// RON file of trainer hyperparameters (fields of `Config`; flags below override it).
@@ -37,13 +38,15 @@ pub struct Args {
     /// A role's policy: ROLE=trained|random|scripted|RUN_DIR (frozen). Repeatable.
     #[arg(long = "policy", value_name = "ROLE=SRC")]
     pub policies: Vec<String>,
-    /// Parent directory of new run directories (each created exclusively: `-2`, `-3`, ... appended when
-    /// another run took the name).
+    /// The parent directory in which a new run directory `<scenario>__<algo>__<seed>__<time>` is made
+    /// when `--out` is not given (each created exclusively: `-2`, `-3`, ... appended when another run
+    /// took the name).
     #[arg(long, default_value = "runs")]
     pub runs: PathBuf,
-    /// The run directory itself, instead of a new one under --runs (it must not hold a run already).
-    #[arg(long, conflicts_with_all = ["resume", "runs"])]
-    pub run_dir: Option<PathBuf>,
+    /// The run directory itself (a directory), instead of a new one under --runs; it must not hold a run
+    /// already.
+    #[arg(short = 'o', long, alias = "run-dir", conflicts_with_all = ["resume", "runs"])]
+    pub out: Option<PathBuf>,
     #[command(flatten)]
     pub overrides: Box<ConfigFlags>,
     /// Logs for other tools, comma-separated: `tensorboard` (event files in the run directory, for
@@ -105,11 +108,11 @@ impl Args {
             };
             self.overrides.apply(&mut config);
             config.validate().map_err(UserError::plain)?;
-            let dir = match &self.run_dir {
+            let dir = match &self.out {
                 Some(dir) => {
                     if dir.join(crate::run::JOB).exists() {
                         return Err(UserError::plain(format!(
-                            "--run-dir {}: already holds a run; continue it with --resume {0}",
+                            "--out {}: already holds a run; continue it with --resume {0}",
                             dir.display()
                         ))
                         .into());

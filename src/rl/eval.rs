@@ -6,6 +6,11 @@
 //! directory's `evals.json` ([`save`], [`read_saved`]) for the comparison report. `mrs eval` and a
 //! curriculum's evaluation rounds both play them here ([`evaluate_team`]).
 
+/// Default seed of evaluation environments (`mrs eval --seed`, the learning benchmark, sweeps). It differs
+/// on purpose from the training seeds (`mrs train --seed`, default 0, and the small seeds of curricula and
+/// sweeps), so that evaluation rounds are not replays of the episodes a run trained on.
+pub const EVAL_SEED: u64 = 12_345;
+
 /// 95% two-sided normal quantile.
 pub const Z95: f64 = 1.959_963_984_540_054;
 

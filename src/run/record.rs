@@ -124,8 +124,10 @@ impl JobRecord {
 /// file is a [`UserError`] at its line and column.
 pub fn read_job_record(dir: &Path) -> anyhow::Result<JobRecord> {
     let path = dir.join(super::JOB);
-    let text = std::fs::read_to_string(&path)
-        .map_err(|e| UserError::plain(format!("{}: not a run directory ({e})", dir.display())))?;
+    let text = std::fs::read_to_string(&path).map_err(|e| {
+        UserError::plain(format!("{}: not a run directory ({e})", dir.display()))
+            .with_help("expected a directory `mrs train` wrote (holding job.json), or its checkpoint")
+    })?;
     serde_json::from_str(&text)
         .map_err(|e| crate::diagnostic::json_error(&path, &text, &e, "job record").into())
 }

@@ -56,7 +56,13 @@ pub fn run(
     profile: bool,
 ) -> anyhow::Result<SimBench> {
     let scenario = crate::scenario::load(path)?;
-    anyhow::ensure!(envs >= 1 && steps >= 1, "--envs and --steps must be at least 1");
+    for (flag, n) in [("--num-envs", envs), ("--steps", steps)] {
+        if n == 0 {
+            return Err(
+                crate::diagnostic::UserError::plain(format!("{flag} 0: at least one is needed")).into()
+            );
+        }
+    }
     let mut env = super::SimEnv::new(&scenario, None, envs)?;
     let spec = env.spec().clone();
     let warnings = env

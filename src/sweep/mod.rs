@@ -73,7 +73,13 @@ pub struct EvalSettings {
 
 impl Default for EvalSettings {
     fn default() -> Self {
-        EvalSettings { rounds: 300, cross_play: false, seed: 12_345, envs: 64, window: 50 }
+        EvalSettings {
+            rounds: 300,
+            cross_play: false,
+            seed: crate::rl::eval::EVAL_SEED,
+            envs: 64,
+            window: 50,
+        }
     }
 }
 

@@ -13,3 +13,4 @@ mod scenario_cli;
 mod sim_audit;
 mod sweep_cli;
 mod sweep_invalid;
+mod vocabulary;
