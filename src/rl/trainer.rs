@@ -668,9 +668,8 @@ impl<'a> Trainer<'a> {
         tensors.push(("env.state".into(), Tensor::from_slice(&self.env.save_state()?)));
         tensors.extend(self.c.to_tensors(self.cfg.n_step));
         self.meta.checksum = run::tensor_digest(tensors.iter().map(|(k, t)| (k.as_str(), t)))?;
-        tensors.push(("meta".into(), self.meta.to_tensor()?));
         let path = self.job.run_dir.join(run::CHECKPOINT);
-        run::write_checkpoint(&path, &tensors)?;
+        run::write_checkpoint(&path, &tensors, &self.meta.to_metadata()?)?;
         self.last_ckpt = Some(path);
         Ok(())
     }

@@ -189,12 +189,25 @@ pub fn temp_path(path: &Path) -> PathBuf {
     path.with_file_name(format!(".{name}.tmp"))
 }
 
+/// The `__metadata__` of a checkpoint: safetensors' own string → string header map.
+pub type Metadata = std::collections::HashMap<String, String>;
+
 /// Writes named tensors as `.safetensors` atomically (temp file + rename), so a kill mid-write leaves
-/// the previous checkpoint intact. A write that fails removes its temporary file.
-pub fn write_checkpoint(path: &Path, tensors: &[(String, tch::Tensor)]) -> anyhow::Result<()> {
+/// the previous checkpoint intact, with `metadata` as the file's `__metadata__` (none when empty). A
+/// write that fails removes its temporary file.
+pub fn write_checkpoint(
+    path: &Path,
+    tensors: &[(String, tch::Tensor)],
+    metadata: &Metadata,
+) -> anyhow::Result<()> {
     let tmp = temp_path(path);
     let written = (|| {
-        tch::Tensor::write_safetensors(tensors, &tmp)
+        let views = tensors
+            .iter()
+            .map(|(name, t)| Ok((name.as_str(), Bytes::of(t)?)))
+            .collect::<anyhow::Result<Vec<_>>>()?;
+        let info = (!metadata.is_empty()).then(|| metadata.clone());
+        safetensors::serialize_to_file(views, &info, &tmp)
             .with_context(|| format!("writing {}", tmp.display()))?;
         std::fs::File::open(&tmp)?.sync_all()?;
         std::fs::rename(&tmp, path)
@@ -204,6 +217,44 @@ pub fn write_checkpoint(path: &Path, tensors: &[(String, tch::Tensor)]) -> anyho
         let _ = std::fs::remove_file(&tmp);
     }
     written
+}
+
+/// One tensor as safetensors stores it: dtype, shape and its elements' little-endian bytes.
+struct Bytes {
+    dtype: safetensors::Dtype,
+    shape: Vec<usize>,
+    data: Vec<u8>,
+}
+
+impl Bytes {
+    fn of(t: &tch::Tensor) -> anyhow::Result<Bytes> {
+        let dtype = safetensors::Dtype::try_from(t.kind())?;
+        Ok(Bytes { dtype, shape: t.size().iter().map(|&d| d as usize).collect(), data: tensor_bytes(t)? })
+    }
+}
+
+impl safetensors::View for Bytes {
+    fn dtype(&self) -> safetensors::Dtype {
+        self.dtype
+    }
+    fn shape(&self) -> &[usize] {
+        &self.shape
+    }
+    fn data(&self) -> std::borrow::Cow<'_, [u8]> {
+        std::borrow::Cow::Borrowed(&self.data)
+    }
+    fn data_len(&self) -> usize {
+        self.data.len()
+    }
+}
+
+/// A tensor's elements in row-major order as little-endian bytes, copied to the CPU.
+fn tensor_bytes(t: &tch::Tensor) -> anyhow::Result<Vec<u8>> {
+    let flat = t.to_device(tch::Device::Cpu).contiguous().reshape([-1]);
+    if flat.numel() == 0 {
+        return Ok(Vec::new());
+    }
+    Ok(Vec::<u8>::try_from(&flat.view_dtype(tch::Kind::Uint8))?)
 }
 
 /// SHA-256 (hex) over `tensors` in name order: each name, dtype, shape and little-endian bytes. A
@@ -219,12 +270,7 @@ pub fn tensor_digest<'a>(
         h.update((name.len() as u64).to_le_bytes());
         h.update(name.as_bytes());
         h.update(format!("{:?}{:?}", t.kind(), t.size()).as_bytes());
-        let flat = t.to_device(tch::Device::Cpu).contiguous().reshape([-1]);
-        let bytes = if flat.numel() == 0 {
-            Vec::new()
-        } else {
-            Vec::<u8>::try_from(&flat.view_dtype(tch::Kind::Uint8))?
-        };
+        let bytes = tensor_bytes(t)?;
         h.update((bytes.len() as u64).to_le_bytes());
         h.update(&bytes);
     }
@@ -233,9 +279,25 @@ pub fn tensor_digest<'a>(
 
 /// Reads a `.safetensors` checkpoint into a name → tensor map.
 pub fn read_checkpoint(path: &Path) -> anyhow::Result<std::collections::HashMap<String, tch::Tensor>> {
-    let list = tch::Tensor::read_safetensors(path)
-        .with_context(|| format!("reading checkpoint {}", path.display()))?;
-    Ok(list.into_iter().collect())
+    Ok(read_checkpoint_with_metadata(path)?.0)
+}
+
+/// Reads a `.safetensors` checkpoint: its tensors by name and its `__metadata__` (empty when it has none,
+/// as checkpoints written before the metadata moved there).
+pub fn read_checkpoint_with_metadata(
+    path: &Path,
+) -> anyhow::Result<(std::collections::HashMap<String, tch::Tensor>, Metadata)> {
+    let context = || format!("reading checkpoint {}", path.display());
+    let bytes = std::fs::read(path).with_context(context)?;
+    let (_, header) = safetensors::SafeTensors::read_metadata(&bytes).with_context(context)?;
+    let file = safetensors::SafeTensors::deserialize(&bytes).with_context(context)?;
+    let tensors = file
+        .tensors()
+        .into_iter()
+        .map(|(name, view)| Ok((name, tch::Tensor::try_from(view)?)))
+        .collect::<anyhow::Result<_>>()
+        .with_context(context)?;
+    Ok((tensors, header.metadata().clone().unwrap_or_default()))
 }
 
 /// Appends records to `metrics.jsonl`, one JSON object per line.

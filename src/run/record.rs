@@ -132,7 +132,8 @@ pub fn read_job_record(dir: &Path) -> anyhow::Result<JobRecord> {
         .map_err(|e| crate::diagnostic::json_error(&path, &text, &e, "job record").into())
 }
 
-/// What a checkpoint records besides tensors (stored as the JSON bytes of the `meta` tensor).
+/// What a checkpoint records besides tensors: its `__metadata__`, one key per field with the field's JSON
+/// as the value (docs/CHECKPOINTS.md); older checkpoints hold it as the JSON bytes of a `meta` tensor.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CheckpointMeta {
     pub algo: Algo,
@@ -169,19 +170,38 @@ pub struct CheckpointMeta {
 }
 
 impl CheckpointMeta {
-    pub(crate) fn to_tensor(&self) -> anyhow::Result<Tensor> {
-        Ok(Tensor::from_slice(serde_json::to_string(self)?.as_bytes()))
+    /// The meta as a checkpoint's `__metadata__`: one key per field, each value the field's JSON text.
+    pub(crate) fn to_metadata(&self) -> anyhow::Result<super::Metadata> {
+        let serde_json::Value::Object(fields) = serde_json::to_value(self)? else {
+            anyhow::bail!("checkpoint meta is not a JSON object")
+        };
+        Ok(fields.into_iter().map(|(k, v)| (k, v.to_string())).collect())
     }
 
-    pub(crate) fn from_state(state: &HashMap<String, Tensor>, path: &Path) -> anyhow::Result<CheckpointMeta> {
-        let t = state.get("meta").ok_or_else(|| {
-            UserError::plain(format!("{}: not an mrs checkpoint (no `meta`)", path.display()))
-        })?;
-        let bytes: Vec<u8> = Vec::try_from(t)
-            .map_err(|e| UserError::plain(format!("{}: damaged checkpoint: meta ({e})", path.display())))?;
-        serde_json::from_slice(&bytes).map_err(|e| {
-            UserError::plain(format!("{}: damaged checkpoint: unreadable meta ({e})", path.display())).into()
-        })
+    /// The meta of a checkpoint read from `path`: from its `__metadata__`, or, in checkpoints written
+    /// before the meta moved there, from the JSON bytes of its `meta` tensor.
+    pub(crate) fn from_checkpoint(
+        state: &HashMap<String, Tensor>,
+        metadata: &super::Metadata,
+        path: &Path,
+    ) -> anyhow::Result<CheckpointMeta> {
+        let damaged =
+            |what: String| UserError::plain(format!("{}: damaged checkpoint: {what}", path.display()));
+        let json = if metadata.is_empty() {
+            let t = state.get("meta").ok_or_else(|| {
+                UserError::plain(format!("{}: not an mrs checkpoint (no metadata)", path.display()))
+            })?;
+            let bytes: Vec<u8> = Vec::try_from(t).map_err(|e| damaged(format!("meta ({e})")))?;
+            serde_json::from_slice(&bytes).map_err(|e| damaged(format!("unreadable meta ({e})")))?
+        } else {
+            let fields = metadata
+                .iter()
+                .map(|(k, v)| Ok((k.clone(), serde_json::from_str(v)?)))
+                .collect::<Result<serde_json::Map<_, _>, serde_json::Error>>()
+                .map_err(|e| damaged(format!("unreadable metadata ({e})")))?;
+            serde_json::Value::Object(fields)
+        };
+        serde_json::from_value(json).map_err(|e| damaged(format!("unreadable meta ({e})")).into())
     }
 
     pub(crate) fn rng(&self) -> anyhow::Result<ChaCha8Rng> {
@@ -198,9 +218,9 @@ pub fn load_checkpoint(path: &Path) -> anyhow::Result<(HashMap<String, Tensor>, 
     if !file.exists() {
         return Err(UserError::plain(format!("{}: no checkpoint found", file.display())).into());
     }
-    let state = super::read_checkpoint(&file)
+    let (state, metadata) = super::read_checkpoint_with_metadata(&file)
         .map_err(|e| UserError::plain(format!("{}: not a readable checkpoint ({e:#})", file.display())))?;
-    let meta = CheckpointMeta::from_state(&state, &file)?;
+    let meta = CheckpointMeta::from_checkpoint(&state, &metadata, &file)?;
     verify(&state, &meta, &file)?;
     Ok((state, meta))
 }

@@ -4,6 +4,7 @@
 #[path = "../support/mod.rs"]
 mod support;
 
+mod checkpoint_format;
 mod curriculum_invalid;
 mod render_cli;
 mod report_compare;

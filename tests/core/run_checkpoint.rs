@@ -14,7 +14,8 @@ fn dir(name: &str) -> std::path::PathBuf {
 fn interrupted_or_failed_write_keeps_previous_checkpoint() {
     let d = dir("atomic");
     let path = d.join("checkpoint.safetensors");
-    write_checkpoint(&path, &[("x".to_string(), Tensor::from_slice(&[1.0f32, 2.0]))]).unwrap();
+    write_checkpoint(&path, &[("x".to_string(), Tensor::from_slice(&[1.0f32, 2.0]))], &Default::default())
+        .unwrap();
     assert!(!temp_path(&path).exists(), "no temporary file left after a successful write");
 
     // A kill mid-write leaves a torn temporary file; the checkpoint itself is untouched.
@@ -25,13 +26,15 @@ fn interrupted_or_failed_write_keeps_previous_checkpoint() {
     // A write that fails (its temporary path cannot be a file) reports an error and keeps the old one.
     std::fs::remove_file(temp_path(&path)).unwrap();
     std::fs::create_dir(temp_path(&path)).unwrap();
-    let err = write_checkpoint(&path, &[("x".to_string(), Tensor::from_slice(&[9.0f32]))]);
+    let err =
+        write_checkpoint(&path, &[("x".to_string(), Tensor::from_slice(&[9.0f32]))], &Default::default());
     assert!(err.is_err());
     assert!(read_checkpoint(&path).unwrap()["x"].equal(&Tensor::from_slice(&[1.0f32, 2.0])));
 
     // Once the obstacle is gone the new checkpoint replaces the old one.
     std::fs::remove_dir(temp_path(&path)).unwrap();
-    write_checkpoint(&path, &[("x".to_string(), Tensor::from_slice(&[9.0f32]))]).unwrap();
+    write_checkpoint(&path, &[("x".to_string(), Tensor::from_slice(&[9.0f32]))], &Default::default())
+        .unwrap();
     assert!(read_checkpoint(&path).unwrap()["x"].equal(&Tensor::from_slice(&[9.0f32])));
 }
 
@@ -103,6 +106,9 @@ fn failed_write_leaves_no_temporary_file() {
     let ckpt = d.join("checkpoint.safetensors");
     std::fs::create_dir(&ckpt).unwrap();
     std::fs::write(ckpt.join("keep"), b"x").unwrap();
-    assert!(write_checkpoint(&ckpt, &[("x".to_string(), Tensor::from_slice(&[1.0f32]))]).is_err());
+    assert!(
+        write_checkpoint(&ckpt, &[("x".to_string(), Tensor::from_slice(&[1.0f32]))], &Default::default())
+            .is_err()
+    );
     assert!(!temp_path(&ckpt).exists(), "a failed checkpoint write left its temporary file");
 }

@@ -160,7 +160,7 @@ fn checkpoints_are_verified_on_load() {
         }
         let bytes = serde_json::to_string(&m).unwrap();
         tensors.push(("meta".into(), tch::Tensor::from_slice(bytes.as_bytes())));
-        mrs::run::write_checkpoint(&path, &tensors).unwrap();
+        mrs::run::write_checkpoint(&path, &tensors, &Default::default()).unwrap();
     };
     let nan = |t: &mut Named| {
         for (k, v) in t.iter_mut() {
@@ -194,7 +194,7 @@ fn older_checkpoints_still_resume() {
         .map(|(k, t)| (k.clone(), t.copy()))
         .collect();
     tensors.push(("meta".into(), tch::Tensor::from_slice(serde_json::to_string(&meta).unwrap().as_bytes())));
-    mrs::run::write_checkpoint(&path, &tensors).unwrap();
+    mrs::run::write_checkpoint(&path, &tensors, &Default::default()).unwrap();
     let mut resumed = job(&dir, Algo::Maddpg, 1_600, 4);
     resumed.resume = true;
     let s = train_env(&resumed, &mut env(8)).unwrap();
