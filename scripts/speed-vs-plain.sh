@@ -28,9 +28,9 @@ out="$tmp/runs.txt"
 for _ in $(seq "$reps"); do
     echo "load $(cut -d' ' -f1 /proc/loadavg)" | tee -a "$out"
     echo "plain $("$plain" 1024 | sed -E 's/.*: ([0-9]+) env-steps.*/\1/')" | tee -a "$out"
-    echo "mrs_1024_1t $(MRS_SIM_THREADS=1 "$MRS_BIN" bench $scenario --envs 1024 --steps 300 --format json | rate)" | tee -a "$out"
-    echo "mrs_1024_2t $(MRS_SIM_THREADS=2 "$MRS_BIN" bench $scenario --envs 1024 --steps 300 --format json | rate)" | tee -a "$out"
-    echo "mrs_1 $("$MRS_BIN" bench $scenario --envs 1 --steps 200000 --format json | rate)" | tee -a "$out"
+    echo "mrs_1024_1t $(MRS_SIM_THREADS=1 "$MRS_BIN" bench $scenario --num-envs 1024 --steps 300 --format json | rate)" | tee -a "$out"
+    echo "mrs_1024_2t $(MRS_SIM_THREADS=2 "$MRS_BIN" bench $scenario --num-envs 1024 --steps 300 --format json | rate)" | tee -a "$out"
+    echo "mrs_1 $("$MRS_BIN" bench $scenario --num-envs 1 --steps 200000 --format json | rate)" | tee -a "$out"
 done
 python3 - "$out" <<'EOF'
 import statistics, sys
