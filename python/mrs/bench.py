@@ -1,6 +1,6 @@
 """Throughput of the batched API, as `mrs bench` measures the simulator: random actions, env-steps/s.
 
-    python -m mrs.bench scenarios/scenario4.ron --envs 1024 --steps 200
+    python -m mrs.bench scenarios/scenario4.ron --num-envs 1024 --steps 200
 
 Each step draws fresh uniform actions in -1..1 (as `mrs bench` does) and goes through `VecEnv.step`, so
 the figure includes the Python side: drawing the actions and wrapping the step buffers as arrays.
@@ -41,7 +41,7 @@ def run(path: str, envs: int, steps: int, seed: int, threads: int | None = None)
 def main() -> None:
     p = argparse.ArgumentParser(prog="python -m mrs.bench", description=__doc__.splitlines()[0])
     p.add_argument("scenario")
-    p.add_argument("--envs", type=int, default=1024)
+    p.add_argument("--num-envs", "--envs", dest="envs", type=int, default=1024)
     p.add_argument("--steps", type=int, default=1000)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--threads", type=int, default=None)

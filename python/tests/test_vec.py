@@ -168,7 +168,7 @@ def test_scripted_outcomes_match_mrs_eval(mrs_bin, name):
     rounds, envs, seed = 48, 8, 5
     out = subprocess.run(
         [mrs_bin, "eval", "-", "--scenario", str(path), "--predators", "scripted", "--opponents", "scripted"]
-        + ["--rounds", str(rounds), "--envs", str(envs), "--seed", str(seed), "--format", "json"],
+        + ["--rounds", str(rounds), "--num-envs", str(envs), "--seed", str(seed), "--format", "json"],
         check=True,
         capture_output=True,
         text=True,

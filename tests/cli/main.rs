@@ -4,6 +4,7 @@
 #[path = "../support/mod.rs"]
 mod support;
 
+mod checkpoint_format;
 mod curriculum_invalid;
 mod render_cli;
 mod report_compare;
@@ -13,3 +14,4 @@ mod scenario_cli;
 mod sim_audit;
 mod sweep_cli;
 mod sweep_invalid;
+mod vocabulary;
