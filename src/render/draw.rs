@@ -7,6 +7,7 @@
 //! everything that changes per step). Nothing here computes a model quantity: comm modes, radii,
 //! links, groups and jamming sets are read from the [`AuditReport`] the simulator produced.
 
+use super::label::{Placer, Rect};
 use crate::audit::{AuditReport, RobotAudit};
 use crate::scenario::ir::{RandomShape, Role, Scenario, Shape};
 use plotters::coord::Shift;
@@ -119,14 +120,12 @@ pub(crate) struct Geometry {
     table_y: i32,
     pub width: u32,
     pub height: u32,
-    /// Drawing onto a bitmap (text is rasterised by [`super::font`]) rather than SVG.
-    pub raster: bool,
 }
 
 impl Geometry {
     /// Geometry for `scenario` with the world's longer side `plot_px` pixels and room in the panel for
     /// `robots` robots (the state table).
-    pub fn new(scenario: &Scenario, view: View, plot_px: u32, robots: usize, raster: bool) -> Self {
+    pub fn new(scenario: &Scenario, view: View, plot_px: u32, robots: usize) -> Self {
         let world = (scenario.world.size.x.max(1e-3), scenario.world.size.y.max(1e-3));
         let scale = f64::from(plot_px.max(50)) / f64::from(world.0.max(world.1));
         let plot_w = (f64::from(world.0) * scale).round() as i32;
@@ -143,16 +142,7 @@ impl Geometry {
         let panel_bottom = table_y + table_rows * TABLE_ROW;
         let height = (origin.1 + plot_h).max(panel_bottom) + MARGIN;
         let width = panel_x + PANEL_WIDTH + MARGIN;
-        Geometry {
-            scale,
-            world,
-            origin,
-            panel_x,
-            table_y,
-            width: width as u32,
-            height: height as u32,
-            raster,
-        }
+        Geometry { scale, world, origin, panel_x, table_y, width: width as u32, height: height as u32 }
     }
 
     /// Pixel of a world point.
@@ -293,22 +283,33 @@ fn mono(size: u32) -> TextStyle<'static> {
     ("monospace", size).into_font().color(&BLACK)
 }
 
-/// Text with its top-left corner at `at`: an SVG `<text>` element, or rasterised glyphs in bitmaps.
+/// Text with its top-left corner at `at`: an SVG `<text>` element, or glyphs painted by
+/// [`super::font::Glyphs`] on bitmaps.
 pub(crate) fn text<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
-    geo: &Geometry,
     s: &str,
     at: (i32, i32),
     style: &TextStyle,
 ) -> anyhow::Result<()> {
-    if geo.raster {
-        let (r, g, b) = style.color.rgb;
-        let colour = RGBAColor(r, g, b, style.color.alpha);
-        let monospace = style.font.get_name() == "monospace";
-        return super::font::raster_text(area, s, at, monospace, style.font.get_size(), colour);
-    }
-    let style = style.pos(Pos::new(HPos::Left, VPos::Top));
+    text_aligned(area, s, at, style, HPos::Left)
+}
+
+/// Text with its top edge at `at.1` and its left end, centre or right end (`h`) at `at.0`.
+fn text_aligned<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    s: &str,
+    at: (i32, i32),
+    style: &TextStyle,
+    h: HPos,
+) -> anyhow::Result<()> {
+    let style = style.pos(Pos::new(h, VPos::Top));
     area.draw(&Text::new(s.to_string(), at, style)).drawn()
+}
+
+/// Pixel size of `s` in `style`, as [`super::font`] lays it out.
+fn text_size(s: &str, style: &TextStyle) -> (u32, u32) {
+    // The shipped fonts are checked before drawing; unreadable, text has no size.
+    super::font::text_size(s, style.font.get_name(), style.font.get_size()).unwrap_or((0, 0))
 }
 
 /// Points of a circle outline (closed) in pixels.
@@ -755,9 +756,8 @@ pub(crate) fn draw_background<DB: DrawingBackend>(
     let corner = geo.px([0.0, scenario.world.size.y]);
     let far = geo.px([scenario.world.size.x, 0.0]);
     area.draw(&Rectangle::new([corner, far], BLACK.stroke_width(2))).drawn()?;
-    for a in &scenario.areas {
-        let (x, y) = geo.px(top_left(&a.shape));
-        text(area, geo, &a.name, (x + 4, y + 4), &font(13).color(&DIVIDER))?;
+    for (name, at) in area_labels(scenario, geo) {
+        text(area, name, at, &area_label_font())?;
     }
     for o in obstacles {
         shape(area, geo, o, Some(OBSTACLE.mix(0.85)), Some(BLACK.stroke_width(1)))?;
@@ -781,17 +781,17 @@ pub(crate) fn draw_background<DB: DrawingBackend>(
             // Bottom-left, so that a spawn region equal to an area does not cover the area's name.
             let (x, y) = geo.px(bottom_left(&role.spawn));
             let label = format!("spawn {}", names.join(", "));
-            text(area, geo, &label, (x + 4, y - 18), &font(12).color(&colour))?;
+            text(area, &label, (x + 4, y - 18), &font(12).color(&colour))?;
         }
     }
     // Legend panel.
     let x = geo.panel_x;
     let mut y = geo.origin.1;
-    text(area, geo, "Legend", (x, y), &font(15))?;
+    text(area, "Legend", (x, y), &font(15))?;
     y += 22;
     for (swatch, label) in legend(scenario, view) {
         draw_swatch(area, &swatch, (x, y))?;
-        text(area, geo, &label, (x + 32, y + 1), &font(13))?;
+        text(area, &label, (x + 32, y + 1), &font(13))?;
         y += ROW;
     }
     Ok(())
@@ -811,7 +811,7 @@ pub(crate) fn draw_state<DB: DrawingBackend>(
 ) -> anyhow::Result<()> {
     for (i, line) in header.iter().take(2).enumerate() {
         let size = if i == 0 { 16 } else { 13 };
-        text(area, geo, line, (MARGIN, MARGIN + 2 + 22 * i as i32), &font(size))?;
+        text(area, line, (MARGIN, MARGIN + 2 + 22 * i as i32), &font(size))?;
     }
     let role_of = |r: &RobotAudit| scenario.roles.iter().find(|role| role.name == r.role);
     let live = || state.robots.iter().filter(|r| !r.destroyed);
@@ -884,13 +884,12 @@ pub(crate) fn draw_state<DB: DrawingBackend>(
             }
         }
     }
-    // Robots on top, with their ids; jammed robots crossed, destroyed ones grey crosses.
+    // Robots on top; jammed robots crossed, destroyed ones grey crosses.
     for robot in &state.robots {
         let c = geo.px(robot.position);
         let Some(role) = role_of(robot) else { continue };
         if robot.destroyed {
             cross(area, c, 5, DESTROYED.stroke_width(2))?;
-            text(area, geo, &robot.id, (c.0 + 7, c.1 - 15), &font(11).color(&DESTROYED))?;
             continue;
         }
         let colour = team_colour(scenario, &role.team);
@@ -898,9 +897,55 @@ pub(crate) fn draw_state<DB: DrawingBackend>(
         if comm_style(role, robot) == CommStyle::Jammed {
             cross(area, c, 8, JAMMED.stroke_width(3))?;
         }
-        text(area, geo, &robot.id, (c.0 + 7, c.1 - 15), &font(11))?;
+    }
+    // Their ids, placed clear of each other, of the robots and of the area names.
+    for (robot, at) in state.robots.iter().zip(robot_labels(scenario, geo, state)) {
+        let style = if robot.destroyed { robot_label_font().color(&DESTROYED) } else { robot_label_font() };
+        text(area, &robot.id, at, &style)?;
     }
     draw_table(area, geo, state, &group_colour)
+}
+
+fn area_label_font() -> TextStyle<'static> {
+    font(13).color(&DIVIDER)
+}
+
+fn robot_label_font() -> TextStyle<'static> {
+    font(11)
+}
+
+/// Each area's name and where it goes: inside the area's top-left corner.
+fn area_labels<'a>(scenario: &'a Scenario, geo: &Geometry) -> Vec<(&'a str, (i32, i32))> {
+    let labels = scenario.areas.iter().map(|a| {
+        let (x, y) = geo.px(top_left(&a.shape));
+        (a.name.as_str(), (x + 4, y + 4))
+    });
+    labels.collect()
+}
+
+/// Half-width of the box a robot's marker (and jammed cross) covers, in pixels.
+const MARKER_BOX: i32 = 8;
+
+/// Top-left corners of the robots' id labels, in robot order: placed by [`Placer`] inside the world
+/// (never over the header or the legend panel), clear of each other, of every robot's marker and of
+/// the area names.
+pub(crate) fn robot_labels(scenario: &Scenario, geo: &Geometry, state: &AuditReport) -> Vec<(i32, i32)> {
+    let (x0, y0, x1, y1) = world_px(geo);
+    let bounds = Rect { x0: x0 as i32 - 4, y0: y0 as i32, x1: x1 as i32 + 4, y1: y1 as i32 + 4 };
+    let mut placer = Placer::new(bounds);
+    for robot in &state.robots {
+        placer.block(Rect::around(geo.px(robot.position), MARKER_BOX));
+    }
+    let style = area_label_font();
+    for (name, at) in area_labels(scenario, geo) {
+        placer.block(Rect::at(at, text_size(name, &style)));
+    }
+    let style = robot_label_font();
+    let labels = state.robots.iter().map(|robot| {
+        let size = text_size(&robot.id, &style);
+        placer.place(geo.px(robot.position), size, MARKER_BOX)
+    });
+    labels.collect()
 }
 
 /// One colour per group index: groups with more than one member get a palette colour.
@@ -929,34 +974,55 @@ fn draw_table<DB: DrawingBackend>(
 ) -> anyhow::Result<()> {
     let x = geo.panel_x;
     let mut y = geo.table_y;
-    text(area, geo, &format!("outcome: {}", state.outcome), (x, y), &font(13))?;
+    text(area, &format!("outcome: {}", state.outcome), (x, y), &font(13))?;
     y += TABLE_ROW + 2;
     let linked: Vec<(usize, &Vec<String>)> =
         state.groups.iter().enumerate().filter(|(_, g)| g.len() > 1).collect();
     let singles = state.groups.len() - linked.len();
-    text(area, geo, &format!("groups (Eq. 4): {} linked, {singles} alone", linked.len()), (x, y), &font(12))?;
+    text(area, &format!("groups (Eq. 4): {} linked, {singles} alone", linked.len()), (x, y), &font(12))?;
     y += TABLE_ROW;
     for (i, members) in linked {
         let colour = group_colour.get(i).copied().unwrap_or(BLACK);
         area.draw(&Rectangle::new([(x + 2, y + 3), (x + 14, y + 11)], colour.filled())).drawn()?;
-        text(area, geo, &format!("{i}: {}", members.join(", ")), (x + 20, y), &font(11))?;
+        text(area, &format!("{i}: {}", members.join(", ")), (x + 20, y), &font(11))?;
         y += TABLE_ROW;
     }
-    text(
-        area,
-        geo,
-        &format!("{:<12}{:<13}{:>5}{:>4}{:>9}", "robot", "comm", "r_c", "grp", "reward"),
-        (x, y),
-        &mono(11),
-    )?;
+    table_row(area, (x, y), ["robot", "comm", "r_c", "grp", "reward"].map(String::from))?;
     y += TABLE_ROW;
     for r in &state.robots {
         let mode: String =
             if r.destroyed { "destroyed".into() } else { r.comm_mode.chars().take(12).collect() };
-        let line =
-            format!("{:<12}{:<13}{:>5.0}{:>4}{:>9.3}", r.id, mode, r.comm_radius, r.group, r.reward_total);
-        text(area, geo, &line, (x, y), &mono(11))?;
+        let cells = [
+            r.id.clone(),
+            mode,
+            format!("{:.0}", r.comm_radius),
+            r.group.to_string(),
+            format!("{:.3}", r.reward_total),
+        ];
+        table_row(area, (x, y), cells)?;
         y += TABLE_ROW;
+    }
+    Ok(())
+}
+
+/// The state table's columns: width in characters, and whether cells are right-aligned (numbers).
+const TABLE_COLUMNS: [(usize, bool); 5] = [(12, false), (13, false), (5, true), (4, true), (9, true)];
+
+/// One row of the state table in monospace, each cell its own text at its column's left edge (or, for
+/// numbers, right edge): padding spaces would collapse in browsers' SVG text.
+fn table_row<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    at: (i32, i32),
+    cells: [String; 5],
+) -> anyhow::Result<()> {
+    let chars: usize = TABLE_COLUMNS.iter().map(|c| c.0).sum();
+    let char_w = f64::from(text_size(&"0".repeat(chars), &mono(11)).0) / chars as f64;
+    let mut start = 0;
+    for (cell, (width, right)) in cells.iter().zip(TABLE_COLUMNS) {
+        let (edge, h) = if right { (start + width, HPos::Right) } else { (start, HPos::Left) };
+        let x = at.0 + (edge as f64 * char_w).round() as i32;
+        text_aligned(area, cell, (x, at.1), &mono(11), h)?;
+        start += width;
     }
     Ok(())
 }
@@ -993,6 +1059,66 @@ mod tests {
         clipped.dedup();
         assert_eq!(clipped, vec![(5, 5), (5, 10), (10, 5), (10, 10)]);
         assert!(clip_polygon(&[(20.0, 20.0), (30.0, 20.0), (30.0, 30.0)], RECT).is_empty());
+    }
+
+    fn robot_at(id: &str, role: &str, position: [f32; 2]) -> RobotAudit {
+        RobotAudit {
+            id: id.into(),
+            role: role.into(),
+            position,
+            comm_mode: "none".into(),
+            comm_radius: 0.0,
+            group: 0,
+            linked: vec![],
+            sensed: vec![],
+            joint_sensed: vec![],
+            jamming: vec![],
+            destroyed: false,
+            rewards: vec![],
+            reward_total: 0.0,
+        }
+    }
+
+    #[test]
+    fn robot_labels_in_a_crowded_state_overlap_no_label_robot_area_name_or_panel() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/scenario3.ron");
+        let scenario = crate::scenario::load(&path).expect("scenario 3 loads");
+        // Six robots within 6 m (18 px) of each other, two near the world's top-right corner, one on
+        // top of the area name `sensitive`.
+        let robots = vec![
+            robot_at("predator#0", "predator", [100.0, 100.0]),
+            robot_at("predator#1", "predator", [103.0, 101.0]),
+            robot_at("predator#2", "predator", [101.0, 104.0]),
+            robot_at("predator#3", "predator", [104.0, 98.0]),
+            robot_at("prey#0", "prey", [98.0, 102.0]),
+            robot_at("jammer#0", "jammer", [102.0, 97.0]),
+            robot_at("predator#0", "predator", [198.0, 198.0]),
+            robot_at("prey#0", "prey", [195.0, 199.0]),
+            robot_at("jammer#0", "jammer", [42.0, 196.0]),
+        ];
+        let state = AuditReport { robots, groups: vec![], outcome: "running".into(), obstacles: vec![] };
+        let geo = Geometry::new(&scenario, View::State, 600, state.robots.len());
+        let corners = robot_labels(&scenario, &geo, &state);
+        let boxes: Vec<Rect> = state
+            .robots
+            .iter()
+            .zip(&corners)
+            .map(|(r, &at)| Rect::at(at, text_size(&r.id, &robot_label_font())))
+            .collect();
+        for (i, a) in boxes.iter().enumerate() {
+            for (j, b) in boxes.iter().enumerate().skip(i + 1) {
+                assert_eq!(a.overlap(b), 0, "labels {i} {a:?} and {j} {b:?} overlap");
+            }
+            for r in &state.robots {
+                let marker = Rect::around(geo.px(r.position), MARKER_BOX);
+                assert_eq!(a.overlap(&marker), 0, "label {i} {a:?} covers {} at {marker:?}", r.id);
+            }
+            for (name, at) in area_labels(&scenario, &geo) {
+                let area_name = Rect::at(at, text_size(name, &area_label_font()));
+                assert_eq!(a.overlap(&area_name), 0, "label {i} {a:?} covers area name {name}");
+            }
+            assert!(a.x1 < geo.panel_x && a.y0 >= geo.origin.1, "label {i} {a:?} leaves the world");
+        }
     }
 
     #[test]

@@ -3,7 +3,8 @@
 //! HTML page with a step slider. Every frame shows trails, the step's outcome and the returns so far.
 
 use super::draw::{self, Drawn, Geometry, Trail, View};
-use super::{Format, Options, check_output_dir, font, write_text};
+use super::font::{self, Glyphs};
+use super::{Format, Options, check_output_dir, write_text};
 use crate::audit::AuditReport;
 use crate::compile::{RoleSlots, SlotLayout};
 use crate::diagnostic::UserError;
@@ -235,9 +236,9 @@ fn trails(episode: &Episode, upto: usize) -> Vec<Trail<'_>> {
         .collect()
 }
 
-fn geometry(scenario: &Scenario, episode: &Episode, opts: &Options, raster: bool) -> Geometry {
+fn geometry(scenario: &Scenario, episode: &Episode, opts: &Options) -> Geometry {
     let robots = episode.frames.iter().map(|f| f.state.robots.len()).max().unwrap_or(0);
-    Geometry::new(scenario, View::State, opts.plot_px, robots, raster)
+    Geometry::new(scenario, View::State, opts.plot_px, robots)
 }
 
 fn check(scenario: &Scenario, episode: &Episode) -> anyhow::Result<()> {
@@ -258,7 +259,7 @@ fn svg_layers(
     opts: &Options,
 ) -> anyhow::Result<(Geometry, String, Vec<String>)> {
     check(scenario, episode)?;
-    let geo = geometry(scenario, episode, opts, false);
+    let geo = geometry(scenario, episode, opts);
     let mut background = String::new();
     {
         let area = SVGBackend::with_string(&mut background, (geo.width, geo.height)).into_drawing_area();
@@ -379,13 +380,13 @@ pub fn episode_html(scenario: &Scenario, episode: &Episode, opts: &Options) -> a
 
 /// Writes an episode as a GIF: one frame per step, background and overlay drawn together.
 pub fn write_gif(scenario: &Scenario, episode: &Episode, path: &Path, opts: &Options) -> anyhow::Result<()> {
-    font::fonts()?;
+    font::check_fonts()?;
     check(scenario, episode)?;
-    let geo = geometry(scenario, episode, opts, true);
+    let geo = geometry(scenario, episode, opts);
     let delay_ms = (1000.0 / opts.fps.max(0.1)).round() as u32;
-    let area = BitMapBackend::gif(path, (geo.width, geo.height), delay_ms)
-        .map_err(|e| UserError::plain(format!("{}: cannot write: {e}", path.display())))?
-        .into_drawing_area();
+    let gif = BitMapBackend::gif(path, (geo.width, geo.height), delay_ms)
+        .map_err(|e| UserError::plain(format!("{}: cannot write: {e}", path.display())))?;
+    let area = Glyphs::painting(gif).into_drawing_area();
     let obstacles = &episode.frames[0].state.obstacles;
     for (i, frame) in episode.frames.iter().enumerate() {
         draw::draw_background(&area, scenario, &geo, View::State, obstacles)?;

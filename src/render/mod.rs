@@ -5,19 +5,22 @@
 //!   patrol areas), for scenario authors.
 //! - [`episode`]: one evaluation episode as an animated SVG (SMIL), a GIF, or an HTML page with a slider.
 //!
-//! Drawing is plotters on its SVG and bitmap backends (PNG, GIF). SVG text is `<text>`; bitmap text is
-//! rasterised with `ab_glyph` from fonts shipped inside the `epaint_default_fonts` crate ([`font`]), so
-//! bitmaps carry the same labels and legend as SVGs. Everything drawn is read from the audit report; render
+//! Drawing is plotters on its SVG and bitmap backends (PNG, GIF). SVG text is `<text>`; text is measured,
+//! and on bitmaps rasterised, with `ab_glyph` from fonts shipped inside the `epaint_default_fonts` crate
+//! ([`font`]), so bitmaps carry the same labels and legend as SVGs; labels are placed clear of each
+//! other ([`label`]). Everything drawn is read from the audit report; render
 //! computes no model quantity itself.
 
 mod draw;
 pub mod episode;
-mod font;
+pub(crate) mod font;
+pub(crate) mod label;
 
 use crate::audit::AuditReport;
 use crate::diagnostic::UserError;
 use crate::scenario::ir::{Scenario, Shape};
 use draw::{Drawn, Geometry, View};
+use font::Glyphs;
 use plotters::prelude::*;
 use std::path::Path;
 
@@ -104,7 +107,7 @@ fn state_header(scenario: &Scenario, state: &AuditReport) -> Vec<String> {
 
 /// One state as an SVG document.
 pub fn state_svg(scenario: &Scenario, state: &AuditReport, opts: &Options) -> anyhow::Result<String> {
-    let geo = Geometry::new(scenario, View::State, opts.plot_px, state.robots.len(), false);
+    let geo = Geometry::new(scenario, View::State, opts.plot_px, state.robots.len());
     let mut out = String::new();
     {
         let area = SVGBackend::with_string(&mut out, (geo.width, geo.height)).into_drawing_area();
@@ -142,7 +145,7 @@ pub fn layout_svg(
     sample: Option<&ObstacleSample>,
     opts: &Options,
 ) -> anyhow::Result<String> {
-    let geo = Geometry::new(scenario, View::Layout, opts.plot_px, 0, false);
+    let geo = Geometry::new(scenario, View::Layout, opts.plot_px, 0);
     let mut out = String::new();
     {
         let area = SVGBackend::with_string(&mut out, (geo.width, geo.height)).into_drawing_area();
@@ -170,7 +173,7 @@ fn draw_layout<DB: DrawingBackend>(
         draw::draw_sampled_obstacles(area, geo, &sample.obstacles)?;
         title.push_str(&format!(" — random obstacles as placed for seed {}", sample.seed));
     }
-    draw::text(area, geo, &title, (16, 12), &("sans-serif", 16).into_font().color(&BLACK))
+    draw::text(area, &title, (16, 12), &("sans-serif", 16).into_font().color(&BLACK))
 }
 
 fn write_text(path: &Path, text: &str) -> anyhow::Result<()> {
@@ -202,9 +205,10 @@ pub fn write_state(
     match Format::from_path(path)? {
         Format::Svg => write_text(path, &state_svg(scenario, state, opts)?),
         Format::Png => {
-            font::fonts()?;
-            let geo = Geometry::new(scenario, View::State, opts.plot_px, state.robots.len(), true);
-            let area = BitMapBackend::new(path, (geo.width, geo.height)).into_drawing_area();
+            font::check_fonts()?;
+            let geo = Geometry::new(scenario, View::State, opts.plot_px, state.robots.len());
+            let area =
+                Glyphs::painting(BitMapBackend::new(path, (geo.width, geo.height))).into_drawing_area();
             draw::draw_background(&area, scenario, &geo, View::State, &state.obstacles)?;
             draw::draw_state(&area, scenario, &geo, state, &[], &state_header(scenario, state))?;
             area.present().drawn()
@@ -228,9 +232,10 @@ pub fn write_layout(
     match Format::from_path(path)? {
         Format::Svg => write_text(path, &layout_svg(scenario, sample, opts)?),
         Format::Png => {
-            font::fonts()?;
-            let geo = Geometry::new(scenario, View::Layout, opts.plot_px, 0, true);
-            let area = BitMapBackend::new(path, (geo.width, geo.height)).into_drawing_area();
+            font::check_fonts()?;
+            let geo = Geometry::new(scenario, View::Layout, opts.plot_px, 0);
+            let area =
+                Glyphs::painting(BitMapBackend::new(path, (geo.width, geo.height))).into_drawing_area();
             draw_layout(&area, scenario, sample, &geo)?;
             area.present().drawn()
         }

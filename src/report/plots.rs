@@ -5,45 +5,31 @@
 use super::compare::RolePanel;
 use super::stats::moving_average;
 use super::{Manifest, SeedRuns, returns, wins};
+use crate::render::font::{Glyphs, check_fonts, text_size};
+use crate::render::label::{Placer, Rect};
 use anyhow::{Result, anyhow};
 use plotters::coord::Shift;
 use plotters::coord::types::RangedCoordf64;
+use plotters::element::DashedPathElement;
 use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 use std::ops::Range;
 use std::path::Path;
-use std::sync::OnceLock;
 
 pub(super) const FONT: &str = "sans-serif";
-const SIZE_WIDE: (u32, u32) = (1200, 420);
-const SIZE_BARS: (u32, u32) = (520, 420);
+const SIZE_WIDE: (u32, u32) = (1200, 440);
+const SIZE_BARS: (u32, u32) = (520, 440);
 /// Width of one role's panel in the comparison figure.
 const PANEL_W: u32 = 440;
+/// Height of the legend strip under a figure.
+const LEGEND_H: u32 = 30;
+/// Height of one line of text under a bar.
+const BAR_LINE_H: u32 = 15;
 const SCL: RGBColor = RGBColor(31, 119, 180);
 const STRAIGHT: RGBColor = RGBColor(214, 39, 40);
 /// Colours of the compared groups, in group order (the first two are SCL's and straight training's).
 pub const PALETTE: [RGBColor; 5] =
     [SCL, STRAIGHT, RGBColor(44, 160, 44), RGBColor(255, 127, 14), RGBColor(148, 103, 189)];
-
-/// Registers the font for text in bitmaps: `MRS_FONT` when set, else Ubuntu Light as shipped inside the
-/// `epaint_default_fonts` crate (the one `render` uses), so no system font is needed.
-pub(super) fn ensure_font() -> Result<()> {
-    static FONT_READY: OnceLock<Result<(), String>> = OnceLock::new();
-    FONT_READY
-        .get_or_init(|| {
-            let bytes: &'static [u8] = match std::env::var("MRS_FONT") {
-                Ok(path) => match std::fs::read(&path) {
-                    // The font registry wants 'static bytes; one font per process, loaded once.
-                    Ok(bytes) => Box::leak(bytes.into_boxed_slice()),
-                    Err(e) => return Err(format!("MRS_FONT={path}: {e}")),
-                },
-                Err(_) => epaint_default_fonts::UBUNTU_LIGHT,
-            };
-            plotters::style::register_font(FONT, FontStyle::Normal, bytes)
-                .map_err(|_| "the plot font could not be parsed".to_string())
-        })
-        .clone()
-        .map_err(|e| anyhow!(e))
-}
 
 /// The mean over seeds of each seed's smoothed curve, as long as the shortest seed's.
 fn mean_curve(curves: &[Vec<f64>]) -> Vec<f64> {
@@ -72,6 +58,28 @@ fn per_episode(values: &[f64]) -> impl Iterator<Item = (f64, f64)> + '_ {
     values.iter().enumerate().map(|(k, &v)| ((k + 1) as f64, v))
 }
 
+/// A tick label for `v` on an axis spanning `span`: thousands as `12k` on long axes, otherwise as few
+/// decimals as the span needs (no `-0`).
+fn tick_label(v: f64, span: f64) -> String {
+    if span >= 2e4 {
+        let k = v / 1e3;
+        return if (k - k.round()).abs() < 1e-9 { format!("{k:.0}k") } else { format!("{k:.1}k") };
+    }
+    let decimals = if span >= 20.0 {
+        0
+    } else if span >= 2.0 {
+        1
+    } else {
+        2
+    };
+    let s = format!("{v:.decimals$}");
+    if s.trim_start_matches('-').chars().all(|c| c == '0' || c == '.') {
+        s.trim_start_matches('-').into()
+    } else {
+        s
+    }
+}
+
 pub(super) type DrawResult = Result<(), Box<dyn std::error::Error>>;
 type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
 
@@ -83,14 +91,34 @@ pub(super) trait Figure {
         DB::ErrorType: 'static;
 }
 
-/// Draws `fig` as `dir/name.svg` and `dir/name.png`.
+/// Draws `fig` as `dir/name.svg` and `dir/name.png`, text measured (and in the PNG painted) by
+/// [`Glyphs`].
 pub(super) fn save(dir: &Path, name: &str, fig: &impl Figure) -> Result<()> {
+    check_fonts()?;
     let svg = dir.join(format!("{name}.svg"));
-    fig.draw(&SVGBackend::new(&svg, fig.size()).into_drawing_area())
+    fig.draw(&Glyphs::measuring(SVGBackend::new(&svg, fig.size())).into_drawing_area())
         .map_err(|e| anyhow!("{}: {e}", svg.display()))?;
     let png = dir.join(format!("{name}.png"));
-    fig.draw(&BitMapBackend::new(&png, fig.size()).into_drawing_area())
+    fig.draw(&Glyphs::painting(BitMapBackend::new(&png, fig.size())).into_drawing_area())
         .map_err(|e| anyhow!("{}: {e}", png.display()))
+}
+
+/// Light grid, few readable ticks, axis descriptions: the mesh every chart here uses.
+fn mesh<'a, 'b, DB: DrawingBackend>(
+    chart: &'b mut Chart<'a, DB>,
+    x_desc: &str,
+    y_desc: &str,
+) -> plotters::chart::MeshStyle<'a, 'b, RangedCoordf64, RangedCoordf64, DB> {
+    let mut mesh = chart.configure_mesh();
+    mesh.x_desc(x_desc)
+        .y_desc(y_desc)
+        .x_labels(7)
+        .y_labels(7)
+        .label_style((FONT, 13))
+        .axis_desc_style((FONT, 13))
+        .bold_line_style(BLACK.mix(0.12))
+        .light_line_style(TRANSPARENT);
+    mesh
 }
 
 /// A captioned line chart with a labelled mesh on `area`.
@@ -105,51 +133,101 @@ fn line_chart<'a, DB: DrawingBackend>(
 where
     DB::ErrorType: 'static,
 {
+    let (x_span, y_span) = (x.end - x.start, hi - lo);
     let mut chart = ChartBuilder::on(area)
         .caption(caption, (FONT, 16))
         .margin(8)
-        .x_label_area_size(32)
-        .y_label_area_size(52)
+        .margin_right(24)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
         .build_cartesian_2d(x, lo..hi)?;
-    chart
-        .configure_mesh()
-        .x_desc(x_desc)
-        .y_desc(y_desc)
-        .x_label_formatter(&|x| format!("{x:.0}"))
-        .label_style((FONT, 12))
+    mesh(&mut chart, x_desc, y_desc)
+        .x_label_formatter(&|v| tick_label(*v, x_span))
+        .y_label_formatter(&|v| tick_label(*v, y_span))
         .draw()?;
     Ok(chart)
 }
 
-/// One line; with a label, also a legend entry.
+/// One line.
 fn curve<'a, DB: DrawingBackend + 'a>(
     chart: &mut Chart<'a, DB>,
     points: impl IntoIterator<Item = (f64, f64)>,
     style: ShapeStyle,
-    label: Option<&str>,
 ) -> DrawResult
 where
     DB::ErrorType: 'static,
 {
-    let series = chart.draw_series(LineSeries::new(points, style))?;
-    if let Some(label) = label {
-        series.label(label).legend(move |(x, y)| PathElement::new([(x, y), (x + 16, y)], style));
-    }
+    chart.draw_series(LineSeries::new(points, style))?;
     Ok(())
 }
 
-/// The legend of the labelled curves.
-fn legend<'a, DB: DrawingBackend + 'a>(chart: &mut Chart<'a, DB>, position: SeriesLabelPosition) -> DrawResult
+/// Splits a legend strip off the bottom of `root`, draws one entry per `(label, colour)` there, centred
+/// in a row (a line swatch, then the label), and returns the area above it for the plots: the legend
+/// never covers a curve.
+fn legend_below<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    entries: &[(String, RGBColor)],
+) -> Result<DrawingArea<DB, Shift>, Box<dyn std::error::Error>>
 where
     DB::ErrorType: 'static,
 {
-    chart
-        .configure_series_labels()
-        .label_font((FONT, 12))
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK.mix(0.3))
-        .position(position)
-        .draw()?;
+    let (w, h) = root.dim_in_pixel();
+    let (plots, strip) = root.split_vertically(h.saturating_sub(LEGEND_H));
+    const SWATCH: i32 = 24;
+    const SPACE: i32 = 28;
+    let widths: Vec<i32> =
+        entries.iter().map(|(label, _)| text_width(label, 13) as i32 + SWATCH + 6).collect();
+    let total: i32 = widths.iter().sum::<i32>() + SPACE * (entries.len() as i32 - 1).max(0);
+    let mut x = (w as i32 - total) / 2;
+    let y = LEGEND_H as i32 / 2;
+    for ((label, colour), width) in entries.iter().zip(widths) {
+        strip.draw(&PathElement::new([(x, y), (x + SWATCH, y)], colour.stroke_width(3)))?;
+        let style = TextStyle::from((FONT, 13).into_font()).pos(Pos::new(HPos::Left, VPos::Center));
+        strip.draw(&Text::new(label.clone(), (x + SWATCH + 6, y), style))?;
+        x += width + SPACE;
+    }
+    Ok(plots)
+}
+
+/// Width in pixels of `s` at font size `size`, as [`Glyphs`] lays it out.
+fn text_width(s: &str, size: u32) -> u32 {
+    text_size(s, FONT, f64::from(size)).map_or(0, |(w, _)| w)
+}
+
+/// Stage boundaries on a chart over episodes: a dashed vertical line where each stage after the first
+/// starts, and each stage's name near the top of its span, placed clear of the other names.
+/// `starts[i]` is the first episode of stage `i`.
+fn stage_marks<'a, DB: DrawingBackend + 'a>(
+    chart: &mut Chart<'a, DB>,
+    names: &[&str],
+    starts: &[f64],
+) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    let (y_lo, y_hi) = {
+        let y = chart.y_range();
+        (y.start, y.end)
+    };
+    let (px_x, px_y) = chart.plotting_area().get_pixel_range();
+    let mut placer = Placer::new(Rect { x0: px_x.start, y0: px_y.start, x1: px_x.end, y1: px_y.end });
+    for (&name, &start) in names.iter().zip(starts) {
+        if start > 1.0 {
+            chart.draw_series([DashedPathElement::new(
+                [(start, y_lo), (start, y_hi)],
+                6,
+                4,
+                BLACK.mix(0.55),
+            )])?;
+        }
+        let anchor = chart.backend_coord(&(start, y_hi));
+        let size = text_size(name, FONT, 12.0).map_err(|e| anyhow!(e))?;
+        let at = placer.place(anchor, size, 4);
+        let grey = BLACK.mix(0.75);
+        let style = TextStyle::from((FONT, 12).into_font()).color(&grey).pos(Pos::new(HPos::Left, VPos::Top));
+        chart.draw_series([EmptyElement::at((start, y_hi))
+            + Text::new(name.to_string(), (at.0 - anchor.0, at.1 - anchor.1), style)])?;
+    }
     Ok(())
 }
 
@@ -176,9 +254,9 @@ impl Figure for Stages<'_> {
             let caption = format!("{} ({})", stage.name, stage.scenario);
             let mut chart = line_chart(area, &caption, 1.0..len as f64, y_range(&all), "episode", &y_desc)?;
             for s in &seeds {
-                curve(&mut chart, per_episode(s), SCL.mix(0.25).stroke_width(1), None)?;
+                curve(&mut chart, per_episode(s), SCL.mix(0.25).stroke_width(1))?;
             }
-            curve(&mut chart, per_episode(&mean_curve(&seeds)), SCL.stroke_width(2), None)?;
+            curve(&mut chart, per_episode(&mean_curve(&seeds)), SCL.stroke_width(2))?;
         }
         root.present()?;
         Ok(())
@@ -198,7 +276,9 @@ impl Figure for Versus<'_> {
     {
         let Versus(m, runs) = *self;
         root.fill(&WHITE)?;
-        let panels = root.split_evenly((1, 2));
+        let entries = [(m.name.clone(), SCL), ("straight".to_string(), STRAIGHT)];
+        let plots = legend_below(root, &entries)?;
+        let panels = plots.split_evenly((1, 2));
         let straight = mean_curve(&smoothed(runs.iter().map(|r| returns(&r.baseline, &m.role)), m.window));
         // Left: the whole run, stages one after another, against straight training.
         let whole: Vec<Vec<f64>> = runs
@@ -211,15 +291,18 @@ impl Figure for Versus<'_> {
             })
             .collect();
         let whole = mean_curve(&whole);
-        let bounds: Vec<usize> = {
+        // First episode of each stage in the whole run (stages as long as their shortest seed's).
+        let starts: Vec<f64> = {
             let mut acc = 0;
             (0..m.stages.len())
                 .map(|i| {
+                    let start = acc + 1;
                     acc += runs.iter().map(|r| r.stages[i].len()).min().unwrap_or(0);
-                    acc
+                    start as f64
                 })
                 .collect()
         };
+        let names: Vec<&str> = m.stages.iter().map(|s| s.name.as_str()).collect();
         let target = mean_curve(&smoothed(
             runs.iter().map(|r| returns(r.stages.last().map(Vec::as_slice).unwrap_or(&[]), &m.role)),
             m.window,
@@ -231,17 +314,18 @@ impl Figure for Versus<'_> {
                 .enumerate()
         {
             let len = scl.len().max(straight.len()).max(2);
-            let (lo, hi) = y_range(&[scl, &straight]);
+            let (lo, mut hi) = y_range(&[scl, &straight]);
+            if p == 0 {
+                // Headroom for the stage names above the curves.
+                hi += (hi - lo) * 0.1;
+            }
             let caption = format!("SCL vs straight — {title}");
             let mut chart = line_chart(&panels[p], &caption, 1.0..len as f64, (lo, hi), "episode", &y_desc)?;
             if p == 0 {
-                for &b in &bounds[..bounds.len().saturating_sub(1)] {
-                    curve(&mut chart, [(b as f64, lo), (b as f64, hi)], BLACK.mix(0.3).into(), None)?;
-                }
+                stage_marks(&mut chart, &names, &starts)?;
             }
-            curve(&mut chart, per_episode(scl), SCL.stroke_width(2), Some(&m.name))?;
-            curve(&mut chart, per_episode(&straight), STRAIGHT.stroke_width(2), Some("straight"))?;
-            legend(&mut chart, SeriesLabelPosition::LowerRight)?;
+            curve(&mut chart, per_episode(scl), SCL.stroke_width(2))?;
+            curve(&mut chart, per_episode(&straight), STRAIGHT.stroke_width(2))?;
         }
         root.present()?;
         Ok(())
@@ -267,39 +351,83 @@ impl Figure for Wins<'_> {
         let bars = [
             (m.name.clone(), pooled(&|r| wins(&r.eval_scl, &m.team)), SCL),
             ("straight".to_string(), pooled(&|r| wins(&r.eval_baseline, &m.team)), STRAIGHT),
-        ];
-        let mut chart = ChartBuilder::on(root)
-            .caption(format!("{} win rate, 95% Wilson interval", m.team), (FONT, 16))
-            .margin(12)
-            .x_label_area_size(32)
-            .y_label_area_size(48)
-            .build_cartesian_2d(0f64..2f64, 0f64..100f64)?;
-        chart
-            .configure_mesh()
-            .disable_x_mesh()
-            .x_labels(0)
-            .y_desc("win rate (%)")
-            .label_style((FONT, 12))
-            .draw()?;
-        for (i, (name, (w, n), color)) in bars.iter().enumerate() {
-            let x = i as f64;
-            let r = crate::rl::eval::Rate::of(*w, *n);
-            let (rate, lo, hi) = (100.0 * r.rate, r.lo, r.hi);
-            chart.draw_series([Rectangle::new([(x + 0.2, 0.0), (x + 0.8, rate)], color.filled())])?;
-            chart.draw_series([
-                PathElement::new([(x + 0.5, 100.0 * lo), (x + 0.5, 100.0 * hi)], BLACK.stroke_width(2)),
-                PathElement::new([(x + 0.42, 100.0 * lo), (x + 0.58, 100.0 * lo)], BLACK.stroke_width(2)),
-                PathElement::new([(x + 0.42, 100.0 * hi), (x + 0.58, 100.0 * hi)], BLACK.stroke_width(2)),
-            ])?;
-            chart.draw_series([Text::new(
-                format!("{name}: {rate:.1}% ({w}/{n})"),
-                (x + 0.12, (rate + 8.0).min(99.0)),
-                (FONT, 12),
-            )])?;
-        }
+        ]
+        .map(|(name, (w, n), colour)| {
+            let rate = crate::rl::eval::Rate::of(w, n);
+            RateBar {
+                lines: vec![name, format!("{:.1}% ({w}/{n})", 100.0 * rate.rate)],
+                rate,
+                colour,
+                seeds: Vec::new(),
+            }
+        });
+        rate_bars(root, &format!("{} win rate, 95% Wilson interval", m.team), &bars)?;
         root.present()?;
         Ok(())
     }
+}
+
+/// One bar of a win-rate chart.
+pub(super) struct RateBar {
+    /// Lines of text under the bar.
+    pub lines: Vec<String>,
+    /// The pooled rate and its 95% Wilson interval, drawn as the bar and its whisker.
+    pub rate: crate::rl::eval::Rate,
+    pub colour: RGBColor,
+    /// Per-seed rates in percent, drawn as dots over the bar.
+    pub seeds: Vec<f64>,
+}
+
+/// A win-rate chart (0–100%): per bar the rate, its interval as a whisker, the seeds as dots and the
+/// bar's lines of text under it.
+pub(super) fn rate_bars<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    caption: &str,
+    bars: &[RateBar],
+) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    let lines = bars.iter().map(|b| b.lines.len()).max().unwrap_or(0) as u32;
+    let mut chart = ChartBuilder::on(root)
+        .caption(caption, (FONT, 16))
+        .margin(12)
+        .x_label_area_size(12 + BAR_LINE_H * lines)
+        .y_label_area_size(52)
+        .build_cartesian_2d(0f64..bars.len().max(1) as f64, 0f64..100f64)?;
+    mesh(&mut chart, "", "win rate (%)")
+        .disable_x_mesh()
+        .x_labels(0)
+        .y_label_formatter(&|v| format!("{v:.0}"))
+        .draw()?;
+    let whisker = BLACK.stroke_width(2);
+    for (i, bar) in bars.iter().enumerate() {
+        let x = i as f64;
+        let r = &bar.rate;
+        let (rate, lo, hi) = (100.0 * r.rate, 100.0 * r.lo, 100.0 * r.hi);
+        chart.draw_series([Rectangle::new(
+            [(x + 0.2, 0.0), (x + 0.8, rate)],
+            bar.colour.mix(0.75).filled(),
+        )])?;
+        chart.draw_series([
+            PathElement::new([(x + 0.5, lo), (x + 0.5, hi)], whisker),
+            PathElement::new([(x + 0.42, lo), (x + 0.58, lo)], whisker),
+            PathElement::new([(x + 0.42, hi), (x + 0.58, hi)], whisker),
+        ])?;
+        let k = bar.seeds.len().max(1) as f64;
+        chart.draw_series(
+            bar.seeds
+                .iter()
+                .enumerate()
+                .map(|(j, &y)| Circle::new((x + 0.3 + 0.4 * (j as f64 + 0.5) / k, y), 4, BLACK.filled())),
+        )?;
+        let style = TextStyle::from((FONT, 13).into_font()).pos(Pos::new(HPos::Center, VPos::Top));
+        chart.draw_series(bar.lines.iter().enumerate().map(|(l, line)| {
+            EmptyElement::at((x + 0.5, 0.0))
+                + Text::new(line.clone(), (0, 8 + (BAR_LINE_H * l as u32) as i32), style.clone())
+        }))?;
+    }
+    Ok(())
 }
 
 /// Compared training runs: a panel per role, return over env steps, per group the mean over seeds with
@@ -319,7 +447,21 @@ impl Figure for Compare<'_> {
         DB::ErrorType: 'static,
     {
         root.fill(&WHITE)?;
-        let areas = root.split_evenly((1, self.panels.len().max(1)));
+        // One legend for all panels: a group's seed count is the most seeds it has in any panel.
+        let entries: Vec<(String, RGBColor)> = self
+            .groups
+            .iter()
+            .enumerate()
+            .map(|(g, name)| {
+                let seeds =
+                    self.panels.iter().filter_map(|p| p.bands.get(g)?.as_ref()).map(|b| b.seeds).max();
+                let seeds = seeds.unwrap_or(0);
+                let label = format!("{name} ({seeds} seed{})", if seeds == 1 { "" } else { "s" });
+                (label, PALETTE[g % PALETTE.len()])
+            })
+            .collect();
+        let plots = legend_below(root, &entries)?;
+        let areas = plots.split_evenly((1, self.panels.len().max(1)));
         for (panel, area) in self.panels.iter().zip(areas.iter()) {
             let bands = panel.bands.iter().flatten();
             let (x0, x1) = bands.clone().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), band| {
@@ -344,20 +486,12 @@ impl Figure for Compare<'_> {
                     edge.map(|(&x, &y)| (x, y)).collect::<Vec<_>>(),
                     color.mix(0.2),
                 )])?;
-                let label = format!(
-                    "{} ({} seed{})",
-                    self.groups[g],
-                    band.seeds,
-                    if band.seeds == 1 { "" } else { "s" }
-                );
                 curve(
                     &mut chart,
                     band.x.iter().copied().zip(band.mean.iter().copied()),
                     color.stroke_width(2),
-                    Some(&label),
                 )?;
             }
-            legend(&mut chart, SeriesLabelPosition::LowerRight)?;
         }
         root.present()?;
         Ok(())
@@ -367,7 +501,6 @@ impl Figure for Compare<'_> {
 /// Draws every plot of the curriculum report into `RUN/plots/` as SVG and PNG; returns the SVG paths
 /// relative to `run`, for `report.md`.
 pub fn write_all(run: &Path, m: &Manifest, runs: &[SeedRuns]) -> Result<Vec<String>> {
-    ensure_font()?;
     let dir = run.join("plots");
     std::fs::create_dir_all(&dir)?;
     save(&dir, "returns-per-stage", &Stages(m, runs))?;
@@ -379,7 +512,6 @@ pub fn write_all(run: &Path, m: &Manifest, runs: &[SeedRuns]) -> Result<Vec<Stri
 /// Draws the comparison figure into `OUT/plots/compare-returns.{svg,png}`; returns the SVG path
 /// relative to `out`, for `compare.md`. `groups` names the groups the panels' bands belong to.
 pub fn write_compare(out: &Path, panels: &[RolePanel], groups: &[String], window: usize) -> Result<String> {
-    ensure_font()?;
     let dir = out.join("plots");
     std::fs::create_dir_all(&dir)?;
     save(&dir, "compare-returns", &Compare { panels, groups, window })?;

@@ -8,7 +8,7 @@
 //! with unfinished tasks is reported as incomplete, naming them. Everything comes from `plan.json`,
 //! the tasks' `task.json` and the predators' `evals.json` (cross-play).
 
-use super::plots::{DrawResult, FONT, Figure, PALETTE};
+use super::plots::{DrawResult, Figure, PALETTE, RateBar, rate_bars};
 use super::{rate_cell, stats};
 use crate::rl::eval::Rate;
 use crate::run::sweep::{Arm, Plan, PlanTask, TaskDone, task_dir};
@@ -342,7 +342,6 @@ pub fn write(dir: &Path) -> Result<(SweepReport, PathBuf)> {
 }
 
 fn write_plot(dir: &Path, report: &SweepReport) -> Result<String> {
-    super::plots::ensure_font()?;
     let plots = dir.join("plots");
     std::fs::create_dir_all(&plots)?;
     super::plots::save(&plots, "sweep-win-rate", &WinRates(report))?;
@@ -363,50 +362,26 @@ impl Figure for WinRates<'_> {
         let cells = &self.0.cells;
         root.fill(&WHITE)?;
         let team = cells.first().map_or("", |c| c.team.as_str());
-        let mut chart = ChartBuilder::on(root)
-            .caption(format!("{team} win rate: pooled [95% Wilson]; dots: seeds"), (FONT, 16))
-            .margin(12)
-            .x_label_area_size(60)
-            .y_label_area_size(48)
-            .build_cartesian_2d(0f64..cells.len().max(1) as f64, 0f64..100f64)?;
-        chart
-            .configure_mesh()
-            .disable_x_mesh()
-            .x_labels(0)
-            .y_desc("win rate (%)")
-            .label_style((FONT, 12))
-            .draw()?;
-        for (i, c) in cells.iter().enumerate() {
-            let x = i as f64;
-            let color = PALETTE[i % PALETTE.len()];
-            let r = c.win_rate;
-            let (rate, lo, hi) = (100.0 * r.rate, 100.0 * r.lo, 100.0 * r.hi);
-            chart
-                .draw_series([Rectangle::new([(x + 0.2, 0.0), (x + 0.8, rate)], color.mix(0.6).filled())])?;
-            chart.draw_series([
-                PathElement::new([(x + 0.5, lo), (x + 0.5, hi)], BLACK.stroke_width(2)),
-                PathElement::new([(x + 0.42, lo), (x + 0.58, lo)], BLACK.stroke_width(2)),
-                PathElement::new([(x + 0.42, hi), (x + 0.58, hi)], BLACK.stroke_width(2)),
-            ])?;
-            let k = c.per_seed.len().max(1) as f64;
-            chart.draw_series(c.per_seed.iter().enumerate().filter(|(_, s)| s.rounds > 0).map(
-                |(j, s)| {
-                    let y = 100.0 * s.wins as f64 / s.rounds as f64;
-                    Circle::new((x + 0.3 + 0.4 * (j as f64 + 0.5) / k, y), 4, BLACK.filled())
-                },
-            ))?;
-            let words: Vec<&str> = c.cell.split(' ').collect();
-            for (line, chunk) in words.chunks(2).take(3).enumerate() {
-                chart.draw_series([Text::new(
-                    chunk.join(" "),
-                    (x + 0.05, 97.0 - 5.0 * line as f64),
-                    (FONT, 11),
-                )])?;
-            }
-            if c.arm != "self" {
-                chart.draw_series([Text::new(c.arm.clone(), (x + 0.05, 82.0), (FONT, 11))])?;
-            }
-        }
+        let bars: Vec<RateBar> = cells
+            .iter()
+            .enumerate()
+            .map(|(i, c)| {
+                let words: Vec<&str> = c.cell.split(' ').collect();
+                let mut lines: Vec<String> = words.chunks(2).take(3).map(|w| w.join(" ")).collect();
+                if c.arm != "self" {
+                    lines.push(c.arm.clone());
+                }
+                lines.push(format!("{:.1}%", 100.0 * c.win_rate.rate));
+                let seeds = c.per_seed.iter().filter(|s| s.rounds > 0);
+                RateBar {
+                    lines,
+                    rate: c.win_rate,
+                    colour: PALETTE[i % PALETTE.len()],
+                    seeds: seeds.map(|s| 100.0 * s.wins as f64 / s.rounds as f64).collect(),
+                }
+            })
+            .collect();
+        rate_bars(root, &format!("{team} win rate: pooled [95% Wilson]; dots: seeds"), &bars)?;
         root.present()?;
         Ok(())
     }

@@ -48,7 +48,16 @@ fn layout_and_state_of_a_shipped_scenario() {
     let t = svg_texts(&d.join("state.svg"));
     // The prey sits 5 m from predator#3, inside the 10 m capture radius: the simulator says capture.
     assert!(t.iter().any(|x| x == "outcome: capture"), "{t:?}");
-    assert!(t.iter().any(|x| x.starts_with("prey#0") && x.contains("destroyed")), "{t:?}");
+    // The state table's row of prey#0 (cells are texts of one row: the same y) says destroyed.
+    let svg = std::fs::read_to_string(d.join("state.svg")).unwrap();
+    let doc = roxmltree::Document::parse(&svg).expect("well-formed SVG");
+    let cell_y = |cell: &str| {
+        let mono = doc.descendants().filter(|n| n.attribute("font-family") == Some("monospace"));
+        mono.filter(|n| n.text().is_some_and(|x| x.trim() == cell))
+            .map(|n| n.attribute("y"))
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(cell_y("prey#0"), cell_y("destroyed"), "{t:?}");
     let (code, err) = mrs(&["render", &scenario1(), "--state", &s(&state), "-o", &s(&d.join("state.png"))]);
     assert_eq!(code, 0, "{err}");
     assert_eq!(&std::fs::read(d.join("state.png")).unwrap()[..4], b"\x89PNG");

@@ -92,8 +92,8 @@ fn compare_report_of_maddpg_and_ddpg_runs() {
     }
     assert!(!md.contains("| scenario4 | DDPG | MADDPG |"), "no such evaluation was saved");
 
-    // The figure: one panel per role; in each, both algorithms' mean line (200 grid points), band and
-    // legend entry, in their palette colours.
+    // The figure: one panel per role; in each, both algorithms' mean line (200 grid points) and band in
+    // their palette colours; one legend entry per algorithm, under the panels.
     let svg = std::fs::read_to_string(root.path().join("plots/compare-returns.svg")).unwrap();
     let doc = roxmltree::Document::parse(&svg).expect("the SVG is well-formed XML");
     let roles = ["predator", "prey", "jammer"];
@@ -112,10 +112,31 @@ fn compare_report_of_maddpg_and_ddpg_runs() {
             .filter(|n| n.has_tag_name("polygon") && n.attribute("fill") == Some(hex.as_str()))
             .count();
         assert_eq!(bands, roles.len(), "{label}: one band per role panel");
+        // One legend for all panels, under them: below every curve, so it covers none.
         let legend = format!("{label} (1 seed)");
-        let entries =
-            doc.descendants().filter(|n| n.is_text() && n.text().is_some_and(|t| t.trim() == legend)).count();
-        assert_eq!(entries, roles.len(), "{label}: one legend entry per panel");
+        let entries: Vec<f64> = doc
+            .descendants()
+            .filter(|n| n.has_tag_name("text") && n.text().is_some_and(|t| t.trim() == legend))
+            .map(|n| n.attribute("y").unwrap().parse().unwrap())
+            .collect();
+        assert_eq!(entries.len(), 1, "{label}: one legend entry");
+        let lowest_curve = doc
+            .descendants()
+            .filter(|n| {
+                let mean_line = n.has_tag_name("polyline") && n.attribute("stroke") == Some(hex.as_str());
+                let band = n.has_tag_name("polygon") && n.attribute("fill") == Some(hex.as_str());
+                band || (mean_line && n.attribute("points").unwrap_or("").split_whitespace().count() == 200)
+            })
+            .flat_map(|n| {
+                n.attribute("points").unwrap_or("").split_whitespace().map(str::to_string).collect::<Vec<_>>()
+            })
+            .filter_map(|p| p.split_once(',').and_then(|(_, y)| y.parse::<f64>().ok()))
+            .fold(f64::NEG_INFINITY, f64::max);
+        assert!(
+            entries[0] > lowest_curve,
+            "{label}: legend at y {} over a curve (down to {lowest_curve})",
+            entries[0]
+        );
     }
     for role in roles {
         assert!(

@@ -209,6 +209,45 @@ fn state_svg_draws_every_disc_link_and_label_where_the_audit_says() {
 }
 
 #[test]
+fn the_state_table_positions_every_cell_so_browsers_keep_it_aligned() {
+    // Browsers collapse runs of spaces in SVG text: each cell must be its own `<text>` at its column.
+    let state = paper_state();
+    let svg = render::state_svg(&paper_scenario(), &state, &Options::default()).expect("draws");
+    let doc = roxmltree::Document::parse(&svg).expect("SVG is well-formed XML");
+    let mono: Vec<roxmltree::Node> = doc
+        .descendants()
+        .filter(|n| n.has_tag_name("text") && n.attribute("font-family") == Some("monospace"))
+        .collect();
+    let cell = |n: &roxmltree::Node| n.text().unwrap_or_default().trim().to_string();
+    for n in &mono {
+        assert!(!n.text().unwrap_or_default().contains("  "), "a cell padded with spaces: {:?}", n.text());
+    }
+    let header = ["robot", "comm", "r_c", "grp", "reward"];
+    let columns: Vec<(String, String)> = header
+        .iter()
+        .map(|h| {
+            let n = mono.iter().find(|n| cell(n) == *h).unwrap_or_else(|| panic!("header cell {h}"));
+            (attr(*n, "x"), attr(*n, "text-anchor"))
+        })
+        .collect();
+    assert_eq!(
+        columns.iter().map(|c| c.1.as_str()).collect::<Vec<_>>(),
+        ["start", "start", "end", "end", "end"]
+    );
+    // Every robot's row: one cell per column, at the header's x with the header's anchor.
+    for r in &state.robots {
+        let id = mono.iter().find(|n| cell(n) == r.id).unwrap_or_else(|| panic!("row of {}", r.id));
+        let y = attr(*id, "y");
+        let row: Vec<(String, String)> = mono
+            .iter()
+            .filter(|n| attr(**n, "y") == y)
+            .map(|n| (attr(*n, "x"), attr(*n, "text-anchor")))
+            .collect();
+        assert_eq!(row, columns, "row of {}", r.id);
+    }
+}
+
+#[test]
 fn a_jammed_robot_gets_a_cross_and_no_disc_and_moving_it_moves_the_cross() {
     let scenario = paper_scenario();
     let mut state = paper_state();
