@@ -325,7 +325,8 @@ pub fn episode_svg(scenario: &Scenario, episode: &Episode, opts: &Options) -> an
     Ok(out)
 }
 
-/// A self-contained HTML page: the background and every frame inline, a step slider and a play button.
+/// A self-contained HTML page: the background and every frame inline, a step slider and a play button;
+/// `#step=N` in the address opens frame N.
 pub fn episode_html(scenario: &Scenario, episode: &Episode, opts: &Options) -> anyhow::Result<String> {
     let (geo, background, overlays) = svg_layers(scenario, episode, opts)?;
     let n = overlays.len();
@@ -371,7 +372,13 @@ pub fn episode_html(scenario: &Scenario, episode: &Episode, opts: &Options) -> a
            e.target.textContent = 'pause';\n\
            timer = setInterval(() => show((Number(slider.value) + 1) % frames.length), {interval_ms});\n\
          }});\n\
-         show(0);\n\
+         // `#step=N` in the address shows frame N (clamped), e.g. to link to a moment of the episode.\n\
+         function fromAddress() {{\n\
+           const m = /step=(\\d+)/.exec(location.hash);\n\
+           show(m ? Math.min(Number(m[1]), frames.length - 1) : 0);\n\
+         }}\n\
+         window.addEventListener('hashchange', fromAddress);\n\
+         fromAddress();\n\
          </script>\n</body>\n</html>\n",
         horizon = episode.horizon
     ));

@@ -5,6 +5,7 @@
 mod support;
 
 mod curriculum_invalid;
+mod render_browser;
 mod render_cli;
 mod report_compare;
 mod report_indicators;
