@@ -16,10 +16,12 @@
 //! 6. `sim` — the bevy_ecs simulator that runs a plan: every quantity of the model, computed once.
 //! 7. `run` — run directories: their records and file names, budgets and stop rules read from them.
 //! 8. `rl` — MADDPG/DDPG on tch: networks, replay, losses, training and evaluation loops.
-//! 9. `report`, `render` — reports and plots from run directories; pictures of states and episodes.
-//! 10. `curriculum` — S-SCL/A-SCL: stages, one shared layout, weight transfer, then the report.
-//! 11. `sweep` — grids of seeds, algorithms and settings: tasks, a local process pool, Slurm job arrays.
-//! 12. `cli` — the command line, one file per subcommand; prints what the layers below return.
+//! 9. `render` — pictures of states and episodes; the text metrics, bitmap text and label placement
+//!    every picture uses.
+//! 10. `report` — reports and plots from run directories.
+//! 11. `curriculum` — S-SCL/A-SCL: stages, one shared layout, weight transfer, then the report.
+//! 12. `sweep` — grids of seeds, algorithms and settings: tasks, a local process pool, Slurm job arrays.
+//! 13. `cli` — the command line, one file per subcommand; prints what the layers below return.
 //!
 //! Where to look: a reward is computed in `sim::systems::rewards` (the DSL terms of `scenario`); the
 //! step's systems and the observation row are `compile::System` and `compile::ObsLayout`; an agent's
