@@ -6,19 +6,22 @@
 //!   patrol areas), for scenario authors.
 //! - [`episode`]: one evaluation episode as an animated SVG (SMIL), a GIF, or an HTML page with a slider.
 //!
-//! Drawing is plotters on its SVG and bitmap backends (PNG, GIF). SVG text is `<text>`; bitmap text is
-//! rasterised with `ab_glyph` from fonts shipped inside the `epaint_default_fonts` crate ([`font`]), so
-//! bitmaps carry the same labels and legend as SVGs. Everything drawn is read from the audit report; render
+//! Drawing is plotters on its SVG and bitmap backends (PNG, GIF). SVG text is `<text>`; text is measured,
+//! and on bitmaps rasterised, with `ab_glyph` from fonts shipped inside the `epaint_default_fonts` crate
+//! ([`font`]), so bitmaps carry the same labels and legend as SVGs; labels are placed clear of each
+//! other ([`label`]). Everything drawn is read from the audit report; render
 //! computes no model quantity itself.
 
 mod draw;
 pub mod episode;
-mod font;
+pub(crate) mod font;
+pub(crate) mod label;
 
 use crate::audit::AuditReport;
 use crate::diagnostic::UserError;
 use crate::scenario::ir::{Scenario, Shape};
 use draw::{Drawn, Geometry, View};
+use font::Glyphs;
 use plotters::prelude::*;
 use std::path::Path;
 
@@ -105,7 +108,7 @@ fn state_header(scenario: &Scenario, state: &AuditReport) -> Vec<String> {
 
 /// One state as an SVG document.
 pub fn state_svg(scenario: &Scenario, state: &AuditReport, opts: &Options) -> anyhow::Result<String> {
-    let geo = Geometry::new(scenario, View::State, opts.plot_px, state.robots.len(), false);
+    let geo = Geometry::new(scenario, View::State, opts.plot_px, state.robots.len());
     let mut out = String::new();
     {
         let area = SVGBackend::with_string(&mut out, (geo.width, geo.height)).into_drawing_area();
@@ -123,11 +126,12 @@ pub fn state_rgb(
     state: &AuditReport,
     opts: &Options,
 ) -> anyhow::Result<(u32, u32, Vec<u8>)> {
-    font::fonts()?;
-    let geo = Geometry::new(scenario, View::State, opts.plot_px, state.robots.len(), true);
+    font::check_fonts()?;
+    let geo = Geometry::new(scenario, View::State, opts.plot_px, state.robots.len());
     let mut rgb = vec![0u8; geo.width as usize * geo.height as usize * 3];
     {
-        let area = BitMapBackend::with_buffer(&mut rgb, (geo.width, geo.height)).into_drawing_area();
+        let area = Glyphs::painting(BitMapBackend::with_buffer(&mut rgb, (geo.width, geo.height)))
+            .into_drawing_area();
         draw_state_raster(&area, scenario, &geo, state)?;
     }
     Ok((geo.width, geo.height, rgb))
@@ -172,7 +176,7 @@ pub fn layout_svg(
     sample: Option<&ObstacleSample>,
     opts: &Options,
 ) -> anyhow::Result<String> {
-    let geo = Geometry::new(scenario, View::Layout, opts.plot_px, 0, false);
+    let geo = Geometry::new(scenario, View::Layout, opts.plot_px, 0);
     let mut out = String::new();
     {
         let area = SVGBackend::with_string(&mut out, (geo.width, geo.height)).into_drawing_area();
@@ -200,7 +204,7 @@ fn draw_layout<DB: DrawingBackend>(
         draw::draw_sampled_obstacles(area, geo, &sample.obstacles)?;
         title.push_str(&format!(" — random obstacles as placed for seed {}", sample.seed));
     }
-    draw::text(area, geo, &title, (16, 12), &("sans-serif", 16).into_font().color(&BLACK))
+    draw::text(area, &title, (16, 12), &("sans-serif", 16).into_font().color(&BLACK))
 }
 
 fn write_text(path: &Path, text: &str) -> anyhow::Result<()> {
@@ -232,9 +236,10 @@ pub fn write_state(
     match Format::from_path(path)? {
         Format::Svg => write_text(path, &state_svg(scenario, state, opts)?),
         Format::Png => {
-            font::fonts()?;
-            let geo = Geometry::new(scenario, View::State, opts.plot_px, state.robots.len(), true);
-            let area = BitMapBackend::new(path, (geo.width, geo.height)).into_drawing_area();
+            font::check_fonts()?;
+            let geo = Geometry::new(scenario, View::State, opts.plot_px, state.robots.len());
+            let area =
+                Glyphs::painting(BitMapBackend::new(path, (geo.width, geo.height))).into_drawing_area();
             draw_state_raster(&area, scenario, &geo, state)
         }
         Format::Gif | Format::Html => Err(UserError::plain(format!(
@@ -256,9 +261,10 @@ pub fn write_layout(
     match Format::from_path(path)? {
         Format::Svg => write_text(path, &layout_svg(scenario, sample, opts)?),
         Format::Png => {
-            font::fonts()?;
-            let geo = Geometry::new(scenario, View::Layout, opts.plot_px, 0, true);
-            let area = BitMapBackend::new(path, (geo.width, geo.height)).into_drawing_area();
+            font::check_fonts()?;
+            let geo = Geometry::new(scenario, View::Layout, opts.plot_px, 0);
+            let area =
+                Glyphs::painting(BitMapBackend::new(path, (geo.width, geo.height))).into_drawing_area();
             draw_layout(&area, scenario, sample, &geo)?;
             area.present().drawn()
         }

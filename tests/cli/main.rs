@@ -6,6 +6,7 @@ mod support;
 
 mod checkpoint_format;
 mod curriculum_invalid;
+mod render_browser;
 mod render_cli;
 mod report_compare;
 mod report_indicators;
