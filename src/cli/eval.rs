@@ -66,16 +66,8 @@ impl Args {
         let mut env = crate::sim::SimEnv::new(&scenario, None, self.envs.max(1))?;
         let team = crate::rl::eval::primary_team(crate::env::VecEnv::spec(&env));
         let progress = crate::run::progress::Progress::new(!self.quiet, self.rounds, "rounds");
-        let report = crate::rl::eval::evaluate_team_shown(
-            &mut env,
-            &team,
-            &predators,
-            &opponents,
-            self.rounds,
-            self.seed,
-            device,
-            Some(&progress),
-        )?;
+        let rounds = crate::rl::eval::Rounds::new(self.rounds, self.seed, device).shown(&progress);
+        let report = crate::rl::eval::evaluate_team(&mut env, &team, &predators, &opponents, &rounds)?;
         progress.finish("done");
         let saved = SavedEval { scenario: scenario.name.clone(), report };
         if self.json || self.format == Format::Json {

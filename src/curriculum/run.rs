@@ -440,8 +440,8 @@ fn evaluate_stage(
     let mut env = crate::sim::SimEnv::new(scenario, Some(&r.layout), num_envs.max(1))?;
     let policy = rl::eval::Source::Run(dir.to_path_buf());
     let rounds = u64::from(r.curriculum.eval_rounds);
-    let report =
-        rl::eval::evaluate_team(&mut env, &r.team, &policy, &policy, rounds, seed ^ EVAL_SEED, device)?;
+    let rounds = rl::eval::Rounds::new(rounds, seed ^ EVAL_SEED, device);
+    let report = rl::eval::evaluate_team(&mut env, &r.team, &policy, &policy, &rounds)?;
     Ok(report.records)
 }
 

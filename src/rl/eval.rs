@@ -166,47 +166,51 @@ pub fn primary_team(spec: &crate::env::EnvSpec) -> String {
     }
 }
 
-/// Plays `rounds` rounds without exploration: the primary team's agents ([`primary_team`]) act from
+/// How many evaluation rounds to play and how: the rounds' seed, the device the actors run on, and where
+/// the rounds are shown (`mrs eval`'s progress bar; none elsewhere).
+#[derive(Clone, Copy)]
+pub struct Rounds<'a> {
+    pub count: u64,
+    pub seed: u64,
+    pub device: tch::Device,
+    pub progress: Option<&'a crate::run::progress::Progress>,
+}
+
+impl<'a> Rounds<'a> {
+    /// `count` rounds from `seed` on `device`, not shown.
+    pub fn new(count: u64, seed: u64, device: tch::Device) -> Self {
+        Rounds { count, seed, device, progress: None }
+    }
+
+    /// The same rounds, shown on `progress`.
+    pub fn shown(self, progress: &'a crate::run::progress::Progress) -> Self {
+        Rounds { progress: Some(progress), ..self }
+    }
+}
+
+/// Plays `rounds` without exploration: the primary team's agents ([`primary_team`]) act from
 /// `predators`, every other agent from `opponents` ([`evaluate_team`]).
 pub fn evaluate_env(
     env: &mut dyn TrainEnv,
     predators: &Source,
     opponents: &Source,
-    rounds: u64,
-    seed: u64,
-    device: tch::Device,
+    rounds: &Rounds,
 ) -> anyhow::Result<EvalReport> {
     let team = primary_team(env.spec());
-    evaluate_team(env, &team, predators, opponents, rounds, seed, device)
+    evaluate_team(env, &team, predators, opponents, rounds)
 }
 
-/// Plays `rounds` rounds without exploration, counted from the point of view of `team`: its agents act
-/// from `own`, every other agent from `others` (the same run directory for both loads it once).
+/// Plays `rounds` without exploration, counted from the point of view of `team`: its agents act from
+/// `own`, every other agent from `others` (the same run directory for both loads it once).
 /// Environment `b` plays its own fixed share of the rounds, so short outcomes are not over-counted.
 pub fn evaluate_team(
     env: &mut dyn TrainEnv,
     team: &str,
     own: &Source,
     others: &Source,
-    rounds: u64,
-    seed: u64,
-    device: tch::Device,
+    rounds: &Rounds,
 ) -> anyhow::Result<EvalReport> {
-    evaluate_team_shown(env, team, own, others, rounds, seed, device, None)
-}
-
-/// [`evaluate_team`] with the rounds shown on `progress` (`mrs eval`).
-#[allow(clippy::too_many_arguments)]
-pub fn evaluate_team_shown(
-    env: &mut dyn TrainEnv,
-    team: &str,
-    own: &Source,
-    others: &Source,
-    rounds: u64,
-    seed: u64,
-    device: tch::Device,
-    progress: Option<&crate::run::progress::Progress>,
-) -> anyhow::Result<EvalReport> {
+    let Rounds { count: rounds, seed, device, progress } = *rounds;
     let spec = env.spec().clone();
     let n = spec.agents.len();
     let team = team.to_string();

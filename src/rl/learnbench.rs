@@ -6,7 +6,7 @@
 //! trained seeds the training wall time, env steps and update rounds. [`LearnReport::markdown`] is the
 //! table README shows; `learn.json` holds the same numbers for other tools.
 
-use super::eval::{Rate, Source, evaluate_team, primary_team};
+use super::eval::{Rate, Rounds, Source, evaluate_team, primary_team};
 use super::{Algo, Budget, Config, RolePolicy, TrainJob};
 use crate::env::VecEnv;
 use serde::Serialize;
@@ -105,15 +105,8 @@ pub fn run(bench: &LearnBench) -> anyhow::Result<LearnReport> {
         let mut env = crate::sim::SimEnv::new(sc, None, 64)?;
         let team = primary_team(env.spec());
         let mut cell = |predators: &str, source: &Source| -> anyhow::Result<Row> {
-            let r = evaluate_team(
-                &mut env,
-                &team,
-                source,
-                &Source::Scripted,
-                bench.rounds,
-                bench.eval_seed,
-                tch::Device::Cpu,
-            )?;
+            let rounds = Rounds::new(bench.rounds, bench.eval_seed, tch::Device::Cpu);
+            let r = evaluate_team(&mut env, &team, source, &Source::Scripted, &rounds)?;
             Ok(Row {
                 scenario: sc.name.clone(),
                 predators: predators.into(),

@@ -156,7 +156,8 @@ fn evaluate(
     device: tch::Device,
 ) -> Result<crate::rl::eval::EvalReport> {
     let mut env = crate::sim::SimEnv::new(scenario, None, sweep.eval.envs)?;
-    crate::rl::eval::evaluate_env(&mut env, predators, opponents, sweep.eval.rounds, sweep.eval.seed, device)
+    let rounds = crate::rl::eval::Rounds::new(sweep.eval.rounds, sweep.eval.seed, device);
+    crate::rl::eval::evaluate_env(&mut env, predators, opponents, &rounds)
 }
 
 /// The two arms of a finished curriculum run (the curriculum's final policy and straight training's),

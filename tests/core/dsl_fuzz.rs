@@ -6,99 +6,18 @@ use crate::support::dsl_mock;
 use mrs::dsl::{Scope, Ty, compile};
 use proptest::prelude::*;
 
-/// Words and punctuation of the language (and a few near misses), to build inputs that get past the
-/// parser and exercise the checker.
-const TOKENS: &[&str] = &[
-    "(",
-    ")",
-    ",",
-    ":",
-    "??",
-    "+",
-    "-",
-    "*",
-    "/",
-    "<",
-    "<=",
-    ">",
-    ">=",
-    "==",
-    "!=",
-    "and",
-    "or",
-    "not",
-    "if",
-    "then",
-    "else",
-    "in",
-    "1",
-    "0",
-    "2.5",
-    "-1",
-    "40 m",
-    "3 s",
-    "12 m/s",
-    "90 deg",
-    "inf",
-    "pi",
-    "true",
-    "false",
-    "a",
-    "k1",
-    "k2",
-    "rho1",
-    "r_o",
-    "k9",
-    "predator",
-    "prey",
-    "jammer",
-    "p",
-    "q",
-    "self",
-    "sensed",
-    "joint_sensed",
-    "linked",
-    "group",
-    "jamming",
-    "teammates",
-    "opponents",
-    "comm_dist",
-    "comm_radius",
-    "x",
-    "y",
-    "step",
-    "nearest_jammer_dist",
-    "nearest_teammate_dist",
-    "hit_obstacle",
-    "group_scope_hits_obstacle",
-    "destroyed",
-    "dist",
-    "depth",
-    "in_area",
-    "nearest_dist",
-    "exp",
-    "ln",
-    "sqrt",
-    "abs",
-    "min",
-    "max",
-    "clamp",
-    "sum",
-    "mean",
-    "count",
-    "any",
-    "all",
-    "\"sensitive\"",
-    "\"protected\"",
-    "\"nowhere\"",
-    "\"",
-    "é",
-    "ρ1",
-    "$",
-];
+/// Tokens beside the mock's [`dsl_mock::WORDS`]: units, names the mock lacks and near misses, so that the
+/// checker's errors are exercised too.
+const NEAR_MISSES: &[&str] =
+    &["3 s", "12 m/s", "90 deg", "pi", "a", "rho1", "k9", "\"nowhere\"", "\"", "é", "ρ1", "$"];
+
+/// Words and punctuation of the language and the near misses.
+fn tokens() -> Vec<&'static str> {
+    dsl_mock::WORDS.iter().chain(NEAR_MISSES).copied().collect()
+}
 
 fn token_soup() -> impl Strategy<Value = String> {
-    prop::collection::vec(prop::sample::select(TOKENS), 0..24).prop_map(|t| t.join(" "))
+    prop::collection::vec(prop::sample::select(tokens()), 0..24).prop_map(|t| t.join(" "))
 }
 
 /// Compiles `src` every way and evaluates what compiles, for every robot of the mock.
@@ -161,7 +80,7 @@ proptest! {
         i in 0usize..6,
         at in any::<prop::sample::Index>(),
         cut in 0usize..4,
-        insert in prop::sample::select(TOKENS),
+        insert in prop::sample::select(tokens()),
     ) {
         let examples = [
             "exp(k1 * (max(comm_dist) ?? inf)) - 1",

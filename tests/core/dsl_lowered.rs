@@ -10,84 +10,6 @@ use mrs::sim::model::View;
 use mrs::sim::systems::run_stages;
 use proptest::prelude::*;
 
-/// Words of the language that compile against the mock's names (the simulator's roles and areas).
-const TOKENS: &[&str] = &[
-    "(",
-    ")",
-    ",",
-    ":",
-    "??",
-    "+",
-    "-",
-    "*",
-    "/",
-    "<",
-    "<=",
-    ">",
-    ">=",
-    "==",
-    "!=",
-    "and",
-    "or",
-    "not",
-    "if",
-    "then",
-    "else",
-    "in",
-    "1",
-    "0",
-    "2.5",
-    "-1",
-    "40 m",
-    "inf",
-    "true",
-    "false",
-    "k1",
-    "k2",
-    "r_o",
-    "predator",
-    "prey",
-    "jammer",
-    "p",
-    "q",
-    "self",
-    "sensed",
-    "joint_sensed",
-    "linked",
-    "group",
-    "jamming",
-    "teammates",
-    "opponents",
-    "comm_dist",
-    "comm_radius",
-    "x",
-    "y",
-    "step",
-    "nearest_jammer_dist",
-    "nearest_teammate_dist",
-    "hit_obstacle",
-    "group_scope_hits_obstacle",
-    "destroyed",
-    "dist",
-    "depth",
-    "in_area",
-    "nearest_dist",
-    "exp",
-    "ln",
-    "sqrt",
-    "abs",
-    "min",
-    "max",
-    "clamp",
-    "sum",
-    "mean",
-    "count",
-    "any",
-    "all",
-    "\"sensitive\"",
-    "\"protected\"",
-];
-
 /// Expressions of the shipped scenarios and a few aggregates with bodies, always checked.
 const EXAMPLES: &[&str] = &[
     "exp(k1 * (max(comm_dist) ?? inf)) - 1",
@@ -328,7 +250,7 @@ proptest! {
     }
 
     #[test]
-    fn token_soup_lowered_equals_tree(tokens in prop::collection::vec(prop::sample::select(TOKENS), 1..20)) {
+    fn token_soup_lowered_equals_tree(tokens in prop::collection::vec(prop::sample::select(dsl_mock::WORDS), 1..20)) {
         check(&tokens.join(" "));
     }
 }

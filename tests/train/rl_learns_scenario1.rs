@@ -16,7 +16,7 @@
 //! map, the update, the recipe) fails here, while the 25-point slack under the lowest measured seed absorbs
 //! float-level changes of a trajectory.
 
-use mrs::rl::eval::{EvalReport, Source, evaluate_env};
+use mrs::rl::eval::{EvalReport, Rounds, Source, evaluate_env};
 use mrs::rl::{Algo, Budget, Config, RolePolicy, TrainJob, train};
 use mrs::sim::SimEnv;
 use std::path::{Path, PathBuf};
@@ -72,7 +72,8 @@ fn tmp(name: &str) -> PathBuf {
 
 fn eval(predators: &Source) -> EvalReport {
     let mut env = SimEnv::new(&scenario(), None, 32).expect("sim env");
-    evaluate_env(&mut env, predators, &Source::Scripted, ROUNDS, 99, tch::Device::Cpu).expect("eval")
+    let rounds = Rounds::new(ROUNDS, 99, tch::Device::Cpu);
+    evaluate_env(&mut env, predators, &Source::Scripted, &rounds).expect("eval")
 }
 
 /// Trains predators with `seed` against the scripted prey and evaluates them; also returns wall seconds.

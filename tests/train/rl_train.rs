@@ -207,23 +207,15 @@ fn older_checkpoints_still_resume() {
 /// random predators do, for every seed tried.
 #[test]
 fn training_learns_against_scripted_prey() {
-    use mrs::rl::eval::{Source, evaluate_env};
+    use mrs::rl::eval::{Rounds, Source, evaluate_env};
+    let rounds = Rounds::new(256, 99, tch::Device::Cpu);
     let mut baseline_env = env(32);
-    let random =
-        evaluate_env(&mut baseline_env, &Source::Random, &Source::Scripted, 256, 99, tch::Device::Cpu)
-            .unwrap();
+    let random = evaluate_env(&mut baseline_env, &Source::Random, &Source::Scripted, &rounds).unwrap();
     for (algo, seed) in [(Algo::Maddpg, 1), (Algo::Maddpg, 2), (Algo::Ddpg, 1)] {
         let dir = tmp(&format!("learn-{}-{seed}", algo.name()));
         train_env(&job(&dir, algo, 12_000, seed), &mut env(8)).unwrap();
-        let trained = evaluate_env(
-            &mut env(32),
-            &Source::Run(dir.clone()),
-            &Source::Scripted,
-            256,
-            99,
-            tch::Device::Cpu,
-        )
-        .unwrap();
+        let trained =
+            evaluate_env(&mut env(32), &Source::Run(dir.clone()), &Source::Scripted, &rounds).unwrap();
         eprintln!("{algo:?} seed {seed}: trained {:.2} vs random {:.2}", trained.wins.rate, random.wins.rate);
         assert!(
             trained.wins.lo > random.wins.hi,
