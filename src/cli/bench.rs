@@ -23,7 +23,7 @@ pub struct Args {
     /// `--learn`: training runs at a time (each on one libtorch thread when more than one).
     #[arg(long, default_value_t = 1)]
     pub jobs: usize,
-    /// `--learn`: trainer config file (default: `mrs train`'s defaults).
+    /// `--learn` and `--train`: trainer config file (default: `mrs train`'s defaults).
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// `--learn`: env steps of training per seed (default: `mrs train`'s default budget).
@@ -68,7 +68,7 @@ impl Args {
             );
         };
         if self.train {
-            let bench = crate::rl::bench::run(scenario, self.seed)?;
+            let bench = crate::rl::bench::run(scenario, self.seed, &self.trainer_config()?)?;
             self.print(&bench, &bench)
         } else {
             let bench = crate::sim::bench::run(scenario, self.num_envs, self.steps, self.seed, self.profile)?;
@@ -76,6 +76,14 @@ impl Args {
                 eprintln!("warning: {w}");
             }
             self.print(&bench, &bench)
+        }
+    }
+
+    /// The trainer config of `--learn` and `--train`: `--config`'s file, else `mrs train`'s defaults.
+    fn trainer_config(&self) -> anyhow::Result<crate::rl::Config> {
+        match &self.config {
+            Some(f) => Ok(crate::rl::Config::load(f)?),
+            None => Ok(crate::rl::Config::default()),
         }
     }
 
@@ -96,10 +104,7 @@ impl Args {
         } else {
             self.scenario.clone()
         };
-        let config = match &self.config {
-            Some(f) => crate::rl::Config::load(f)?,
-            None => crate::rl::Config::default(),
-        };
+        let config = self.trainer_config()?;
         if self.rounds == 0 || self.jobs == 0 {
             let flag = if self.rounds == 0 { "--rounds" } else { "--jobs" };
             return Err(UserError::plain(format!("{flag} 0: at least one is needed")).into());

@@ -1,4 +1,5 @@
-//! `mrs bench --train`: MADDPG update rounds per second at batch 1024, and env steps/s of a training run.
+//! `mrs bench --train`: MADDPG update rounds per second at the trainer config's batch (`mrs train`'s
+//! defaults unless `--config` gives a file: batch 256), and env steps/s of a training run.
 //!
 //! One update round = every agent's critic and actor update plus soft target updates
 //! ([`crate::rl::learner::Learner::update`]). The scenario `toy` benches on the built-in
@@ -90,9 +91,10 @@ pub struct TrainBench {
     pub env_steps_per_s: f64,
 }
 
-/// Runs the training benchmark: `update_rounds_per_s` (three ways) and `env_steps_per_s` of a short run.
-pub fn run(path: &std::path::Path, seed: u64) -> anyhow::Result<TrainBench> {
-    let cfg = Config::default();
+/// Runs the training benchmark with trainer config `cfg`: `update_rounds_per_s` (three ways) and
+/// `env_steps_per_s` of a short run.
+pub fn run(path: &std::path::Path, seed: u64, cfg: &Config) -> anyhow::Result<TrainBench> {
+    let cfg = cfg.clone();
     let toy = path.as_os_str() == "toy";
     let (spec, scenario): (EnvSpec, Option<crate::scenario::ir::Scenario>) = if toy {
         (
@@ -118,11 +120,12 @@ pub fn run(path: &std::path::Path, seed: u64) -> anyhow::Result<TrainBench> {
     let rounds_parts = update_rounds_per_s(Algo::Maddpg, &parts_cfg, n, o, a, 5.0);
     tch::set_num_threads(default_threads);
 
-    // A whole training run (collection + updates) with the default config, scripted opponents if present.
+    // A whole training run (collection + updates) with the config, scripted opponents if present.
     let steps = 8_192u64;
     let dir = std::env::temp_dir().join(format!("mrs-bench-train-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let mut job = TrainJob::new(scenario.clone(), Algo::Maddpg, Budget::Steps(steps), seed, dir.clone());
+    job.config = cfg.clone();
     job.config.learning_starts = 2_048;
     job.config.checkpoint_every = u64::MAX;
     let summary = if toy {
