@@ -1138,19 +1138,9 @@ mod tests {
             ..Role::new("predator", "predators", 1, Shape::Circle { center: glam::Vec2::ZERO, radius: 1.0 })
         };
         let robot = |m: &str, r: f32| RobotAudit {
-            id: "predator#0".into(),
-            role: "predator".into(),
-            position: [0.0, 0.0],
             comm_mode: m.into(),
             comm_radius: r,
-            group: 0,
-            linked: vec![],
-            sensed: vec![],
-            joint_sensed: vec![],
-            jamming: vec![],
-            destroyed: false,
-            rewards: vec![],
-            reward_total: 0.0,
+            ..robot_at("predator#0", "predator", [0.0, 0.0])
         };
         assert_eq!(comm_style(&role, &robot("conventional", 80.0)), CommStyle::Solid);
         assert_eq!(comm_style(&role, &robot("strong", 60.0)), CommStyle::Dashed);
