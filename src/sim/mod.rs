@@ -154,7 +154,7 @@ impl SimEnv {
             world.insert_resource(ModelRes(model.clone(), systems::Profile::default()));
             world.insert_resource(ShardStart(start));
             world.insert_resource(Actions(vec![0.0; len * na * crate::compile::ACT_DIM]));
-            world.insert_resource(Outputs::new(len, na, d, t));
+            world.insert_resource(if count > 1 { Outputs::default() } else { Outputs::new(len, na, d, t) });
             let entities = (start..start + len)
                 .map(|b| {
                     let state = EnvState::new(&model);
@@ -164,7 +164,18 @@ impl SimEnv {
             shards.push(Shard { world, schedule: systems::schedule(&model.plan.systems), start, entities });
             start += len;
         }
-        let out = if count > 1 { Outputs::new(num_envs, na, d, t) } else { Outputs::default() };
+        let mut out = Outputs::default();
+        if count > 1 {
+            // The shards write their rows of the batch's buffers in place.
+            out = Outputs::new(num_envs, na, d, t);
+            let lens: Vec<usize> = shards.iter().map(|sh| sh.entities.len()).collect();
+            // SAFETY: `out` moves into the SimEnv with the shards and is never resized; its heap
+            // storage lives as long as they do. The shards write it only inside `step` and `reset`,
+            // and `outputs` reads it only outside them.
+            for (shard, window) in shards.iter_mut().zip(unsafe { out.windows(&lens, na, d, t) }) {
+                shard.world.insert_resource(window);
+            }
+        }
         let workers = if count > 1 { threads - 1 } else { 0 };
         let mut env = SimEnv { spec, model, shards, threads, out, pool: pool::Pool::new(workers) };
         env.reset(0);
@@ -278,22 +289,12 @@ impl SimEnv {
         }
     }
 
-    /// The whole batch's buffers: the single shard's own, or the gathered copy.
+    /// The whole batch's buffers: the single shard's own, or the batch's, which the shards' windows
+    /// filled in place.
     fn outputs(&self) -> &Outputs {
         match self.shards.as_slice() {
             [one] => one.world.resource::<Outputs>(),
             _ => &self.out,
-        }
-    }
-
-    /// Copies every shard's buffers into the batch buffers (nothing to do for a single shard).
-    fn gather(&mut self) {
-        if self.shards.len() > 1 {
-            let (na, d, t) = (self.spec.agents.len(), self.spec.obs_dim, self.spec.max_terms);
-            let lens: Vec<usize> = self.shards.iter().map(|sh| sh.entities.len()).collect();
-            for (view, shard) in self.out.split_mut(&lens, na, d, t).iter_mut().zip(&self.shards) {
-                view.copy_from(shard.world.resource::<Outputs>());
-            }
         }
     }
 }
@@ -319,14 +320,10 @@ impl Shard {
         *self.world.resource_mut::<Outputs>() = out;
     }
 
-    /// Runs one step of the shard's schedule on `actions` (its environments' rows), and copies its
-    /// buffers into `view` when given.
-    fn step(&mut self, actions: &[f32], view: Option<&mut systems::OutputsMut<'_>>) {
+    /// Runs one step of the shard's schedule on `actions` (its environments' rows).
+    fn step(&mut self, actions: &[f32]) {
         self.world.resource_mut::<Actions>().0.copy_from_slice(actions);
         self.schedule.run(&mut self.world);
-        if let Some(view) = view {
-            view.copy_from(self.world.resource::<Outputs>());
-        }
     }
 }
 
@@ -392,7 +389,6 @@ impl VecEnv for SimEnv {
         for shard in &mut self.shards {
             shard.reset(&self.model, seed, na, d);
         }
-        self.gather();
         &self.outputs().obs
     }
 
@@ -403,27 +399,25 @@ impl VecEnv for SimEnv {
     fn step(&mut self, actions: &[f32]) -> Step<'_> {
         let per_env = self.spec.agents.len() * self.spec.act_dim;
         match self.shards.as_mut_slice() {
-            [one] => one.step(actions, None),
+            [one] => one.step(actions),
             shards => {
-                let (na, d, t) = (self.spec.agents.len(), self.spec.obs_dim, self.spec.max_terms);
-                let lens: Vec<usize> = shards.iter().map(|sh| sh.entities.len()).collect();
                 // Each shard is a job; workers take the next job until none is left, so a worker
-                // slowed by other processes on its core takes fewer shards.
+                // slowed by other processes on its core takes fewer shards. A shard writes its rows
+                // of the batch's buffers in place (its `Outputs` are windows onto them).
                 let jobs: Vec<Mutex<Option<_>>> = shards
                     .iter_mut()
-                    .zip(self.out.split_mut(&lens, na, d, t))
-                    .map(|(shard, view)| {
+                    .map(|shard| {
                         let rows =
                             &actions[shard.start * per_env..(shard.start + shard.entities.len()) * per_env];
-                        Mutex::new(Some((shard, view, rows)))
+                        Mutex::new(Some((shard, rows)))
                     })
                     .collect();
                 let next = AtomicUsize::new(0);
                 let work = || {
                     while let Some(job) = jobs.get(next.fetch_add(1, Ordering::Relaxed)) {
                         let taken = job.lock().unwrap_or_else(std::sync::PoisonError::into_inner).take();
-                        if let Some((shard, mut view, rows)) = taken {
-                            shard.step(rows, Some(&mut view));
+                        if let Some((shard, rows)) = taken {
+                            shard.step(rows);
                         }
                     }
                 };

@@ -33,57 +33,116 @@ pub struct Actions(pub Vec<f32>);
 #[derive(Resource, Clone, Copy, Default)]
 pub struct ShardStart(pub usize);
 
+/// One of [`Outputs`]' buffers: storage of its own, or a window onto consecutive rows of the whole
+/// batch's buffer. With several shards each shard's [`Outputs`] are windows ([`Outputs::windows`]), so its
+/// systems write their rows of the batch in place and no step gathers them.
+pub struct Buf<T> {
+    ptr: std::ptr::NonNull<T>,
+    len: usize,
+    /// The storage when the buffer owns it (empty for a window); kept only so that `ptr` stays valid.
+    _own: Vec<T>,
+}
+
+// SAFETY: a `Buf` is used as a `&mut [T]` (owned, or a window whose rows no other `Buf` covers and whose
+// storage outlives it, see `Outputs::windows`), so it is as `Send`/`Sync` as the slice.
+unsafe impl<T: Send> Send for Buf<T> {}
+unsafe impl<T: Sync> Sync for Buf<T> {}
+
+impl<T: Clone> Buf<T> {
+    /// `len` copies of `value`, owned.
+    fn filled(len: usize, value: T) -> Self {
+        let mut own = vec![value; len];
+        Buf {
+            ptr: std::ptr::NonNull::new(own.as_mut_ptr()).expect("a Vec's pointer is not null"),
+            len,
+            _own: own,
+        }
+    }
+}
+
+impl<T> Default for Buf<T> {
+    fn default() -> Self {
+        Buf { ptr: std::ptr::NonNull::dangling(), len: 0, _own: Vec::new() }
+    }
+}
+
+impl<T> std::ops::Deref for Buf<T> {
+    type Target = [T];
+    fn deref(&self) -> &[T] {
+        // SAFETY: `ptr` points at `len` initialised items: `_own`'s heap storage (which moving `_own`
+        // does not move), or rows of a batch buffer that outlives the window (`Outputs::windows`).
+        unsafe { std::slice::from_raw_parts(self.ptr.as_ptr(), self.len) }
+    }
+}
+
+impl<T> std::ops::DerefMut for Buf<T> {
+    fn deref_mut(&mut self) -> &mut [T] {
+        // SAFETY: as in `deref`; no other `Buf` covers these items.
+        unsafe { std::slice::from_raw_parts_mut(self.ptr.as_ptr(), self.len) }
+    }
+}
+
 /// The batch buffers a step returns (see [`crate::env::Step`]), for the environments of one shard or,
 /// in [`crate::sim::SimEnv`], of the whole batch.
 #[derive(Resource, Default)]
 pub struct Outputs {
-    pub obs: Vec<f32>,
-    pub final_obs: Vec<f32>,
-    pub rewards: Vec<f32>,
-    pub term_rewards: Vec<f32>,
+    pub obs: Buf<f32>,
+    pub final_obs: Buf<f32>,
+    pub rewards: Buf<f32>,
+    pub term_rewards: Buf<f32>,
     /// Live at the start of the step just taken.
-    pub step_mask: Vec<f32>,
+    pub step_mask: Buf<f32>,
     /// Live for the current observations.
-    pub mask: Vec<f32>,
-    pub terminated: Vec<bool>,
-    pub truncated: Vec<bool>,
-    pub outcome: Vec<i32>,
+    pub mask: Buf<f32>,
+    pub terminated: Buf<bool>,
+    pub truncated: Buf<bool>,
+    pub outcome: Buf<i32>,
 }
 
 impl Outputs {
     /// Zeroed buffers for `envs` environments of `na` agents, observation width `d`, `t` reward terms.
     pub fn new(envs: usize, na: usize, d: usize, t: usize) -> Outputs {
         Outputs {
-            obs: vec![0.0; envs * na * d],
-            final_obs: vec![0.0; envs * na * d],
-            rewards: vec![0.0; envs * na],
-            term_rewards: vec![0.0; envs * na * t],
-            step_mask: vec![0.0; envs * na],
-            mask: vec![0.0; envs * na],
-            terminated: vec![false; envs],
-            truncated: vec![false; envs],
-            outcome: vec![-1; envs],
+            obs: Buf::filled(envs * na * d, 0.0),
+            final_obs: Buf::filled(envs * na * d, 0.0),
+            rewards: Buf::filled(envs * na, 0.0),
+            term_rewards: Buf::filled(envs * na * t, 0.0),
+            step_mask: Buf::filled(envs * na, 0.0),
+            mask: Buf::filled(envs * na, 0.0),
+            terminated: Buf::filled(envs, false),
+            truncated: Buf::filled(envs, false),
+            outcome: Buf::filled(envs, -1),
         }
     }
 
-    /// Splits the buffers into disjoint views of consecutive runs of `lens[k]` environments.
-    pub fn split_mut(&mut self, lens: &[usize], na: usize, d: usize, t: usize) -> Vec<OutputsMut<'_>> {
+    /// Windows onto disjoint consecutive runs of `lens[k]` environments of these buffers, one
+    /// [`Outputs`] per run (a shard's).
+    ///
+    /// # Safety
+    /// The windows point into `self`'s storage: `self` must outlive them, never be read or written while
+    /// a window is in use, and the windows must not be used while `self` is (the [`crate::sim::SimEnv`]
+    /// that holds both steps its shards, then reads `self`, never both at once).
+    pub unsafe fn windows(&mut self, lens: &[usize], na: usize, d: usize, t: usize) -> Vec<Outputs> {
+        fn window<T>(rows: &mut [T]) -> Buf<T> {
+            let ptr = std::ptr::NonNull::new(rows.as_mut_ptr()).expect("a slice's pointer is not null");
+            Buf { ptr, len: rows.len(), _own: Vec::new() }
+        }
         let (mut obs, mut final_obs) = (&mut self.obs[..], &mut self.final_obs[..]);
         let (mut rewards, mut term_rewards) = (&mut self.rewards[..], &mut self.term_rewards[..]);
         let (mut step_mask, mut mask) = (&mut self.step_mask[..], &mut self.mask[..]);
         let (mut terminated, mut truncated) = (&mut self.terminated[..], &mut self.truncated[..]);
         let mut outcome = &mut self.outcome[..];
         lens.iter()
-            .map(|&n| OutputsMut {
-                obs: take(&mut obs, n * na * d),
-                final_obs: take(&mut final_obs, n * na * d),
-                rewards: take(&mut rewards, n * na),
-                term_rewards: take(&mut term_rewards, n * na * t),
-                step_mask: take(&mut step_mask, n * na),
-                mask: take(&mut mask, n * na),
-                terminated: take(&mut terminated, n),
-                truncated: take(&mut truncated, n),
-                outcome: take(&mut outcome, n),
+            .map(|&n| Outputs {
+                obs: window(take(&mut obs, n * na * d)),
+                final_obs: window(take(&mut final_obs, n * na * d)),
+                rewards: window(take(&mut rewards, n * na)),
+                term_rewards: window(take(&mut term_rewards, n * na * t)),
+                step_mask: window(take(&mut step_mask, n * na)),
+                mask: window(take(&mut mask, n * na)),
+                terminated: window(take(&mut terminated, n)),
+                truncated: window(take(&mut truncated, n)),
+                outcome: window(take(&mut outcome, n)),
             })
             .collect()
     }
@@ -94,34 +153,6 @@ fn take<'a, T>(rest: &mut &'a mut [T], n: usize) -> &'a mut [T] {
     let (head, tail) = std::mem::take(rest).split_at_mut(n);
     *rest = tail;
     head
-}
-
-/// A mutable view of some consecutive environments' rows of [`Outputs`].
-pub struct OutputsMut<'a> {
-    pub obs: &'a mut [f32],
-    pub final_obs: &'a mut [f32],
-    pub rewards: &'a mut [f32],
-    pub term_rewards: &'a mut [f32],
-    pub step_mask: &'a mut [f32],
-    pub mask: &'a mut [f32],
-    pub terminated: &'a mut [bool],
-    pub truncated: &'a mut [bool],
-    pub outcome: &'a mut [i32],
-}
-
-impl OutputsMut<'_> {
-    /// Copies a shard's buffers (of exactly this view's size) into the view.
-    pub fn copy_from(&mut self, src: &Outputs) {
-        self.obs.copy_from_slice(&src.obs);
-        self.final_obs.copy_from_slice(&src.final_obs);
-        self.rewards.copy_from_slice(&src.rewards);
-        self.term_rewards.copy_from_slice(&src.term_rewards);
-        self.step_mask.copy_from_slice(&src.step_mask);
-        self.mask.copy_from_slice(&src.mask);
-        self.terminated.copy_from_slice(&src.terminated);
-        self.truncated.copy_from_slice(&src.truncated);
-        self.outcome.copy_from_slice(&src.outcome);
-    }
 }
 
 /// Time spent in each system of a shard's schedule while on (`mrs bench --profile`); off, a system
