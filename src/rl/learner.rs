@@ -7,7 +7,8 @@
 //! and runs them on threads. The two algorithms differ only in `Slice::critic_pre` and
 //! `own_action_rows`.
 
-use super::nets::{Adam, BatchedMlp, Layers, clip_per_network, flat_grad};
+use super::backprop;
+use super::nets::{Adam, BatchedMlp, Layers, clip_per_network};
 use super::replay::Batch;
 use super::{Algo, Config};
 use rand_chacha::ChaCha8Rng;
@@ -75,6 +76,10 @@ pub struct Learner {
     part_rows: Vec<Tensor>,
     /// The threads that compute the parts (none with a single part).
     workers: Workers,
+    /// Gradient buffers laid out like the networks' parameters, `[N, P]` (critics) and `[G, P]` (actors),
+    /// each part writing its own rows; allocated once.
+    critic_grad: Tensor,
+    actor_grad: Tensor,
     gamma: f64,
     tau: f64,
     grad_clip: f64,
@@ -150,6 +155,7 @@ impl Learner {
             .iter()
             .map(|p| own_action_rows(algo, n, p.agents.clone(), obs_dim, act_dim, device))
             .collect();
+        let (critic_grad, actor_grad) = (critic.flat.zeros_like(), actor.flat.zeros_like());
         Learner {
             algo,
             n,
@@ -166,6 +172,8 @@ impl Learner {
             trained_groups: Tensor::from_slice(&trained_g).to(device),
             uses_actor: Tensor::from_slice(&uses).to_kind(Kind::Bool).reshape([n as i64, 1, 1]).to(device),
             workers: Workers::new(if parts.len() > 1 { parts.len() } else { 0 }),
+            critic_grad,
+            actor_grad,
             parts,
             part_index,
             part_rows,
@@ -200,12 +208,12 @@ impl Learner {
         let slices = |l: &Learner| (0..l.parts.len()).map(|k| l.slice(k)).collect::<Vec<_>>();
         let batch = Inputs::new(batch);
         let critic = self.in_parts(slices(self), &batch, Slice::critic_grads)?;
-        let (grad, critic_grad_norm) = clip_per_network(&Tensor::cat(&critic.grads, 0), self.grad_clip);
-        self.critic_opt.step(&mut self.critic, &grad, &self.trained);
+        let critic_grad_norm = clip_per_network(&self.critic_grad, self.grad_clip);
+        self.critic_opt.step(&mut self.critic, &self.critic_grad, &self.trained);
 
         let actor = self.in_parts(slices(self), &batch, Slice::actor_grads)?;
-        let (grad, actor_grad_norm) = clip_per_network(&Tensor::cat(&actor.grads, 0), self.grad_clip);
-        self.actor_opt.step(&mut self.actor, &grad, &self.trained_groups);
+        let actor_grad_norm = clip_per_network(&self.actor_grad, self.grad_clip);
+        self.actor_opt.step(&mut self.actor, &self.actor_grad, &self.trained_groups);
 
         self.target_critic.soft_update(&self.critic, self.tau);
         self.target_actor.soft_update(&self.actor, self.tau);
@@ -229,105 +237,157 @@ impl Slice {
         t.narrow(0, self.a0 as i64, self.n as i64)
     }
 
-    /// The pre-activation of the part's critics' first layer, feature-major `[n, H, B]`. DDPG: agent `i`'s
-    /// own observation and action (`[n, O, B]`, `[n, A, B]`) through its own weights (one `baddbmm`).
-    /// MADDPG: every critic reads the same joint input `[S, a_1..a_N]` (`joint_obs: [N·O, B]`,
-    /// `joint_act: [N·A, B]`), so all first layers are one `[n·H, K] × [K, B]` matrix product instead of
-    /// `n` copies of the joint input. This and [`own_action_rows`] are the only places where MADDPG and
-    /// DDPG differ.
+    /// The input of the part's critics' first layer and its pre-activation `[n, H, B]` (feature-major).
+    /// DDPG: agent `i`'s own observation and action (`[n, O + A, B]`) through its own weights (one
+    /// `baddbmm`). MADDPG: every critic reads the same joint input `[S, a_1..a_N]` (`joint: [N·(O + A),
+    /// B]`), returned as it is, and multiplied by every critic's weights without copies of it. This and
+    /// [`own_action_rows`] are the only places where MADDPG and DDPG differ.
     fn critic_pre(
         &self,
         net: &Layers,
         own_obs: &Tensor,
         own_act: &Tensor,
-        joint_obs: &Tensor,
-        joint_act: &Tensor,
-    ) -> Tensor {
-        let (w, b) = net.layer(0);
-        let (wt, bt) = (w.transpose(1, 2), b.transpose(1, 2));
+        joint: &Tensor,
+    ) -> (Tensor, Tensor) {
+        let (wt, bt) = (net.w[0].transpose(1, 2), net.b[0].transpose(1, 2));
         match self.algo {
-            Algo::Ddpg => bt.baddbmm(&wt, &Tensor::cat(&[own_obs, own_act], 1), 1.0, 1.0),
+            Algo::Ddpg => {
+                let x = Tensor::cat(&[own_obs, own_act], 1);
+                let pre = bt.baddbmm(&wt, &x, 1.0, 1.0);
+                (x, pre)
+            }
             Algo::Maddpg => {
-                let (n, h, k) = (self.n as i64, wt.size()[1], wt.size()[2]);
-                let x = Tensor::cat(&[joint_obs, joint_act], 0);
-                bt.reshape([n * h, 1]).addmm(&wt.reshape([n * h, k]), &x).view([n, h, -1])
+                let pre = bt.baddbmm(&wt, &joint.expand([self.n as i64, -1, -1], false), 1.0, 1.0);
+                (joint.shallow_clone(), pre)
             }
         }
     }
 
-    /// Critic gradients `[n, P]` and losses: masked mean squared TD error per agent against
-    /// y = r + γ (1 − terminated) m' Q'(S', a') (Eq. 16), a' from the target actors.
-    fn critic_grads(&self, x: &Inputs) -> Result<(Tensor, Vec<f32>), NonFinite> {
-        let mask = self.part(&x.mask);
-        let live = mask.sum_dim_intlist(1, false, Kind::Float).clamp_min(1.0);
-        let y = tch::no_grad(|| {
-            let own_next = self.target_actor_all.layers().forward_t(&x.next_obs).tanh();
-            let a_next = own_next.where_self(&self.uses_actor_all, &x.next_act) * x.next_mask.unsqueeze(1);
-            let joint_next_act = a_next.reshape([-1, a_next.size()[2]]);
-            let target = self.target_critic.layers();
-            let pre = self.critic_pre(
-                &target,
-                &self.part(&x.next_obs),
-                &self.part(&a_next),
-                &x.joint_next_obs,
-                &joint_next_act,
-            );
-            let q_next = target.forward_from_t(1, pre).squeeze_dim(1);
-            let (rew, next_mask) = (self.part(&x.rew), self.part(&x.next_mask));
-            td_target(&rew, &q_next, &x.terminated, &next_mask, self.gamma, x.discount.as_ref())
-        });
-        let critic = self.critic.layers();
-        let pre =
-            self.critic_pre(&critic, &self.part(&x.obs), &self.part(&x.act), &x.joint_obs, &x.joint_act);
-        let q = critic.forward_from_t(1, pre).squeeze_dim(1);
-        let q_mean = tch::no_grad(|| (&q * &mask).sum_dim_intlist(1, false, Kind::Float) / &live);
-        let loss = ((q - &y).square() * &mask).sum_dim_intlist(1, false, Kind::Float) / &live;
-        // One copy to the host: the losses (checked), then the mean Q values.
-        // (A non-finite Q makes its loss non-finite, so the first bad value found is a loss.)
-        let values = check_finite(&Tensor::cat(&[&loss, &q_mean], 0), "critic", self.a0)?;
-        let grads =
-            Tensor::run_backward(&[(&loss * &self.trained).sum(Kind::Float)], &critic.params(), false, false);
-        Ok((flat_grad(&grads), values))
+    /// The TD target y = r + γ (1 − terminated) m' Q'(S', a') of the part's agents (Eq. 16), `[n, B]`,
+    /// a' from the target actors (the stored next action for agents that do not act through an actor).
+    fn td_target(&self, x: &Inputs) -> Tensor {
+        let own_next = self.target_actor_all.agent_layers().forward_t(&x.next_obs).tanh();
+        let a_next = own_next.where_self(&self.uses_actor_all, &x.next_act) * x.next_mask.unsqueeze(1);
+        let joint_next = match self.algo {
+            Algo::Maddpg => Tensor::cat(&[&x.joint_next_obs, &a_next.reshape([-1, a_next.size()[2]])], 0),
+            Algo::Ddpg => Tensor::new(),
+        };
+        let target = self.target_critic.layers();
+        let (_, pre) = self.critic_pre(&target, &self.part(&x.next_obs), &self.part(&a_next), &joint_next);
+        let q_next = target.forward_from_t(1, pre).squeeze_dim(1);
+        let (rew, next_mask) = (self.part(&x.rew), self.part(&x.next_mask));
+        td_target(&rew, &q_next, &x.terminated, &next_mask, self.gamma, x.discount.as_ref())
     }
 
-    /// Actor gradients `[networks, P]` and losses: maximise Q_i with agent i's action from its actor and
-    /// the others' from the batch. Critic i's first layer on that input is its first layer on the batch
-    /// plus (π_i − a_i) through the rows that read agent i's own action: the joint part is computed once,
-    /// without gradient.
-    fn actor_grads(&self, x: &Inputs) -> Result<(Tensor, Vec<f32>), NonFinite> {
-        let (obs, act, mask) = (self.part(&x.obs), self.part(&x.act), self.part(&x.mask));
-        let live = mask.sum_dim_intlist(1, false, Kind::Float).clamp_min(1.0);
-        let actor = self.actor.layers();
-        let pre = actor.forward_t(&obs);
-        let pi = pre.tanh() * mask.unsqueeze(1);
-        let critic = self.critic.layers();
-        let (batch_pre, own_wt) = tch::no_grad(|| {
+    /// Critic gradients, written into the part's rows of the critic gradient buffer, and losses: masked
+    /// mean squared TD error per agent against [`Slice::td_target`] (Eq. 16), then the mean Q values.
+    /// With L = Σ_i trained_i · loss_i, ∂L/∂Q_i = 2 trained_i m_i (Q_i − y_i) / live_i, back-propagated
+    /// by [`backprop::backward`].
+    fn critic_grads(&self, x: &Inputs) -> Result<Vec<f32>, NonFinite> {
+        tch::no_grad(|| {
+            let mask = self.part(&x.mask);
+            let live = mask.sum_dim_intlist(1, false, Kind::Float).clamp_min(1.0);
+            let y = self.td_target(x);
+            let critic = self.critic.layers();
+            let (input, pre) = self.critic_pre(&critic, &self.part(&x.obs), &self.part(&x.act), &x.joint);
+            let trace = backprop::forward_from(&critic, Some(input), pre);
+            let q = trace.out.squeeze_dim(1);
+            let err = (&q - &y) * &mask;
+            let q_mean = (&q * &mask).sum_dim_intlist(1, false, Kind::Float) / &live;
+            let loss = ((q - y).square() * &mask).sum_dim_intlist(1, false, Kind::Float) / &live;
+            // One copy to the host: the losses (checked), then the mean Q values.
+            // (A non-finite Q makes its loss non-finite, so the first bad value found is a loss.)
+            let values = check_finite(&Tensor::cat(&[&loss, &q_mean], 0), "critic", self.a0)?;
+            let scale = (&self.trained / &live * 2.0).unsqueeze(1);
+            let delta = (err * scale).unsqueeze(1);
+            let grad = self.critic.layers_of(&self.critic_grad);
+            let _ = backprop::backward(&critic, &trace, delta, Some(&grad));
+            Ok(values)
+        })
+    }
+
+    /// Actor gradients, written into the part's rows of the actor gradient buffer, and losses: maximise
+    /// Q_i with agent i's action from its actor and the others' from the batch. Critic i's first layer on
+    /// that input is its first layer on the batch plus (π_i − a_i) through the rows that read agent i's
+    /// own action: the joint part is computed once. The loss of agent i, divided by its live rows, is
+    /// −Σ m Q_i(π_i) + actor_reg Σ m mean(pre²) (+ cloning, below), with π_i = tanh(pre) m; its gradient
+    /// runs back through the critic to π_i (no critic weight gradients), then through the actor.
+    fn actor_grads(&self, x: &Inputs) -> Result<Vec<f32>, NonFinite> {
+        tch::no_grad(|| {
+            let (obs, act, mask) = (self.part(&x.obs), self.part(&x.act), self.part(&x.mask));
+            let live = mask.sum_dim_intlist(1, false, Kind::Float).clamp_min(1.0);
+            let m = mask.unsqueeze(1);
+            let actor = self.actor.agent_layers();
+            let trace = backprop::forward(&actor, obs.shallow_clone());
+            let pre = &trace.out;
+            let t = pre.tanh();
+            let pi = &t * &m;
+            let critic = self.critic.layers();
             let h = critic.w[0].size()[2];
-            let own_w = critic.w[0].reshape([-1, h]).index_select(0, &self.own_action_rows);
-            let batch_pre = self.critic_pre(&critic, &obs, &act, &x.joint_obs, &x.joint_act);
-            (batch_pre, own_w.view([self.n as i64, self.act_dim as i64, h]).transpose(1, 2))
-        });
-        let q_pi = critic.forward_from_t(1, &batch_pre + own_wt.bmm(&(&pi - &act))).squeeze_dim(1);
-        let reg =
-            (pre.square().mean_dim(1, false, Kind::Float) * &mask).sum_dim_intlist(1, false, Kind::Float);
-        let mut loss = -(&q_pi * &mask).sum_dim_intlist(1, false, Kind::Float) + reg * self.actor_reg;
-        if let (Some(demo), Some(expert), true) = (&x.demo, &x.expert, self.cloning) {
-            // Behaviour cloning on demonstrations, where the critic rates the demonstrated action ā_i above
-            // the actor's own (the Q filter of Nair et al. 2018): ‖π_i(o) − ā_i‖² weighted by `guide_bc`.
-            let expert = self.part(expert);
-            let keep = tch::no_grad(|| {
-                let q_expert =
-                    critic.forward_from_t(1, &batch_pre + own_wt.bmm(&(&expert - &act))).squeeze_dim(1);
-                q_expert.gt_tensor(&q_pi.detach()).to_kind(Kind::Float) * demo.unsqueeze(0) * &mask
-            });
-            let bc = (&pi - &expert).square().sum_dim_intlist(1, false, Kind::Float) * keep;
-            loss += bc.sum_dim_intlist(1, false, Kind::Float) * &self.guide_bc;
-        }
-        let loss = loss / &live;
-        let values = check_finite(&loss, "actor", self.a0)?;
-        let grads =
-            Tensor::run_backward(&[(&loss * &self.trained).sum(Kind::Float)], &actor.params(), false, false);
-        Ok((flat_grad(&grads), values))
+            // [n, A, H]: critic i's first-layer weights on agent i's own action, transposed.
+            let own_w = critic.w[0].reshape([-1, h]).index_select(0, &self.own_action_rows).view([
+                self.n as i64,
+                self.act_dim as i64,
+                h,
+            ]);
+            let own_wt = own_w.transpose(1, 2);
+            let (_, batch_pre) = self.critic_pre(&critic, &obs, &act, &x.joint);
+            let q_trace =
+                backprop::forward_from(&critic, None, batch_pre.baddbmm(&own_wt, &(&pi - &act), 1.0, 1.0));
+            let q_pi = q_trace.out.squeeze_dim(1);
+            let reg =
+                (pre.square().mean_dim(1, false, Kind::Float) * &mask).sum_dim_intlist(1, false, Kind::Float);
+            let mut loss = -(&q_pi * &mask).sum_dim_intlist(1, false, Kind::Float) + reg * self.actor_reg;
+            // ∂L/∂π_i from cloning, per unit of trained_i / live_i.
+            let mut d_pi_bc = None;
+            if let (Some(demo), Some(expert), true) = (&x.demo, &x.expert, self.cloning) {
+                // Behaviour cloning on demonstrations, where the critic rates the demonstrated action ā_i above
+                // the actor's own (the Q filter of Nair et al. 2018): ‖π_i(o) − ā_i‖² weighted by `guide_bc`.
+                let expert = self.part(expert);
+                let q_expert = critic
+                    .forward_from_t(1, batch_pre.baddbmm(&own_wt, &(&expert - &act), 1.0, 1.0))
+                    .squeeze_dim(1);
+                let keep = q_expert.gt_tensor(&q_pi).to_kind(Kind::Float) * demo.unsqueeze(0) * &mask;
+                let diff = &pi - &expert;
+                let bc = diff.square().sum_dim_intlist(1, false, Kind::Float) * &keep;
+                loss += bc.sum_dim_intlist(1, false, Kind::Float) * &self.guide_bc;
+                d_pi_bc = Some(diff * (keep * self.guide_bc.unsqueeze(1) * 2.0).unsqueeze(1));
+            }
+            let loss = loss / &live;
+            let values = check_finite(&loss, "actor", self.a0)?;
+            // ∂L/∂Q_i = −trained_i m_i / live_i.
+            let scale = (&self.trained / &live).unsqueeze(1).unsqueeze(2);
+            let d_q = -(&m * &scale);
+            let d_z0 = backprop::backward(&critic, &q_trace, d_q, None);
+            let mut d_pi = own_w.bmm(&d_z0);
+            if let Some(d) = d_pi_bc {
+                d_pi += d * &scale;
+            }
+            // π = tanh(pre) m; the regulariser adds actor_reg · 2 pre / A per live row.
+            let d_pre = d_pi * (t.square().g_mul_scalar(-1.0) + 1.0) * &m
+                + pre * (&m * &scale * (2.0 * self.actor_reg / self.act_dim as f64));
+            match &self.actor.index {
+                None => {
+                    let _ = backprop::backward(
+                        &actor,
+                        &trace,
+                        d_pre,
+                        Some(&self.actor.layers_of(&self.actor_grad)),
+                    );
+                }
+                Some(index) => {
+                    // Agents sharing a network: per-agent gradients, summed into it.
+                    let per_agent = Tensor::zeros(
+                        [self.n as i64, self.actor.params_per_network()],
+                        (Kind::Float, obs.device()),
+                    );
+                    let _ =
+                        backprop::backward(&actor, &trace, d_pre, Some(&self.actor.layers_of(&per_agent)));
+                    let _ = self.actor_grad.shallow_clone().zero_().index_add_(0, index, &per_agent);
+                }
+            }
+            Ok(values)
+        })
     }
 }
 
@@ -368,8 +428,8 @@ fn check_finite(loss: &Tensor, network: &'static str, first: usize) -> Result<Ve
 }
 
 impl Learner {
-    /// Runs `step` for every part (in parallel when there are several) and gathers gradients and losses
-    /// in agent order.
+    /// Runs `step` for every part (in parallel when there are several), each writing its gradients into
+    /// its rows of the learner's gradient buffers, and gathers the losses in agent order.
     fn in_parts(&self, slices: Vec<Slice>, batch: &Inputs, step: PartStep) -> Result<Gathered, NonFinite> {
         let results: Vec<PartResult> = if slices.len() == 1 {
             vec![step(&slices[0], batch)]
@@ -380,11 +440,9 @@ impl Learner {
             });
             self.workers.run(jobs.collect())
         };
-        let mut out = Gathered { grads: Vec::new(), values: Vec::new() };
+        let mut out = Gathered { values: Vec::new() };
         for r in results {
-            let (grad, values) = r?;
-            out.grads.push(grad);
-            out.values.push(values);
+            out.values.push(r?);
         }
         Ok(out)
     }
@@ -405,6 +463,8 @@ impl Learner {
                 self.part_index[k].as_ref().map(|i| i.shallow_clone()),
             ),
             critic: self.critic.narrow(a0, na, None),
+            critic_grad: self.critic_grad.narrow(0, a0 as i64, na as i64),
+            actor_grad: self.actor_grad.narrow(0, part.groups.start as i64, part.groups.len() as i64),
             target_actor_all: self.target_actor.narrow(
                 0,
                 self.target_actor.groups() as usize,
@@ -574,9 +634,9 @@ fn own_action_rows(
     Tensor::from_slice(&rows).to(device)
 }
 
-/// One part's gradient computation: gradients `[networks, P]` and per-agent losses.
+/// One part's gradient computation: writes the part's gradients, returns its per-agent losses.
 type PartStep = fn(&Slice, &Inputs) -> PartResult;
-type PartResult = Result<(Tensor, Vec<f32>), NonFinite>;
+type PartResult = Result<Vec<f32>, NonFinite>;
 type Job = Box<dyn FnOnce() -> PartResult + Send>;
 
 /// Long-lived threads, one per part, each with one libtorch (OpenMP, MKL) thread: created once per learner,
@@ -631,9 +691,8 @@ impl std::fmt::Debug for Workers {
     }
 }
 
-/// Gradients (`[networks, P]` per part) and per-agent losses, in agent order.
+/// Per-agent losses, in agent order.
 struct Gathered {
-    grads: Vec<Tensor>,
     /// Per part, in agent order: what its step reported (losses, then for critics the mean Q values).
     values: Vec<Vec<f32>>,
 }
@@ -653,6 +712,9 @@ struct Slice {
     act_dim: usize,
     actor: BatchedMlp,
     critic: BatchedMlp,
+    /// The part's rows of the learner's gradient buffers (critics `[n, P]`, actor networks).
+    critic_grad: Tensor,
+    actor_grad: Tensor,
     target_actor_all: BatchedMlp,
     target_critic: BatchedMlp,
     /// `[n]` 1.0 where the agent is trained.
@@ -675,9 +737,9 @@ struct Inputs {
     act: Tensor,
     next_obs: Tensor,
     next_act: Tensor,
-    /// `[N·O, B]`, `[N·A, B]`, `[N·O, B]`: the joint input of MADDPG critics.
-    joint_obs: Tensor,
-    joint_act: Tensor,
+    /// `[N·(O + A), B]` the joint input `[S, a_1..a_N]` of MADDPG critics, `[N·O, B]` the joint next
+    /// observation.
+    joint: Tensor,
     joint_next_obs: Tensor,
     /// `[N, B]`.
     rew: Tensor,
@@ -700,8 +762,7 @@ impl Inputs {
             (agent_major(&batch.obs), agent_major(&batch.act), agent_major(&batch.next_obs));
         let joint = |t: &Tensor| t.reshape([-1, t.size()[2]]);
         Inputs {
-            joint_obs: joint(&obs),
-            joint_act: joint(&act),
+            joint: Tensor::cat(&[joint(&obs), joint(&act)], 0),
             joint_next_obs: joint(&next_obs),
             obs,
             act,
@@ -724,8 +785,7 @@ impl Inputs {
             act: self.act.shallow_clone(),
             next_obs: self.next_obs.shallow_clone(),
             next_act: self.next_act.shallow_clone(),
-            joint_obs: self.joint_obs.shallow_clone(),
-            joint_act: self.joint_act.shallow_clone(),
+            joint: self.joint.shallow_clone(),
             joint_next_obs: self.joint_next_obs.shallow_clone(),
             rew: self.rew.shallow_clone(),
             mask: self.mask.shallow_clone(),
@@ -964,6 +1024,142 @@ mod tests {
                     (got_a - actor).abs() <= 1e-5 * (1.0 + actor.abs()),
                     "{algo:?} {update_threads} threads, agent {i}: actor {got_a} vs {actor}"
                 );
+            }
+        }
+    }
+
+    /// A plain feature-major forward of networks `w`, `b` (`[n, in, out]`, `[n, 1, out]`) on `x: [n, in, B]`
+    /// (ReLU between layers), recorded by autograd.
+    fn autograd_mlp(w: &[Tensor], b: &[Tensor], x: &Tensor) -> Tensor {
+        let mut h = x.shallow_clone();
+        for l in 0..w.len() {
+            if l > 0 {
+                h = h.relu();
+            }
+            h = b[l].transpose(1, 2).baddbmm(&w[l].transpose(1, 2), &h, 1.0, 1.0);
+        }
+        h
+    }
+
+    /// Critic `i`'s input `[n, K, B]` for each agent `a0 + i` of slice `s`, with that agent's own action
+    /// replaced by `own[i]` (`[n, A, B]`): the joint state and actions (MADDPG) or its own (DDPG).
+    fn critic_input(s: &Slice, x: &Inputs, own: &Tensor) -> Tensor {
+        match s.algo {
+            Algo::Ddpg => Tensor::cat(&[&s.part(&x.obs), own], 1),
+            Algo::Maddpg => {
+                let (o, a) = (x.obs.size()[1], s.act_dim as i64);
+                let n_all = x.obs.size()[0];
+                let rows: Vec<Tensor> = (0..s.n as i64)
+                    .map(|i| {
+                        let at = n_all * o + (s.a0 as i64 + i) * a;
+                        let k = x.joint.size()[0];
+                        Tensor::cat(
+                            &[x.joint.narrow(0, 0, at), own.get(i), x.joint.narrow(0, at + a, k - at - a)],
+                            0,
+                        )
+                    })
+                    .collect();
+                Tensor::stack(&rows, 0)
+            }
+        }
+    }
+
+    /// Autograd's gradients of slice `s`'s critic and actor losses (Eqs. 15–16, as documented on
+    /// [`Slice::critic_grads`] and [`Slice::actor_grads`]), `[n, P]` and `[networks, P]`, both on the
+    /// current critic; each network's input built whole ([`critic_input`]).
+    fn autograd_grads(s: &Slice, x: &Inputs) -> (Tensor, Tensor) {
+        let (obs, act, mask) = (s.part(&x.obs), s.part(&x.act), s.part(&x.mask));
+        let live = mask.sum_dim_intlist(1, false, Kind::Float).clamp_min(1.0);
+        let trained_sum = |loss: Tensor| (loss / &live * &s.trained).sum(Kind::Float);
+        let y = s.td_target(x);
+        let critic_flat = s.critic.flat.detach().copy().set_requires_grad(true);
+        let critic = s.critic.layers_of(&critic_flat);
+        let q = autograd_mlp(&critic.w, &critic.b, &critic_input(s, x, &act)).squeeze_dim(1);
+        let loss = ((q - y).square() * &mask).sum_dim_intlist(1, false, Kind::Float);
+        let critic_grad = Tensor::run_backward(&[trained_sum(loss)], &[&critic_flat], false, false);
+
+        let critic = s.critic.layers_of(&s.critic.flat.detach());
+        let actor_flat = s.actor.flat.detach().copy().set_requires_grad(true);
+        let actor = s.actor.layers_of(&actor_flat);
+        let per_agent = |t: &Tensor| match &s.actor.index {
+            Some(i) => t.index_select(0, i),
+            None => t.shallow_clone(),
+        };
+        let (w, b): (Vec<_>, Vec<_>) =
+            actor.w.iter().zip(&actor.b).map(|(w, b)| (per_agent(w), per_agent(b))).unzip();
+        let pre = autograd_mlp(&w, &b, &obs);
+        let pi = pre.tanh() * mask.unsqueeze(1);
+        let q_of = |own: &Tensor| autograd_mlp(&critic.w, &critic.b, &critic_input(s, x, own)).squeeze_dim(1);
+        let q_pi = q_of(&pi);
+        let reg =
+            (pre.square().mean_dim(1, false, Kind::Float) * &mask).sum_dim_intlist(1, false, Kind::Float);
+        let mut loss = -(&q_pi * &mask).sum_dim_intlist(1, false, Kind::Float) + reg * s.actor_reg;
+        if let (Some(demo), Some(expert), true) = (&x.demo, &x.expert, s.cloning) {
+            let expert = s.part(expert);
+            let keep = tch::no_grad(|| {
+                q_of(&expert).gt_tensor(&q_pi.detach()).to_kind(Kind::Float) * demo.unsqueeze(0) * &mask
+            });
+            let bc = (&pi - &expert).square().sum_dim_intlist(1, false, Kind::Float) * keep;
+            loss += bc.sum_dim_intlist(1, false, Kind::Float) * &s.guide_bc;
+        }
+        let actor_grad = Tensor::run_backward(&[trained_sum(loss)], &[&actor_flat], false, false);
+        (critic_grad[0].shallow_clone(), actor_grad[0].shallow_clone())
+    }
+
+    /// The hand-written backward passes ([`backprop`]) give autograd's gradients: MADDPG and DDPG, own and
+    /// shared actors, a masked agent and an external one, cloning on (for some agents) and off, one part
+    /// and several.
+    #[test]
+    fn hand_written_gradients_match_autograd() {
+        let cases = [
+            (Algo::Maddpg, [0, 1, 2, 3]),
+            (Algo::Ddpg, [0, 1, 2, 3]),
+            (Algo::Maddpg, [0, 0, 1, 0]),
+            (Algo::Ddpg, [0, 1, 1, 2]),
+        ];
+        for (algo, group_of) in cases {
+            for (update_threads, demos, cloned) in
+                [(1, false, None), (3, true, None), (1, true, Some([true, false, true, true]))]
+            {
+                let cfg = Config { hidden: vec![16, 8], update_threads, ..Config::default() };
+                let (o, a) = (3, 2);
+                let kinds = [AgentKind::Trained, AgentKind::External, AgentKind::Trained, AgentKind::Trained];
+                let mut l = Learner::new(
+                    algo,
+                    &cfg,
+                    o,
+                    a,
+                    group_of.to_vec(),
+                    &kinds,
+                    &mut ChaCha8Rng::seed_from_u64(11),
+                    Device::Cpu,
+                );
+                if let Some(cloned) = cloned {
+                    l.clone_only(&cloned, cfg.guide_bc);
+                }
+                let replay = replay_with(4, &[1.0, 1.0, 0.0, 1.0], 12, demos);
+                let x = Inputs::new(&replay.sample(32, &mut ChaCha8Rng::seed_from_u64(13), Device::Cpu));
+                let slices = |l: &Learner| (0..l.parts.len()).map(|k| l.slice(k)).collect::<Vec<_>>();
+                l.in_parts(slices(&l), &x, Slice::critic_grads).unwrap();
+                l.in_parts(slices(&l), &x, Slice::actor_grads).unwrap();
+                let (critic, actor): (Vec<_>, Vec<_>) =
+                    slices(&l).iter().map(|s| autograd_grads(s, &x)).unzip();
+                for (name, got, want) in [
+                    ("critic", &l.critic_grad, Tensor::cat(&critic, 0)),
+                    ("actor", &l.actor_grad, Tensor::cat(&actor, 0)),
+                ] {
+                    assert!(want.abs().max().double_value(&[]) > 1e-3, "{name}: degenerate reference");
+                    for g in 0..want.size()[0] {
+                        let (got, want) = (got.get(g), want.get(g));
+                        let err = (&got - &want).norm().double_value(&[]);
+                        let scale = want.norm().double_value(&[]);
+                        assert!(
+                            err <= 1e-5 * scale + 1e-7,
+                            "{algo:?} {group_of:?} {update_threads} parts, demos {demos}, {name} network {g}: \
+                             |hand − autograd| {err} against |autograd| {scale}"
+                        );
+                    }
+                }
             }
         }
     }

@@ -51,6 +51,7 @@
 //! - Exploration: Gaussian noise on trained agents' actions, std decaying linearly
 //!   ([`Config::noise_at`]), clamped to −1..1. Evaluation uses no noise.
 
+pub mod backprop;
 pub mod bench;
 pub mod config;
 pub mod eval;

@@ -13,7 +13,7 @@ use tch::{Device, Kind, Tensor};
 /// handful of tensor operations whatever the depth.
 #[derive(Debug)]
 pub struct BatchedMlp {
-    /// `[G, P]`, requiring gradients for online networks.
+    /// `[G, P]` (no autograd: the learner computes gradients by hand, [`super::backprop`]).
     pub flat: Tensor,
     /// `(in_l, out_l)` per layer.
     dims: Vec<(i64, i64)>,
@@ -96,9 +96,7 @@ impl BatchedMlp {
             b.push(Tensor::from_slice(&bv).reshape([groups as i64, 1, fan_out as i64]));
         }
         let index = index.map(|i| Tensor::from_slice(&i).to(device));
-        let mut net = BatchedMlp::from_layers(&w, &b, index, device);
-        net.flat = net.flat.set_requires_grad(true);
-        net
+        BatchedMlp::from_layers(&w, &b, index, device)
     }
 
     /// Networks from per-layer weights `[G, in, out]` and biases `[G, 1, out]` (as checkpoints store them),
@@ -117,17 +115,38 @@ impl BatchedMlp {
 
     /// Views of every layer into [`BatchedMlp::flat`].
     pub fn layers(&self) -> Layers {
-        let g = self.groups();
+        Layers { index: self.index.as_ref().map(|i| i.shallow_clone()), ..self.layers_of(&self.flat) }
+    }
+
+    /// Views of every layer of `flat`, any `[G', P]` tensor laid out like [`BatchedMlp::flat`] (a
+    /// gradient buffer, optimiser moments), without a sharing index.
+    pub fn layers_of(&self, flat: &Tensor) -> Layers {
+        let g = flat.size()[0];
         let mut at = 0;
         let mut take = |shape: [i64; 3]| {
             let len = shape[1] * shape[2];
-            let v = self.flat.narrow(1, at, len).view(shape);
+            let v = flat.narrow(1, at, len).view(shape);
             at += len;
             v
         };
         let w = self.dims.iter().map(|&(i, o)| take([g, i, o])).collect();
         let b = self.dims.iter().map(|&(_, o)| take([g, 1, o])).collect();
-        Layers { w, b, index: self.index.as_ref().map(|i| i.shallow_clone()) }
+        Layers { w, b, index: None }
+    }
+
+    /// Every layer with one network per agent, `[N, in, out]` and `[N, 1, out]`: the views of
+    /// [`BatchedMlp::layers`] without sharing, else each agent's network gathered from the shared ones
+    /// (one `index_select` of [`BatchedMlp::flat`], a copy).
+    pub fn agent_layers(&self) -> Layers {
+        match &self.index {
+            None => self.layers_of(&self.flat),
+            Some(i) => self.layers_of(&self.flat.index_select(0, i)),
+        }
+    }
+
+    /// Parameters per network, `P`.
+    pub fn params_per_network(&self) -> i64 {
+        self.flat.size()[1]
     }
 
     /// All parameters as views, weights then biases (the order checkpoints name them in).
@@ -169,22 +188,15 @@ impl BatchedMlp {
     }
 }
 
-/// Gradients of a network's [`Layers::params`] gathered into one `[G, P]` tensor laid out like
-/// [`BatchedMlp::flat`].
-pub fn flat_grad(grads: &[Tensor]) -> Tensor {
-    let g = grads[0].size()[0];
-    Tensor::cat(&grads.iter().map(|t| t.reshape([g, -1])).collect::<Vec<_>>(), 1)
-}
-
-/// Scales each network's gradient `[G, P]` so that its global norm (over all its layers) is at most `clip`;
-/// also returns the norms before clipping, `[G]`.
-pub fn clip_per_network(grad: &Tensor, clip: f64) -> (Tensor, Tensor) {
+/// Scales each network's gradient `[G, P]` in place so that its global norm (over all its layers) is at
+/// most `clip` (not at all for `clip <= 0`); returns the norms before clipping, `[G]`.
+pub fn clip_per_network(grad: &Tensor, clip: f64) -> Tensor {
     let norm = grad.square().sum_dim_intlist(1, true, Kind::Float).sqrt();
-    if clip <= 0.0 {
-        return (grad.shallow_clone(), norm.squeeze_dim(1));
+    if clip > 0.0 {
+        let scale = (&norm + 1e-6).reciprocal().g_mul_scalar(clip).clamp_max(1.0);
+        let _ = grad.shallow_clone().g_mul_(&scale);
     }
-    let scale = (&norm + 1e-6).reciprocal().g_mul_scalar(clip).clamp_max(1.0);
-    (grad * scale, norm.squeeze_dim(1))
+    norm.squeeze_dim(1)
 }
 
 /// Adam with one step count per network, so networks can be frozen (`active` = 0) or transferred
@@ -228,11 +240,15 @@ impl Adam {
             let bc1 = ((t_pow(&t, self.beta1) * -1.0) + 1.0).unsqueeze(1);
             let bc2 = ((t_pow(&t, self.beta2) * -1.0) + 1.0).unsqueeze(1);
             // m ← m + a(1 − β1)(g − m); v likewise: unchanged where a = 0.
-            let _ = self.m.g_add_(&((grad - &self.m) * &a * (1.0 - self.beta1)));
-            let _ = self.v.g_add_(&((grad.square() - &self.v) * &a * (1.0 - self.beta2)));
-            // θ ← θ − a·lr·m̂ / (√v̂ + ε), m̂ = m / bc1, v̂ = v / bc2.
-            let denom = (&self.v / bc2).sqrt() + self.eps;
-            let _ = net.flat.g_sub_(&(&self.m / denom * (a * self.lr / bc1)));
+            let _ = self.m.lerp_tensor_(grad, &(&a * (1.0 - self.beta1)));
+            let _ = self.v.lerp_tensor_(&grad.square(), &(&a * (1.0 - self.beta2)));
+            // θ ← θ − a·lr·m̂ / (√v̂ + ε), m̂ = m / bc1, v̂ = v / bc2 (√v̂ = √v / √bc2).
+            let mut denom = self.v.sqrt();
+            let _ = denom.g_mul_(&bc2.rsqrt());
+            let _ = denom.g_add_scalar_(self.eps);
+            let mut update = &self.m / denom;
+            let _ = update.g_mul_(&(a * self.lr / bc1));
+            let _ = net.flat.g_sub_(&update);
         });
     }
 
