@@ -23,12 +23,13 @@ pub struct Trace {
 
 /// Layers `1 …` of `net` (one network per agent: no sharing index, see
 /// [`super::nets::BatchedMlp::agent_layers`]) on `pre`, the first layer's pre-activation `[n, width, B]`
-/// computed by the caller from `input`; keeps what [`backward`] needs.
+/// computed by the caller from `input` (overwritten: the ReLU runs in place); keeps what [`backward`]
+/// needs.
 pub fn forward_from(net: &Layers, input: Option<Tensor>, pre: Tensor) -> Trace {
     let mut hidden = Vec::with_capacity(net.w.len() - 1);
     let mut z = pre;
     for l in 1..net.w.len() {
-        let h = z.relu();
+        let h = z.relu_();
         z = net.b[l].transpose(1, 2).baddbmm(&net.w[l].transpose(1, 2), &h, 1.0, 1.0);
         hidden.push(h);
     }

@@ -73,7 +73,7 @@ pub struct Learner {
     /// Per part, computed once: its agents' actor-network index ([`BatchedMlp::index`], relative to the
     /// part's first network) and [`own_action_rows`].
     part_index: Vec<Option<Tensor>>,
-    part_rows: Vec<Tensor>,
+    part_rows: Vec<(i64, i64)>,
     /// The threads that compute the parts (none with a single part).
     workers: Workers,
     /// Gradient buffers laid out like the networks' parameters, `[N, P]` (critics) and `[G, P]` (actors),
@@ -151,10 +151,8 @@ impl Learner {
                     .then(|| Tensor::from_slice(&local).to(device))
             })
             .collect();
-        let part_rows = parts
-            .iter()
-            .map(|p| own_action_rows(algo, n, p.agents.clone(), obs_dim, act_dim, device))
-            .collect();
+        let part_rows =
+            parts.iter().map(|p| own_action_rows(algo, n, p.agents.clone(), obs_dim, act_dim)).collect();
         let (critic_grad, actor_grad) = (critic.flat.zeros_like(), actor.flat.zeros_like());
         Learner {
             algo,
@@ -323,13 +321,15 @@ impl Slice {
             let t = pre.tanh();
             let pi = &t * &m;
             let critic = self.critic.layers();
-            let h = critic.w[0].size()[2];
-            // [n, A, H]: critic i's first-layer weights on agent i's own action, transposed.
-            let own_w = critic.w[0].reshape([-1, h]).index_select(0, &self.own_action_rows).view([
-                self.n as i64,
-                self.act_dim as i64,
-                h,
-            ]);
+            // [n, A, H]: critic i's first-layer weights on agent i's own action (a strided view).
+            let (row, step) = self.own_action_rows;
+            let w0 = &critic.w[0];
+            let (size, stride) = (w0.size(), w0.stride());
+            let own_w = w0.narrow(1, row, self.act_dim as i64).as_strided(
+                [self.n as i64, self.act_dim as i64, size[2]],
+                [stride[0] + step * stride[1], stride[1], stride[2]],
+                None,
+            );
             let own_wt = own_w.transpose(1, 2);
             let (_, batch_pre) = self.critic_pre(&critic, &obs, &act, &x.joint);
             let q_trace =
@@ -473,7 +473,7 @@ impl Learner {
             target_critic: self.target_critic.narrow(a0, na, None),
             trained: self.trained.narrow(0, a0 as i64, na as i64),
             uses_actor_all: self.uses_actor.shallow_clone(),
-            own_action_rows: self.part_rows[k].shallow_clone(),
+            own_action_rows: self.part_rows[k],
             gamma: self.gamma,
             actor_reg: self.actor_reg,
             guide_bc: self.guide_bc.narrow(0, a0 as i64, na as i64),
@@ -609,29 +609,14 @@ pub fn partition(group_of: &[usize], k: usize) -> Vec<Part> {
         .collect()
 }
 
-/// Rows of a part's critics' first-layer weights (flattened to `[n·K, H]`, `n` = agents in the part)
-/// that multiply agent `i`'s own action in critic `i`'s input, `[n·A]`: at `N·O + i·A` in the joint input
-/// (MADDPG), at `O` (DDPG).
-fn own_action_rows(
-    algo: Algo,
-    n: usize,
-    agents: std::ops::Range<usize>,
-    o: usize,
-    a: usize,
-    device: Device,
-) -> Tensor {
-    let k = critic_width(algo, n, o, a);
-    let a0 = agents.start;
-    let rows: Vec<i64> = agents
-        .flat_map(|i| {
-            let at = match algo {
-                Algo::Maddpg => n * o + i * a,
-                Algo::Ddpg => o,
-            };
-            (0..a).map(move |c| ((i - a0) * k + at + c) as i64)
-        })
-        .collect();
-    Tensor::from_slice(&rows).to(device)
+/// Where agent `i`'s own action enters critic `i`'s input, for the agents of a part: `(row, step)`, the
+/// input row of the part's first agent `a0` and how far it moves from one agent to the next: row
+/// `N·O + i·A` of the joint input (MADDPG), row `O` for every agent (DDPG).
+fn own_action_rows(algo: Algo, n: usize, agents: std::ops::Range<usize>, o: usize, a: usize) -> (i64, i64) {
+    match algo {
+        Algo::Maddpg => ((n * o + agents.start * a) as i64, a as i64),
+        Algo::Ddpg => (o as i64, 0),
+    }
 }
 
 /// One part's gradient computation: writes the part's gradients, returns its per-agent losses.
@@ -721,7 +706,8 @@ struct Slice {
     trained: Tensor,
     /// `[N, 1, 1]`, see [`Learner`].
     uses_actor_all: Tensor,
-    own_action_rows: Tensor,
+    /// [`own_action_rows`] of the part.
+    own_action_rows: (i64, i64),
     gamma: f64,
     actor_reg: f64,
     /// `[n]` per-agent cloning weight, see [`Learner`].
@@ -758,12 +744,18 @@ struct Inputs {
 impl Inputs {
     fn new(batch: &Batch) -> Inputs {
         let agent_major = |t: &Tensor| t.permute([1, 2, 0]).contiguous();
-        let (obs, act, next_obs) =
-            (agent_major(&batch.obs), agent_major(&batch.act), agent_major(&batch.next_obs));
-        let joint = |t: &Tensor| t.reshape([-1, t.size()[2]]);
+        // Observations and actions copied once, into the joint input; `obs` and `act` are views of it.
+        let (size, a) = (batch.obs.size(), batch.act.size()[2]);
+        let (b, n, o) = (size[0], size[1], size[2]);
+        let joint = Tensor::empty([n * (o + a), b], (batch.obs.kind(), batch.obs.device()));
+        let (obs, act) =
+            (joint.narrow(0, 0, n * o).view([n, o, b]), joint.narrow(0, n * o, n * a).view([n, a, b]));
+        let _ = obs.shallow_clone().copy_(&batch.obs.permute([1, 2, 0]));
+        let _ = act.shallow_clone().copy_(&batch.act.permute([1, 2, 0]));
+        let next_obs = agent_major(&batch.next_obs);
         Inputs {
-            joint: Tensor::cat(&[joint(&obs), joint(&act)], 0),
-            joint_next_obs: joint(&next_obs),
+            joint,
+            joint_next_obs: next_obs.reshape([n * o, b]),
             obs,
             act,
             next_obs,

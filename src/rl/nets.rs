@@ -62,12 +62,13 @@ impl Layers {
     }
 
     /// The rest of [`Layers::forward_t`] from layer `from` on, given `pre: [N, width, B]`, the
-    /// pre-activation output of layer `from − 1` (so a caller can compute the first layer its own way).
+    /// pre-activation output of layer `from − 1` (so a caller can compute the first layer its own way;
+    /// overwritten: the ReLU runs in place).
     pub fn forward_from_t(&self, from: usize, pre: Tensor) -> Tensor {
         let mut h = pre;
         for l in from..self.w.len() {
             let (w, b) = self.layer(l);
-            h = b.transpose(1, 2).baddbmm(&w.transpose(1, 2), &h.relu(), 1.0, 1.0);
+            h = b.transpose(1, 2).baddbmm(&w.transpose(1, 2), &h.relu_(), 1.0, 1.0);
         }
         h
     }
