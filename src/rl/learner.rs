@@ -750,8 +750,8 @@ impl Inputs {
         let joint = Tensor::empty([n * (o + a), b], (batch.obs.kind(), batch.obs.device()));
         let (obs, act) =
             (joint.narrow(0, 0, n * o).view([n, o, b]), joint.narrow(0, n * o, n * a).view([n, a, b]));
-        let _ = obs.shallow_clone().copy_(&batch.obs.permute([1, 2, 0]));
-        let _ = act.shallow_clone().copy_(&batch.act.permute([1, 2, 0]));
+        obs.shallow_clone().copy_(&batch.obs.permute([1, 2, 0]));
+        act.shallow_clone().copy_(&batch.act.permute([1, 2, 0]));
         let next_obs = agent_major(&batch.next_obs);
         Inputs {
             joint,
