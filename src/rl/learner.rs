@@ -201,7 +201,9 @@ impl Learner {
     /// One update round for every trained agent on `batch`: critics, then actors on the stepped critics
     /// (Eq. 15), then soft targets. The agents' gradients are computed per [`Part`], each part on its own
     /// thread (one libtorch thread each) when there are several; optimiser steps and soft updates then run
-    /// once over all networks, so no tensor is modified while another thread's graph still needs it.
+    /// once over all networks, so no tensor is modified while another thread still reads it. Gradients
+    /// come from hand-written backward passes ([`backprop`]) into preallocated buffers, without an
+    /// autograd graph.
     pub fn update(&mut self, batch: &Batch) -> Result<UpdateStats, NonFinite> {
         let slices = |l: &Learner| (0..l.parts.len()).map(|k| l.slice(k)).collect::<Vec<_>>();
         let batch = Inputs::new(batch);
