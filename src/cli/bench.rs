@@ -42,8 +42,9 @@ pub struct Args {
     #[arg(long, default_value_t = 1000)]
     pub steps: usize,
     /// Simulator bench: also time every system of the schedule (a second run of as many steps) and
-    /// print the time per system per step.
-    #[arg(long, conflicts_with_all = ["train", "learn"])]
+    /// print the time per system per step. `--train`: also time every phase of an update round (a
+    /// further 5-second run) and print the time per phase per round.
+    #[arg(long, conflicts_with = "learn")]
     pub profile: bool,
     /// Seed of the environments and random actions (simulator bench) or of the networks (`--train`);
     /// default 0, as `mrs train`. `--learn` takes `--seeds` instead.
@@ -68,7 +69,7 @@ impl Args {
             );
         };
         if self.train {
-            let bench = crate::rl::bench::run(scenario, self.seed, &self.trainer_config()?)?;
+            let bench = crate::rl::bench::run(scenario, self.seed, &self.trainer_config()?, self.profile)?;
             self.print(&bench, &bench)
         } else {
             let bench = crate::sim::bench::run(scenario, self.num_envs, self.steps, self.seed, self.profile)?;

@@ -3,9 +3,11 @@
 //!
 //! One update round = every agent's critic and actor update plus soft target updates
 //! ([`crate::rl::learner::Learner::update`]). The scenario `toy` benches on the built-in
-//! [`crate::rl::toy::Pursuit`] (5 predators + 1 prey = 6 agents) instead of a scenario file.
+//! [`crate::rl::toy::Pursuit`] (5 predators + 1 prey = 6 agents) instead of a scenario file. With
+//! `--profile` a further 5-second run times every phase of the round ([`UPDATE_PHASES`]) and prints µs per
+//! round and the share of each (JSON: `profile.seconds`, summed over `profile.rounds`).
 
-use super::learner::{AgentKind, Learner};
+use super::learner::{AgentKind, Learner, UPDATE_PHASES, UpdatePhases};
 use super::replay::{Replay, Transition};
 use super::toy::{Pursuit, PursuitConfig};
 use super::{Algo, Budget, Config, RolePolicy, TrainEnv, TrainJob};
@@ -23,6 +25,19 @@ pub fn update_rounds_per_s(
     act_dim: usize,
     seconds: f64,
 ) -> f64 {
+    update_rounds(algo, cfg, n, obs_dim, act_dim, seconds, false).0
+}
+
+/// [`update_rounds_per_s`], and with `profile` the time of every phase of the timed rounds.
+fn update_rounds(
+    algo: Algo,
+    cfg: &Config,
+    n: usize,
+    obs_dim: usize,
+    act_dim: usize,
+    seconds: f64,
+    profile: bool,
+) -> (f64, Option<UpdatePhases>) {
     let mut rng = ChaCha8Rng::seed_from_u64(0);
     let kinds = vec![AgentKind::Trained; n];
     let mut learner =
@@ -59,6 +74,7 @@ pub fn update_rounds_per_s(
         let b = replay.sample(cfg.batch_size, &mut rng, device);
         let _ = learner.update(&b);
     }
+    learner.set_profiling(profile);
     let start = Instant::now();
     let mut rounds = 0u64;
     while start.elapsed().as_secs_f64() < seconds {
@@ -66,7 +82,7 @@ pub fn update_rounds_per_s(
         let _ = learner.update(&b);
         rounds += 1;
     }
-    rounds as f64 / start.elapsed().as_secs_f64()
+    (rounds as f64 / start.elapsed().as_secs_f64(), learner.phases())
 }
 
 /// What the training benchmark measured (`mrs bench --train --json` prints it as one object).
@@ -89,11 +105,15 @@ pub struct TrainBench {
     pub train_env_steps: u64,
     pub train_update_rounds: u64,
     pub env_steps_per_s: f64,
+    /// With `--profile`: wall seconds per update phase over a further timed run at the default threads.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub profile: Option<UpdatePhases>,
 }
 
 /// Runs the training benchmark with trainer config `cfg`: `update_rounds_per_s` (three ways) and
 /// `env_steps_per_s` of a short run.
-pub fn run(path: &std::path::Path, seed: u64, cfg: &Config) -> anyhow::Result<TrainBench> {
+/// With `profile`, a further timed run at the default threads reports the time of every update phase.
+pub fn run(path: &std::path::Path, seed: u64, cfg: &Config, profile: bool) -> anyhow::Result<TrainBench> {
     let cfg = cfg.clone();
     let toy = path.as_os_str() == "toy";
     let (spec, scenario): (EnvSpec, Option<crate::scenario::ir::Scenario>) = if toy {
@@ -119,6 +139,7 @@ pub fn run(path: &std::path::Path, seed: u64, cfg: &Config) -> anyhow::Result<Tr
     let parts = parts_cfg.update_parts(n);
     let rounds_parts = update_rounds_per_s(Algo::Maddpg, &parts_cfg, n, o, a, 5.0);
     tch::set_num_threads(default_threads);
+    let phases = if profile { update_rounds(Algo::Maddpg, &cfg, n, o, a, 5.0, true).1 } else { None };
 
     // A whole training run (collection + updates) with the config, scripted opponents if present.
     let steps = 8_192u64;
@@ -153,6 +174,7 @@ pub fn run(path: &std::path::Path, seed: u64, cfg: &Config) -> anyhow::Result<Tr
         train_env_steps: summary.env_steps,
         train_update_rounds: summary.update_rounds,
         env_steps_per_s: summary.env_steps_per_s,
+        profile: phases,
     })
 }
 
@@ -176,6 +198,18 @@ impl std::fmt::Display for TrainBench {
             f,
             "training run: {} env steps, {} update rounds, {:.0} env steps/s ({} envs)",
             self.train_env_steps, self.train_update_rounds, self.env_steps_per_s, self.num_envs
-        )
+        )?;
+        if let Some(p) = &self.profile {
+            let total: f64 = p.seconds.iter().sum();
+            let rounds = p.rounds.max(1) as f64;
+            write!(f, "\nupdate phases ({} rounds, {} torch threads):", p.rounds, self.torch_threads)?;
+            write!(f, "\n{:<68} {:>10} {:>7}", "phase", "µs/round", "share")?;
+            for (name, s) in UPDATE_PHASES.iter().zip(&p.seconds) {
+                let share = if total > 0.0 { 100.0 * s / total } else { 0.0 };
+                write!(f, "\n{name:<68} {:>10.1} {share:>6.1}%", 1e6 * s / rounds)?;
+            }
+            write!(f, "\n{:<68} {:>10.1}", "round", 1e6 * total / rounds)?;
+        }
+        Ok(())
     }
 }

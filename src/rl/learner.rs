@@ -23,6 +23,52 @@ pub struct NonFinite {
     pub value: f32,
 }
 
+/// The phases of one update round ([`Learner::update`]), in order.
+pub const UPDATE_PHASES: [&str; 6] = [
+    "batch layout (feature-major inputs, joint input)",
+    "critic gradients (target actors, TD target, forward, backward)",
+    "critic clip + Adam",
+    "actor gradients (actor forward, critic on its actions, backward)",
+    "actor clip + Adam",
+    "soft target updates",
+];
+
+/// Wall seconds per phase of [`Learner::update`] ([`UPDATE_PHASES`]), summed over `rounds` rounds.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
+pub struct UpdatePhases {
+    pub rounds: u64,
+    pub seconds: [f64; 6],
+}
+
+impl UpdatePhases {
+    fn add(&mut self, laps: &[f64]) {
+        self.rounds += 1;
+        for (s, l) in self.seconds.iter_mut().zip(laps) {
+            *s += l;
+        }
+    }
+}
+
+/// Laps of wall time between phases, when on (one clock read per lap); off, nothing is read.
+struct PhaseClock {
+    last: Option<std::time::Instant>,
+    laps: Vec<f64>,
+}
+
+impl PhaseClock {
+    fn new(on: bool) -> PhaseClock {
+        PhaseClock { last: on.then(std::time::Instant::now), laps: Vec::new() }
+    }
+
+    fn lap(&mut self) {
+        if let Some(last) = &mut self.last {
+            let now = std::time::Instant::now();
+            self.laps.push((now - *last).as_secs_f64());
+            *last = now;
+        }
+    }
+}
+
 /// What one update round measured, per agent (critics) or per actor network.
 #[derive(Debug)]
 pub struct UpdateStats {
@@ -76,6 +122,9 @@ pub struct Learner {
     part_rows: Vec<(i64, i64)>,
     /// The threads that compute the parts (none with a single part).
     workers: Workers,
+    /// Wall time per phase of [`Learner::update`], summed over rounds, while profiling
+    /// ([`Learner::set_profiling`]; `mrs bench --train --profile`).
+    profile: Option<UpdatePhases>,
     /// Gradient buffers laid out like the networks' parameters, `[N, P]` (critics) and `[G, P]` (actors),
     /// each part writing its own rows; allocated once.
     critic_grad: Tensor,
@@ -170,6 +219,7 @@ impl Learner {
             trained_groups: Tensor::from_slice(&trained_g).to(device),
             uses_actor: Tensor::from_slice(&uses).to_kind(Kind::Bool).reshape([n as i64, 1, 1]).to(device),
             workers: Workers::new(if parts.len() > 1 { parts.len() } else { 0 }),
+            profile: None,
             critic_grad,
             actor_grad,
             parts,
@@ -198,6 +248,18 @@ impl Learner {
         tch::no_grad(|| self.actor.forward(&obs.transpose(0, 1)).tanh().transpose(0, 1))
     }
 
+    /// Starts (`true`, from zero) or stops timing the phases of [`Learner::update`]. The phases are
+    /// timed with two clock reads each; CPU tensor operations finish before they return, so the laps are
+    /// the phases' wall time (on a GPU they would time the launches).
+    pub fn set_profiling(&mut self, on: bool) {
+        self.profile = on.then(UpdatePhases::default);
+    }
+
+    /// The phase times summed since [`Learner::set_profiling`] turned profiling on.
+    pub fn phases(&self) -> Option<UpdatePhases> {
+        self.profile.clone()
+    }
+
     /// One update round for every trained agent on `batch`: critics, then actors on the stepped critics
     /// (Eq. 15), then soft targets. The agents' gradients are computed per [`Part`], each part on its own
     /// thread (one libtorch thread each) when there are several; optimiser steps and soft updates then run
@@ -206,17 +268,27 @@ impl Learner {
     /// autograd graph.
     pub fn update(&mut self, batch: &Batch) -> Result<UpdateStats, NonFinite> {
         let slices = |l: &Learner| (0..l.parts.len()).map(|k| l.slice(k)).collect::<Vec<_>>();
+        let mut clock = PhaseClock::new(self.profile.is_some());
         let batch = Inputs::new(batch);
+        clock.lap();
         let critic = self.in_parts(slices(self), &batch, Slice::critic_grads)?;
+        clock.lap();
         let critic_grad_norm = clip_per_network(&self.critic_grad, self.grad_clip);
         self.critic_opt.step(&mut self.critic, &self.critic_grad, &self.trained);
+        clock.lap();
 
         let actor = self.in_parts(slices(self), &batch, Slice::actor_grads)?;
+        clock.lap();
         let actor_grad_norm = clip_per_network(&self.actor_grad, self.grad_clip);
         self.actor_opt.step(&mut self.actor, &self.actor_grad, &self.trained_groups);
+        clock.lap();
 
         self.target_critic.soft_update(&self.critic, self.tau);
         self.target_actor.soft_update(&self.actor, self.tau);
+        clock.lap();
+        if let Some(p) = &mut self.profile {
+            p.add(&clock.laps);
+        }
         // Critic parts report each agent's loss, then its mean Q.
         let (mut critic_loss, mut q) = (Vec::with_capacity(self.n), Vec::with_capacity(self.n));
         for (part, chunk) in self.parts.iter().zip(critic.chunks()) {
@@ -881,6 +953,34 @@ mod tests {
             assert_eq!(before[1], after[1], "{algo:?}: external agent 1 must not change");
             assert_eq!(before[2], after[2], "{algo:?}: masked agent 2 must not change");
         }
+    }
+
+    #[test]
+    fn profiling_times_every_phase_and_changes_nothing() {
+        let cfg = Config { hidden: vec![8], ..Config::default() };
+        let kinds = [AgentKind::Trained; 3];
+        let new = || {
+            let mut rng = ChaCha8Rng::seed_from_u64(3);
+            Learner::new(Algo::Maddpg, &cfg, 3, 2, vec![0, 1, 2], &kinds, &mut rng, Device::Cpu)
+        };
+        let (mut timed, mut plain) = (new(), new());
+        timed.set_profiling(true);
+        let replay = replay_with(3, &[1.0, 1.0, 1.0], 4, false);
+        let (mut r1, mut r2) = (ChaCha8Rng::seed_from_u64(5), ChaCha8Rng::seed_from_u64(5));
+        for _ in 0..3 {
+            timed.update(&replay.sample(32, &mut r1, Device::Cpu)).unwrap();
+            plain.update(&replay.sample(32, &mut r2, Device::Cpu)).unwrap();
+        }
+        let p = timed.phases().expect("profiling is on");
+        assert_eq!(p.rounds, 3);
+        assert!(p.seconds.iter().all(|&s| s > 0.0), "every phase takes time: {p:?}");
+        assert_eq!(plain.phases(), None);
+        for g in 0..3 {
+            assert_eq!(snapshot(&timed.actor, g), snapshot(&plain.actor, g));
+            assert_eq!(snapshot(&timed.critic, g), snapshot(&plain.critic, g));
+        }
+        timed.set_profiling(false);
+        assert_eq!(timed.phases(), None);
     }
 
     /// One network of a checkpoint-style state, `x: [B, in]` → `[B, out]`, written the plain way.
