@@ -7,7 +7,8 @@
 //! and runs them on threads. The two algorithms differ only in `Slice::critic_pre` and
 //! `own_action_rows`.
 
-use super::nets::{Adam, BatchedMlp, Layers, clip_per_network, flat_grad};
+use super::backprop;
+use super::nets::{Adam, BatchedMlp, Layers, clip_per_network};
 use super::replay::Batch;
 use super::{Algo, Config};
 use rand_chacha::ChaCha8Rng;
@@ -20,6 +21,52 @@ pub struct NonFinite {
     pub agent: usize,
     pub network: &'static str,
     pub value: f32,
+}
+
+/// The phases of one update round ([`Learner::update`]), in order.
+pub const UPDATE_PHASES: [&str; 6] = [
+    "batch layout (feature-major inputs, joint input)",
+    "critic gradients (target actors, TD target, forward, backward)",
+    "critic clip + Adam",
+    "actor gradients (actor forward, critic on its actions, backward)",
+    "actor clip + Adam",
+    "soft target updates",
+];
+
+/// Wall seconds per phase of [`Learner::update`] ([`UPDATE_PHASES`]), summed over `rounds` rounds.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
+pub struct UpdatePhases {
+    pub rounds: u64,
+    pub seconds: [f64; 6],
+}
+
+impl UpdatePhases {
+    fn add(&mut self, laps: &[f64]) {
+        self.rounds += 1;
+        for (s, l) in self.seconds.iter_mut().zip(laps) {
+            *s += l;
+        }
+    }
+}
+
+/// Laps of wall time between phases, when on (one clock read per lap); off, nothing is read.
+struct PhaseClock {
+    last: Option<std::time::Instant>,
+    laps: Vec<f64>,
+}
+
+impl PhaseClock {
+    fn new(on: bool) -> PhaseClock {
+        PhaseClock { last: on.then(std::time::Instant::now), laps: Vec::new() }
+    }
+
+    fn lap(&mut self) {
+        if let Some(last) = &mut self.last {
+            let now = std::time::Instant::now();
+            self.laps.push((now - *last).as_secs_f64());
+            *last = now;
+        }
+    }
 }
 
 /// What one update round measured, per agent (critics) or per actor network.
@@ -72,9 +119,16 @@ pub struct Learner {
     /// Per part, computed once: its agents' actor-network index ([`BatchedMlp::index`], relative to the
     /// part's first network) and [`own_action_rows`].
     part_index: Vec<Option<Tensor>>,
-    part_rows: Vec<Tensor>,
+    part_rows: Vec<(i64, i64)>,
     /// The threads that compute the parts (none with a single part).
     workers: Workers,
+    /// Wall time per phase of [`Learner::update`], summed over rounds, while profiling
+    /// ([`Learner::set_profiling`]; `mrs bench --train --profile`).
+    profile: Option<UpdatePhases>,
+    /// Gradient buffers laid out like the networks' parameters, `[N, P]` (critics) and `[G, P]` (actors),
+    /// each part writing its own rows; allocated once.
+    critic_grad: Tensor,
+    actor_grad: Tensor,
     gamma: f64,
     tau: f64,
     grad_clip: f64,
@@ -146,10 +200,9 @@ impl Learner {
                     .then(|| Tensor::from_slice(&local).to(device))
             })
             .collect();
-        let part_rows = parts
-            .iter()
-            .map(|p| own_action_rows(algo, n, p.agents.clone(), obs_dim, act_dim, device))
-            .collect();
+        let part_rows =
+            parts.iter().map(|p| own_action_rows(algo, n, p.agents.clone(), obs_dim, act_dim)).collect();
+        let (critic_grad, actor_grad) = (critic.flat.zeros_like(), actor.flat.zeros_like());
         Learner {
             algo,
             n,
@@ -166,6 +219,9 @@ impl Learner {
             trained_groups: Tensor::from_slice(&trained_g).to(device),
             uses_actor: Tensor::from_slice(&uses).to_kind(Kind::Bool).reshape([n as i64, 1, 1]).to(device),
             workers: Workers::new(if parts.len() > 1 { parts.len() } else { 0 }),
+            profile: None,
+            critic_grad,
+            actor_grad,
             parts,
             part_index,
             part_rows,
@@ -192,23 +248,47 @@ impl Learner {
         tch::no_grad(|| self.actor.forward(&obs.transpose(0, 1)).tanh().transpose(0, 1))
     }
 
+    /// Starts (`true`, from zero) or stops timing the phases of [`Learner::update`]. The phases are
+    /// timed with two clock reads each; CPU tensor operations finish before they return, so the laps are
+    /// the phases' wall time (on a GPU they would time the launches).
+    pub fn set_profiling(&mut self, on: bool) {
+        self.profile = on.then(UpdatePhases::default);
+    }
+
+    /// The phase times summed since [`Learner::set_profiling`] turned profiling on.
+    pub fn phases(&self) -> Option<UpdatePhases> {
+        self.profile.clone()
+    }
+
     /// One update round for every trained agent on `batch`: critics, then actors on the stepped critics
     /// (Eq. 15), then soft targets. The agents' gradients are computed per [`Part`], each part on its own
     /// thread (one libtorch thread each) when there are several; optimiser steps and soft updates then run
-    /// once over all networks, so no tensor is modified while another thread's graph still needs it.
+    /// once over all networks, so no tensor is modified while another thread still reads it. Gradients
+    /// come from hand-written backward passes ([`backprop`]) into preallocated buffers, without an
+    /// autograd graph.
     pub fn update(&mut self, batch: &Batch) -> Result<UpdateStats, NonFinite> {
         let slices = |l: &Learner| (0..l.parts.len()).map(|k| l.slice(k)).collect::<Vec<_>>();
+        let mut clock = PhaseClock::new(self.profile.is_some());
         let batch = Inputs::new(batch);
+        clock.lap();
         let critic = self.in_parts(slices(self), &batch, Slice::critic_grads)?;
-        let (grad, critic_grad_norm) = clip_per_network(&Tensor::cat(&critic.grads, 0), self.grad_clip);
-        self.critic_opt.step(&mut self.critic, &grad, &self.trained);
+        clock.lap();
+        let critic_grad_norm = clip_per_network(&self.critic_grad, self.grad_clip);
+        self.critic_opt.step(&mut self.critic, &self.critic_grad, &self.trained);
+        clock.lap();
 
         let actor = self.in_parts(slices(self), &batch, Slice::actor_grads)?;
-        let (grad, actor_grad_norm) = clip_per_network(&Tensor::cat(&actor.grads, 0), self.grad_clip);
-        self.actor_opt.step(&mut self.actor, &grad, &self.trained_groups);
+        clock.lap();
+        let actor_grad_norm = clip_per_network(&self.actor_grad, self.grad_clip);
+        self.actor_opt.step(&mut self.actor, &self.actor_grad, &self.trained_groups);
+        clock.lap();
 
         self.target_critic.soft_update(&self.critic, self.tau);
         self.target_actor.soft_update(&self.actor, self.tau);
+        clock.lap();
+        if let Some(p) = &mut self.profile {
+            p.add(&clock.laps);
+        }
         // Critic parts report each agent's loss, then its mean Q.
         let (mut critic_loss, mut q) = (Vec::with_capacity(self.n), Vec::with_capacity(self.n));
         for (part, chunk) in self.parts.iter().zip(critic.chunks()) {
@@ -229,105 +309,159 @@ impl Slice {
         t.narrow(0, self.a0 as i64, self.n as i64)
     }
 
-    /// The pre-activation of the part's critics' first layer, feature-major `[n, H, B]`. DDPG: agent `i`'s
-    /// own observation and action (`[n, O, B]`, `[n, A, B]`) through its own weights (one `baddbmm`).
-    /// MADDPG: every critic reads the same joint input `[S, a_1..a_N]` (`joint_obs: [N·O, B]`,
-    /// `joint_act: [N·A, B]`), so all first layers are one `[n·H, K] × [K, B]` matrix product instead of
-    /// `n` copies of the joint input. This and [`own_action_rows`] are the only places where MADDPG and
-    /// DDPG differ.
+    /// The input of the part's critics' first layer and its pre-activation `[n, H, B]` (feature-major).
+    /// DDPG: agent `i`'s own observation and action (`[n, O + A, B]`) through its own weights (one
+    /// `baddbmm`). MADDPG: every critic reads the same joint input `[S, a_1..a_N]` (`joint: [N·(O + A),
+    /// B]`), returned as it is, and multiplied by every critic's weights without copies of it. This and
+    /// [`own_action_rows`] are the only places where MADDPG and DDPG differ.
     fn critic_pre(
         &self,
         net: &Layers,
         own_obs: &Tensor,
         own_act: &Tensor,
-        joint_obs: &Tensor,
-        joint_act: &Tensor,
-    ) -> Tensor {
-        let (w, b) = net.layer(0);
-        let (wt, bt) = (w.transpose(1, 2), b.transpose(1, 2));
+        joint: &Tensor,
+    ) -> (Tensor, Tensor) {
+        let (wt, bt) = (net.w[0].transpose(1, 2), net.b[0].transpose(1, 2));
         match self.algo {
-            Algo::Ddpg => bt.baddbmm(&wt, &Tensor::cat(&[own_obs, own_act], 1), 1.0, 1.0),
+            Algo::Ddpg => {
+                let x = Tensor::cat(&[own_obs, own_act], 1);
+                let pre = bt.baddbmm(&wt, &x, 1.0, 1.0);
+                (x, pre)
+            }
             Algo::Maddpg => {
-                let (n, h, k) = (self.n as i64, wt.size()[1], wt.size()[2]);
-                let x = Tensor::cat(&[joint_obs, joint_act], 0);
-                bt.reshape([n * h, 1]).addmm(&wt.reshape([n * h, k]), &x).view([n, h, -1])
+                let pre = bt.baddbmm(&wt, &joint.expand([self.n as i64, -1, -1], false), 1.0, 1.0);
+                (joint.shallow_clone(), pre)
             }
         }
     }
 
-    /// Critic gradients `[n, P]` and losses: masked mean squared TD error per agent against
-    /// y = r + γ (1 − terminated) m' Q'(S', a') (Eq. 16), a' from the target actors.
-    fn critic_grads(&self, x: &Inputs) -> Result<(Tensor, Vec<f32>), NonFinite> {
-        let mask = self.part(&x.mask);
-        let live = mask.sum_dim_intlist(1, false, Kind::Float).clamp_min(1.0);
-        let y = tch::no_grad(|| {
-            let own_next = self.target_actor_all.layers().forward_t(&x.next_obs).tanh();
-            let a_next = own_next.where_self(&self.uses_actor_all, &x.next_act) * x.next_mask.unsqueeze(1);
-            let joint_next_act = a_next.reshape([-1, a_next.size()[2]]);
-            let target = self.target_critic.layers();
-            let pre = self.critic_pre(
-                &target,
-                &self.part(&x.next_obs),
-                &self.part(&a_next),
-                &x.joint_next_obs,
-                &joint_next_act,
-            );
-            let q_next = target.forward_from_t(1, pre).squeeze_dim(1);
-            let (rew, next_mask) = (self.part(&x.rew), self.part(&x.next_mask));
-            td_target(&rew, &q_next, &x.terminated, &next_mask, self.gamma, x.discount.as_ref())
-        });
-        let critic = self.critic.layers();
-        let pre =
-            self.critic_pre(&critic, &self.part(&x.obs), &self.part(&x.act), &x.joint_obs, &x.joint_act);
-        let q = critic.forward_from_t(1, pre).squeeze_dim(1);
-        let q_mean = tch::no_grad(|| (&q * &mask).sum_dim_intlist(1, false, Kind::Float) / &live);
-        let loss = ((q - &y).square() * &mask).sum_dim_intlist(1, false, Kind::Float) / &live;
-        // One copy to the host: the losses (checked), then the mean Q values.
-        // (A non-finite Q makes its loss non-finite, so the first bad value found is a loss.)
-        let values = check_finite(&Tensor::cat(&[&loss, &q_mean], 0), "critic", self.a0)?;
-        let grads =
-            Tensor::run_backward(&[(&loss * &self.trained).sum(Kind::Float)], &critic.params(), false, false);
-        Ok((flat_grad(&grads), values))
+    /// The TD target y = r + γ (1 − terminated) m' Q'(S', a') of the part's agents (Eq. 16), `[n, B]`,
+    /// a' from the target actors (the stored next action for agents that do not act through an actor).
+    fn td_target(&self, x: &Inputs) -> Tensor {
+        let own_next = self.target_actor_all.agent_layers().forward_t(&x.next_obs).tanh();
+        let a_next = own_next.where_self(&self.uses_actor_all, &x.next_act) * x.next_mask.unsqueeze(1);
+        let joint_next = match self.algo {
+            Algo::Maddpg => Tensor::cat(&[&x.joint_next_obs, &a_next.reshape([-1, a_next.size()[2]])], 0),
+            Algo::Ddpg => Tensor::new(),
+        };
+        let target = self.target_critic.layers();
+        let (_, pre) = self.critic_pre(&target, &self.part(&x.next_obs), &self.part(&a_next), &joint_next);
+        let q_next = target.forward_from_t(1, pre).squeeze_dim(1);
+        let (rew, next_mask) = (self.part(&x.rew), self.part(&x.next_mask));
+        td_target(&rew, &q_next, &x.terminated, &next_mask, self.gamma, x.discount.as_ref())
     }
 
-    /// Actor gradients `[networks, P]` and losses: maximise Q_i with agent i's action from its actor and
-    /// the others' from the batch. Critic i's first layer on that input is its first layer on the batch
-    /// plus (π_i − a_i) through the rows that read agent i's own action: the joint part is computed once,
-    /// without gradient.
-    fn actor_grads(&self, x: &Inputs) -> Result<(Tensor, Vec<f32>), NonFinite> {
-        let (obs, act, mask) = (self.part(&x.obs), self.part(&x.act), self.part(&x.mask));
-        let live = mask.sum_dim_intlist(1, false, Kind::Float).clamp_min(1.0);
-        let actor = self.actor.layers();
-        let pre = actor.forward_t(&obs);
-        let pi = pre.tanh() * mask.unsqueeze(1);
-        let critic = self.critic.layers();
-        let (batch_pre, own_wt) = tch::no_grad(|| {
-            let h = critic.w[0].size()[2];
-            let own_w = critic.w[0].reshape([-1, h]).index_select(0, &self.own_action_rows);
-            let batch_pre = self.critic_pre(&critic, &obs, &act, &x.joint_obs, &x.joint_act);
-            (batch_pre, own_w.view([self.n as i64, self.act_dim as i64, h]).transpose(1, 2))
-        });
-        let q_pi = critic.forward_from_t(1, &batch_pre + own_wt.bmm(&(&pi - &act))).squeeze_dim(1);
-        let reg =
-            (pre.square().mean_dim(1, false, Kind::Float) * &mask).sum_dim_intlist(1, false, Kind::Float);
-        let mut loss = -(&q_pi * &mask).sum_dim_intlist(1, false, Kind::Float) + reg * self.actor_reg;
-        if let (Some(demo), Some(expert), true) = (&x.demo, &x.expert, self.cloning) {
-            // Behaviour cloning on demonstrations, where the critic rates the demonstrated action ā_i above
-            // the actor's own (the Q filter of Nair et al. 2018): ‖π_i(o) − ā_i‖² weighted by `guide_bc`.
-            let expert = self.part(expert);
-            let keep = tch::no_grad(|| {
-                let q_expert =
-                    critic.forward_from_t(1, &batch_pre + own_wt.bmm(&(&expert - &act))).squeeze_dim(1);
-                q_expert.gt_tensor(&q_pi.detach()).to_kind(Kind::Float) * demo.unsqueeze(0) * &mask
-            });
-            let bc = (&pi - &expert).square().sum_dim_intlist(1, false, Kind::Float) * keep;
-            loss += bc.sum_dim_intlist(1, false, Kind::Float) * &self.guide_bc;
-        }
-        let loss = loss / &live;
-        let values = check_finite(&loss, "actor", self.a0)?;
-        let grads =
-            Tensor::run_backward(&[(&loss * &self.trained).sum(Kind::Float)], &actor.params(), false, false);
-        Ok((flat_grad(&grads), values))
+    /// Critic gradients, written into the part's rows of the critic gradient buffer, and losses: masked
+    /// mean squared TD error per agent against [`Slice::td_target`] (Eq. 16), then the mean Q values.
+    /// With L = Σ_i trained_i · loss_i, ∂L/∂Q_i = 2 trained_i m_i (Q_i − y_i) / live_i, back-propagated
+    /// by [`backprop::backward`].
+    fn critic_grads(&self, x: &Inputs) -> Result<Vec<f32>, NonFinite> {
+        tch::no_grad(|| {
+            let mask = self.part(&x.mask);
+            let live = mask.sum_dim_intlist(1, false, Kind::Float).clamp_min(1.0);
+            let y = self.td_target(x);
+            let critic = self.critic.layers();
+            let (input, pre) = self.critic_pre(&critic, &self.part(&x.obs), &self.part(&x.act), &x.joint);
+            let trace = backprop::forward_from(&critic, Some(input), pre);
+            let q = trace.out.squeeze_dim(1);
+            let err = (&q - &y) * &mask;
+            let q_mean = (&q * &mask).sum_dim_intlist(1, false, Kind::Float) / &live;
+            let loss = ((q - y).square() * &mask).sum_dim_intlist(1, false, Kind::Float) / &live;
+            // One copy to the host: the losses (checked), then the mean Q values.
+            // (A non-finite Q makes its loss non-finite, so the first bad value found is a loss.)
+            let values = check_finite(&Tensor::cat(&[&loss, &q_mean], 0), "critic", self.a0)?;
+            let scale = (&self.trained / &live * 2.0).unsqueeze(1);
+            let delta = (err * scale).unsqueeze(1);
+            let grad = self.critic.layers_of(&self.critic_grad);
+            let _ = backprop::backward(&critic, &trace, delta, Some(&grad));
+            Ok(values)
+        })
+    }
+
+    /// Actor gradients, written into the part's rows of the actor gradient buffer, and losses: maximise
+    /// Q_i with agent i's action from its actor and the others' from the batch. Critic i's first layer on
+    /// that input is its first layer on the batch plus (π_i − a_i) through the rows that read agent i's
+    /// own action: the joint part is computed once. The loss of agent i, divided by its live rows, is
+    /// −Σ m Q_i(π_i) + actor_reg Σ m mean(pre²) (+ cloning, below), with π_i = tanh(pre) m; its gradient
+    /// runs back through the critic to π_i (no critic weight gradients), then through the actor.
+    fn actor_grads(&self, x: &Inputs) -> Result<Vec<f32>, NonFinite> {
+        tch::no_grad(|| {
+            let (obs, act, mask) = (self.part(&x.obs), self.part(&x.act), self.part(&x.mask));
+            let live = mask.sum_dim_intlist(1, false, Kind::Float).clamp_min(1.0);
+            let m = mask.unsqueeze(1);
+            let actor = self.actor.agent_layers();
+            let trace = backprop::forward(&actor, obs.shallow_clone());
+            let pre = &trace.out;
+            let t = pre.tanh();
+            let pi = &t * &m;
+            let critic = self.critic.layers();
+            // [n, A, H]: critic i's first-layer weights on agent i's own action (a strided view).
+            let (row, step) = self.own_action_rows;
+            let w0 = &critic.w[0];
+            let (size, stride) = (w0.size(), w0.stride());
+            let own_w = w0.narrow(1, row, self.act_dim as i64).as_strided(
+                [self.n as i64, self.act_dim as i64, size[2]],
+                [stride[0] + step * stride[1], stride[1], stride[2]],
+                None,
+            );
+            let own_wt = own_w.transpose(1, 2);
+            let (_, batch_pre) = self.critic_pre(&critic, &obs, &act, &x.joint);
+            let q_trace =
+                backprop::forward_from(&critic, None, batch_pre.baddbmm(&own_wt, &(&pi - &act), 1.0, 1.0));
+            let q_pi = q_trace.out.squeeze_dim(1);
+            let reg =
+                (pre.square().mean_dim(1, false, Kind::Float) * &mask).sum_dim_intlist(1, false, Kind::Float);
+            let mut loss = -(&q_pi * &mask).sum_dim_intlist(1, false, Kind::Float) + reg * self.actor_reg;
+            // ∂L/∂π_i from cloning, per unit of trained_i / live_i.
+            let mut d_pi_bc = None;
+            if let (Some(demo), Some(expert), true) = (&x.demo, &x.expert, self.cloning) {
+                // Behaviour cloning on demonstrations, where the critic rates the demonstrated action ā_i above
+                // the actor's own (the Q filter of Nair et al. 2018): ‖π_i(o) − ā_i‖² weighted by `guide_bc`.
+                let expert = self.part(expert);
+                let q_expert = critic
+                    .forward_from_t(1, batch_pre.baddbmm(&own_wt, &(&expert - &act), 1.0, 1.0))
+                    .squeeze_dim(1);
+                let keep = q_expert.gt_tensor(&q_pi).to_kind(Kind::Float) * demo.unsqueeze(0) * &mask;
+                let diff = &pi - &expert;
+                let bc = diff.square().sum_dim_intlist(1, false, Kind::Float) * &keep;
+                loss += bc.sum_dim_intlist(1, false, Kind::Float) * &self.guide_bc;
+                d_pi_bc = Some(diff * (keep * self.guide_bc.unsqueeze(1) * 2.0).unsqueeze(1));
+            }
+            let loss = loss / &live;
+            let values = check_finite(&loss, "actor", self.a0)?;
+            // ∂L/∂Q_i = −trained_i m_i / live_i.
+            let scale = (&self.trained / &live).unsqueeze(1).unsqueeze(2);
+            let d_q = -(&m * &scale);
+            let d_z0 = backprop::backward(&critic, &q_trace, d_q, None);
+            let mut d_pi = own_w.bmm(&d_z0);
+            if let Some(d) = d_pi_bc {
+                d_pi += d * &scale;
+            }
+            // π = tanh(pre) m; the regulariser adds actor_reg · 2 pre / A per live row.
+            let d_pre = d_pi * (t.square().g_mul_scalar(-1.0) + 1.0) * &m
+                + pre * (&m * &scale * (2.0 * self.actor_reg / self.act_dim as f64));
+            match &self.actor.index {
+                None => {
+                    let _ = backprop::backward(
+                        &actor,
+                        &trace,
+                        d_pre,
+                        Some(&self.actor.layers_of(&self.actor_grad)),
+                    );
+                }
+                Some(index) => {
+                    // Agents sharing a network: per-agent gradients, summed into it.
+                    let per_agent = Tensor::zeros(
+                        [self.n as i64, self.actor.params_per_network()],
+                        (Kind::Float, obs.device()),
+                    );
+                    let _ =
+                        backprop::backward(&actor, &trace, d_pre, Some(&self.actor.layers_of(&per_agent)));
+                    let _ = self.actor_grad.shallow_clone().zero_().index_add_(0, index, &per_agent);
+                }
+            }
+            Ok(values)
+        })
     }
 }
 
@@ -368,8 +502,8 @@ fn check_finite(loss: &Tensor, network: &'static str, first: usize) -> Result<Ve
 }
 
 impl Learner {
-    /// Runs `step` for every part (in parallel when there are several) and gathers gradients and losses
-    /// in agent order.
+    /// Runs `step` for every part (in parallel when there are several), each writing its gradients into
+    /// its rows of the learner's gradient buffers, and gathers the losses in agent order.
     fn in_parts(&self, slices: Vec<Slice>, batch: &Inputs, step: PartStep) -> Result<Gathered, NonFinite> {
         let results: Vec<PartResult> = if slices.len() == 1 {
             vec![step(&slices[0], batch)]
@@ -380,11 +514,9 @@ impl Learner {
             });
             self.workers.run(jobs.collect())
         };
-        let mut out = Gathered { grads: Vec::new(), values: Vec::new() };
+        let mut out = Gathered { values: Vec::new() };
         for r in results {
-            let (grad, values) = r?;
-            out.grads.push(grad);
-            out.values.push(values);
+            out.values.push(r?);
         }
         Ok(out)
     }
@@ -405,6 +537,8 @@ impl Learner {
                 self.part_index[k].as_ref().map(|i| i.shallow_clone()),
             ),
             critic: self.critic.narrow(a0, na, None),
+            critic_grad: self.critic_grad.narrow(0, a0 as i64, na as i64),
+            actor_grad: self.actor_grad.narrow(0, part.groups.start as i64, part.groups.len() as i64),
             target_actor_all: self.target_actor.narrow(
                 0,
                 self.target_actor.groups() as usize,
@@ -413,7 +547,7 @@ impl Learner {
             target_critic: self.target_critic.narrow(a0, na, None),
             trained: self.trained.narrow(0, a0 as i64, na as i64),
             uses_actor_all: self.uses_actor.shallow_clone(),
-            own_action_rows: self.part_rows[k].shallow_clone(),
+            own_action_rows: self.part_rows[k],
             gamma: self.gamma,
             actor_reg: self.actor_reg,
             guide_bc: self.guide_bc.narrow(0, a0 as i64, na as i64),
@@ -549,34 +683,19 @@ pub fn partition(group_of: &[usize], k: usize) -> Vec<Part> {
         .collect()
 }
 
-/// Rows of a part's critics' first-layer weights (flattened to `[n·K, H]`, `n` = agents in the part)
-/// that multiply agent `i`'s own action in critic `i`'s input, `[n·A]`: at `N·O + i·A` in the joint input
-/// (MADDPG), at `O` (DDPG).
-fn own_action_rows(
-    algo: Algo,
-    n: usize,
-    agents: std::ops::Range<usize>,
-    o: usize,
-    a: usize,
-    device: Device,
-) -> Tensor {
-    let k = critic_width(algo, n, o, a);
-    let a0 = agents.start;
-    let rows: Vec<i64> = agents
-        .flat_map(|i| {
-            let at = match algo {
-                Algo::Maddpg => n * o + i * a,
-                Algo::Ddpg => o,
-            };
-            (0..a).map(move |c| ((i - a0) * k + at + c) as i64)
-        })
-        .collect();
-    Tensor::from_slice(&rows).to(device)
+/// Where agent `i`'s own action enters critic `i`'s input, for the agents of a part: `(row, step)`, the
+/// input row of the part's first agent `a0` and how far it moves from one agent to the next: row
+/// `N·O + i·A` of the joint input (MADDPG), row `O` for every agent (DDPG).
+fn own_action_rows(algo: Algo, n: usize, agents: std::ops::Range<usize>, o: usize, a: usize) -> (i64, i64) {
+    match algo {
+        Algo::Maddpg => ((n * o + agents.start * a) as i64, a as i64),
+        Algo::Ddpg => (o as i64, 0),
+    }
 }
 
-/// One part's gradient computation: gradients `[networks, P]` and per-agent losses.
+/// One part's gradient computation: writes the part's gradients, returns its per-agent losses.
 type PartStep = fn(&Slice, &Inputs) -> PartResult;
-type PartResult = Result<(Tensor, Vec<f32>), NonFinite>;
+type PartResult = Result<Vec<f32>, NonFinite>;
 type Job = Box<dyn FnOnce() -> PartResult + Send>;
 
 /// Long-lived threads, one per part, each with one libtorch (OpenMP, MKL) thread: created once per learner,
@@ -631,9 +750,8 @@ impl std::fmt::Debug for Workers {
     }
 }
 
-/// Gradients (`[networks, P]` per part) and per-agent losses, in agent order.
+/// Per-agent losses, in agent order.
 struct Gathered {
-    grads: Vec<Tensor>,
     /// Per part, in agent order: what its step reported (losses, then for critics the mean Q values).
     values: Vec<Vec<f32>>,
 }
@@ -653,13 +771,17 @@ struct Slice {
     act_dim: usize,
     actor: BatchedMlp,
     critic: BatchedMlp,
+    /// The part's rows of the learner's gradient buffers (critics `[n, P]`, actor networks).
+    critic_grad: Tensor,
+    actor_grad: Tensor,
     target_actor_all: BatchedMlp,
     target_critic: BatchedMlp,
     /// `[n]` 1.0 where the agent is trained.
     trained: Tensor,
     /// `[N, 1, 1]`, see [`Learner`].
     uses_actor_all: Tensor,
-    own_action_rows: Tensor,
+    /// [`own_action_rows`] of the part.
+    own_action_rows: (i64, i64),
     gamma: f64,
     actor_reg: f64,
     /// `[n]` per-agent cloning weight, see [`Learner`].
@@ -675,9 +797,9 @@ struct Inputs {
     act: Tensor,
     next_obs: Tensor,
     next_act: Tensor,
-    /// `[N·O, B]`, `[N·A, B]`, `[N·O, B]`: the joint input of MADDPG critics.
-    joint_obs: Tensor,
-    joint_act: Tensor,
+    /// `[N·(O + A), B]` the joint input `[S, a_1..a_N]` of MADDPG critics, `[N·O, B]` the joint next
+    /// observation.
+    joint: Tensor,
     joint_next_obs: Tensor,
     /// `[N, B]`.
     rew: Tensor,
@@ -696,13 +818,18 @@ struct Inputs {
 impl Inputs {
     fn new(batch: &Batch) -> Inputs {
         let agent_major = |t: &Tensor| t.permute([1, 2, 0]).contiguous();
-        let (obs, act, next_obs) =
-            (agent_major(&batch.obs), agent_major(&batch.act), agent_major(&batch.next_obs));
-        let joint = |t: &Tensor| t.reshape([-1, t.size()[2]]);
+        // Observations and actions copied once, into the joint input; `obs` and `act` are views of it.
+        let (size, a) = (batch.obs.size(), batch.act.size()[2]);
+        let (b, n, o) = (size[0], size[1], size[2]);
+        let joint = Tensor::empty([n * (o + a), b], (batch.obs.kind(), batch.obs.device()));
+        let (obs, act) =
+            (joint.narrow(0, 0, n * o).view([n, o, b]), joint.narrow(0, n * o, n * a).view([n, a, b]));
+        obs.shallow_clone().copy_(&batch.obs.permute([1, 2, 0]));
+        act.shallow_clone().copy_(&batch.act.permute([1, 2, 0]));
+        let next_obs = agent_major(&batch.next_obs);
         Inputs {
-            joint_obs: joint(&obs),
-            joint_act: joint(&act),
-            joint_next_obs: joint(&next_obs),
+            joint,
+            joint_next_obs: next_obs.reshape([n * o, b]),
             obs,
             act,
             next_obs,
@@ -724,8 +851,7 @@ impl Inputs {
             act: self.act.shallow_clone(),
             next_obs: self.next_obs.shallow_clone(),
             next_act: self.next_act.shallow_clone(),
-            joint_obs: self.joint_obs.shallow_clone(),
-            joint_act: self.joint_act.shallow_clone(),
+            joint: self.joint.shallow_clone(),
             joint_next_obs: self.joint_next_obs.shallow_clone(),
             rew: self.rew.shallow_clone(),
             mask: self.mask.shallow_clone(),
@@ -827,6 +953,34 @@ mod tests {
             assert_eq!(before[1], after[1], "{algo:?}: external agent 1 must not change");
             assert_eq!(before[2], after[2], "{algo:?}: masked agent 2 must not change");
         }
+    }
+
+    #[test]
+    fn profiling_times_every_phase_and_changes_nothing() {
+        let cfg = Config { hidden: vec![8], ..Config::default() };
+        let kinds = [AgentKind::Trained; 3];
+        let new = || {
+            let mut rng = ChaCha8Rng::seed_from_u64(3);
+            Learner::new(Algo::Maddpg, &cfg, 3, 2, vec![0, 1, 2], &kinds, &mut rng, Device::Cpu)
+        };
+        let (mut timed, mut plain) = (new(), new());
+        timed.set_profiling(true);
+        let replay = replay_with(3, &[1.0, 1.0, 1.0], 4, false);
+        let (mut r1, mut r2) = (ChaCha8Rng::seed_from_u64(5), ChaCha8Rng::seed_from_u64(5));
+        for _ in 0..3 {
+            timed.update(&replay.sample(32, &mut r1, Device::Cpu)).unwrap();
+            plain.update(&replay.sample(32, &mut r2, Device::Cpu)).unwrap();
+        }
+        let p = timed.phases().expect("profiling is on");
+        assert_eq!(p.rounds, 3);
+        assert!(p.seconds.iter().all(|&s| s > 0.0), "every phase takes time: {p:?}");
+        assert_eq!(plain.phases(), None);
+        for g in 0..3 {
+            assert_eq!(snapshot(&timed.actor, g), snapshot(&plain.actor, g));
+            assert_eq!(snapshot(&timed.critic, g), snapshot(&plain.critic, g));
+        }
+        timed.set_profiling(false);
+        assert_eq!(timed.phases(), None);
     }
 
     /// One network of a checkpoint-style state, `x: [B, in]` → `[B, out]`, written the plain way.
@@ -964,6 +1118,142 @@ mod tests {
                     (got_a - actor).abs() <= 1e-5 * (1.0 + actor.abs()),
                     "{algo:?} {update_threads} threads, agent {i}: actor {got_a} vs {actor}"
                 );
+            }
+        }
+    }
+
+    /// A plain feature-major forward of networks `w`, `b` (`[n, in, out]`, `[n, 1, out]`) on `x: [n, in, B]`
+    /// (ReLU between layers), recorded by autograd.
+    fn autograd_mlp(w: &[Tensor], b: &[Tensor], x: &Tensor) -> Tensor {
+        let mut h = x.shallow_clone();
+        for l in 0..w.len() {
+            if l > 0 {
+                h = h.relu();
+            }
+            h = b[l].transpose(1, 2).baddbmm(&w[l].transpose(1, 2), &h, 1.0, 1.0);
+        }
+        h
+    }
+
+    /// Critic `i`'s input `[n, K, B]` for each agent `a0 + i` of slice `s`, with that agent's own action
+    /// replaced by `own[i]` (`[n, A, B]`): the joint state and actions (MADDPG) or its own (DDPG).
+    fn critic_input(s: &Slice, x: &Inputs, own: &Tensor) -> Tensor {
+        match s.algo {
+            Algo::Ddpg => Tensor::cat(&[&s.part(&x.obs), own], 1),
+            Algo::Maddpg => {
+                let (o, a) = (x.obs.size()[1], s.act_dim as i64);
+                let n_all = x.obs.size()[0];
+                let rows: Vec<Tensor> = (0..s.n as i64)
+                    .map(|i| {
+                        let at = n_all * o + (s.a0 as i64 + i) * a;
+                        let k = x.joint.size()[0];
+                        Tensor::cat(
+                            &[x.joint.narrow(0, 0, at), own.get(i), x.joint.narrow(0, at + a, k - at - a)],
+                            0,
+                        )
+                    })
+                    .collect();
+                Tensor::stack(&rows, 0)
+            }
+        }
+    }
+
+    /// Autograd's gradients of slice `s`'s critic and actor losses (Eqs. 15–16, as documented on
+    /// [`Slice::critic_grads`] and [`Slice::actor_grads`]), `[n, P]` and `[networks, P]`, both on the
+    /// current critic; each network's input built whole ([`critic_input`]).
+    fn autograd_grads(s: &Slice, x: &Inputs) -> (Tensor, Tensor) {
+        let (obs, act, mask) = (s.part(&x.obs), s.part(&x.act), s.part(&x.mask));
+        let live = mask.sum_dim_intlist(1, false, Kind::Float).clamp_min(1.0);
+        let trained_sum = |loss: Tensor| (loss / &live * &s.trained).sum(Kind::Float);
+        let y = s.td_target(x);
+        let critic_flat = s.critic.flat.detach().copy().set_requires_grad(true);
+        let critic = s.critic.layers_of(&critic_flat);
+        let q = autograd_mlp(&critic.w, &critic.b, &critic_input(s, x, &act)).squeeze_dim(1);
+        let loss = ((q - y).square() * &mask).sum_dim_intlist(1, false, Kind::Float);
+        let critic_grad = Tensor::run_backward(&[trained_sum(loss)], &[&critic_flat], false, false);
+
+        let critic = s.critic.layers_of(&s.critic.flat.detach());
+        let actor_flat = s.actor.flat.detach().copy().set_requires_grad(true);
+        let actor = s.actor.layers_of(&actor_flat);
+        let per_agent = |t: &Tensor| match &s.actor.index {
+            Some(i) => t.index_select(0, i),
+            None => t.shallow_clone(),
+        };
+        let (w, b): (Vec<_>, Vec<_>) =
+            actor.w.iter().zip(&actor.b).map(|(w, b)| (per_agent(w), per_agent(b))).unzip();
+        let pre = autograd_mlp(&w, &b, &obs);
+        let pi = pre.tanh() * mask.unsqueeze(1);
+        let q_of = |own: &Tensor| autograd_mlp(&critic.w, &critic.b, &critic_input(s, x, own)).squeeze_dim(1);
+        let q_pi = q_of(&pi);
+        let reg =
+            (pre.square().mean_dim(1, false, Kind::Float) * &mask).sum_dim_intlist(1, false, Kind::Float);
+        let mut loss = -(&q_pi * &mask).sum_dim_intlist(1, false, Kind::Float) + reg * s.actor_reg;
+        if let (Some(demo), Some(expert), true) = (&x.demo, &x.expert, s.cloning) {
+            let expert = s.part(expert);
+            let keep = tch::no_grad(|| {
+                q_of(&expert).gt_tensor(&q_pi.detach()).to_kind(Kind::Float) * demo.unsqueeze(0) * &mask
+            });
+            let bc = (&pi - &expert).square().sum_dim_intlist(1, false, Kind::Float) * keep;
+            loss += bc.sum_dim_intlist(1, false, Kind::Float) * &s.guide_bc;
+        }
+        let actor_grad = Tensor::run_backward(&[trained_sum(loss)], &[&actor_flat], false, false);
+        (critic_grad[0].shallow_clone(), actor_grad[0].shallow_clone())
+    }
+
+    /// The hand-written backward passes ([`backprop`]) give autograd's gradients: MADDPG and DDPG, own and
+    /// shared actors, a masked agent and an external one, cloning on (for some agents) and off, one part
+    /// and several.
+    #[test]
+    fn hand_written_gradients_match_autograd() {
+        let cases = [
+            (Algo::Maddpg, [0, 1, 2, 3]),
+            (Algo::Ddpg, [0, 1, 2, 3]),
+            (Algo::Maddpg, [0, 0, 1, 0]),
+            (Algo::Ddpg, [0, 1, 1, 2]),
+        ];
+        for (algo, group_of) in cases {
+            for (update_threads, demos, cloned) in
+                [(1, false, None), (3, true, None), (1, true, Some([true, false, true, true]))]
+            {
+                let cfg = Config { hidden: vec![16, 8], update_threads, ..Config::default() };
+                let (o, a) = (3, 2);
+                let kinds = [AgentKind::Trained, AgentKind::External, AgentKind::Trained, AgentKind::Trained];
+                let mut l = Learner::new(
+                    algo,
+                    &cfg,
+                    o,
+                    a,
+                    group_of.to_vec(),
+                    &kinds,
+                    &mut ChaCha8Rng::seed_from_u64(11),
+                    Device::Cpu,
+                );
+                if let Some(cloned) = cloned {
+                    l.clone_only(&cloned, cfg.guide_bc);
+                }
+                let replay = replay_with(4, &[1.0, 1.0, 0.0, 1.0], 12, demos);
+                let x = Inputs::new(&replay.sample(32, &mut ChaCha8Rng::seed_from_u64(13), Device::Cpu));
+                let slices = |l: &Learner| (0..l.parts.len()).map(|k| l.slice(k)).collect::<Vec<_>>();
+                l.in_parts(slices(&l), &x, Slice::critic_grads).unwrap();
+                l.in_parts(slices(&l), &x, Slice::actor_grads).unwrap();
+                let (critic, actor): (Vec<_>, Vec<_>) =
+                    slices(&l).iter().map(|s| autograd_grads(s, &x)).unzip();
+                for (name, got, want) in [
+                    ("critic", &l.critic_grad, Tensor::cat(&critic, 0)),
+                    ("actor", &l.actor_grad, Tensor::cat(&actor, 0)),
+                ] {
+                    assert!(want.abs().max().double_value(&[]) > 1e-3, "{name}: degenerate reference");
+                    for g in 0..want.size()[0] {
+                        let (got, want) = (got.get(g), want.get(g));
+                        let err = (&got - &want).norm().double_value(&[]);
+                        let scale = want.norm().double_value(&[]);
+                        assert!(
+                            err <= 1e-5 * scale + 1e-7,
+                            "{algo:?} {group_of:?} {update_threads} parts, demos {demos}, {name} network {g}: \
+                             |hand − autograd| {err} against |autograd| {scale}"
+                        );
+                    }
+                }
             }
         }
     }
