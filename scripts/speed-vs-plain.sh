@@ -33,12 +33,10 @@ for _ in $(seq "$reps"); do
     echo "mrs_1 $("$MRS_BIN" bench $scenario --num-envs 1 --steps 200000 --format json | rate)" | tee -a "$out"
 done
 python3 - "$out" <<'EOF'
-import statistics, sys
-runs = {}
-for line in open(sys.argv[1]):
-    k, v = line.split()
-    runs.setdefault(k, []).append(float(v))
-med = {k: statistics.median(v) for k, v in runs.items()}
+import sys
+sys.path.insert(0, "scripts")
+from medians import read_runs
+runs, med = read_runs(sys.argv[1])
 print(f"medians of {len(runs['plain'])} interleaved runs (load average {min(runs['load'])}-{max(runs['load'])}):")
 print(f"  plain loop, 1024 envs, 1 core:  {med['plain']:>12,.0f} env-steps/s")
 for k, what in [("mrs_1024_1t", "mrs, 1024 envs, 1 thread"), ("mrs_1024_2t", "mrs, 1024 envs, 2 threads"), ("mrs_1", "mrs, 1 env")]:

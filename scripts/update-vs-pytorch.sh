@@ -45,12 +45,10 @@ for _ in $(seq "$reps"); do
     done
 done
 python3 - "$out" <<'EOF'
-import statistics, sys
-runs = {}
-for line in open(sys.argv[1]):
-    k, v = line.split()
-    runs.setdefault(k, []).append(float(v))
-med = {k: statistics.median(v) for k, v in runs.items()}
+import sys
+sys.path.insert(0, "scripts")
+from medians import read_runs
+runs, med = read_runs(sys.argv[1])
 print(f"load average during the runs: {min(runs['load']):.2f}-{max(runs['load']):.2f}")
 for batch in (1024, 256):
     m, p = med[f"mrs_{batch}"], med[f"pytorch_{batch}"]
