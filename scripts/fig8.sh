@@ -7,13 +7,13 @@
 #
 # Usage: scripts/fig8.sh [SCENARIO] [STEPS] [SEEDS] [ROUNDS] [OUT_DIR] [TRAIN_FLAGS...]
 #   SCENARIO  default scenarios/scenario4.ron      STEPS   env steps per run, default 40000
-#   SEEDS     comma-separated, default 1,2          ROUNDS  evaluation rounds per pairing, default 300
+#   SEEDS     comma-separated, default 1,2,3,4      ROUNDS  evaluation rounds per pairing, default 300
 #   OUT_DIR   default runs/fig8 (its maddpg/ and ddpg/ are replaced)
 #   TRAIN_FLAGS  passed to every `mrs train` (e.g. --device cuda, --num-envs 64)
 #   WINDOW    (environment) smoothing window of the curves in episodes, default 50
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
-scenario="${1:-scenarios/scenario4.ron}"; steps="${2:-40000}"; seeds="${3:-1,2}"; rounds="${4:-300}"
+scenario="${1:-scenarios/scenario4.ron}"; steps="${2:-40000}"; seeds="${3:-1,2,3,4}"; rounds="${4:-300}"
 out="${5:-runs/fig8}"
 shift $(($# < 5 ? $# : 5))
 mrs="$root/scripts/mrs"
