@@ -902,6 +902,33 @@ mod tests {
     }
 
     /// 64 random transitions; with `demos`, every other one a demonstration with random actions ā.
+    /// A learner for `kinds` with networks `group_of` (dims `(obs, act)`), weights from `seed`; with
+    /// `cloned`, only those agents clone ([`Learner::clone_only`]).
+    fn test_learner(
+        algo: Algo,
+        cfg: &Config,
+        (o, a): (usize, usize),
+        group_of: &[usize],
+        kinds: &[AgentKind],
+        seed: u64,
+        cloned: Option<&[bool]>,
+    ) -> Learner {
+        let mut l = Learner::new(
+            algo,
+            cfg,
+            o,
+            a,
+            group_of.to_vec(),
+            kinds,
+            &mut ChaCha8Rng::seed_from_u64(seed),
+            Device::Cpu,
+        );
+        if let Some(cloned) = cloned {
+            l.clone_only(cloned, cfg.guide_bc);
+        }
+        l
+    }
+
     fn replay_with(n: usize, mask: &[f32], seed: u64, demos: bool) -> Replay {
         let (o, a) = (3, 2);
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
@@ -1023,19 +1050,8 @@ mod tests {
             let (n, o, a) = (3usize, 3usize, 2usize);
             let kinds = [AgentKind::Trained, AgentKind::External, AgentKind::Trained];
             let mask = [1.0, 1.0, 0.0];
-            let mut l = Learner::new(
-                algo,
-                &cfg,
-                o,
-                a,
-                group_of.to_vec(),
-                &kinds,
-                &mut ChaCha8Rng::seed_from_u64(2),
-                Device::Cpu,
-            );
-            if let Some(cloned) = cloned {
-                l.clone_only(&cloned, cfg.guide_bc);
-            }
+            let mut l =
+                test_learner(algo, &cfg, (o, a), &group_of, &kinds, 2, cloned.as_ref().map(|c| &c[..]));
             let clones = |i: i64| cloned.is_none_or(|c| c[i as usize]);
             let replay = replay_with(n, &mask, 6, demos);
             let batch = replay.sample(32, &mut ChaCha8Rng::seed_from_u64(8), Device::Cpu);
@@ -1218,19 +1234,8 @@ mod tests {
                 let cfg = Config { hidden: vec![16, 8], update_threads, ..Config::default() };
                 let (o, a) = (3, 2);
                 let kinds = [AgentKind::Trained, AgentKind::External, AgentKind::Trained, AgentKind::Trained];
-                let mut l = Learner::new(
-                    algo,
-                    &cfg,
-                    o,
-                    a,
-                    group_of.to_vec(),
-                    &kinds,
-                    &mut ChaCha8Rng::seed_from_u64(11),
-                    Device::Cpu,
-                );
-                if let Some(cloned) = cloned {
-                    l.clone_only(&cloned, cfg.guide_bc);
-                }
+                let l =
+                    test_learner(algo, &cfg, (o, a), &group_of, &kinds, 11, cloned.as_ref().map(|c| &c[..]));
                 let replay = replay_with(4, &[1.0, 1.0, 0.0, 1.0], 12, demos);
                 let x = Inputs::new(&replay.sample(32, &mut ChaCha8Rng::seed_from_u64(13), Device::Cpu));
                 let slices = |l: &Learner| (0..l.parts.len()).map(|k| l.slice(k)).collect::<Vec<_>>();
