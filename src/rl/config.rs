@@ -98,6 +98,16 @@ config! {
     /// every trained role. A curriculum can guide its predators by the scripted guard while the prey and
     /// jammers it trains against learn from their rewards alone.
     guide_roles: Vec<String> = Vec::new(),
+    /// Teams whose episodes may be played by a past copy of their actors (opponent sampling, fictitious
+    /// self-play; [`super::pool`]): e.g. `["opponents"]` trains the predators against the prey's and
+    /// jammers' recent history of strategies, not only their latest. Empty: off.
+    pool_teams: Vec<String> = Vec::new(),
+    /// Share of a pooled team's episodes played by one of its snapshots (drawn per episode, uniformly).
+    pool_share: f64 = 0.5,
+    /// Env steps between snapshots of the actors (the first at the run's start).
+    pool_every: u64 = 2_500,
+    /// Snapshots kept (the oldest is replaced).
+    pool_size: usize = 10,
     /// Factor on every reward stored for learning (episode returns and reports stay unscaled): keeps Q
     /// values near unit scale when a scenario's terminal bonuses are large.
     reward_scale: f64 = 1.0,
@@ -188,7 +198,12 @@ impl Config {
     pub fn validate(&self) -> Result<(), String> {
         let pos = |x: f64| x > 0.0 && x.is_finite();
         let non_neg = |x: f64| x >= 0.0 && x.is_finite();
-        let checks: [(bool, &str); 24] = [
+        let checks: [(bool, &str); 26] = [
+            ((0.0..=1.0).contains(&self.pool_share), "pool_share must be in 0..=1"),
+            (
+                self.pool_every > 0 && (1..=1000).contains(&self.pool_size),
+                "pool_every must be > 0 and pool_size in 1..=1000",
+            ),
             (pos(self.reward_scale), "reward_scale must be finite and > 0"),
             ((0.0..=1.0).contains(&self.guide_scripted), "guide_scripted must be in 0..=1"),
             ((1..=MAX_N_STEP).contains(&self.n_step), "n_step must be in 1..=100"),

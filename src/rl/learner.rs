@@ -245,7 +245,13 @@ impl Learner {
 
     /// Deterministic actions `[B, N, A]` in −1..1 for observations `[B, N, O]` (one batched forward).
     pub fn act(&self, obs: &Tensor) -> Tensor {
-        tch::no_grad(|| self.actor.forward(&obs.transpose(0, 1)).tanh().transpose(0, 1))
+        self.act_with(&self.actor, obs)
+    }
+
+    /// [`Learner::act`] through other actor networks laid out like this learner's (a snapshot of them,
+    /// [`super::pool`]).
+    pub fn act_with(&self, actor: &BatchedMlp, obs: &Tensor) -> Tensor {
+        tch::no_grad(|| actor.forward(&obs.transpose(0, 1)).tanh().transpose(0, 1))
     }
 
     /// Starts (`true`, from zero) or stops timing the phases of [`Learner::update`]. The phases are

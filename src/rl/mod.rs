@@ -59,6 +59,7 @@ pub mod learnbench;
 pub mod learner;
 pub mod nets;
 pub mod policy;
+pub mod pool;
 pub mod replay;
 /// Stop rules judged from run records (defined with them).
 pub use crate::run::stop;

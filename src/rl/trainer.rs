@@ -3,6 +3,7 @@
 
 use super::learner::{AgentKind, Learner};
 use super::policy::{AgentPolicy, Explore, fill_actions, scripted_rows};
+use super::pool::OpponentPool;
 use super::replay::{Replay, Transition};
 use super::stop::{EarlyStop, StopWatch};
 use super::{Algo, Budget, RolePolicy, TrainEnv, TrainJob, TrainSummary};
@@ -162,6 +163,8 @@ struct Trainer<'a> {
     any_scripted: bool,
     /// Per agent: whether it takes demonstrations and cloning ([`super::Config::guide_roles`]).
     guide_agents: Vec<bool>,
+    /// Past actors that play a share of the pooled teams' episodes ([`super::Config::pool_teams`]).
+    pool: Option<OpponentPool>,
     any_net: bool,
     /// The team whose win rate the run tracks, and its last episodes.
     team: String,
@@ -315,6 +318,19 @@ impl<'a> Trainer<'a> {
                 }
             }
         };
+        let mut pool = OpponentPool::new(cfg, &spec, &actors, nb)?;
+        if let Some(p) = &mut pool {
+            match &restored {
+                Some(state) => p
+                    .restore(state, &learner, nb)
+                    .with_context(|| format!("{}: resuming the opponent pool", ckpt_path.display()))?,
+                None if !resumed => {
+                    p.maybe_snapshot(&learner, meta.env_steps);
+                    (0..nb).for_each(|b| p.draw(b, &mut rng));
+                }
+                None => {}
+            }
+        }
         drop(restored);
 
         // The stop rule sees every episode of the run; on resume, those the checkpoint covers, so a run
@@ -354,6 +370,7 @@ impl<'a> Trainer<'a> {
             any_scripted: actors.contains(&AgentPolicy::Scripted) || cfg.guide_scripted > 0.0 || demos,
             any_net: actors.iter().any(|k| k.uses_actor()),
             guide_agents,
+            pool,
             actions: vec![0f32; nb * n * a],
             scripted: vec![0f32; nb * n * a],
             net_out: vec![0f32; nb * n * a],
@@ -405,11 +422,17 @@ impl<'a> Trainer<'a> {
     /// now that the actions taken there are known.
     fn act(&mut self) -> anyhow::Result<()> {
         let Shape { nb, n, o, a, .. } = self.shape;
+        if let Some(p) = &mut self.pool {
+            p.maybe_snapshot(&self.learner, self.meta.env_steps);
+        }
         if self.any_net {
             let x =
                 Tensor::from_slice(&self.c.obs).reshape([nb as i64, n as i64, o as i64]).to(self.job.device);
             let out = self.learner.act(&x).contiguous().view(-1).to(Device::Cpu);
             self.net_out.copy_from_slice(&Vec::<f32>::try_from(&out)?);
+            if let Some(p) = &self.pool {
+                p.overwrite(&self.learner, &x, &mut self.net_out, n, a)?;
+            }
         }
         if self.any_scripted {
             self.env.scripted_actions(&mut self.scripted)?;
@@ -506,6 +529,9 @@ impl<'a> Trainer<'a> {
                 w.pop_front();
             }
             self.c.guided[b] = draw_guided(cfg, &mut self.rng, self.meta.env_steps);
+            if let Some(p) = &mut self.pool {
+                p.draw(b, &mut self.rng);
+            }
             let finished = std::mem::replace(&mut self.c.accs[b], EpisodeAcc::new(n, self.spec.max_terms));
             // Episodes finishing in the step that used the budget up (episode budgets) or after the stop
             // rule held are not counted.
@@ -667,6 +693,9 @@ impl<'a> Trainer<'a> {
         tensors.extend(self.replay.to_tensors());
         tensors.push(("env.state".into(), Tensor::from_slice(&self.env.save_state()?)));
         tensors.extend(self.c.to_tensors(self.cfg.n_step));
+        if let Some(p) = &self.pool {
+            tensors.extend(p.to_tensors());
+        }
         self.meta.checksum = run::tensor_digest(tensors.iter().map(|(k, t)| (k.as_str(), t)))?;
         let path = self.job.run_dir.join(run::CHECKPOINT);
         run::write_checkpoint(&path, &tensors, &self.meta.to_metadata()?)?;

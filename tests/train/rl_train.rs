@@ -257,3 +257,56 @@ fn n_step_runs_resume_exactly() {
     assert!(d.iter().all(|&x| [g, g * g, g * g * g].iter().any(|y| (x - y).abs() < 1e-6)), "{d:?}");
     assert!(d.iter().filter(|&&x| (x - g * g * g).abs() < 1e-6).count() > d.len() / 2);
 }
+
+/// Opponent sampling (`pool_teams`): with both teams trained, a share of the prey's episodes is played
+/// by its past actors, which the checkpoint carries (`pool.*`), so a run killed at 3 000 steps and
+/// resumed ends bit-identical to an uninterrupted one; and the pool changes what is played (the run
+/// differs from the same seed without it). A pool whose team nobody learns against is off.
+#[test]
+fn opponent_pool_plays_past_actors_and_resumes_exactly() {
+    let pooled = |dir: &Path, steps: u64, teams: &[&str]| {
+        let mut j = job(dir, Algo::Maddpg, steps, 5);
+        j.policies.clear();
+        j.config.pool_teams = teams.iter().map(|t| t.to_string()).collect();
+        j.config.pool_every = 500;
+        j.config.pool_size = 3;
+        j
+    };
+    let killed = tmp("pool-killed");
+    let mut j = pooled(&killed, 5_000, &["prey"]);
+    j.abort_after_steps = Some(3_000);
+    train_env(&j, &mut env(8)).unwrap();
+    let mut r = pooled(&killed, 5_000, &["prey"]);
+    r.resume = true;
+    train_env(&r, &mut env(8)).unwrap();
+    let whole = tmp("pool-whole");
+    train_env(&pooled(&whole, 5_000, &["prey"]), &mut env(8)).unwrap();
+    let t = tensors(&whole);
+    assert!(same(&tensors(&killed), &t), "a killed and resumed pooled run must equal an unkilled one");
+    let names: Vec<&str> = t.iter().map(|(k, _)| k.as_str()).collect();
+    for k in ["pool.meta", "pool.playing", "pool.0", "pool.1", "pool.2"] {
+        assert!(names.contains(&k), "checkpoint lacks {k}: {names:?}");
+    }
+    assert!(!names.contains(&"pool.3"), "pool_size 3 keeps three snapshots");
+    let meta: Vec<i64> = Vec::try_from(&t.iter().find(|(k, _)| k == "pool.meta").unwrap().1).unwrap();
+    // One snapshot at step 0 and one every 500 env steps after it, up to 5 000.
+    assert!(meta[0] >= 10 && meta[1] > 5_000 - 500, "{meta:?}");
+    let plain = tmp("pool-off");
+    train_env(&pooled(&plain, 5_000, &[]), &mut env(8)).unwrap();
+    assert!(!same(&tensors(&plain), &t), "playing past actors must change the run");
+    // The prey scripted: nobody trained learns against the predators, so pooling them is off and the run
+    // is the unpooled one, bit for bit.
+    let scripted = |dir: &Path, teams: &[&str]| {
+        let mut j = pooled(dir, 2_000, teams);
+        j.policies.insert("prey".into(), RolePolicy::Scripted);
+        j
+    };
+    let (a, b) = (tmp("pool-idle"), tmp("pool-none"));
+    train_env(&scripted(&a, &["predators"]), &mut env(8)).unwrap();
+    train_env(&scripted(&b, &[]), &mut env(8)).unwrap();
+    assert!(same(&tensors(&a), &tensors(&b)));
+    let mut bad = pooled(&tmp("pool-bad"), 1_000, &["wolves"]);
+    bad.policies.clear();
+    let err = train_env(&bad, &mut env(8)).unwrap_err().to_string();
+    assert!(err.contains("no team `wolves`") && err.contains("predators"), "{err}");
+}

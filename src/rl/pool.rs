@@ -1,0 +1,196 @@
+//! Opponent sampling from past policies (fictitious self-play): snapshots of the trained actors taken
+//! during a run, and per environment and pooled team which snapshot, if any, plays its open episode.
+//!
+//! Co-training two learning teams against each other's latest policy chases a moving target: each
+//! side learns to beat the other's current behaviour and forgets how to beat its earlier ones, so the
+//! outcome of a short run cycles with the seed (docs/LEARNING.md, session 11). With `pool_teams`, a
+//! share of each pooled team's episodes (`pool_share`) is played by one of its own past actors, drawn
+//! uniformly from the last `pool_size` snapshots (one every `pool_every` env steps), so the teams that
+//! learn against it see the whole recent history of its strategies (Heinrich & Silver 2016, fictitious
+//! self-play; Bansal et al. 2018, opponent sampling). The pooled team's own critic and actor still
+//! learn from those transitions (off-policy, as every DDPG transition is). A team is pooled only while
+//! some trained agent outside it learns against it: a best response trained against frozen predators
+//! does not play its own past selves.
+
+use super::learner::Learner;
+use super::nets::BatchedMlp;
+use super::policy::AgentPolicy;
+use crate::diagnostic::UserError;
+use crate::env::EnvSpec;
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+use std::collections::{BTreeSet, HashMap};
+use tch::{Device, Tensor};
+
+/// The snapshots of one run and which of them plays each environment's pooled teams.
+pub struct OpponentPool {
+    /// Per pooled team, the agents whose actions a snapshot replaces (trained actors of that team).
+    agents: Vec<Vec<usize>>,
+    /// Snapshots of every actor network, oldest first once the ring is full (see `taken`).
+    snapshots: Vec<BatchedMlp>,
+    /// Snapshots taken so far (the ring slot of the next one is `taken % pool_size`).
+    taken: u64,
+    /// The env step at which the next snapshot is taken.
+    next: u64,
+    /// `[B][T]`: the snapshot playing team `t` in environment `b`'s open episode, −1 for the current actors.
+    pub playing: Vec<i64>,
+    every: u64,
+    size: usize,
+    share: f64,
+}
+
+impl OpponentPool {
+    /// The pool of a run, `None` when `pool_teams` is empty or no pooled team has a trained agent that
+    /// another team's trained agents learn against. Unknown team names are user errors.
+    pub fn new(
+        cfg: &super::Config,
+        spec: &EnvSpec,
+        actors: &[AgentPolicy],
+        nb: usize,
+    ) -> anyhow::Result<Option<OpponentPool>> {
+        let teams: Vec<&str> = spec.agents.iter().map(|s| s.team.as_str()).collect();
+        if let Some(t) = cfg.pool_teams.iter().find(|t| !teams.contains(&t.as_str())) {
+            let mut known: Vec<&str> = teams.clone();
+            known.dedup();
+            return Err(UserError::plain(format!(
+                "pool_teams: the scenario has no team `{t}` (its teams: {})",
+                known.join(", ")
+            ))
+            .into());
+        }
+        let mut agents = Vec::new();
+        for team in &cfg.pool_teams {
+            let own: Vec<usize> =
+                (0..actors.len()).filter(|&i| teams[i] == team && actors[i].trained()).collect();
+            let learners_against = (0..actors.len()).any(|i| teams[i] != team && actors[i].trained());
+            if !own.is_empty() && learners_against {
+                agents.push(own);
+            }
+        }
+        if agents.is_empty() {
+            return Ok(None);
+        }
+        let playing = vec![-1; nb * agents.len()];
+        Ok(Some(OpponentPool {
+            agents,
+            snapshots: Vec::new(),
+            taken: 0,
+            next: 0,
+            playing,
+            every: cfg.pool_every.max(1),
+            size: cfg.pool_size.max(1),
+            share: cfg.pool_share,
+        }))
+    }
+
+    /// Pooled teams.
+    fn teams(&self) -> usize {
+        self.agents.len()
+    }
+
+    /// Takes a snapshot of `learner`'s actors when `env_steps` has reached the next one's step (the first
+    /// at step 0, before any update: the weights the run starts from, e.g. a curriculum's previous stage).
+    pub fn maybe_snapshot(&mut self, learner: &Learner, env_steps: u64) {
+        if env_steps < self.next {
+            return;
+        }
+        let snap = learner.actor.detached_copy();
+        let slot = (self.taken % self.size as u64) as usize;
+        if slot < self.snapshots.len() {
+            self.snapshots[slot] = snap;
+        } else {
+            self.snapshots.push(snap);
+        }
+        self.taken += 1;
+        self.next = (env_steps / self.every + 1) * self.every;
+    }
+
+    /// Draws, for a newly started episode in environment `b`, which snapshot (if any) plays each pooled
+    /// team: with probability `pool_share` one drawn uniformly, else the current actors. An episode whose
+    /// snapshot's ring slot is overwritten before it ends goes on with the newer snapshot in that slot.
+    pub fn draw(&mut self, b: usize, rng: &mut ChaCha8Rng) {
+        let t = self.teams();
+        for k in 0..t {
+            let pooled = !self.snapshots.is_empty() && rng.random::<f64>() < self.share;
+            self.playing[b * t + k] =
+                if pooled { rng.random_range(0..self.snapshots.len()) as i64 } else { -1 };
+        }
+    }
+
+    /// Replaces, in `net_out` (`[B][N][A]`, the current actors' outputs for `obs` `[B, N, O]`), the rows
+    /// of every pooled team's agents by the outputs of the snapshot playing it in that environment.
+    pub fn overwrite(
+        &self,
+        learner: &Learner,
+        obs: &Tensor,
+        net_out: &mut [f32],
+        n: usize,
+        a: usize,
+    ) -> anyhow::Result<()> {
+        let t = self.teams();
+        let used: BTreeSet<i64> = self.playing.iter().copied().filter(|&s| s >= 0).collect();
+        for s in used {
+            let out =
+                learner.act_with(&self.snapshots[s as usize], obs).contiguous().view(-1).to(Device::Cpu);
+            let out = Vec::<f32>::try_from(&out)?;
+            for (b, row) in self.playing.chunks(t).enumerate() {
+                for (k, _) in row.iter().enumerate().filter(|&(_, &p)| p == s) {
+                    for &i in &self.agents[k] {
+                        let j = (b * n + i) * a;
+                        net_out[j..j + a].copy_from_slice(&out[j..j + a]);
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The pool as checkpoint tensors: `pool.meta` (`taken`, `next`), `pool.playing` and one `pool.K`
+    /// per snapshot.
+    pub fn to_tensors(&self) -> Vec<(String, Tensor)> {
+        let mut out = vec![
+            ("pool.meta".to_string(), Tensor::from_slice(&[self.taken as i64, self.next as i64])),
+            ("pool.playing".to_string(), Tensor::from_slice(&self.playing)),
+        ];
+        for (k, s) in self.snapshots.iter().enumerate() {
+            out.push((format!("pool.{k}"), s.flat.to(Device::Cpu)));
+        }
+        out
+    }
+
+    /// Restores the pool from a checkpoint that [`OpponentPool::to_tensors`] wrote (an older checkpoint
+    /// without it leaves the pool empty, its first snapshot taken at the next step).
+    pub fn restore(
+        &mut self,
+        state: &HashMap<String, Tensor>,
+        learner: &Learner,
+        nb: usize,
+    ) -> anyhow::Result<()> {
+        let Some(meta) = state.get("pool.meta") else { return Ok(()) };
+        let meta: Vec<i64> = Vec::try_from(meta)?;
+        anyhow::ensure!(meta.len() == 2, "checkpoint `pool.meta` holds {} values, expected 2", meta.len());
+        self.taken = meta[0] as u64;
+        self.next = meta[1] as u64;
+        let held = (self.taken as usize).min(self.size);
+        self.snapshots.clear();
+        for k in 0..held {
+            let flat = state.get(&format!("pool.{k}")).ok_or_else(|| {
+                anyhow::anyhow!("checkpoint lacks tensor `pool.{k}` (pool_size must not change on resume)")
+            })?;
+            let mut snap = learner.actor.detached_copy();
+            anyhow::ensure!(flat.size() == snap.flat.size(), "checkpoint `pool.{k}` has another shape");
+            tch::no_grad(|| snap.flat.copy_(flat));
+            self.snapshots.push(snap);
+        }
+        let playing: Vec<i64> = match state.get("pool.playing") {
+            Some(p) => Vec::try_from(p)?,
+            None => vec![-1; nb * self.teams()],
+        };
+        anyhow::ensure!(
+            playing.len() == nb * self.teams() && playing.iter().all(|&p| p < held as i64),
+            "checkpoint `pool.playing` does not fit this run's environments and pool"
+        );
+        self.playing = playing;
+        Ok(())
+    }
+}
