@@ -3,21 +3,13 @@
 //! (Act → Move → Sense → Communicate → Reward → Outcome → Observe).
 
 use super::model::{EnvId, EnvState, Finished, Model};
-use crate::compile::{ObsLayout, Phase, SelfField, SlotField, System};
+use crate::compile::{ObsLayout, SelfField, SlotField, System};
 use crate::dsl::{RobotIx, Vars};
 use bevy_ecs::prelude::*;
 use bevy_ecs::schedule::{Schedule, SingleThreadedExecutor};
 use glam::Vec2;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-
-/// The bevy set of one phase of the plan; the sets run in [`Phase::ALL`] order.
-#[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
-struct PhaseSet(Phase);
-
-/// Ordering label of one system within its phase.
-#[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
-struct Label(System);
 
 /// The static model, shared by all systems, and the shard's [`Profile`] (one resource, so that a
 /// system fetches one parameter besides its query).
@@ -180,6 +172,12 @@ impl Profile {
         System::ALL.iter().position(|&s| s == system).map_or(0, |k| self.nanos[k].load(Ordering::Relaxed))
     }
 
+    /// Whether timing is on.
+    #[inline]
+    pub fn is_on(&self) -> bool {
+        self.on.load(Ordering::Relaxed)
+    }
+
     /// Runs `f`, adding its time to `system`'s when on.
     #[inline]
     fn time<R>(&self, system: System, f: impl FnOnce() -> R) -> R {
@@ -235,59 +233,54 @@ pub fn run_stages(m: &Model, s: &mut EnvState, keep: fn(System) -> bool) {
     }
 }
 
-/// Builds the schedule of a plan's systems (the model's `plan.systems`), in that order.
+/// Builds the schedule of a plan's systems (the model's `plan.systems`), in that order: the systems
+/// before [`System::Observe`] (Act to Outcome) as one bevy system, `simulate`, and Observe as another.
+///
+/// `simulate` takes each environment through every one of its systems in turn (one query pass, the
+/// environment's state hot in cache, one bevy system's fixed cost instead of one per system). While
+/// the shard's [`Profile`] is on it runs them system by system instead, each over every environment
+/// and timed: the same computations on the same states (environments are independent), so the results
+/// are the same bits either way.
 pub fn schedule(systems: &[System]) -> Schedule {
     let mut schedule = Schedule::default();
     schedule.set_executor(SingleThreadedExecutor::new());
-    for w in Phase::ALL.windows(2) {
-        schedule.configure_sets(PhaseSet(w[1]).after(PhaseSet(w[0])));
-    }
-    let mut prev: Option<System> = None;
-    for &system in systems {
-        let sets = (PhaseSet(system.phase()), Label(system));
-        match runs(system) {
-            Runs::Act => {
-                schedule.add_systems(act_system.in_set(sets.0).in_set(sets.1));
+    let split = systems.iter().position(|&s| matches!(runs(s), Runs::Observe)).unwrap_or(systems.len());
+    assert!(split + 1 >= systems.len(), "observe is the plan's last system");
+    let stages: Vec<(System, Runs)> = systems[..split].iter().map(|&s| (s, runs(s))).collect();
+    let simulate = move |model: Res<ModelRes>,
+                         actions: Res<Actions>,
+                         start: Res<ShardStart>,
+                         mut q: Query<(&EnvId, &mut EnvState)>| {
+        let m = &*model.0;
+        let per_env = m.agent_robot.len() * crate::compile::ACT_DIM;
+        let run = |run: Runs, b: usize, s: &mut EnvState| match run {
+            Runs::Act => act(m, s, &actions.0[b * per_env..(b + 1) * per_env]),
+            Runs::Stage(f) => f(m, s),
+            Runs::Observe => unreachable!("observe is a system of its own"),
+        };
+        if model.1.is_on() {
+            for &(system, r) in &stages {
+                model.1.time(system, || {
+                    for (id, mut s) in &mut q {
+                        run(r, id.0 - start.0, s.bypass_change_detection());
+                    }
+                });
             }
-            Runs::Observe => {
-                schedule.add_systems(observe_system.in_set(sets.0).in_set(sets.1));
-            }
-            Runs::Stage(f) => {
-                let which = system;
-                let system = move |model: Res<ModelRes>, mut q: Query<&mut EnvState>| {
-                    let m = &*model.0;
-                    model.1.time(which, || {
-                        for mut s in &mut q {
-                            f(m, s.bypass_change_detection());
-                        }
-                    });
-                };
-                match prev {
-                    Some(p) => schedule.add_systems(system.in_set(sets.0).in_set(sets.1).after(Label(p))),
-                    None => schedule.add_systems(system.in_set(sets.0).in_set(sets.1)),
-                };
+        } else {
+            for (id, mut s) in &mut q {
+                let (b, s) = (id.0 - start.0, s.bypass_change_detection());
+                for &(_, r) in &stages {
+                    run(r, b, s);
+                }
             }
         }
-        prev = Some(system);
+    };
+    if split < systems.len() {
+        schedule.add_systems((simulate, observe_system).chain());
+    } else {
+        schedule.add_systems(simulate);
     }
     schedule
-}
-
-fn act_system(
-    model: Res<ModelRes>,
-    actions: Res<Actions>,
-    start: Res<ShardStart>,
-    mut q: Query<(&EnvId, &mut EnvState)>,
-) {
-    let m = &*model.0;
-    let per_env = m.agent_robot.len() * crate::compile::ACT_DIM;
-    model.1.time(System::Act, || {
-        for (id, mut s) in &mut q {
-            let b = id.0 - start.0;
-            let row = &actions.0[b * per_env..(b + 1) * per_env];
-            act(m, s.bypass_change_detection(), row);
-        }
-    });
 }
 
 /// Act: maps each live robot's policy outputs (−1..1) to a velocity through its role's action space
