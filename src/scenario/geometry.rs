@@ -80,11 +80,16 @@ impl Solid {
         }
     }
 
-    /// Whether `p` lies inside the shape (boundary included).
+    /// Whether `p` lies inside the shape (boundary included). The bounding-box test is inlined into
+    /// the caller; the exact test is a call only when the box holds `p`.
+    #[inline]
     pub fn contains(&self, p: Vec2) -> bool {
-        if !self.aabb.contains_local_point(p) {
-            return false;
-        }
+        self.aabb.contains_local_point(p) && (matches!(self.kind, SolidKind::Rect) || self.contains_in_box(p))
+    }
+
+    /// [`Solid::contains`] for a point inside the bounding box.
+    #[inline(never)]
+    fn contains_in_box(&self, p: Vec2) -> bool {
         match &self.kind {
             SolidKind::Circle { center, ball } => ball.contains_local_point(p - *center),
             SolidKind::Rect => true,
@@ -114,11 +119,17 @@ impl Solid {
     }
 
     /// Whether the segment `a`–`b` touches the shape (line of sight blocked; Sect. 5.4).
+    /// The bounding-box test is inlined into the caller; the exact test is a call only when the boxes
+    /// overlap.
+    #[inline]
     pub fn blocks_segment(&self, a: Vec2, b: Vec2) -> bool {
         let seg_box = Aabb::new(a.min(b), a.max(b));
-        if !self.aabb.intersects(&seg_box) {
-            return false;
-        }
+        self.aabb.intersects(&seg_box) && self.blocks_segment_in_box(a, b)
+    }
+
+    /// [`Solid::blocks_segment`] for a segment whose bounding box overlaps the shape's.
+    #[inline(never)]
+    fn blocks_segment_in_box(&self, a: Vec2, b: Vec2) -> bool {
         let segment = Segment::new(a, b);
         match &self.kind {
             SolidKind::Circle { center, ball } => {
@@ -136,14 +147,19 @@ impl Solid {
     }
 
     /// Whether the disc of radius `r` around `c` touches the shape (Eq. 7's scope test).
+    /// (Inlined up to the bounding-box test, like [`Solid::blocks_segment`].)
+    #[inline]
     pub fn intersects_disc(&self, c: Vec2, r: f32) -> bool {
         if r <= 0.0 {
             return false;
         }
         let disc_box = Aabb::new(c - Vec2::splat(r), c + Vec2::splat(r));
-        if !self.aabb.intersects(&disc_box) {
-            return false;
-        }
+        self.aabb.intersects(&disc_box) && self.disc_in_box(c, r)
+    }
+
+    /// [`Solid::intersects_disc`] for a disc whose bounding box overlaps the shape's.
+    #[inline(never)]
+    fn disc_in_box(&self, c: Vec2, r: f32) -> bool {
         self.point_distance(c) <= r
     }
 
