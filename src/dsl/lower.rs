@@ -14,7 +14,6 @@ use super::eval::{
 };
 use super::{AreaId, RobotIx};
 use glam::Vec2;
-use std::sync::Arc;
 
 /// Area queries of the lowered evaluator (the geometry lives in the scenario layer).
 pub trait Areas {
@@ -58,10 +57,11 @@ pub struct Columns<'a> {
     pub areas: &'a dyn Areas,
 }
 
-/// A lowered number.
-pub type NumF = Arc<dyn Fn(&Columns<'_>, &mut Vars) -> f64 + Send + Sync>;
+/// A lowered number (boxed, not reference counted: a call then needs no offset from the count to the
+/// closure's data).
+pub type NumF = Box<dyn Fn(&Columns<'_>, &mut Vars) -> f64 + Send + Sync>;
 /// A lowered condition.
-pub type BoolF = Arc<dyn Fn(&Columns<'_>, &mut Vars) -> bool + Send + Sync>;
+pub type BoolF = Box<dyn Fn(&Columns<'_>, &mut Vars) -> bool + Send + Sync>;
 
 #[inline(always)]
 fn robot(r: RobotRef, v: &Vars) -> RobotIx {
@@ -178,36 +178,36 @@ pub fn num(e: &NumE, t: &Tables) -> NumF {
     match e {
         NumE::Const(k) => {
             let k = *k;
-            Arc::new(move |_, _| k)
+            Box::new(move |_, _| k)
         }
         NumE::Arith(op, a, b) => arith(*op, a, b, t),
         NumE::Math(f, a) => {
             let a = num(a, t);
             match f {
-                Math1::Exp => Arc::new(move |c, v| a(c, v).exp()),
-                Math1::Ln => Arc::new(move |c, v| a(c, v).ln()),
-                Math1::Sqrt => Arc::new(move |c, v| a(c, v).sqrt()),
-                Math1::Abs => Arc::new(move |c, v| a(c, v).abs()),
-                Math1::Neg => Arc::new(move |c, v| -a(c, v)),
+                Math1::Exp => Box::new(move |c, v| a(c, v).exp()),
+                Math1::Ln => Box::new(move |c, v| a(c, v).ln()),
+                Math1::Sqrt => Box::new(move |c, v| a(c, v).sqrt()),
+                Math1::Abs => Box::new(move |c, v| a(c, v).abs()),
+                Math1::Neg => Box::new(move |c, v| -a(c, v)),
             }
         }
         NumE::Min(a, b) => {
             let (a, b) = (num(a, t), num(b, t));
-            Arc::new(move |c, v| {
+            Box::new(move |c, v| {
                 let x = a(c, v);
                 x.min(b(c, v))
             })
         }
         NumE::Max(a, b) => {
             let (a, b) = (num(a, t), num(b, t));
-            Arc::new(move |c, v| {
+            Box::new(move |c, v| {
                 let x = a(c, v);
                 x.max(b(c, v))
             })
         }
         NumE::Clamp(x, lo, hi) => {
             let (x, lo, hi) = (num(x, t), num(lo, t), num(hi, t));
-            Arc::new(move |c, v| {
+            Box::new(move |c, v| {
                 let (x, lo, hi) = (x(c, v), lo(c, v), hi(c, v));
                 x.max(lo).min(hi)
             })
@@ -217,53 +217,53 @@ pub fn num(e: &NumE, t: &Tables) -> NumF {
                 let (r, a, b) = (*r, *a, *b);
                 match which {
                     RobotBool::HitObstacle => {
-                        Arc::new(move |c, v| if c.hit >> robot(r, v) & 1 != 0 { a } else { b })
+                        Box::new(move |c, v| if c.hit >> robot(r, v) & 1 != 0 { a } else { b })
                     }
                     RobotBool::GroupScopeHitsObstacle => {
-                        Arc::new(move |c, v| if c.scope_hits >> robot(r, v) & 1 != 0 { a } else { b })
+                        Box::new(move |c, v| if c.scope_hits >> robot(r, v) & 1 != 0 { a } else { b })
                     }
                     RobotBool::Destroyed => {
-                        Arc::new(move |c, v| if c.live >> robot(r, v) & 1 == 0 { a } else { b })
+                        Box::new(move |c, v| if c.live >> robot(r, v) & 1 == 0 { a } else { b })
                     }
                 }
             }
             (_, NumE::Const(a), NumE::Const(b)) => {
                 let (cond, a, b) = (boolean(cond, t), *a, *b);
-                Arc::new(move |c, v| if cond(c, v) { a } else { b })
+                Box::new(move |c, v| if cond(c, v) { a } else { b })
             }
             _ => {
                 let (cond, a, b) = (boolean(cond, t), num(a, t), num(b, t));
-                Arc::new(move |c, v| if cond(c, v) { a(c, v) } else { b(c, v) })
+                Box::new(move |c, v| if cond(c, v) { a(c, v) } else { b(c, v) })
             }
         },
         NumE::Robot(which, r) => {
             let r = *r;
             match which {
-                RobotNum::CommRadius => Arc::new(move |c, v| f64::from(c.comm_radius[robot(r, v) as usize])),
-                RobotNum::X => Arc::new(move |c, v| f64::from(c.pos[robot(r, v) as usize].x)),
-                RobotNum::Y => Arc::new(move |c, v| f64::from(c.pos[robot(r, v) as usize].y)),
+                RobotNum::CommRadius => Box::new(move |c, v| f64::from(c.comm_radius[robot(r, v) as usize])),
+                RobotNum::X => Box::new(move |c, v| f64::from(c.pos[robot(r, v) as usize].x)),
+                RobotNum::Y => Box::new(move |c, v| f64::from(c.pos[robot(r, v) as usize].y)),
             }
         }
         NumE::Dist(a, b) => {
             let (a, b) = (*a, *b);
-            Arc::new(move |c, v| dist(c, robot(a, v), robot(b, v)))
+            Box::new(move |c, v| dist(c, robot(a, v), robot(b, v)))
         }
         NumE::Depth(r, area) => {
             let (r, area) = (*r, *area);
-            Arc::new(move |c, v| f64::from(c.areas.depth(area, c.pos[robot(r, v) as usize])))
+            Box::new(move |c, v| f64::from(c.areas.depth(area, c.pos[robot(r, v) as usize])))
         }
-        NumE::Step => Arc::new(|c, _| f64::from(c.step)),
+        NumE::Step => Box::new(|c, _| f64::from(c.step)),
         NumE::Agg { op, src, empty } => agg(*op, src, empty, t),
         NumE::Count { set, cond, empty } => {
             let (set, empty, tab) = (SetL::new(set, t), num(empty, t), t.clone());
             match cond {
-                None => Arc::new(move |c, v| {
+                None => Box::new(move |c, v| {
                     let m = set.mask(c, v, &tab);
                     if m != 0 { f64::from(m.count_ones()) } else { empty(c, v) }
                 }),
                 Some((slot, cond)) => {
                     let (s, cond) = (usize::from(*slot) % MAX_VARS, boolean(cond, t));
-                    Arc::new(move |c, v| {
+                    Box::new(move |c, v| {
                         let m = set.mask(c, v, &tab);
                         if m == 0 {
                             return empty(c, v);
@@ -287,19 +287,19 @@ fn arith(op: Arith, a: &NumE, b: &NumE, t: &Tables) -> NumF {
     macro_rules! by_op {
         ($x:ident, $y:ident, $ex:expr, $ey:expr) => {
             match op {
-                Arith::Add => Arc::new(move |c, v| {
+                Arith::Add => Box::new(move |c, v| {
                     let ($x, $y) = ($ex(c, v), $ey(c, v));
                     $x + $y
                 }),
-                Arith::Sub => Arc::new(move |c, v| {
+                Arith::Sub => Box::new(move |c, v| {
                     let ($x, $y) = ($ex(c, v), $ey(c, v));
                     $x - $y
                 }),
-                Arith::Mul => Arc::new(move |c, v| {
+                Arith::Mul => Box::new(move |c, v| {
                     let ($x, $y) = ($ex(c, v), $ey(c, v));
                     $x * $y
                 }),
-                Arith::Div => Arc::new(move |c, v| {
+                Arith::Div => Box::new(move |c, v| {
                     let ($x, $y) = ($ex(c, v), $ey(c, v));
                     $x / $y
                 }),
@@ -368,7 +368,7 @@ fn agg(op: NumAgg, src: &NumSrc, empty: &NumE, t: &Tables) -> NumF {
     // Folds the numbers of `src` from `init` with `step`; no number gives the empty value.
     macro_rules! fold {
         ($init:expr, |$acc:ident, $x:ident| $step:expr, |$n:ident, $res:ident| $finish:expr) => {
-            Arc::new(move |c, v| {
+            Box::new(move |c, v| {
                 let (mut $n, mut $acc) = (0usize, $init);
                 src.each(c, v, &tab, |$x: f64| {
                     $n += 1;
@@ -397,53 +397,53 @@ pub fn boolean(e: &BoolE, t: &Tables) -> BoolF {
     match e {
         BoolE::Const(b) => {
             let b = *b;
-            Arc::new(move |_, _| b)
+            Box::new(move |_, _| b)
         }
         BoolE::Not(a) => {
             let a = boolean(a, t);
-            Arc::new(move |c, v| !a(c, v))
+            Box::new(move |c, v| !a(c, v))
         }
         BoolE::And(a, b) => {
             let (a, b) = (boolean(a, t), boolean(b, t));
-            Arc::new(move |c, v| a(c, v) && b(c, v))
+            Box::new(move |c, v| a(c, v) && b(c, v))
         }
         BoolE::Or(a, b) => {
             let (a, b) = (boolean(a, t), boolean(b, t));
-            Arc::new(move |c, v| a(c, v) || b(c, v))
+            Box::new(move |c, v| a(c, v) || b(c, v))
         }
         BoolE::Cmp(op, a, b) => cmp(*op, a, b, t),
         BoolE::BoolEq(eq, a, b) => {
             let (eq, a, b) = (*eq, boolean(a, t), boolean(b, t));
-            Arc::new(move |c, v| {
+            Box::new(move |c, v| {
                 let x = a(c, v);
                 (x == b(c, v)) == eq
             })
         }
         BoolE::If(cond, a, b) => {
             let (cond, a, b) = (boolean(cond, t), boolean(a, t), boolean(b, t));
-            Arc::new(move |c, v| if cond(c, v) { a(c, v) } else { b(c, v) })
+            Box::new(move |c, v| if cond(c, v) { a(c, v) } else { b(c, v) })
         }
         BoolE::Robot(which, r) => {
             let r = *r;
             match which {
-                RobotBool::HitObstacle => Arc::new(move |c, v| c.hit >> robot(r, v) & 1 != 0),
+                RobotBool::HitObstacle => Box::new(move |c, v| c.hit >> robot(r, v) & 1 != 0),
                 RobotBool::GroupScopeHitsObstacle => {
-                    Arc::new(move |c, v| c.scope_hits >> robot(r, v) & 1 != 0)
+                    Box::new(move |c, v| c.scope_hits >> robot(r, v) & 1 != 0)
                 }
-                RobotBool::Destroyed => Arc::new(move |c, v| c.live >> robot(r, v) & 1 == 0),
+                RobotBool::Destroyed => Box::new(move |c, v| c.live >> robot(r, v) & 1 == 0),
             }
         }
         BoolE::InArea(r, area) => {
             let (r, area) = (*r, *area);
-            Arc::new(move |c, v| c.areas.contains(area, c.pos[robot(r, v) as usize]))
+            Box::new(move |c, v| c.areas.contains(area, c.pos[robot(r, v) as usize]))
         }
         BoolE::Quant { all, set, cond, empty } => {
             let (all, set, empty, tab) = (*all, SetL::new(set, t), boolean(empty, t), t.clone());
             match cond {
-                None => Arc::new(move |c, v| if set.mask(c, v, &tab) != 0 { true } else { empty(c, v) }),
+                None => Box::new(move |c, v| if set.mask(c, v, &tab) != 0 { true } else { empty(c, v) }),
                 Some((slot, cond)) => {
                     let (s, cond) = (usize::from(*slot) % MAX_VARS, boolean(cond, t));
-                    Arc::new(move |c, v| {
+                    Box::new(move |c, v| {
                         let m = set.mask(c, v, &tab);
                         if m == 0 {
                             return empty(c, v);
@@ -472,27 +472,27 @@ fn cmp(op: Cmp, a: &NumE, b: &NumE, t: &Tables) -> BoolF {
     macro_rules! by_op {
         ($ex:expr, $ey:expr) => {
             match op {
-                Cmp::Eq => Arc::new(move |c, v| {
+                Cmp::Eq => Box::new(move |c, v| {
                     let (x, y) = ($ex(c, v), $ey(c, v));
                     x == y
                 }),
-                Cmp::Ne => Arc::new(move |c, v| {
+                Cmp::Ne => Box::new(move |c, v| {
                     let (x, y) = ($ex(c, v), $ey(c, v));
                     x != y
                 }),
-                Cmp::Lt => Arc::new(move |c, v| {
+                Cmp::Lt => Box::new(move |c, v| {
                     let (x, y) = ($ex(c, v), $ey(c, v));
                     x < y
                 }),
-                Cmp::Le => Arc::new(move |c, v| {
+                Cmp::Le => Box::new(move |c, v| {
                     let (x, y) = ($ex(c, v), $ey(c, v));
                     x <= y
                 }),
-                Cmp::Gt => Arc::new(move |c, v| {
+                Cmp::Gt => Box::new(move |c, v| {
                     let (x, y) = ($ex(c, v), $ey(c, v));
                     x > y
                 }),
-                Cmp::Ge => Arc::new(move |c, v| {
+                Cmp::Ge => Box::new(move |c, v| {
                     let (x, y) = ($ex(c, v), $ey(c, v));
                     x >= y
                 }),

@@ -153,7 +153,7 @@ enum Root {
     Numbers(eval::NumSrc),
 }
 
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 struct Compiled {
     root: Root,
     /// The lowered form of a number or condition (what the simulator evaluates).
@@ -163,13 +163,36 @@ struct Compiled {
     uses_self: bool,
 }
 
+/// A clone lowers the tree again (the closures are boxed, not shared): the same closures, built once
+/// per clone of a scenario rather than paid for by a reference count's indirection at every call.
+impl Clone for Compiled {
+    fn clone(&self) -> Self {
+        Compiled {
+            root: self.root.clone(),
+            lowered: Lowered::of(&self.root, &self.tables),
+            tables: self.tables.clone(),
+            uses_self: self.uses_self,
+        }
+    }
+}
+
 /// The lowered closures of an expression ([`lower`]); sets and number sets are not lowered (the
 /// simulator evaluates none).
-#[derive(Clone)]
 enum Lowered {
     Number(lower::NumF),
     Bool(lower::BoolF),
     None,
+}
+
+impl Lowered {
+    /// The lowered form of a checked tree.
+    fn of(root: &Root, tables: &eval::Tables) -> Lowered {
+        match root {
+            Root::Number(e) => Lowered::Number(lower::num(e, tables)),
+            Root::Bool(e) => Lowered::Bool(lower::boolean(e, tables)),
+            Root::Robots(_) | Root::Numbers(_) => Lowered::None,
+        }
+    }
 }
 
 impl std::fmt::Debug for Lowered {
@@ -230,11 +253,7 @@ pub fn compile(source: &str, expected: Ty, scope: Scope, env: &DslEnv) -> Result
         ));
     };
     let tables = eval::Tables { roles: env.roles.len(), team_mask };
-    let lowered = match &root {
-        Root::Number(e) => Lowered::Number(lower::num(e, &tables)),
-        Root::Bool(e) => Lowered::Bool(lower::boolean(e, &tables)),
-        Root::Robots(_) | Root::Numbers(_) => Lowered::None,
-    };
+    let lowered = Lowered::of(&root, &tables);
     Ok(Expr {
         source: source.to_string(),
         ty: expected,
