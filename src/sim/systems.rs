@@ -409,23 +409,39 @@ pub fn jamming(m: &Model, s: &mut EnvState) {
 
 /// Communicate: the comm mode of each robot, the first declared mode whose condition holds, and its
 /// radius `r_c` (Eq. 3). No mode holding (or no comm) gives radius 0.
+///
+/// Robots are taken in index order, each seeing the radii already set this step for the robots
+/// before it; the view of the state ([`Model::columns`]) is built again only after a radius changed.
 pub fn comm_mode(m: &Model, s: &mut EnvState) {
-    for r in 0..m.n {
-        let mut mode = -1i16;
-        let mut radius = 0.0;
-        if m.has_comm[r] && !s.destroyed[r] {
-            let c = m.columns(s);
-            for (k, cm) in m.scenario.roles[m.role_of[r]].comm_modes.iter().enumerate() {
-                if cm.when.condition(&c, Some(r as RobotIx)) {
-                    mode = k as i16;
-                    radius = cm.radius;
-                    break;
+    let mut modes = std::mem::take(&mut s.comm_mode);
+    let mut r = 0;
+    while r < m.n {
+        let c = m.columns(s);
+        let mut changed = None;
+        while r < m.n {
+            let mut mode = -1i16;
+            let mut radius = 0.0;
+            if m.has_comm[r] && !s.destroyed[r] {
+                for (k, cm) in m.scenario.roles[m.role_of[r]].comm_modes.iter().enumerate() {
+                    if cm.when.condition(&c, Some(r as RobotIx)) {
+                        mode = k as i16;
+                        radius = cm.radius;
+                        break;
+                    }
                 }
             }
+            modes[r] = mode;
+            r += 1;
+            if radius.to_bits() != c.comm_radius[r - 1].to_bits() {
+                changed = Some((r - 1, radius));
+                break;
+            }
         }
-        s.comm_mode[r] = mode;
-        s.comm_radius[r] = radius;
+        if let Some((k, radius)) = changed {
+            s.comm_radius[k] = radius;
+        }
     }
+    s.comm_mode = modes;
 }
 
 /// Communicate: links `d_ik ≤ min(r_i, r_k)` between teammates (with line of sight where the scenario's
@@ -554,10 +570,10 @@ pub fn outcome(m: &Model, s: &mut EnvState) {
     s.outcome = -1;
     s.terminated = false;
     s.truncated = false;
-    for (k, o) in m.scenario.outcomes.iter().enumerate() {
-        if !o.when.condition(&m.columns(s), None) {
-            continue;
-        }
+    let c = m.columns(s);
+    let fired = m.scenario.outcomes.iter().position(|o| o.when.condition(&c, None));
+    if let Some(k) = fired {
+        let o = &m.scenario.outcomes[k];
         s.outcome = k as i32;
         if o.truncation {
             s.truncated = true;
@@ -574,7 +590,6 @@ pub fn outcome(m: &Model, s: &mut EnvState) {
             }
         }
         s.total = totals;
-        break;
     }
     if s.outcome < 0 && s.step >= m.scenario.world.horizon {
         s.truncated = true;
