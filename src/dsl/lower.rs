@@ -173,6 +173,52 @@ impl SetL {
     }
 }
 
+/// The value of an empty aggregate or count (`?? k`), lowered: a constant is read without a call.
+enum EmptyN {
+    Const(f64),
+    Expr(NumF),
+}
+
+impl EmptyN {
+    fn new(e: &NumE, t: &Tables) -> EmptyN {
+        match e {
+            NumE::Const(k) => EmptyN::Const(*k),
+            e => EmptyN::Expr(num(e, t)),
+        }
+    }
+
+    #[inline(always)]
+    fn value(&self, c: &Columns<'_>, v: &mut Vars) -> f64 {
+        match self {
+            EmptyN::Const(k) => *k,
+            EmptyN::Expr(f) => f(c, v),
+        }
+    }
+}
+
+/// The value of an empty quantifier, lowered (see [`EmptyN`]).
+enum EmptyB {
+    Const(bool),
+    Expr(BoolF),
+}
+
+impl EmptyB {
+    fn new(e: &BoolE, t: &Tables) -> EmptyB {
+        match e {
+            BoolE::Const(b) => EmptyB::Const(*b),
+            e => EmptyB::Expr(boolean(e, t)),
+        }
+    }
+
+    #[inline(always)]
+    fn value(&self, c: &Columns<'_>, v: &mut Vars) -> bool {
+        match self {
+            EmptyB::Const(b) => *b,
+            EmptyB::Expr(f) => f(c, v),
+        }
+    }
+}
+
 /// Lowers a number.
 pub fn num(e: &NumE, t: &Tables) -> NumF {
     match e {
@@ -255,18 +301,18 @@ pub fn num(e: &NumE, t: &Tables) -> NumF {
         NumE::Step => Box::new(|c, _| f64::from(c.step)),
         NumE::Agg { op, src, empty } => agg(*op, src, empty, t),
         NumE::Count { set, cond, empty } => {
-            let (set, empty, tab) = (SetL::new(set, t), num(empty, t), t.clone());
+            let (set, empty, tab) = (SetL::new(set, t), EmptyN::new(empty, t), t.clone());
             match cond {
                 None => Box::new(move |c, v| {
                     let m = set.mask(c, v, &tab);
-                    if m != 0 { f64::from(m.count_ones()) } else { empty(c, v) }
+                    if m != 0 { f64::from(m.count_ones()) } else { empty.value(c, v) }
                 }),
                 Some((slot, cond)) => {
                     let (s, cond) = (usize::from(*slot) % MAX_VARS, boolean(cond, t));
                     Box::new(move |c, v| {
                         let m = set.mask(c, v, &tab);
                         if m == 0 {
-                            return empty(c, v);
+                            return empty.value(c, v);
                         }
                         let mut n = 0u32;
                         bits(m, |r| {
@@ -322,65 +368,58 @@ fn arith(op: Arith, a: &NumE, b: &NumE, t: &Tables) -> NumF {
     }
 }
 
-/// Where an aggregate's numbers come from, lowered.
-enum SrcL {
-    Dist { from: RobotRef, set: SetL },
-    Bind { slot: usize, set: SetL, body: NumF },
-}
-
-impl SrcL {
-    /// Calls `f` on each number, members in ascending robot index.
-    #[inline(always)]
-    fn each(&self, c: &Columns<'_>, v: &mut Vars, t: &Tables, mut f: impl FnMut(f64)) {
-        match self {
-            SrcL::Dist { from, set } => {
-                // A robot's distance to itself is never a member (see `eval::each_number`).
-                let from = robot(*from, v);
-                let m = set.mask(c, v, t) & !(1u64 << from);
-                let p = c.pos[from as usize];
-                bits(m, |r| {
-                    f(f64::from(p.distance(c.pos[r as usize])));
-                    true
-                });
-            }
-            SrcL::Bind { slot, set, body } => {
-                let m = set.mask(c, v, t);
-                bits(m, |r| {
-                    v.slots[*slot] = r;
-                    f(body(c, v));
-                    true
-                });
-            }
-        }
-    }
-}
-
-/// An aggregate over numbers: the closure specialised on the operator.
+/// An aggregate over numbers: one closure per operator and source, so that evaluating it matches on
+/// neither. Members are visited in ascending robot index.
 fn agg(op: NumAgg, src: &NumSrc, empty: &NumE, t: &Tables) -> NumF {
-    let empty = num(empty, t);
+    let empty = EmptyN::new(empty, t);
     let tab = t.clone();
-    let src = match src {
-        NumSrc::Dist { from, set } => SrcL::Dist { from: *from, set: SetL::new(set, t) },
-        NumSrc::Bind { slot, set, body } => {
-            SrcL::Bind { slot: usize::from(*slot) % MAX_VARS, set: SetL::new(set, t), body: num(body, t) }
-        }
-    };
     // Folds the numbers of `src` from `init` with `step`; no number gives the empty value.
     macro_rules! fold {
         ($init:expr, |$acc:ident, $x:ident| $step:expr, |$n:ident, $res:ident| $finish:expr) => {
-            Box::new(move |c, v| {
-                let (mut $n, mut $acc) = (0usize, $init);
-                src.each(c, v, &tab, |$x: f64| {
-                    $n += 1;
-                    $acc = $step;
-                });
-                if $n == 0 {
-                    empty(c, v)
-                } else {
-                    let $res = $acc;
-                    $finish
+            match src {
+                NumSrc::Dist { from, set } => {
+                    let (from, set) = (*from, SetL::new(set, t));
+                    Box::new(move |c, v| {
+                        let (mut $n, mut $acc) = (0usize, $init);
+                        // A robot's distance to itself is never a member (see `eval::each_number`).
+                        let from = robot(from, v);
+                        let m = set.mask(c, v, &tab) & !(1u64 << from);
+                        let p = c.pos[from as usize];
+                        bits(m, |r| {
+                            let $x = f64::from(p.distance(c.pos[r as usize]));
+                            $n += 1;
+                            $acc = $step;
+                            true
+                        });
+                        if $n == 0 {
+                            empty.value(c, v)
+                        } else {
+                            let $res = $acc;
+                            $finish
+                        }
+                    })
                 }
-            })
+                NumSrc::Bind { slot, set, body } => {
+                    let (slot, set, body) = (usize::from(*slot) % MAX_VARS, SetL::new(set, t), num(body, t));
+                    Box::new(move |c, v| {
+                        let (mut $n, mut $acc) = (0usize, $init);
+                        let m = set.mask(c, v, &tab);
+                        bits(m, |r| {
+                            v.slots[slot] = r;
+                            let $x = body(c, v);
+                            $n += 1;
+                            $acc = $step;
+                            true
+                        });
+                        if $n == 0 {
+                            empty.value(c, v)
+                        } else {
+                            let $res = $acc;
+                            $finish
+                        }
+                    })
+                }
+            }
         };
     }
     match op {
@@ -438,15 +477,15 @@ pub fn boolean(e: &BoolE, t: &Tables) -> BoolF {
             Box::new(move |c, v| c.areas.contains(area, c.pos[robot(r, v) as usize]))
         }
         BoolE::Quant { all, set, cond, empty } => {
-            let (all, set, empty, tab) = (*all, SetL::new(set, t), boolean(empty, t), t.clone());
+            let (all, set, empty, tab) = (*all, SetL::new(set, t), EmptyB::new(empty, t), t.clone());
             match cond {
-                None => Box::new(move |c, v| if set.mask(c, v, &tab) != 0 { true } else { empty(c, v) }),
+                None => Box::new(move |c, v| if set.mask(c, v, &tab) != 0 { true } else { empty.value(c, v) }),
                 Some((slot, cond)) => {
                     let (s, cond) = (usize::from(*slot) % MAX_VARS, boolean(cond, t));
                     Box::new(move |c, v| {
                         let m = set.mask(c, v, &tab);
                         if m == 0 {
-                            return empty(c, v);
+                            return empty.value(c, v);
                         }
                         // `any` stops at the first true member, `all` at the first false one.
                         let mut result = all;
