@@ -61,6 +61,8 @@ pub struct Model {
     pub robot_agent: Vec<usize>,
     /// The robots that fill an agent slot.
     pub slotted: u64,
+    /// Per robot: where its agent slot's block starts in an observation row (`ObsLayout::slot`).
+    pub slot_at: Vec<usize>,
     pub obs_dim: usize,
     pub max_terms: usize,
 }
@@ -168,6 +170,10 @@ impl Model {
             obs_dim: plan.obs_dim,
             max_terms: scenario.roles.iter().map(|r| r.rewards.len()).max().unwrap_or(0),
             slotted: agent_robot.iter().flatten().fold(0u64, |m, &r| m | bit(r as usize)),
+            slot_at: robot_agent
+                .iter()
+                .map(|&a| crate::compile::ObsLayout::slot(a, crate::compile::SlotField::Relative))
+                .collect(),
             agent_robot,
             robot_agent,
             plan,

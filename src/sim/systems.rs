@@ -650,9 +650,9 @@ pub fn observe(m: &Model, s: &EnvState, obs: &mut [f32], mask: &mut [f32]) {
             bits &= bits - 1;
             let rel = (s.pos[k] - s.pos[r]) / m.world;
             let vk = s.vel[k] / vmax;
-            let link = if linked & (1 << k) != 0 { 1.0 } else { 0.0 };
+            let link = (linked >> k & 1) as f32;
             // The slot's whole block in one write, fields in `SLOT_ORDER`.
-            let at = ObsLayout::slot(m.robot_agent[k], SlotField::Relative);
+            let at = m.slot_at[k];
             row[at..at + ObsLayout::SLOT_BLOCK].copy_from_slice(&[rel.x, rel.y, 1.0, link, vk.x, vk.y]);
         }
     }
@@ -682,17 +682,26 @@ fn observe_all(
     for (id, mut s, mut fin) in &mut q {
         // `b` indexes this shard's buffers; the global `id.0` seeds the next episode.
         let b = id.0 - start;
-        let s = &mut *s;
+        let (s, fin) = (s.bypass_change_detection(), fin.bypass_change_detection());
+        // This environment's rows of the per-agent buffers, sliced once.
+        let rewards = &mut out.rewards[b * na..(b + 1) * na];
+        let step_mask = &mut out.step_mask[b * na..(b + 1) * na];
+        let term_rows = &mut out.term_rewards[b * na * t..(b + 1) * na * t];
         for (a, robot) in m.agent_robot.iter().enumerate() {
-            let i = b * na + a;
-            let (rew, terms) = match robot {
-                Some(r) => (s.total[*r as usize], &s.terms[*r as usize * t..(*r as usize + 1) * t]),
-                None => (0.0, &s.terms[..0]),
-            };
-            out.rewards[i] = rew;
-            out.term_rewards[i * t..(i + 1) * t].fill(0.0);
-            out.term_rewards[i * t..i * t + terms.len()].copy_from_slice(terms);
-            out.step_mask[i] = robot.map_or(0.0, |r| if s.live_at_start[r as usize] { 1.0 } else { 0.0 });
+            let row = &mut term_rows[a * t..(a + 1) * t];
+            match *robot {
+                Some(r) => {
+                    let r = r as usize;
+                    rewards[a] = s.total[r];
+                    row.copy_from_slice(&s.terms[r * t..(r + 1) * t]);
+                    step_mask[a] = if s.live_at_start[r] { 1.0 } else { 0.0 };
+                }
+                None => {
+                    rewards[a] = 0.0;
+                    row.fill(0.0);
+                    step_mask[a] = 0.0;
+                }
+            }
         }
         out.terminated[b] = s.terminated;
         out.truncated[b] = s.truncated;
