@@ -31,6 +31,10 @@ pub struct Model {
     pub has_comm: Vec<bool>,
     /// Per robot: observation kind of its role.
     pub observation: Vec<ObservationKind>,
+    /// Per robot: its role's sensing radius `r_s` (0 when it has none).
+    pub sensing_radius: Vec<f32>,
+    /// Per robot: its role's jamming radius `r_o`, if it jams.
+    pub jamming_radius: Vec<Option<f32>>,
     /// Per robot: number of reward terms of its role.
     pub term_count: Vec<usize>,
     /// Per role: the mask of its robots (bit `k` = robot `k`).
@@ -145,6 +149,9 @@ impl Model {
         let capture_targets = (0..n)
             .map(|r| (0..n).filter(|&v| capture[r].1 & bit(role_of[v]) != 0).fold(0u64, |m, v| m | bit(v)))
             .collect();
+        let sensing_radius =
+            role_of.iter().map(|&r| scenario.roles[r].sensing_radius.unwrap_or(0.0)).collect();
+        let jamming_radius = role_of.iter().map(|&r| scenario.roles[r].jamming_radius).collect();
         let mut model = Model {
             n,
             role_robots,
@@ -162,6 +169,8 @@ impl Model {
             index_in_role,
             has_comm,
             observation,
+            sensing_radius,
+            jamming_radius,
             term_count,
             areas: scenario.areas.iter().map(|a| Solid::new(&a.shape)).collect(),
             spawns: scenario.roles.iter().map(|r| Solid::new(&r.spawn)).collect(),
@@ -233,22 +242,33 @@ pub struct Sets {
     width: usize,
     data: Vec<RobotIx>,
     len: Vec<u32>,
+    /// Per row: the mask [`Sets::set_row`] last wrote it from (`None` after a [`Sets::push`]), so that
+    /// writing the same mask again leaves the row as it is. Not saved: a set read back from a
+    /// checkpoint has none, and its rows are written again on their first `set_row`.
+    #[serde(skip)]
+    written: Vec<Option<u64>>,
 }
 
 impl Clone for Sets {
     fn clone(&self) -> Self {
-        Sets { width: self.width, data: self.data.clone(), len: self.len.clone() }
+        Sets {
+            width: self.width,
+            data: self.data.clone(),
+            len: self.len.clone(),
+            written: self.written.clone(),
+        }
     }
     fn clone_from(&mut self, source: &Self) {
         self.width = source.width;
         self.data.clone_from(&source.data);
         self.len.clone_from(&source.len);
+        self.written.clone_from(&source.written);
     }
 }
 
 impl Sets {
     pub fn new(rows: usize, width: usize) -> Sets {
-        Sets { width, data: vec![0; rows * width], len: vec![0; rows] }
+        Sets { width, data: vec![0; rows * width], len: vec![0; rows], written: vec![Some(0); rows] }
     }
     #[inline]
     pub fn row(&self, r: usize) -> &[RobotIx] {
@@ -257,16 +277,31 @@ impl Sets {
     #[inline]
     pub fn clear(&mut self, r: usize) {
         self.len[r] = 0;
+        if let Some(w) = self.written.get_mut(r) {
+            *w = Some(0);
+        }
     }
     #[inline]
     pub fn push(&mut self, r: usize, x: RobotIx) {
         let l = self.len[r] as usize;
         self.data[r * self.width + l] = x;
         self.len[r] += 1;
+        if let Some(w) = self.written.get_mut(r) {
+            *w = None;
+        }
     }
     /// Sets row `r` to the robots of bit mask `bits` (at most the row's width), in index order.
-    #[inline]
-    pub fn set_row(&mut self, r: usize, mut bits: u64) {
+    #[inline(always)]
+    pub fn set_row(&mut self, r: usize, bits: u64) {
+        if self.written.get(r) != Some(&Some(bits)) {
+            self.write_row(r, bits);
+        }
+    }
+
+    /// [`Sets::set_row`] for a row not written from `bits` last.
+    #[inline(never)]
+    fn write_row(&mut self, r: usize, mut bits: u64) {
+        let mask = bits;
         let row = &mut self.data[r * self.width..(r + 1) * self.width];
         let mut l = 0;
         while bits != 0 && l < row.len() {
@@ -275,6 +310,10 @@ impl Sets {
             l += 1;
         }
         self.len[r] = l as u32;
+        if self.written.len() != self.len.len() {
+            self.written.resize(self.len.len(), None);
+        }
+        self.written[r] = Some(mask);
     }
     #[inline]
     pub fn contains(&self, r: usize, x: RobotIx) -> bool {

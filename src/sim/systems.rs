@@ -337,15 +337,9 @@ pub fn capture(m: &Model, s: &mut EnvState) {
             }
         }
     }
-    for role in 0..m.scenario.roles.len() {
-        s.role_live.clear(role);
-    }
     s.live_mask = live;
-    let mut bits = live;
-    while bits != 0 {
-        let r = bits.trailing_zeros() as usize;
-        bits &= bits - 1;
-        s.role_live.push(m.role_of[r], r as RobotIx);
+    for (role, &robots) in m.role_robots.iter().enumerate() {
+        push_bits(&mut s.role_live, role, live & robots);
     }
 }
 
@@ -358,22 +352,17 @@ fn live_mask(m: &Model, s: &EnvState) -> u64 {
 pub fn perception(m: &Model, s: &mut EnvState) {
     let live = s.live_mask;
     for r in 0..m.n {
-        s.sensed.clear(r);
-        s.sensed_mask[r] = 0;
-        if live & (1 << r) == 0 {
-            continue;
-        }
-        let role = &m.scenario.roles[m.role_of[r]];
-        let global = role.observation == crate::scenario::ir::ObservationKind::Global;
-        let rs = role.sensing_radius.unwrap_or(0.0);
-        let p = s.pos[r];
         let mut sensed = 0u64;
-        let mut bits = live & m.opponents[r];
-        while bits != 0 {
-            let o = bits.trailing_zeros() as usize;
-            bits &= bits - 1;
-            if global || p.distance(s.pos[o]) <= rs {
-                sensed |= 1 << o;
+        if live & (1 << r) != 0 {
+            let global = m.observation[r] == crate::scenario::ir::ObservationKind::Global;
+            let (rs, p) = (m.sensing_radius[r], s.pos[r]);
+            let mut bits = live & m.opponents[r];
+            while bits != 0 {
+                let o = bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                if global || p.distance(s.pos[o]) <= rs {
+                    sensed |= 1 << o;
+                }
             }
         }
         s.sensed_mask[r] = sensed;
@@ -386,20 +375,16 @@ pub fn perception(m: &Model, s: &mut EnvState) {
 pub fn jamming(m: &Model, s: &mut EnvState) {
     let live = s.live_mask;
     for r in 0..m.n {
-        s.jamming.clear(r);
-        s.jamming_mask[r] = 0;
-        if live & (1 << r) == 0 {
-            continue;
-        }
-        let Some(ro) = m.scenario.roles[m.role_of[r]].jamming_radius else { continue };
-        let p = s.pos[r];
         let mut jammed = 0u64;
-        let mut bits = live & m.comm_robots & !(1 << r);
-        while bits != 0 {
-            let v = bits.trailing_zeros() as usize;
-            bits &= bits - 1;
-            if p.distance(s.pos[v]) < ro {
-                jammed |= 1 << v;
+        if let (true, Some(ro)) = (live & (1 << r) != 0, m.jamming_radius[r]) {
+            let p = s.pos[r];
+            let mut bits = live & m.comm_robots & !(1 << r);
+            while bits != 0 {
+                let v = bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                if p.distance(s.pos[v]) < ro {
+                    jammed |= 1 << v;
+                }
             }
         }
         s.jamming_mask[r] = jammed;
@@ -501,7 +486,8 @@ pub fn links(m: &Model, s: &mut EnvState) {
             bits &= bits - 1;
             joint |= s.sensed_mask[v];
             let (c, rc) = (s.pos[v], s.comm_radius[v]);
-            scope_hits = scope_hits || s.obstacles.iter().any(|o| o.intersects_disc(c, rc));
+            // (`intersects_disc` is false for a radius ≤ 0: robots without a comm range test no obstacle.)
+            scope_hits = scope_hits || (!(rc <= 0.0) && s.obstacles.iter().any(|o| o.intersects_disc(c, rc)));
         }
         let mut bits = members;
         while bits != 0 {
@@ -530,6 +516,7 @@ pub fn links(m: &Model, s: &mut EnvState) {
 }
 
 /// Sets row `row` to the robots of bit mask `bits`, in index order.
+#[inline(always)]
 fn push_bits(sets: &mut super::model::Sets, row: usize, bits: u64) {
     sets.set_row(row, bits);
 }
