@@ -1,6 +1,7 @@
 //! The simulator's systems as a typed list: each [`System`] with its [`Phase`], its name and what it
-//! computes. The simulator schedules exactly [`System::ALL`], in this order (`sim::systems::schedule`
-//! maps every variant to the function it runs with an exhaustive `match`), and `mrs compile` prints it.
+//! computes. The simulator runs exactly [`System::ALL`], in this order (`sim::systems::schedule`
+//! maps every variant to the function it runs with an exhaustive `match`, and runs Act to Outcome in
+//! one bevy system, Observe in another), and `mrs compile` prints it.
 
 use serde::ser::SerializeStruct;
 use serde::{Serialize, Serializer};

@@ -479,7 +479,9 @@ pub fn boolean(e: &BoolE, t: &Tables) -> BoolF {
         BoolE::Quant { all, set, cond, empty } => {
             let (all, set, empty, tab) = (*all, SetL::new(set, t), EmptyB::new(empty, t), t.clone());
             match cond {
-                None => Box::new(move |c, v| if set.mask(c, v, &tab) != 0 { true } else { empty.value(c, v) }),
+                None => {
+                    Box::new(move |c, v| if set.mask(c, v, &tab) != 0 { true } else { empty.value(c, v) })
+                }
                 Some((slot, cond)) => {
                     let (s, cond) = (usize::from(*slot) % MAX_VARS, boolean(cond, t));
                     Box::new(move |c, v| {

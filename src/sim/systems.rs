@@ -1,6 +1,7 @@
 //! The per-environment computations of one step, each in exactly one function, and the bevy_ecs
-//! schedule that runs them over every environment in chained phases
-//! (Act → Move → Sense → Communicate → Reward → Outcome → Observe).
+//! schedule that runs them over every environment in phase order
+//! (Act → Move → Sense → Communicate → Reward → Outcome → Observe): two bevy systems, `simulate`
+//! (Act to Outcome, each environment through every stage in turn) and `observe_system`.
 
 use super::model::{EnvId, EnvState, Finished, Model};
 use crate::compile::{ObsLayout, SelfField, SlotField, System};
@@ -486,8 +487,8 @@ pub fn links(m: &Model, s: &mut EnvState) {
             bits &= bits - 1;
             joint |= s.sensed_mask[v];
             let (c, rc) = (s.pos[v], s.comm_radius[v]);
-            // (`intersects_disc` is false for a radius ≤ 0: robots without a comm range test no obstacle.)
-            scope_hits = scope_hits || (!(rc <= 0.0) && s.obstacles.iter().any(|o| o.intersects_disc(c, rc)));
+            // (`intersects_disc` is false unless the radius is > 0: a robot without comm range tests none.)
+            scope_hits = scope_hits || (rc > 0.0 && s.obstacles.iter().any(|o| o.intersects_disc(c, rc)));
         }
         let mut bits = members;
         while bits != 0 {
