@@ -28,7 +28,7 @@ use glam::Vec2;
 use model::{EnvId, EnvState, Finished, Model};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
-use systems::{Actions, ModelRes, Outputs, ShardStart};
+use systems::{Outputs, ShardRes};
 
 /// Most robots one environment may hold (sets are bit masks of this width).
 pub use crate::scenario::ir::MAX_ROBOTS;
@@ -151,9 +151,12 @@ impl SimEnv {
         for k in 0..count {
             let len = num_envs / count + usize::from(k < num_envs % count);
             let mut world = World::new();
-            world.insert_resource(ModelRes(model.clone(), systems::Profile::default()));
-            world.insert_resource(ShardStart(start));
-            world.insert_resource(Actions(vec![0.0; len * na * crate::compile::ACT_DIM]));
+            world.insert_resource(ShardRes {
+                model: model.clone(),
+                profile: systems::Profile::default(),
+                start,
+                actions: vec![0.0; len * na * crate::compile::ACT_DIM],
+            });
             world.insert_resource(if count > 1 { Outputs::default() } else { Outputs::new(len, na, d, t) });
             let entities = (start..start + len)
                 .map(|b| {
@@ -195,7 +198,7 @@ impl SimEnv {
     /// Starts (clearing what was measured) or stops timing every system of every shard's schedule.
     pub fn set_profiling(&mut self, on: bool) {
         for shard in &self.shards {
-            shard.world.resource::<ModelRes>().1.set(on);
+            shard.world.resource::<ShardRes>().profile.set(on);
         }
     }
 
@@ -208,7 +211,7 @@ impl SimEnv {
             .iter()
             .map(|&system| {
                 let nanos: u64 =
-                    self.shards.iter().map(|sh| sh.world.resource::<ModelRes>().1.nanos(system)).sum();
+                    self.shards.iter().map(|sh| sh.world.resource::<ShardRes>().profile.nanos(system)).sum();
                 (system, nanos as f64 * 1e-9)
             })
             .collect()
@@ -322,7 +325,7 @@ impl Shard {
 
     /// Runs one step of the shard's schedule on `actions` (its environments' rows).
     fn step(&mut self, actions: &[f32]) {
-        self.world.resource_mut::<Actions>().0.copy_from_slice(actions);
+        self.world.resource_mut::<ShardRes>().actions.copy_from_slice(actions);
         self.schedule.run(&mut self.world);
     }
 }

@@ -12,19 +12,20 @@ use glam::Vec2;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
-/// The static model, shared by all systems, and the shard's [`Profile`] (one resource, so that a
-/// system fetches one parameter besides its query).
+/// What a shard's systems read besides their query and outputs, in one resource (so that a system
+/// fetches one parameter for all of it).
 #[derive(Resource)]
-pub struct ModelRes(pub Arc<Model>, pub Profile);
-
-/// The batch of actions `[B][N][2]` for the next step (this shard's environments only).
-#[derive(Resource, Default)]
-pub struct Actions(pub Vec<f32>);
-
-/// The global index of the first environment a shard's World holds: batch buffers of the shard are
-/// indexed by `EnvId - start`, while seeding uses the global [`EnvId`].
-#[derive(Resource, Clone, Copy, Default)]
-pub struct ShardStart(pub usize);
+pub struct ShardRes {
+    /// The static model, shared by all shards.
+    pub model: Arc<Model>,
+    /// The time spent in each system while profiling.
+    pub profile: Profile,
+    /// The global index of the shard's first environment: batch buffers of the shard are indexed by
+    /// `EnvId - start`, while seeding uses the global [`EnvId`].
+    pub start: usize,
+    /// The batch of actions `[B][N][2]` for the next step (this shard's environments only).
+    pub actions: Vec<f32>,
+}
 
 /// One of [`Outputs`]' buffers: storage of its own, or a window onto consecutive rows of the whole
 /// batch's buffer. With several shards each shard's [`Outputs`] are windows ([`Outputs::windows`]), so its
@@ -248,34 +249,33 @@ pub fn schedule(systems: &[System]) -> Schedule {
     let split = systems.iter().position(|&s| matches!(runs(s), Runs::Observe)).unwrap_or(systems.len());
     assert!(split + 1 >= systems.len(), "observe is the plan's last system");
     let stages: Vec<(System, Runs)> = systems[..split].iter().map(|&s| (s, runs(s))).collect();
-    let simulate = move |model: Res<ModelRes>,
-                         actions: Res<Actions>,
-                         start: Res<ShardStart>,
-                         mut q: Query<(&EnvId, &mut EnvState)>| {
-        let m = &*model.0;
+    let simulate = move |shard: Res<ShardRes>, mut q: Query<(&EnvId, &mut EnvState)>| {
+        let (m, start, actions) = (&*shard.model, shard.start, &shard.actions);
         let per_env = m.agent_robot.len() * crate::compile::ACT_DIM;
         let run = |run: Runs, b: usize, s: &mut EnvState| match run {
-            Runs::Act => act(m, s, &actions.0[b * per_env..(b + 1) * per_env]),
+            Runs::Act => act(m, s, &actions[b * per_env..(b + 1) * per_env]),
             Runs::Stage(f) => f(m, s),
             Runs::Observe => unreachable!("observe is a system of its own"),
         };
-        if model.1.is_on() {
+        if shard.profile.is_on() {
             for &(system, r) in &stages {
-                model.1.time(system, || {
+                shard.profile.time(system, || {
                     for (id, mut s) in &mut q {
-                        run(r, id.0 - start.0, s.bypass_change_detection());
+                        run(r, id.0 - start, s.bypass_change_detection());
                     }
                 });
             }
         } else {
             for (id, mut s) in &mut q {
-                let (b, s) = (id.0 - start.0, s.bypass_change_detection());
+                let (b, s) = (id.0 - start, s.bypass_change_detection());
                 for &(_, r) in &stages {
                     run(r, b, s);
                 }
             }
         }
     };
+    // No system has deferred parameters (commands): nothing to apply after the last one.
+    schedule.set_apply_final_deferred(false);
     if split < systems.len() {
         schedule.add_systems((simulate, observe_system).chain());
     } else {
@@ -648,12 +648,11 @@ pub fn observe(m: &Model, s: &EnvState, obs: &mut [f32], mask: &mut [f32]) {
 
 #[allow(clippy::type_complexity)]
 fn observe_system(
-    model: Res<ModelRes>,
-    start: Res<ShardStart>,
+    shard: Res<ShardRes>,
     out: ResMut<Outputs>,
     q: Query<(&EnvId, &mut EnvState, &mut Finished)>,
 ) {
-    model.1.time(System::Observe, || observe_all(&model.0, start.0, out, q));
+    shard.profile.time(System::Observe, || observe_all(&shard.model, shard.start, out, q));
 }
 
 /// [`observe_system`]'s work: rewards, flags and observations into the shard's buffers, and the
