@@ -97,6 +97,8 @@ enum SetL {
     Roles(RoleMask),
     /// A relation of a robot, filtered by role.
     Rel { rel: Relation, of: RobotRef, roles: Filter },
+    /// `Rel` of `self` (the common case, read without resolving the robot).
+    RelMe { rel: Relation, roles: Filter },
     /// Live robots of `of`'s team or the other teams, `of` excluded.
     Team { of: RobotRef, same: bool, roles: RoleMask },
 }
@@ -136,7 +138,10 @@ impl SetL {
                     r if r.count_ones() == 1 => Filter::One(r.trailing_zeros() as usize),
                     r => Filter::Many(r),
                 };
-                SetL::Rel { rel, of, roles }
+                match of {
+                    RobotRef::Me => SetL::RelMe { rel, roles },
+                    RobotRef::Var(_) => SetL::Rel { rel, of, roles },
+                }
             }
             SetE::Team { of, same, roles } => SetL::Team { of, same, roles },
         }
@@ -147,21 +152,8 @@ impl SetL {
         match *self {
             SetL::Role(role) => c.live & c.role_robots.get(role).copied().unwrap_or(0),
             SetL::Roles(roles) => c.live & robots_of(c, roles),
-            SetL::Rel { rel, of, roles } => {
-                let of = robot(of, v) as usize;
-                let m = match rel {
-                    Relation::Sensed => c.sensed[of],
-                    Relation::JointSensed => c.joint_sensed[of],
-                    Relation::Linked => c.linked[of],
-                    Relation::Group => c.group[of],
-                    Relation::Jamming => c.jamming[of],
-                };
-                match roles {
-                    Filter::All => m,
-                    Filter::One(role) => m & c.role_robots.get(role).copied().unwrap_or(0),
-                    Filter::Many(roles) => m & robots_of(c, roles),
-                }
-            }
+            SetL::Rel { rel, of, roles } => relation(c, rel, robot(of, v) as usize, roles),
+            SetL::RelMe { rel, roles } => relation(c, rel, v.me as usize, roles),
             SetL::Team { of, same, roles } => {
                 let of = robot(of, v);
                 let team = t.team_mask.get(c.role_of[of as usize]).copied().unwrap_or(0);
@@ -170,6 +162,23 @@ impl SetL {
                 c.live & robots_of(c, mask) & !(1u64 << of)
             }
         }
+    }
+}
+
+/// Robot `of`'s relation `rel`, filtered by role.
+#[inline(always)]
+fn relation(c: &Columns<'_>, rel: Relation, of: usize, roles: Filter) -> u64 {
+    let m = match rel {
+        Relation::Sensed => c.sensed[of],
+        Relation::JointSensed => c.joint_sensed[of],
+        Relation::Linked => c.linked[of],
+        Relation::Group => c.group[of],
+        Relation::Jamming => c.jamming[of],
+    };
+    match roles {
+        Filter::All => m,
+        Filter::One(role) => m & c.role_robots.get(role).copied().unwrap_or(0),
+        Filter::Many(roles) => m & robots_of(c, roles),
     }
 }
 
@@ -259,6 +268,18 @@ pub fn num(e: &NumE, t: &Tables) -> NumF {
             })
         }
         NumE::If(cond, a, b) => match (&**cond, &**a, &**b) {
+            (BoolE::Robot(which, RobotRef::Me), NumE::Const(a), NumE::Const(b)) => {
+                let (a, b) = (*a, *b);
+                match which {
+                    RobotBool::HitObstacle => {
+                        Box::new(move |c, v| if c.hit >> v.me & 1 != 0 { a } else { b })
+                    }
+                    RobotBool::GroupScopeHitsObstacle => {
+                        Box::new(move |c, v| if c.scope_hits >> v.me & 1 != 0 { a } else { b })
+                    }
+                    RobotBool::Destroyed => Box::new(move |c, v| if c.live >> v.me & 1 == 0 { a } else { b }),
+                }
+            }
             (BoolE::Robot(which, r), NumE::Const(a), NumE::Const(b)) => {
                 let (r, a, b) = (*r, *a, *b);
                 match which {
@@ -378,26 +399,35 @@ fn agg(op: NumAgg, src: &NumSrc, empty: &NumE, t: &Tables) -> NumF {
         ($init:expr, |$acc:ident, $x:ident| $step:expr, |$n:ident, $res:ident| $finish:expr) => {
             match src {
                 NumSrc::Dist { from, set } => {
-                    let (from, set) = (*from, SetL::new(set, t));
-                    Box::new(move |c, v| {
-                        let (mut $n, mut $acc) = (0usize, $init);
-                        // A robot's distance to itself is never a member (see `eval::each_number`).
-                        let from = robot(from, v);
-                        let m = set.mask(c, v, &tab) & !(1u64 << from);
-                        let p = c.pos[from as usize];
-                        bits(m, |r| {
-                            let $x = f64::from(p.distance(c.pos[r as usize]));
-                            $n += 1;
-                            $acc = $step;
-                            true
-                        });
-                        if $n == 0 {
-                            empty.value(c, v)
-                        } else {
-                            let $res = $acc;
-                            $finish
-                        }
-                    })
+                    let set = SetL::new(set, t);
+                    // Distances from `$from`, the robot resolved by the given expression.
+                    macro_rules! dist {
+                        (|$v:ident| $from:expr) => {
+                            Box::new(move |c, $v| {
+                                let (mut $n, mut $acc) = (0usize, $init);
+                                // A robot's distance to itself is never a member (see `eval::each_number`).
+                                let from = $from;
+                                let m = set.mask(c, $v, &tab) & !(1u64 << from);
+                                let p = c.pos[from as usize];
+                                bits(m, |r| {
+                                    let $x = f64::from(p.distance(c.pos[r as usize]));
+                                    $n += 1;
+                                    $acc = $step;
+                                    true
+                                });
+                                if $n == 0 {
+                                    empty.value(c, $v)
+                                } else {
+                                    let $res = $acc;
+                                    $finish
+                                }
+                            })
+                        };
+                    }
+                    match *from {
+                        RobotRef::Me => dist!(|v| v.me),
+                        from => dist!(|v| robot(from, v)),
+                    }
                 }
                 NumSrc::Bind { slot, set, body } => {
                     let (slot, set, body) = (usize::from(*slot) % MAX_VARS, SetL::new(set, t), num(body, t));
