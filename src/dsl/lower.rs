@@ -76,6 +76,23 @@ fn dist(c: &Columns<'_>, a: RobotIx, b: RobotIx) -> f64 {
     f64::from(c.pos[a as usize].distance(c.pos[b as usize]))
 }
 
+/// A lowered closure reading robot `r` as `$ix`: `self` read directly, a bound variable through its
+/// slot (two closures, so that the common `self` case does not match on the reference).
+macro_rules! per_robot {
+    ($r:expr, |$c:ident, $v:ident, $ix:ident| $body:expr) => {
+        match $r {
+            RobotRef::Me => Box::new(move |$c: &Columns<'_>, $v: &mut Vars| {
+                let $ix = $v.me;
+                $body
+            }),
+            r => Box::new(move |$c: &Columns<'_>, $v: &mut Vars| {
+                let $ix = robot(r, $v);
+                $body
+            }),
+        }
+    };
+}
+
 /// Calls `f` on each robot of `mask` in ascending index until it returns `false`.
 #[inline(always)]
 fn bits(mut mask: u64, mut f: impl FnMut(RobotIx) -> bool) {
@@ -303,21 +320,18 @@ pub fn num(e: &NumE, t: &Tables) -> NumF {
                 Box::new(move |c, v| if cond(c, v) { a(c, v) } else { b(c, v) })
             }
         },
-        NumE::Robot(which, r) => {
-            let r = *r;
-            match which {
-                RobotNum::CommRadius => Box::new(move |c, v| f64::from(c.comm_radius[robot(r, v) as usize])),
-                RobotNum::X => Box::new(move |c, v| f64::from(c.pos[robot(r, v) as usize].x)),
-                RobotNum::Y => Box::new(move |c, v| f64::from(c.pos[robot(r, v) as usize].y)),
-            }
-        }
+        NumE::Robot(which, r) => match which {
+            RobotNum::CommRadius => per_robot!(*r, |c, v, k| f64::from(c.comm_radius[k as usize])),
+            RobotNum::X => per_robot!(*r, |c, v, k| f64::from(c.pos[k as usize].x)),
+            RobotNum::Y => per_robot!(*r, |c, v, k| f64::from(c.pos[k as usize].y)),
+        },
         NumE::Dist(a, b) => {
             let (a, b) = (*a, *b);
             Box::new(move |c, v| dist(c, robot(a, v), robot(b, v)))
         }
         NumE::Depth(r, area) => {
-            let (r, area) = (*r, *area);
-            Box::new(move |c, v| f64::from(c.areas.depth(area, c.pos[robot(r, v) as usize])))
+            let area = *area;
+            per_robot!(*r, |c, v, k| f64::from(c.areas.depth(area, c.pos[k as usize])))
         }
         NumE::Step => Box::new(|c, _| f64::from(c.step)),
         NumE::Agg { op, src, empty } => agg(*op, src, empty, t),
@@ -492,19 +506,14 @@ pub fn boolean(e: &BoolE, t: &Tables) -> BoolF {
             let (cond, a, b) = (boolean(cond, t), boolean(a, t), boolean(b, t));
             Box::new(move |c, v| if cond(c, v) { a(c, v) } else { b(c, v) })
         }
-        BoolE::Robot(which, r) => {
-            let r = *r;
-            match which {
-                RobotBool::HitObstacle => Box::new(move |c, v| c.hit >> robot(r, v) & 1 != 0),
-                RobotBool::GroupScopeHitsObstacle => {
-                    Box::new(move |c, v| c.scope_hits >> robot(r, v) & 1 != 0)
-                }
-                RobotBool::Destroyed => Box::new(move |c, v| c.live >> robot(r, v) & 1 == 0),
-            }
-        }
+        BoolE::Robot(which, r) => match which {
+            RobotBool::HitObstacle => per_robot!(*r, |c, v, k| c.hit >> k & 1 != 0),
+            RobotBool::GroupScopeHitsObstacle => per_robot!(*r, |c, v, k| c.scope_hits >> k & 1 != 0),
+            RobotBool::Destroyed => per_robot!(*r, |c, v, k| c.live >> k & 1 == 0),
+        },
         BoolE::InArea(r, area) => {
-            let (r, area) = (*r, *area);
-            Box::new(move |c, v| c.areas.contains(area, c.pos[robot(r, v) as usize]))
+            let area = *area;
+            per_robot!(*r, |c, v, k| c.areas.contains(area, c.pos[k as usize]))
         }
         BoolE::Quant { all, set, cond, empty } => {
             let (all, set, empty, tab) = (*all, SetL::new(set, t), EmptyB::new(empty, t), t.clone());
