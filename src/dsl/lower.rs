@@ -405,6 +405,8 @@ fn arith(op: Arith, a: &NumE, b: &NumE, t: &Tables) -> NumF {
 
 /// An aggregate over numbers: one closure per operator and source, so that evaluating it matches on
 /// neither. Members are visited in ascending robot index.
+// The fold's step is written once for every operator (`acc = acc + x`, `acc = acc.min(x)`, ...).
+#[allow(clippy::assign_op_pattern)]
 fn agg(op: NumAgg, src: &NumSrc, empty: &NumE, t: &Tables) -> NumF {
     let empty = EmptyN::new(empty, t);
     let tab = t.clone();
