@@ -14,7 +14,6 @@ use super::eval::{
 };
 use super::{AreaId, RobotIx};
 use glam::Vec2;
-use std::sync::Arc;
 
 /// Area queries of the lowered evaluator (the geometry lives in the scenario layer).
 pub trait Areas {
@@ -58,10 +57,11 @@ pub struct Columns<'a> {
     pub areas: &'a dyn Areas,
 }
 
-/// A lowered number.
-pub type NumF = Arc<dyn Fn(&Columns<'_>, &mut Vars) -> f64 + Send + Sync>;
+/// A lowered number (boxed, not reference counted: a call then needs no offset from the count to the
+/// closure's data).
+pub type NumF = Box<dyn Fn(&Columns<'_>, &mut Vars) -> f64 + Send + Sync>;
 /// A lowered condition.
-pub type BoolF = Arc<dyn Fn(&Columns<'_>, &mut Vars) -> bool + Send + Sync>;
+pub type BoolF = Box<dyn Fn(&Columns<'_>, &mut Vars) -> bool + Send + Sync>;
 
 #[inline(always)]
 fn robot(r: RobotRef, v: &Vars) -> RobotIx {
@@ -74,6 +74,23 @@ fn robot(r: RobotRef, v: &Vars) -> RobotIx {
 #[inline(always)]
 fn dist(c: &Columns<'_>, a: RobotIx, b: RobotIx) -> f64 {
     f64::from(c.pos[a as usize].distance(c.pos[b as usize]))
+}
+
+/// A lowered closure reading robot `r` as `$ix`: `self` read directly, a bound variable through its
+/// slot (two closures, so that the common `self` case does not match on the reference).
+macro_rules! per_robot {
+    ($r:expr, |$c:ident, $v:ident, $ix:ident| $body:expr) => {
+        match $r {
+            RobotRef::Me => Box::new(move |$c: &Columns<'_>, $v: &mut Vars| {
+                let $ix = $v.me;
+                $body
+            }),
+            r => Box::new(move |$c: &Columns<'_>, $v: &mut Vars| {
+                let $ix = robot(r, $v);
+                $body
+            }),
+        }
+    };
 }
 
 /// Calls `f` on each robot of `mask` in ascending index until it returns `false`.
@@ -97,6 +114,8 @@ enum SetL {
     Roles(RoleMask),
     /// A relation of a robot, filtered by role.
     Rel { rel: Relation, of: RobotRef, roles: Filter },
+    /// `Rel` of `self` (the common case, read without resolving the robot).
+    RelMe { rel: Relation, roles: Filter },
     /// Live robots of `of`'s team or the other teams, `of` excluded.
     Team { of: RobotRef, same: bool, roles: RoleMask },
 }
@@ -136,7 +155,10 @@ impl SetL {
                     r if r.count_ones() == 1 => Filter::One(r.trailing_zeros() as usize),
                     r => Filter::Many(r),
                 };
-                SetL::Rel { rel, of, roles }
+                match of {
+                    RobotRef::Me => SetL::RelMe { rel, roles },
+                    RobotRef::Var(_) => SetL::Rel { rel, of, roles },
+                }
             }
             SetE::Team { of, same, roles } => SetL::Team { of, same, roles },
         }
@@ -147,21 +169,8 @@ impl SetL {
         match *self {
             SetL::Role(role) => c.live & c.role_robots.get(role).copied().unwrap_or(0),
             SetL::Roles(roles) => c.live & robots_of(c, roles),
-            SetL::Rel { rel, of, roles } => {
-                let of = robot(of, v) as usize;
-                let m = match rel {
-                    Relation::Sensed => c.sensed[of],
-                    Relation::JointSensed => c.joint_sensed[of],
-                    Relation::Linked => c.linked[of],
-                    Relation::Group => c.group[of],
-                    Relation::Jamming => c.jamming[of],
-                };
-                match roles {
-                    Filter::All => m,
-                    Filter::One(role) => m & c.role_robots.get(role).copied().unwrap_or(0),
-                    Filter::Many(roles) => m & robots_of(c, roles),
-                }
-            }
+            SetL::Rel { rel, of, roles } => relation(c, rel, robot(of, v) as usize, roles),
+            SetL::RelMe { rel, roles } => relation(c, rel, v.me as usize, roles),
             SetL::Team { of, same, roles } => {
                 let of = robot(of, v);
                 let team = t.team_mask.get(c.role_of[of as usize]).copied().unwrap_or(0);
@@ -173,100 +182,172 @@ impl SetL {
     }
 }
 
+/// Robot `of`'s relation `rel`, filtered by role.
+#[inline(always)]
+fn relation(c: &Columns<'_>, rel: Relation, of: usize, roles: Filter) -> u64 {
+    let m = match rel {
+        Relation::Sensed => c.sensed[of],
+        Relation::JointSensed => c.joint_sensed[of],
+        Relation::Linked => c.linked[of],
+        Relation::Group => c.group[of],
+        Relation::Jamming => c.jamming[of],
+    };
+    match roles {
+        Filter::All => m,
+        Filter::One(role) => m & c.role_robots.get(role).copied().unwrap_or(0),
+        Filter::Many(roles) => m & robots_of(c, roles),
+    }
+}
+
+/// The value of an empty aggregate or count (`?? k`), lowered: a constant is read without a call.
+enum EmptyN {
+    Const(f64),
+    Expr(NumF),
+}
+
+impl EmptyN {
+    fn new(e: &NumE, t: &Tables) -> EmptyN {
+        match e {
+            NumE::Const(k) => EmptyN::Const(*k),
+            e => EmptyN::Expr(num(e, t)),
+        }
+    }
+
+    #[inline(always)]
+    fn value(&self, c: &Columns<'_>, v: &mut Vars) -> f64 {
+        match self {
+            EmptyN::Const(k) => *k,
+            EmptyN::Expr(f) => f(c, v),
+        }
+    }
+}
+
+/// The value of an empty quantifier, lowered (see [`EmptyN`]).
+enum EmptyB {
+    Const(bool),
+    Expr(BoolF),
+}
+
+impl EmptyB {
+    fn new(e: &BoolE, t: &Tables) -> EmptyB {
+        match e {
+            BoolE::Const(b) => EmptyB::Const(*b),
+            e => EmptyB::Expr(boolean(e, t)),
+        }
+    }
+
+    #[inline(always)]
+    fn value(&self, c: &Columns<'_>, v: &mut Vars) -> bool {
+        match self {
+            EmptyB::Const(b) => *b,
+            EmptyB::Expr(f) => f(c, v),
+        }
+    }
+}
+
 /// Lowers a number.
 pub fn num(e: &NumE, t: &Tables) -> NumF {
     match e {
         NumE::Const(k) => {
             let k = *k;
-            Arc::new(move |_, _| k)
+            Box::new(move |_, _| k)
         }
         NumE::Arith(op, a, b) => arith(*op, a, b, t),
         NumE::Math(f, a) => {
             let a = num(a, t);
             match f {
-                Math1::Exp => Arc::new(move |c, v| a(c, v).exp()),
-                Math1::Ln => Arc::new(move |c, v| a(c, v).ln()),
-                Math1::Sqrt => Arc::new(move |c, v| a(c, v).sqrt()),
-                Math1::Abs => Arc::new(move |c, v| a(c, v).abs()),
-                Math1::Neg => Arc::new(move |c, v| -a(c, v)),
+                Math1::Exp => Box::new(move |c, v| a(c, v).exp()),
+                Math1::Ln => Box::new(move |c, v| a(c, v).ln()),
+                Math1::Sqrt => Box::new(move |c, v| a(c, v).sqrt()),
+                Math1::Abs => Box::new(move |c, v| a(c, v).abs()),
+                Math1::Neg => Box::new(move |c, v| -a(c, v)),
             }
         }
         NumE::Min(a, b) => {
             let (a, b) = (num(a, t), num(b, t));
-            Arc::new(move |c, v| {
+            Box::new(move |c, v| {
                 let x = a(c, v);
                 x.min(b(c, v))
             })
         }
         NumE::Max(a, b) => {
             let (a, b) = (num(a, t), num(b, t));
-            Arc::new(move |c, v| {
+            Box::new(move |c, v| {
                 let x = a(c, v);
                 x.max(b(c, v))
             })
         }
         NumE::Clamp(x, lo, hi) => {
             let (x, lo, hi) = (num(x, t), num(lo, t), num(hi, t));
-            Arc::new(move |c, v| {
+            Box::new(move |c, v| {
                 let (x, lo, hi) = (x(c, v), lo(c, v), hi(c, v));
                 x.max(lo).min(hi)
             })
         }
         NumE::If(cond, a, b) => match (&**cond, &**a, &**b) {
+            (BoolE::Robot(which, RobotRef::Me), NumE::Const(a), NumE::Const(b)) => {
+                let (a, b) = (*a, *b);
+                match which {
+                    RobotBool::HitObstacle => {
+                        Box::new(move |c, v| if c.hit >> v.me & 1 != 0 { a } else { b })
+                    }
+                    RobotBool::GroupScopeHitsObstacle => {
+                        Box::new(move |c, v| if c.scope_hits >> v.me & 1 != 0 { a } else { b })
+                    }
+                    RobotBool::Destroyed => Box::new(move |c, v| if c.live >> v.me & 1 == 0 { a } else { b }),
+                }
+            }
             (BoolE::Robot(which, r), NumE::Const(a), NumE::Const(b)) => {
                 let (r, a, b) = (*r, *a, *b);
                 match which {
                     RobotBool::HitObstacle => {
-                        Arc::new(move |c, v| if c.hit >> robot(r, v) & 1 != 0 { a } else { b })
+                        Box::new(move |c, v| if c.hit >> robot(r, v) & 1 != 0 { a } else { b })
                     }
                     RobotBool::GroupScopeHitsObstacle => {
-                        Arc::new(move |c, v| if c.scope_hits >> robot(r, v) & 1 != 0 { a } else { b })
+                        Box::new(move |c, v| if c.scope_hits >> robot(r, v) & 1 != 0 { a } else { b })
                     }
                     RobotBool::Destroyed => {
-                        Arc::new(move |c, v| if c.live >> robot(r, v) & 1 == 0 { a } else { b })
+                        Box::new(move |c, v| if c.live >> robot(r, v) & 1 == 0 { a } else { b })
                     }
                 }
             }
             (_, NumE::Const(a), NumE::Const(b)) => {
                 let (cond, a, b) = (boolean(cond, t), *a, *b);
-                Arc::new(move |c, v| if cond(c, v) { a } else { b })
+                Box::new(move |c, v| if cond(c, v) { a } else { b })
             }
             _ => {
                 let (cond, a, b) = (boolean(cond, t), num(a, t), num(b, t));
-                Arc::new(move |c, v| if cond(c, v) { a(c, v) } else { b(c, v) })
+                Box::new(move |c, v| if cond(c, v) { a(c, v) } else { b(c, v) })
             }
         },
-        NumE::Robot(which, r) => {
-            let r = *r;
-            match which {
-                RobotNum::CommRadius => Arc::new(move |c, v| f64::from(c.comm_radius[robot(r, v) as usize])),
-                RobotNum::X => Arc::new(move |c, v| f64::from(c.pos[robot(r, v) as usize].x)),
-                RobotNum::Y => Arc::new(move |c, v| f64::from(c.pos[robot(r, v) as usize].y)),
-            }
-        }
+        NumE::Robot(which, r) => match which {
+            RobotNum::CommRadius => per_robot!(*r, |c, v, k| f64::from(c.comm_radius[k as usize])),
+            RobotNum::X => per_robot!(*r, |c, v, k| f64::from(c.pos[k as usize].x)),
+            RobotNum::Y => per_robot!(*r, |c, v, k| f64::from(c.pos[k as usize].y)),
+        },
         NumE::Dist(a, b) => {
             let (a, b) = (*a, *b);
-            Arc::new(move |c, v| dist(c, robot(a, v), robot(b, v)))
+            Box::new(move |c, v| dist(c, robot(a, v), robot(b, v)))
         }
         NumE::Depth(r, area) => {
-            let (r, area) = (*r, *area);
-            Arc::new(move |c, v| f64::from(c.areas.depth(area, c.pos[robot(r, v) as usize])))
+            let area = *area;
+            per_robot!(*r, |c, v, k| f64::from(c.areas.depth(area, c.pos[k as usize])))
         }
-        NumE::Step => Arc::new(|c, _| f64::from(c.step)),
+        NumE::Step => Box::new(|c, _| f64::from(c.step)),
         NumE::Agg { op, src, empty } => agg(*op, src, empty, t),
         NumE::Count { set, cond, empty } => {
-            let (set, empty, tab) = (SetL::new(set, t), num(empty, t), t.clone());
+            let (set, empty, tab) = (SetL::new(set, t), EmptyN::new(empty, t), t.clone());
             match cond {
-                None => Arc::new(move |c, v| {
+                None => Box::new(move |c, v| {
                     let m = set.mask(c, v, &tab);
-                    if m != 0 { f64::from(m.count_ones()) } else { empty(c, v) }
+                    if m != 0 { f64::from(m.count_ones()) } else { empty.value(c, v) }
                 }),
                 Some((slot, cond)) => {
                     let (s, cond) = (usize::from(*slot) % MAX_VARS, boolean(cond, t));
-                    Arc::new(move |c, v| {
+                    Box::new(move |c, v| {
                         let m = set.mask(c, v, &tab);
                         if m == 0 {
-                            return empty(c, v);
+                            return empty.value(c, v);
                         }
                         let mut n = 0u32;
                         bits(m, |r| {
@@ -287,19 +368,19 @@ fn arith(op: Arith, a: &NumE, b: &NumE, t: &Tables) -> NumF {
     macro_rules! by_op {
         ($x:ident, $y:ident, $ex:expr, $ey:expr) => {
             match op {
-                Arith::Add => Arc::new(move |c, v| {
+                Arith::Add => Box::new(move |c, v| {
                     let ($x, $y) = ($ex(c, v), $ey(c, v));
                     $x + $y
                 }),
-                Arith::Sub => Arc::new(move |c, v| {
+                Arith::Sub => Box::new(move |c, v| {
                     let ($x, $y) = ($ex(c, v), $ey(c, v));
                     $x - $y
                 }),
-                Arith::Mul => Arc::new(move |c, v| {
+                Arith::Mul => Box::new(move |c, v| {
                     let ($x, $y) = ($ex(c, v), $ey(c, v));
                     $x * $y
                 }),
-                Arith::Div => Arc::new(move |c, v| {
+                Arith::Div => Box::new(move |c, v| {
                     let ($x, $y) = ($ex(c, v), $ey(c, v));
                     $x / $y
                 }),
@@ -322,65 +403,69 @@ fn arith(op: Arith, a: &NumE, b: &NumE, t: &Tables) -> NumF {
     }
 }
 
-/// Where an aggregate's numbers come from, lowered.
-enum SrcL {
-    Dist { from: RobotRef, set: SetL },
-    Bind { slot: usize, set: SetL, body: NumF },
-}
-
-impl SrcL {
-    /// Calls `f` on each number, members in ascending robot index.
-    #[inline(always)]
-    fn each(&self, c: &Columns<'_>, v: &mut Vars, t: &Tables, mut f: impl FnMut(f64)) {
-        match self {
-            SrcL::Dist { from, set } => {
-                // A robot's distance to itself is never a member (see `eval::each_number`).
-                let from = robot(*from, v);
-                let m = set.mask(c, v, t) & !(1u64 << from);
-                let p = c.pos[from as usize];
-                bits(m, |r| {
-                    f(f64::from(p.distance(c.pos[r as usize])));
-                    true
-                });
-            }
-            SrcL::Bind { slot, set, body } => {
-                let m = set.mask(c, v, t);
-                bits(m, |r| {
-                    v.slots[*slot] = r;
-                    f(body(c, v));
-                    true
-                });
-            }
-        }
-    }
-}
-
-/// An aggregate over numbers: the closure specialised on the operator.
+/// An aggregate over numbers: one closure per operator and source, so that evaluating it matches on
+/// neither. Members are visited in ascending robot index.
+// The fold's step is written once for every operator (`acc = acc + x`, `acc = acc.min(x)`, ...).
+#[allow(clippy::assign_op_pattern)]
 fn agg(op: NumAgg, src: &NumSrc, empty: &NumE, t: &Tables) -> NumF {
-    let empty = num(empty, t);
+    let empty = EmptyN::new(empty, t);
     let tab = t.clone();
-    let src = match src {
-        NumSrc::Dist { from, set } => SrcL::Dist { from: *from, set: SetL::new(set, t) },
-        NumSrc::Bind { slot, set, body } => {
-            SrcL::Bind { slot: usize::from(*slot) % MAX_VARS, set: SetL::new(set, t), body: num(body, t) }
-        }
-    };
     // Folds the numbers of `src` from `init` with `step`; no number gives the empty value.
     macro_rules! fold {
         ($init:expr, |$acc:ident, $x:ident| $step:expr, |$n:ident, $res:ident| $finish:expr) => {
-            Arc::new(move |c, v| {
-                let (mut $n, mut $acc) = (0usize, $init);
-                src.each(c, v, &tab, |$x: f64| {
-                    $n += 1;
-                    $acc = $step;
-                });
-                if $n == 0 {
-                    empty(c, v)
-                } else {
-                    let $res = $acc;
-                    $finish
+            match src {
+                NumSrc::Dist { from, set } => {
+                    let set = SetL::new(set, t);
+                    // Distances from `$from`, the robot resolved by the given expression.
+                    macro_rules! dist {
+                        (|$v:ident| $from:expr) => {
+                            Box::new(move |c, $v| {
+                                let (mut $n, mut $acc) = (0usize, $init);
+                                // A robot's distance to itself is never a member (see `eval::each_number`).
+                                let from = $from;
+                                let m = set.mask(c, $v, &tab) & !(1u64 << from);
+                                let p = c.pos[from as usize];
+                                bits(m, |r| {
+                                    let $x = f64::from(p.distance(c.pos[r as usize]));
+                                    $n += 1;
+                                    $acc = $step;
+                                    true
+                                });
+                                if $n == 0 {
+                                    empty.value(c, $v)
+                                } else {
+                                    let $res = $acc;
+                                    $finish
+                                }
+                            })
+                        };
+                    }
+                    match *from {
+                        RobotRef::Me => dist!(|v| v.me),
+                        from => dist!(|v| robot(from, v)),
+                    }
                 }
-            })
+                NumSrc::Bind { slot, set, body } => {
+                    let (slot, set, body) = (usize::from(*slot) % MAX_VARS, SetL::new(set, t), num(body, t));
+                    Box::new(move |c, v| {
+                        let (mut $n, mut $acc) = (0usize, $init);
+                        let m = set.mask(c, v, &tab);
+                        bits(m, |r| {
+                            v.slots[slot] = r;
+                            let $x = body(c, v);
+                            $n += 1;
+                            $acc = $step;
+                            true
+                        });
+                        if $n == 0 {
+                            empty.value(c, v)
+                        } else {
+                            let $res = $acc;
+                            $finish
+                        }
+                    })
+                }
+            }
         };
     }
     match op {
@@ -397,56 +482,53 @@ pub fn boolean(e: &BoolE, t: &Tables) -> BoolF {
     match e {
         BoolE::Const(b) => {
             let b = *b;
-            Arc::new(move |_, _| b)
+            Box::new(move |_, _| b)
         }
         BoolE::Not(a) => {
             let a = boolean(a, t);
-            Arc::new(move |c, v| !a(c, v))
+            Box::new(move |c, v| !a(c, v))
         }
         BoolE::And(a, b) => {
             let (a, b) = (boolean(a, t), boolean(b, t));
-            Arc::new(move |c, v| a(c, v) && b(c, v))
+            Box::new(move |c, v| a(c, v) && b(c, v))
         }
         BoolE::Or(a, b) => {
             let (a, b) = (boolean(a, t), boolean(b, t));
-            Arc::new(move |c, v| a(c, v) || b(c, v))
+            Box::new(move |c, v| a(c, v) || b(c, v))
         }
         BoolE::Cmp(op, a, b) => cmp(*op, a, b, t),
         BoolE::BoolEq(eq, a, b) => {
             let (eq, a, b) = (*eq, boolean(a, t), boolean(b, t));
-            Arc::new(move |c, v| {
+            Box::new(move |c, v| {
                 let x = a(c, v);
                 (x == b(c, v)) == eq
             })
         }
         BoolE::If(cond, a, b) => {
             let (cond, a, b) = (boolean(cond, t), boolean(a, t), boolean(b, t));
-            Arc::new(move |c, v| if cond(c, v) { a(c, v) } else { b(c, v) })
+            Box::new(move |c, v| if cond(c, v) { a(c, v) } else { b(c, v) })
         }
-        BoolE::Robot(which, r) => {
-            let r = *r;
-            match which {
-                RobotBool::HitObstacle => Arc::new(move |c, v| c.hit >> robot(r, v) & 1 != 0),
-                RobotBool::GroupScopeHitsObstacle => {
-                    Arc::new(move |c, v| c.scope_hits >> robot(r, v) & 1 != 0)
-                }
-                RobotBool::Destroyed => Arc::new(move |c, v| c.live >> robot(r, v) & 1 == 0),
-            }
-        }
+        BoolE::Robot(which, r) => match which {
+            RobotBool::HitObstacle => per_robot!(*r, |c, v, k| c.hit >> k & 1 != 0),
+            RobotBool::GroupScopeHitsObstacle => per_robot!(*r, |c, v, k| c.scope_hits >> k & 1 != 0),
+            RobotBool::Destroyed => per_robot!(*r, |c, v, k| c.live >> k & 1 == 0),
+        },
         BoolE::InArea(r, area) => {
-            let (r, area) = (*r, *area);
-            Arc::new(move |c, v| c.areas.contains(area, c.pos[robot(r, v) as usize]))
+            let area = *area;
+            per_robot!(*r, |c, v, k| c.areas.contains(area, c.pos[k as usize]))
         }
         BoolE::Quant { all, set, cond, empty } => {
-            let (all, set, empty, tab) = (*all, SetL::new(set, t), boolean(empty, t), t.clone());
+            let (all, set, empty, tab) = (*all, SetL::new(set, t), EmptyB::new(empty, t), t.clone());
             match cond {
-                None => Arc::new(move |c, v| if set.mask(c, v, &tab) != 0 { true } else { empty(c, v) }),
+                None => {
+                    Box::new(move |c, v| if set.mask(c, v, &tab) != 0 { true } else { empty.value(c, v) })
+                }
                 Some((slot, cond)) => {
                     let (s, cond) = (usize::from(*slot) % MAX_VARS, boolean(cond, t));
-                    Arc::new(move |c, v| {
+                    Box::new(move |c, v| {
                         let m = set.mask(c, v, &tab);
                         if m == 0 {
-                            return empty(c, v);
+                            return empty.value(c, v);
                         }
                         // `any` stops at the first true member, `all` at the first false one.
                         let mut result = all;
@@ -472,27 +554,27 @@ fn cmp(op: Cmp, a: &NumE, b: &NumE, t: &Tables) -> BoolF {
     macro_rules! by_op {
         ($ex:expr, $ey:expr) => {
             match op {
-                Cmp::Eq => Arc::new(move |c, v| {
+                Cmp::Eq => Box::new(move |c, v| {
                     let (x, y) = ($ex(c, v), $ey(c, v));
                     x == y
                 }),
-                Cmp::Ne => Arc::new(move |c, v| {
+                Cmp::Ne => Box::new(move |c, v| {
                     let (x, y) = ($ex(c, v), $ey(c, v));
                     x != y
                 }),
-                Cmp::Lt => Arc::new(move |c, v| {
+                Cmp::Lt => Box::new(move |c, v| {
                     let (x, y) = ($ex(c, v), $ey(c, v));
                     x < y
                 }),
-                Cmp::Le => Arc::new(move |c, v| {
+                Cmp::Le => Box::new(move |c, v| {
                     let (x, y) = ($ex(c, v), $ey(c, v));
                     x <= y
                 }),
-                Cmp::Gt => Arc::new(move |c, v| {
+                Cmp::Gt => Box::new(move |c, v| {
                     let (x, y) = ($ex(c, v), $ey(c, v));
                     x > y
                 }),
-                Cmp::Ge => Arc::new(move |c, v| {
+                Cmp::Ge => Box::new(move |c, v| {
                     let (x, y) = ($ex(c, v), $ey(c, v));
                     x >= y
                 }),

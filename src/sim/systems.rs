@@ -1,9 +1,10 @@
 //! The per-environment computations of one step, each in exactly one function, and the bevy_ecs
-//! schedule that runs them over every environment in chained phases
-//! (Act → Move → Sense → Communicate → Reward → Outcome → Observe).
+//! schedule that runs them over every environment in phase order
+//! (Act → Move → Sense → Communicate → Reward → Outcome → Observe): two bevy systems, `simulate`
+//! (Act to Outcome, each environment through every stage in turn) and `observe_system`.
 
 use super::model::{EnvId, EnvState, Finished, Model};
-use crate::compile::{ObsLayout, Phase, SelfField, SlotField, System};
+use crate::compile::{ObsLayout, SelfField, SlotField, System};
 use crate::dsl::{RobotIx, Vars};
 use bevy_ecs::prelude::*;
 use bevy_ecs::schedule::{Schedule, SingleThreadedExecutor};
@@ -11,27 +12,20 @@ use glam::Vec2;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
-/// The bevy set of one phase of the plan; the sets run in [`Phase::ALL`] order.
-#[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
-struct PhaseSet(Phase);
-
-/// Ordering label of one system within its phase.
-#[derive(SystemSet, Debug, Clone, Copy, PartialEq, Eq, Hash)]
-struct Label(System);
-
-/// The static model, shared by all systems, and the shard's [`Profile`] (one resource, so that a
-/// system fetches one parameter besides its query).
+/// What a shard's systems read besides their query and outputs, in one resource (so that a system
+/// fetches one parameter for all of it).
 #[derive(Resource)]
-pub struct ModelRes(pub Arc<Model>, pub Profile);
-
-/// The batch of actions `[B][N][2]` for the next step (this shard's environments only).
-#[derive(Resource, Default)]
-pub struct Actions(pub Vec<f32>);
-
-/// The global index of the first environment a shard's World holds: batch buffers of the shard are
-/// indexed by `EnvId - start`, while seeding uses the global [`EnvId`].
-#[derive(Resource, Clone, Copy, Default)]
-pub struct ShardStart(pub usize);
+pub struct ShardRes {
+    /// The static model, shared by all shards.
+    pub model: Arc<Model>,
+    /// The time spent in each system while profiling.
+    pub profile: Profile,
+    /// The global index of the shard's first environment: batch buffers of the shard are indexed by
+    /// `EnvId - start`, while seeding uses the global [`EnvId`].
+    pub start: usize,
+    /// The batch of actions `[B][N][2]` for the next step (this shard's environments only).
+    pub actions: Vec<f32>,
+}
 
 /// One of [`Outputs`]' buffers: storage of its own, or a window onto consecutive rows of the whole
 /// batch's buffer. With several shards each shard's [`Outputs`] are windows ([`Outputs::windows`]), so its
@@ -180,6 +174,12 @@ impl Profile {
         System::ALL.iter().position(|&s| s == system).map_or(0, |k| self.nanos[k].load(Ordering::Relaxed))
     }
 
+    /// Whether timing is on.
+    #[inline]
+    pub fn is_on(&self) -> bool {
+        self.on.load(Ordering::Relaxed)
+    }
+
     /// Runs `f`, adding its time to `system`'s when on.
     #[inline]
     fn time<R>(&self, system: System, f: impl FnOnce() -> R) -> R {
@@ -235,59 +235,53 @@ pub fn run_stages(m: &Model, s: &mut EnvState, keep: fn(System) -> bool) {
     }
 }
 
-/// Builds the schedule of a plan's systems (the model's `plan.systems`), in that order.
+/// Builds the schedule of a plan's systems (the model's `plan.systems`), in that order: the systems
+/// before [`System::Observe`] (Act to Outcome) as one bevy system, `simulate`, and Observe as another.
+///
+/// `simulate` takes each environment through every one of its systems in turn (one query pass, the
+/// environment's state hot in cache, one bevy system's fixed cost instead of one per system). While
+/// the shard's [`Profile`] is on it runs them system by system instead, each over every environment
+/// and timed: the same computations on the same states (environments are independent), so the results
+/// are the same bits either way.
 pub fn schedule(systems: &[System]) -> Schedule {
     let mut schedule = Schedule::default();
     schedule.set_executor(SingleThreadedExecutor::new());
-    for w in Phase::ALL.windows(2) {
-        schedule.configure_sets(PhaseSet(w[1]).after(PhaseSet(w[0])));
-    }
-    let mut prev: Option<System> = None;
-    for &system in systems {
-        let sets = (PhaseSet(system.phase()), Label(system));
-        match runs(system) {
-            Runs::Act => {
-                schedule.add_systems(act_system.in_set(sets.0).in_set(sets.1));
+    let split = systems.iter().position(|&s| matches!(runs(s), Runs::Observe)).unwrap_or(systems.len());
+    assert!(split + 1 >= systems.len(), "observe is the plan's last system");
+    let stages: Vec<(System, Runs)> = systems[..split].iter().map(|&s| (s, runs(s))).collect();
+    let simulate = move |shard: Res<ShardRes>, mut q: Query<(&EnvId, &mut EnvState)>| {
+        let (m, start, actions) = (&*shard.model, shard.start, &shard.actions);
+        let per_env = m.agent_robot.len() * crate::compile::ACT_DIM;
+        let run = |run: Runs, b: usize, s: &mut EnvState| match run {
+            Runs::Act => act(m, s, &actions[b * per_env..(b + 1) * per_env]),
+            Runs::Stage(f) => f(m, s),
+            Runs::Observe => unreachable!("observe is a system of its own"),
+        };
+        if shard.profile.is_on() {
+            for &(system, r) in &stages {
+                shard.profile.time(system, || {
+                    for (id, mut s) in &mut q {
+                        run(r, id.0 - start, s.bypass_change_detection());
+                    }
+                });
             }
-            Runs::Observe => {
-                schedule.add_systems(observe_system.in_set(sets.0).in_set(sets.1));
-            }
-            Runs::Stage(f) => {
-                let which = system;
-                let system = move |model: Res<ModelRes>, mut q: Query<&mut EnvState>| {
-                    let m = &*model.0;
-                    model.1.time(which, || {
-                        for mut s in &mut q {
-                            f(m, s.bypass_change_detection());
-                        }
-                    });
-                };
-                match prev {
-                    Some(p) => schedule.add_systems(system.in_set(sets.0).in_set(sets.1).after(Label(p))),
-                    None => schedule.add_systems(system.in_set(sets.0).in_set(sets.1)),
-                };
+        } else {
+            for (id, mut s) in &mut q {
+                let (b, s) = (id.0 - start, s.bypass_change_detection());
+                for &(_, r) in &stages {
+                    run(r, b, s);
+                }
             }
         }
-        prev = Some(system);
+    };
+    // No system has deferred parameters (commands): nothing to apply after the last one.
+    schedule.set_apply_final_deferred(false);
+    if split < systems.len() {
+        schedule.add_systems((simulate, observe_system).chain());
+    } else {
+        schedule.add_systems(simulate);
     }
     schedule
-}
-
-fn act_system(
-    model: Res<ModelRes>,
-    actions: Res<Actions>,
-    start: Res<ShardStart>,
-    mut q: Query<(&EnvId, &mut EnvState)>,
-) {
-    let m = &*model.0;
-    let per_env = m.agent_robot.len() * crate::compile::ACT_DIM;
-    model.1.time(System::Act, || {
-        for (id, mut s) in &mut q {
-            let b = id.0 - start.0;
-            let row = &actions.0[b * per_env..(b + 1) * per_env];
-            act(m, s.bypass_change_detection(), row);
-        }
-    });
 }
 
 /// Act: maps each live robot's policy outputs (−1..1) to a velocity through its role's action space
@@ -344,15 +338,9 @@ pub fn capture(m: &Model, s: &mut EnvState) {
             }
         }
     }
-    for role in 0..m.scenario.roles.len() {
-        s.role_live.clear(role);
-    }
     s.live_mask = live;
-    let mut bits = live;
-    while bits != 0 {
-        let r = bits.trailing_zeros() as usize;
-        bits &= bits - 1;
-        s.role_live.push(m.role_of[r], r as RobotIx);
+    for (role, &robots) in m.role_robots.iter().enumerate() {
+        push_bits(&mut s.role_live, role, live & robots);
     }
 }
 
@@ -365,22 +353,17 @@ fn live_mask(m: &Model, s: &EnvState) -> u64 {
 pub fn perception(m: &Model, s: &mut EnvState) {
     let live = s.live_mask;
     for r in 0..m.n {
-        s.sensed.clear(r);
-        s.sensed_mask[r] = 0;
-        if live & (1 << r) == 0 {
-            continue;
-        }
-        let role = &m.scenario.roles[m.role_of[r]];
-        let global = role.observation == crate::scenario::ir::ObservationKind::Global;
-        let rs = role.sensing_radius.unwrap_or(0.0);
-        let p = s.pos[r];
         let mut sensed = 0u64;
-        let mut bits = live & m.opponents[r];
-        while bits != 0 {
-            let o = bits.trailing_zeros() as usize;
-            bits &= bits - 1;
-            if global || p.distance(s.pos[o]) <= rs {
-                sensed |= 1 << o;
+        if live & (1 << r) != 0 {
+            let global = m.observation[r] == crate::scenario::ir::ObservationKind::Global;
+            let (rs, p) = (m.sensing_radius[r], s.pos[r]);
+            let mut bits = live & m.opponents[r];
+            while bits != 0 {
+                let o = bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                if global || p.distance(s.pos[o]) <= rs {
+                    sensed |= 1 << o;
+                }
             }
         }
         s.sensed_mask[r] = sensed;
@@ -393,20 +376,16 @@ pub fn perception(m: &Model, s: &mut EnvState) {
 pub fn jamming(m: &Model, s: &mut EnvState) {
     let live = s.live_mask;
     for r in 0..m.n {
-        s.jamming.clear(r);
-        s.jamming_mask[r] = 0;
-        if live & (1 << r) == 0 {
-            continue;
-        }
-        let Some(ro) = m.scenario.roles[m.role_of[r]].jamming_radius else { continue };
-        let p = s.pos[r];
         let mut jammed = 0u64;
-        let mut bits = live & m.comm_robots & !(1 << r);
-        while bits != 0 {
-            let v = bits.trailing_zeros() as usize;
-            bits &= bits - 1;
-            if p.distance(s.pos[v]) < ro {
-                jammed |= 1 << v;
+        if let (true, Some(ro)) = (live & (1 << r) != 0, m.jamming_radius[r]) {
+            let p = s.pos[r];
+            let mut bits = live & m.comm_robots & !(1 << r);
+            while bits != 0 {
+                let v = bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                if p.distance(s.pos[v]) < ro {
+                    jammed |= 1 << v;
+                }
             }
         }
         s.jamming_mask[r] = jammed;
@@ -416,23 +395,39 @@ pub fn jamming(m: &Model, s: &mut EnvState) {
 
 /// Communicate: the comm mode of each robot, the first declared mode whose condition holds, and its
 /// radius `r_c` (Eq. 3). No mode holding (or no comm) gives radius 0.
+///
+/// Robots are taken in index order, each seeing the radii already set this step for the robots
+/// before it; the view of the state ([`Model::columns`]) is built again only after a radius changed.
 pub fn comm_mode(m: &Model, s: &mut EnvState) {
-    for r in 0..m.n {
-        let mut mode = -1i16;
-        let mut radius = 0.0;
-        if m.has_comm[r] && !s.destroyed[r] {
-            let c = m.columns(s);
-            for (k, cm) in m.scenario.roles[m.role_of[r]].comm_modes.iter().enumerate() {
-                if cm.when.condition(&c, Some(r as RobotIx)) {
-                    mode = k as i16;
-                    radius = cm.radius;
-                    break;
+    let mut modes = std::mem::take(&mut s.comm_mode);
+    let mut r = 0;
+    while r < m.n {
+        let c = m.columns(s);
+        let mut changed = None;
+        while r < m.n {
+            let mut mode = -1i16;
+            let mut radius = 0.0;
+            if m.has_comm[r] && !s.destroyed[r] {
+                for (k, cm) in m.scenario.roles[m.role_of[r]].comm_modes.iter().enumerate() {
+                    if cm.when.condition(&c, Some(r as RobotIx)) {
+                        mode = k as i16;
+                        radius = cm.radius;
+                        break;
+                    }
                 }
             }
+            modes[r] = mode;
+            r += 1;
+            if radius.to_bits() != c.comm_radius[r - 1].to_bits() {
+                changed = Some((r - 1, radius));
+                break;
+            }
         }
-        s.comm_mode[r] = mode;
-        s.comm_radius[r] = radius;
+        if let Some((k, radius)) = changed {
+            s.comm_radius[k] = radius;
+        }
     }
+    s.comm_mode = modes;
 }
 
 /// Communicate: links `d_ik ≤ min(r_i, r_k)` between teammates (with line of sight where the scenario's
@@ -492,7 +487,8 @@ pub fn links(m: &Model, s: &mut EnvState) {
             bits &= bits - 1;
             joint |= s.sensed_mask[v];
             let (c, rc) = (s.pos[v], s.comm_radius[v]);
-            scope_hits = scope_hits || s.obstacles.iter().any(|o| o.intersects_disc(c, rc));
+            // (`intersects_disc` is false unless the radius is > 0: a robot without comm range tests none.)
+            scope_hits = scope_hits || (rc > 0.0 && s.obstacles.iter().any(|o| o.intersects_disc(c, rc)));
         }
         let mut bits = members;
         while bits != 0 {
@@ -521,6 +517,7 @@ pub fn links(m: &Model, s: &mut EnvState) {
 }
 
 /// Sets row `row` to the robots of bit mask `bits`, in index order.
+#[inline(always)]
 fn push_bits(sets: &mut super::model::Sets, row: usize, bits: u64) {
     sets.set_row(row, bits);
 }
@@ -561,10 +558,10 @@ pub fn outcome(m: &Model, s: &mut EnvState) {
     s.outcome = -1;
     s.terminated = false;
     s.truncated = false;
-    for (k, o) in m.scenario.outcomes.iter().enumerate() {
-        if !o.when.condition(&m.columns(s), None) {
-            continue;
-        }
+    let c = m.columns(s);
+    let fired = m.scenario.outcomes.iter().position(|o| o.when.condition(&c, None));
+    if let Some(k) = fired {
+        let o = &m.scenario.outcomes[k];
         s.outcome = k as i32;
         if o.truncation {
             s.truncated = true;
@@ -581,7 +578,6 @@ pub fn outcome(m: &Model, s: &mut EnvState) {
             }
         }
         s.total = totals;
-        break;
     }
     if s.outcome < 0 && s.step >= m.scenario.world.horizon {
         s.truncated = true;
@@ -642,9 +638,9 @@ pub fn observe(m: &Model, s: &EnvState, obs: &mut [f32], mask: &mut [f32]) {
             bits &= bits - 1;
             let rel = (s.pos[k] - s.pos[r]) / m.world;
             let vk = s.vel[k] / vmax;
-            let link = if linked & (1 << k) != 0 { 1.0 } else { 0.0 };
+            let link = (linked >> k & 1) as f32;
             // The slot's whole block in one write, fields in `SLOT_ORDER`.
-            let at = ObsLayout::slot(m.robot_agent[k], SlotField::Relative);
+            let at = m.slot_at[k];
             row[at..at + ObsLayout::SLOT_BLOCK].copy_from_slice(&[rel.x, rel.y, 1.0, link, vk.x, vk.y]);
         }
     }
@@ -652,12 +648,11 @@ pub fn observe(m: &Model, s: &EnvState, obs: &mut [f32], mask: &mut [f32]) {
 
 #[allow(clippy::type_complexity)]
 fn observe_system(
-    model: Res<ModelRes>,
-    start: Res<ShardStart>,
+    shard: Res<ShardRes>,
     out: ResMut<Outputs>,
     q: Query<(&EnvId, &mut EnvState, &mut Finished)>,
 ) {
-    model.1.time(System::Observe, || observe_all(&model.0, start.0, out, q));
+    shard.profile.time(System::Observe, || observe_all(&shard.model, shard.start, out, q));
 }
 
 /// [`observe_system`]'s work: rewards, flags and observations into the shard's buffers, and the
@@ -674,17 +669,26 @@ fn observe_all(
     for (id, mut s, mut fin) in &mut q {
         // `b` indexes this shard's buffers; the global `id.0` seeds the next episode.
         let b = id.0 - start;
-        let s = &mut *s;
+        let (s, fin) = (s.bypass_change_detection(), fin.bypass_change_detection());
+        // This environment's rows of the per-agent buffers, sliced once.
+        let rewards = &mut out.rewards[b * na..(b + 1) * na];
+        let step_mask = &mut out.step_mask[b * na..(b + 1) * na];
+        let term_rows = &mut out.term_rewards[b * na * t..(b + 1) * na * t];
         for (a, robot) in m.agent_robot.iter().enumerate() {
-            let i = b * na + a;
-            let (rew, terms) = match robot {
-                Some(r) => (s.total[*r as usize], &s.terms[*r as usize * t..(*r as usize + 1) * t]),
-                None => (0.0, &s.terms[..0]),
-            };
-            out.rewards[i] = rew;
-            out.term_rewards[i * t..(i + 1) * t].fill(0.0);
-            out.term_rewards[i * t..i * t + terms.len()].copy_from_slice(terms);
-            out.step_mask[i] = robot.map_or(0.0, |r| if s.live_at_start[r as usize] { 1.0 } else { 0.0 });
+            let row = &mut term_rows[a * t..(a + 1) * t];
+            match *robot {
+                Some(r) => {
+                    let r = r as usize;
+                    rewards[a] = s.total[r];
+                    row.copy_from_slice(&s.terms[r * t..(r + 1) * t]);
+                    step_mask[a] = if s.live_at_start[r] { 1.0 } else { 0.0 };
+                }
+                None => {
+                    rewards[a] = 0.0;
+                    row.fill(0.0);
+                    step_mask[a] = 0.0;
+                }
+            }
         }
         out.terminated[b] = s.terminated;
         out.truncated[b] = s.truncated;
