@@ -57,11 +57,13 @@ pub struct Columns<'a> {
     pub areas: &'a dyn Areas,
 }
 
-/// A lowered number (boxed, not reference counted: a call then needs no offset from the count to the
-/// closure's data).
-pub type NumF = Box<dyn Fn(&Columns<'_>, &mut Vars) -> f64 + Send + Sync>;
+/// A lowered expression of value `T` (boxed, not reference counted: a call then needs no offset from
+/// the count to the closure's data).
+pub type Lowered<T> = Box<dyn Fn(&Columns<'_>, &mut Vars) -> T + Send + Sync>;
+/// A lowered number.
+pub type NumF = Lowered<f64>;
 /// A lowered condition.
-pub type BoolF = Box<dyn Fn(&Columns<'_>, &mut Vars) -> bool + Send + Sync>;
+pub type BoolF = Lowered<bool>;
 
 #[inline(always)]
 fn robot(r: RobotRef, v: &Vars) -> RobotIx {
@@ -199,48 +201,37 @@ fn relation(c: &Columns<'_>, rel: Relation, of: usize, roles: Filter) -> u64 {
     }
 }
 
-/// The value of an empty aggregate or count (`?? k`), lowered: a constant is read without a call.
-enum EmptyN {
-    Const(f64),
-    Expr(NumF),
+/// The value of an empty aggregate, count (`?? k`) or quantifier, lowered: a constant is read without
+/// a call.
+enum Empty<T> {
+    Const(T),
+    Expr(Lowered<T>),
 }
 
-impl EmptyN {
-    fn new(e: &NumE, t: &Tables) -> EmptyN {
+impl Empty<f64> {
+    fn num(e: &NumE, t: &Tables) -> Empty<f64> {
         match e {
-            NumE::Const(k) => EmptyN::Const(*k),
-            e => EmptyN::Expr(num(e, t)),
-        }
-    }
-
-    #[inline(always)]
-    fn value(&self, c: &Columns<'_>, v: &mut Vars) -> f64 {
-        match self {
-            EmptyN::Const(k) => *k,
-            EmptyN::Expr(f) => f(c, v),
+            NumE::Const(k) => Empty::Const(*k),
+            e => Empty::Expr(num(e, t)),
         }
     }
 }
 
-/// The value of an empty quantifier, lowered (see [`EmptyN`]).
-enum EmptyB {
-    Const(bool),
-    Expr(BoolF),
-}
-
-impl EmptyB {
-    fn new(e: &BoolE, t: &Tables) -> EmptyB {
+impl Empty<bool> {
+    fn boolean(e: &BoolE, t: &Tables) -> Empty<bool> {
         match e {
-            BoolE::Const(b) => EmptyB::Const(*b),
-            e => EmptyB::Expr(boolean(e, t)),
+            BoolE::Const(b) => Empty::Const(*b),
+            e => Empty::Expr(boolean(e, t)),
         }
     }
+}
 
+impl<T: Copy> Empty<T> {
     #[inline(always)]
-    fn value(&self, c: &Columns<'_>, v: &mut Vars) -> bool {
+    fn value(&self, c: &Columns<'_>, v: &mut Vars) -> T {
         match self {
-            EmptyB::Const(b) => *b,
-            EmptyB::Expr(f) => f(c, v),
+            Empty::Const(k) => *k,
+            Empty::Expr(f) => f(c, v),
         }
     }
 }
@@ -336,7 +327,7 @@ pub fn num(e: &NumE, t: &Tables) -> NumF {
         NumE::Step => Box::new(|c, _| f64::from(c.step)),
         NumE::Agg { op, src, empty } => agg(*op, src, empty, t),
         NumE::Count { set, cond, empty } => {
-            let (set, empty, tab) = (SetL::new(set, t), EmptyN::new(empty, t), t.clone());
+            let (set, empty, tab) = (SetL::new(set, t), Empty::num(empty, t), t.clone());
             match cond {
                 None => Box::new(move |c, v| {
                     let m = set.mask(c, v, &tab);
@@ -408,7 +399,7 @@ fn arith(op: Arith, a: &NumE, b: &NumE, t: &Tables) -> NumF {
 // The fold's step is written once for every operator (`acc = acc + x`, `acc = acc.min(x)`, ...).
 #[allow(clippy::assign_op_pattern)]
 fn agg(op: NumAgg, src: &NumSrc, empty: &NumE, t: &Tables) -> NumF {
-    let empty = EmptyN::new(empty, t);
+    let empty = Empty::num(empty, t);
     let tab = t.clone();
     // Folds the numbers of `src` from `init` with `step`; no number gives the empty value.
     macro_rules! fold {
@@ -518,7 +509,7 @@ pub fn boolean(e: &BoolE, t: &Tables) -> BoolF {
             per_robot!(*r, |c, v, k| c.areas.contains(area, c.pos[k as usize]))
         }
         BoolE::Quant { all, set, cond, empty } => {
-            let (all, set, empty, tab) = (*all, SetL::new(set, t), EmptyB::new(empty, t), t.clone());
+            let (all, set, empty, tab) = (*all, SetL::new(set, t), Empty::boolean(empty, t), t.clone());
             match cond {
                 None => {
                     Box::new(move |c, v| if set.mask(c, v, &tab) != 0 { true } else { empty.value(c, v) })
