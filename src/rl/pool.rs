@@ -33,7 +33,7 @@ pub struct OpponentPool {
     /// The env step at which the next snapshot is taken.
     next: u64,
     /// `[B][T]`: the snapshot playing team `t` in environment `b`'s open episode, −1 for the current actors.
-    pub playing: Vec<i64>,
+    playing: Vec<i64>,
     every: u64,
     size: usize,
     share: f64,
@@ -48,21 +48,19 @@ impl OpponentPool {
         actors: &[AgentPolicy],
         nb: usize,
     ) -> anyhow::Result<Option<OpponentPool>> {
-        let teams: Vec<&str> = spec.agents.iter().map(|s| s.team.as_str()).collect();
-        if let Some(t) = cfg.pool_teams.iter().find(|t| !teams.contains(&t.as_str())) {
-            let mut known: Vec<&str> = teams.clone();
-            known.dedup();
+        let teams: Vec<String> = spec.agents.iter().map(|s| s.team.clone()).collect();
+        if let Some(t) = cfg.pool_teams.iter().find(|t| !teams.contains(t)) {
             return Err(UserError::plain(format!(
                 "pool_teams: the scenario has no team `{t}` (its teams: {})",
-                known.join(", ")
+                super::trainer::unique(&teams).join(", ")
             ))
             .into());
         }
         let mut agents = Vec::new();
         for team in &cfg.pool_teams {
             let own: Vec<usize> =
-                (0..actors.len()).filter(|&i| teams[i] == team && actors[i].trained()).collect();
-            let learners_against = (0..actors.len()).any(|i| teams[i] != team && actors[i].trained());
+                (0..actors.len()).filter(|&i| &teams[i] == team && actors[i].trained()).collect();
+            let learners_against = (0..actors.len()).any(|i| &teams[i] != team && actors[i].trained());
             if !own.is_empty() && learners_against {
                 agents.push(own);
             }

@@ -1231,7 +1231,7 @@ fn non_finite_reward(
     .with_help("a reward expression divides by zero or overflows; `mrs audit` shows every term of a state")
 }
 
-fn unique(v: &[String]) -> Vec<String> {
+pub(super) fn unique(v: &[String]) -> Vec<String> {
     let mut out: Vec<String> = Vec::new();
     for x in v {
         if !out.contains(x) {
