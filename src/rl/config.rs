@@ -108,6 +108,14 @@ config! {
     pool_every: u64 = 2_500,
     /// Snapshots kept (the oldest is replaced).
     pool_size: usize = 10,
+    /// Teams whose final actors are chosen among the pool's snapshots and their latest actors by greedy
+    /// rounds against the other teams' candidates ([`super::pool::OpponentPool::select`]; the scores are
+    /// kept in the run's `selection.json`): the run ends on the policy that does best against the other
+    /// side's recent history, not on wherever a cycling arms race stands when the budget runs out. Needs
+    /// `pool_teams` (its snapshots; `pool_share: 0` takes them without playing them). Empty: off.
+    select_teams: Vec<String> = Vec::new(),
+    /// Greedy rounds per pair of candidates in `select_teams`' choice.
+    select_rounds: u64 = 20,
     /// Factor on every reward stored for learning (episode returns and reports stay unscaled): keeps Q
     /// values near unit scale when a scenario's terminal bonuses are large.
     reward_scale: f64 = 1.0,
@@ -198,8 +206,13 @@ impl Config {
     pub fn validate(&self) -> Result<(), String> {
         let pos = |x: f64| x > 0.0 && x.is_finite();
         let non_neg = |x: f64| x >= 0.0 && x.is_finite();
-        let checks: [(bool, &str); 26] = [
+        let checks: [(bool, &str); 28] = [
             ((0.0..=1.0).contains(&self.pool_share), "pool_share must be in 0..=1"),
+            (self.select_rounds > 0, "select_rounds must be > 0"),
+            (
+                self.select_teams.is_empty() || !self.pool_teams.is_empty(),
+                "select_teams chooses among the snapshots of the opponent pool: set pool_teams too (pool_share: 0 takes snapshots without playing them)",
+            ),
             (
                 self.pool_every > 0 && (1..=1000).contains(&self.pool_size),
                 "pool_every must be > 0 and pool_size in 1..=1000",

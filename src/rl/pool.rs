@@ -11,7 +11,13 @@
 //! learn from those transitions (off-policy, as every DDPG transition is). A team is pooled only while
 //! some trained agent outside it learns against it: a best response trained against frozen predators
 //! does not play its own past selves.
+//!
+//! The same snapshots let a run end on the policy that holds up best against the other side's history
+//! rather than on whichever point of the cycle its budget stops at ([`OpponentPool::select`],
+//! `select_teams`): every candidate of a team (each snapshot and the latest actors) plays greedy rounds
+//! against every candidate of the other teams, and the team keeps the one with the best mean score.
 
+use super::TrainEnv;
 use super::learner::Learner;
 use super::nets::BatchedMlp;
 use super::policy::AgentPolicy;
@@ -19,8 +25,30 @@ use crate::diagnostic::UserError;
 use crate::env::EnvSpec;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
 use std::collections::{BTreeSet, HashMap};
 use tch::{Device, Tensor};
+
+/// How a team's final actors were chosen among its candidates ([`OpponentPool::select`]); a run's
+/// `selection.json` holds one per selected team.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Selection {
+    pub team: String,
+    /// The run's env steps when the choice was made (the end of its budget).
+    pub env_steps: u64,
+    /// Greedy rounds played by each pair of candidates (the same environments' seeds for every pair).
+    pub rounds_per_pair: u64,
+    /// Candidates, oldest first: `snapshot J` (the J-th snapshot of the run, taken at the first step at
+    /// or after env step J × `pool_every`), then `latest` (the actors as the budget ended).
+    pub candidates: Vec<String>,
+    /// `scores[c][o]`: the team's score per round, wins + draws / 2, with its candidate `c` against the
+    /// other teams' candidate `o` (the same list).
+    pub scores: Vec<Vec<f64>>,
+    /// Per candidate, its mean score over every opponent candidate.
+    pub mean: Vec<f64>,
+    /// The candidate kept: the best mean score, the newest on a tie.
+    pub chosen: usize,
+}
 
 /// The snapshots of one run and which of them plays each environment's pooled teams.
 pub struct OpponentPool {
@@ -141,6 +169,79 @@ impl OpponentPool {
             }
         }
         Ok(())
+    }
+
+    /// The snapshots in the order they were taken, oldest first, each with its number (0 for the first).
+    fn in_order(&self) -> Vec<(u64, &BatchedMlp)> {
+        let first = self.taken - self.snapshots.len() as u64;
+        (first..self.taken).map(|j| (j, &self.snapshots[(j % self.size as u64) as usize])).collect()
+    }
+
+    /// Candidate `k` of a [`Selection`]: snapshot `k` in taken order, `None` for the latest actors.
+    pub fn candidate(&self, k: usize) -> Option<&BatchedMlp> {
+        self.in_order().get(k).map(|&(_, s)| s)
+    }
+
+    /// Chooses `team`'s final actors: each candidate (every snapshot, oldest first, then the latest
+    /// actors of `learner`) plays `rounds` greedy rounds against each candidate of every other team on
+    /// `env` (agents that do not act through an actor act as `actors` says), from the same `seed` for
+    /// every pair, and scores wins + draws / 2 per round for `team`. The best mean score over the
+    /// opponents' candidates wins; the newest on a tie, so the latest actors stay unless another does
+    /// better.
+    #[allow(clippy::too_many_arguments)]
+    pub fn select(
+        &self,
+        team: &str,
+        learner: &Learner,
+        actors: &[AgentPolicy],
+        teams: &[String],
+        env: &mut dyn TrainEnv,
+        rounds: u64,
+        seed: u64,
+        device: Device,
+    ) -> anyhow::Result<Selection> {
+        let snaps = self.in_order();
+        let mut nets: Vec<&BatchedMlp> = snaps.iter().map(|&(_, s)| s).collect();
+        nets.push(&learner.actor);
+        let mut candidates: Vec<String> = snaps.iter().map(|(j, _)| format!("snapshot {j}")).collect();
+        candidates.push("latest".into());
+        let per_agent: Vec<AgentPolicy> = actors
+            .iter()
+            .zip(teams)
+            .map(|(&p, t)| match p {
+                AgentPolicy::Actor { .. } => {
+                    AgentPolicy::Actor { net: usize::from(t != team), trained: false }
+                }
+                other => other,
+            })
+            .collect();
+        let (n, o) = (learner.n as i64, learner.obs_dim as i64);
+        let out = |net: &BatchedMlp, x: &Tensor| -> anyhow::Result<Vec<f32>> {
+            Ok(Vec::<f32>::try_from(&learner.act_with(net, x).contiguous().view(-1).to(Device::Cpu))?)
+        };
+        let mut scores = vec![vec![0.0; nets.len()]; nets.len()];
+        for (c, own) in nets.iter().enumerate() {
+            for (k, other) in nets.iter().enumerate() {
+                let act = |obs: &[f32]| -> anyhow::Result<Vec<Vec<f32>>> {
+                    let x = Tensor::from_slice(obs).reshape([-1, n, o]).to(device);
+                    Ok(vec![out(own, &x)?, out(other, &x)?])
+                };
+                let played = super::eval::play_rounds(env, team, &per_agent, act, rounds, seed, None)?;
+                scores[c][k] = (played.wins as f64 + played.draws as f64 / 2.0) / rounds as f64;
+            }
+        }
+        let mean: Vec<f64> = scores.iter().map(|r| r.iter().sum::<f64>() / r.len() as f64).collect();
+        let chosen =
+            (0..mean.len()).rev().fold(mean.len() - 1, |best, c| if mean[c] > mean[best] { c } else { best });
+        Ok(Selection {
+            team: team.to_string(),
+            env_steps: 0,
+            rounds_per_pair: rounds,
+            candidates,
+            scores,
+            mean,
+            chosen,
+        })
     }
 
     /// The pool as checkpoint tensors: `pool.meta` (`taken`, `next`), `pool.playing` and one `pool.K`

@@ -17,7 +17,7 @@ use anyhow::Context;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::Normal;
-use std::collections::{BTreeMap, HashMap, VecDeque};
+use std::collections::{BTreeMap, BTreeSet, HashMap, VecDeque};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use tch::{Device, Tensor};
@@ -280,6 +280,7 @@ impl<'a> Trainer<'a> {
             rng_word_pos: "0".into(),
             exact: true,
             checksum: String::new(),
+            selected_at: None,
         };
 
         // One process at a time trains or resumes a run directory; the lock lasts as long as the run.
@@ -736,14 +737,79 @@ impl<'a> Trainer<'a> {
         Ok(self.summary(self.last_ckpt.clone(), None))
     }
 
-    /// The final checkpoint and the summary.
+    /// The final actors chosen (`select_teams`), the final checkpoint and the summary.
     fn finish(mut self) -> anyhow::Result<TrainSummary> {
+        if self.meta.selected_at != Some(self.meta.env_steps) {
+            self.select_final()?;
+        }
         self.checkpoint()?;
         self.logs.flush()?;
         self.bar.finish("done");
         // A rule that holds just as the budget runs out did not end the run early.
         let stopped = self.stopped.filter(|_| !self.budget_done());
         Ok(self.summary(self.last_ckpt.clone(), stopped))
+    }
+
+    /// Chooses each of `select_teams`' final actors among the pool's snapshots and its latest actors
+    /// ([`OpponentPool::select`], on the training environments, all choices against the latest actors of
+    /// the others), copies the chosen
+    /// networks into the actors and their targets, and writes `selection.json`. Nothing to choose when the
+    /// run has no pool (a best response against frozen actors) or the team trains no agent.
+    fn select_final(&mut self) -> anyhow::Result<()> {
+        let Some(pool) = &self.pool else { return Ok(()) };
+        if self.cfg.select_teams.is_empty() {
+            return Ok(());
+        }
+        let teams: Vec<String> = self.spec.agents.iter().map(|s| s.team.clone()).collect();
+        if let Some(t) = self.cfg.select_teams.iter().find(|t| !teams.contains(t)) {
+            return Err(UserError::plain(format!(
+                "select_teams: the scenario has no team `{t}` (its teams: {})",
+                unique(&teams).join(", ")
+            ))
+            .into());
+        }
+        // The rounds are played on the training environments, whose state is put back afterwards.
+        let state = self.env.save_state()?;
+        let seed = self.job.seed ^ SELECT_SEED;
+        let mut chosen = Vec::new();
+        for team in &self.cfg.select_teams {
+            let own: BTreeSet<usize> = (0..teams.len())
+                .filter(|&i| teams[i] == *team && self.actors[i].trained())
+                .map(|i| self.meta.group_of[i])
+                .collect();
+            if own.is_empty() {
+                continue;
+            }
+            let mut sel = pool.select(
+                team,
+                &self.learner,
+                &self.actors,
+                &teams,
+                &mut *self.env,
+                self.cfg.select_rounds,
+                seed,
+                self.job.device,
+            )?;
+            sel.env_steps = self.meta.env_steps;
+            let net = pool.candidate(sel.chosen).map(|s| s.detached_copy());
+            chosen.push((sel, own, net));
+        }
+        self.env.load_state(&state)?;
+        for (_, own, net) in &chosen {
+            if let Some(net) = net {
+                for &g in own {
+                    self.learner.actor.copy_group(g as i64, net, g as i64);
+                    self.learner.target_actor.copy_group(g as i64, net, g as i64);
+                }
+            }
+        }
+        let record: Vec<&super::pool::Selection> = chosen.iter().map(|(s, _, _)| s).collect();
+        run::write_atomic(
+            &self.job.run_dir.join(run::SELECTION),
+            serde_json::to_string_pretty(&record)?.as_bytes(),
+        )?;
+        self.meta.selected_at = Some(self.meta.env_steps);
+        Ok(())
     }
 
     fn summary(&self, checkpoint: Option<PathBuf>, stopped_early: Option<EarlyStop>) -> TrainSummary {
@@ -1325,6 +1391,9 @@ fn progress_line(
 
 /// Mixed into the run's seed for the periodic greedy evaluation's environments.
 const GREEDY_EVAL_SEED: u64 = 0x9ee_d1e5;
+
+/// Mixed into the run's seed for the environments of the final choice among snapshots (`select_teams`).
+const SELECT_SEED: u64 = 0x5e1_ec7;
 
 #[cfg(test)]
 mod tests {

@@ -60,6 +60,10 @@ pub const CHECKPOINT: &str = "checkpoint.safetensors";
 /// Evaluation results kept by `mrs eval --save` (a JSON array of [`crate::rl::eval::SavedEval`]).
 pub const EVALS: &str = "evals.json";
 
+/// How a run's final actors were chosen among its snapshots (`select_teams`; a JSON array of
+/// [`crate::rl::pool::Selection`]).
+pub const SELECTION: &str = "selection.json";
+
 /// Lock file of a run directory, held (`flock`) by the one process training or resuming it.
 pub const LOCK: &str = "run.lock";
 

@@ -167,6 +167,10 @@ pub struct CheckpointMeta {
     /// empty in checkpoints written before it was recorded.
     #[serde(default)]
     pub checksum: String,
+    /// The env step at which the final actors were chosen among the snapshots (`select_teams`), so that
+    /// reopening a finished run does not choose again; `None` before any choice.
+    #[serde(default)]
+    pub selected_at: Option<u64>,
 }
 
 impl CheckpointMeta {

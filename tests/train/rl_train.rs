@@ -310,3 +310,86 @@ fn opponent_pool_plays_past_actors_and_resumes_exactly() {
     let err = train_env(&bad, &mut env(8)).unwrap_err().to_string();
     assert!(err.contains("no team `wolves`") && err.contains("predators"), "{err}");
 }
+
+/// The final choice among snapshots (`select_teams`): `selection.json` scores every predator candidate
+/// (each snapshot, then the latest actors) against every candidate of the prey, and the run keeps the one
+/// with the best mean score. Against the same run without the choice, only the predators' actors and
+/// their targets differ, and they are bit for bit the chosen snapshot from the pool (the training
+/// environments, replay, critics and pool are untouched: the rounds are played on the environments and
+/// their state put back). Reopening the finished run chooses nothing again; a choice without a pool is a
+/// config error.
+#[test]
+fn final_actors_are_the_snapshot_that_scores_best_against_the_pool() {
+    let run = |dir: &Path, select: bool| {
+        let mut j = job(dir, Algo::Maddpg, 4_000, 5);
+        j.policies.clear();
+        j.config.pool_teams = vec!["predators".into(), "prey".into()];
+        j.config.pool_every = 500;
+        j.config.pool_size = 3;
+        if select {
+            j.config.select_teams = vec!["predators".into()];
+            j.config.select_rounds = 8;
+        }
+        j
+    };
+    let (chosen_dir, plain_dir) = (tmp("select-on"), tmp("select-off"));
+    train_env(&run(&chosen_dir, true), &mut env(8)).unwrap();
+    train_env(&run(&plain_dir, false), &mut env(8)).unwrap();
+    assert!(!plain_dir.join("selection.json").exists());
+    let text = std::fs::read_to_string(chosen_dir.join("selection.json")).unwrap();
+    let sel: Vec<mrs::rl::pool::Selection> = serde_json::from_str(&text).unwrap();
+    assert_eq!(sel.len(), 1, "{text}");
+    let s = &sel[0];
+    assert_eq!((s.team.as_str(), s.rounds_per_pair), ("predators", 8));
+    // Three snapshots held (pool_size 3), then the latest actors.
+    assert_eq!(s.candidates.len(), 4, "{:?}", s.candidates);
+    assert_eq!(s.candidates.last().map(String::as_str), Some("latest"));
+    assert!(s.scores.len() == 4 && s.scores.iter().all(|r| r.len() == 4));
+    for (row, m) in s.scores.iter().zip(&s.mean) {
+        assert!(row.iter().all(|v| (0.0..=1.0).contains(v) && (v * 16.0).fract() == 0.0), "{row:?}");
+        assert!((row.iter().sum::<f64>() / 4.0 - m).abs() < 1e-12);
+    }
+    let best = s.mean.iter().cloned().fold(f64::MIN, f64::max);
+    assert_eq!(s.mean[s.chosen], best);
+    assert!(s.mean[s.chosen + 1..].iter().all(|&m| m < best), "ties go to the newest: {:?}", s.mean);
+    // This seed's choice is a snapshot, so the check below compares real copies.
+    assert_ne!(s.chosen, 3, "{:?}", s.mean);
+
+    let (on, off) = (tensors(&chosen_dir), tensors(&plain_dir));
+    let get =
+        |t: &[(String, tch::Tensor)], k: &str| t.iter().find(|(n, _)| n == k).unwrap().1.shallow_clone();
+    for (k, t) in &off {
+        let predator_actor = k.starts_with("actor.") || k.starts_with("target_actor.");
+        let o = get(&on, k);
+        if !predator_actor {
+            assert!(o.equal(t), "{k} changed by the choice");
+            continue;
+        }
+        // Agents 0 and 1 are the predators (one network each), 2 the prey.
+        assert!(o.get(2).equal(&t.get(2)), "{k}: the prey's actor changed");
+        assert!(!o.narrow(0, 0, 2).equal(&t.narrow(0, 0, 2)), "{k}: the predators kept the latest actors");
+    }
+    let number: u64 = s.candidates[s.chosen].strip_prefix("snapshot ").unwrap().parse().unwrap();
+    let snap = get(&on, &format!("pool.{}", number % 3));
+    for prefix in ["actor", "target_actor"] {
+        let w0 = get(&on, &format!("{prefix}.w0"));
+        let len = w0.size()[1] * w0.size()[2];
+        for g in 0..2 {
+            assert!(
+                w0.get(g).reshape([-1]).equal(&snap.get(g).narrow(0, 0, len)),
+                "{prefix} of predator {g}"
+            );
+        }
+    }
+
+    let mut again = run(&chosen_dir, true);
+    again.resume = true;
+    train_env(&again, &mut env(8)).unwrap();
+    assert!(same(&tensors(&chosen_dir), &on), "reopening a finished run must not choose again");
+    assert_eq!(std::fs::read_to_string(chosen_dir.join("selection.json")).unwrap(), text);
+
+    let mut bad = run(&tmp("select-bad"), true);
+    bad.config.pool_teams.clear();
+    let err = train_env(&bad, &mut env(8)).unwrap_err().to_string();
+    assert!(err.contains("select_teams") && err.contains("pool_teams"), "{err}");
+}
