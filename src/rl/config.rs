@@ -110,7 +110,7 @@ config! {
     pool_size: usize = 10,
     /// Teams whose final actors are chosen among the pool's snapshots and their latest actors by greedy
     /// rounds against the other teams' candidates ([`super::pool::OpponentPool::select`]; the scores are
-    /// kept in the run's `selection.json`): the run ends on the policy that does best against the other
+    /// kept in the run's `selection.json`): the run ends on the policy that wins most against the other
     /// side's recent history, not on wherever a cycling arms race stands when the budget runs out. Needs
     /// `pool_teams` (its snapshots; `pool_share: 0` takes them without playing them). Empty: off.
     select_teams: Vec<String> = Vec::new(),

@@ -41,12 +41,12 @@ pub struct Selection {
     /// Candidates, oldest first: `snapshot J` (the J-th snapshot of the run, taken at the first step at
     /// or after env step J × `pool_every`), then `latest` (the actors as the budget ended).
     pub candidates: Vec<String>,
-    /// `scores[c][o]`: the team's score per round, wins + draws / 2, with its candidate `c` against the
-    /// other teams' candidate `o` (the same list).
+    /// `scores[c][o]`: the team's win rate (wins per round; a draw is nobody's win, as in evaluation)
+    /// with its candidate `c` against the other teams' candidate `o` (the same list).
     pub scores: Vec<Vec<f64>>,
-    /// Per candidate, its mean score over every opponent candidate.
+    /// Per candidate, its mean win rate over every opponent candidate.
     pub mean: Vec<f64>,
-    /// The candidate kept: the best mean score, the newest on a tie.
+    /// The candidate kept: the best mean win rate, the newest on a tie.
     pub chosen: usize,
 }
 
@@ -185,9 +185,9 @@ impl OpponentPool {
     /// Chooses `team`'s final actors: each candidate (every snapshot, oldest first, then the latest
     /// actors of `learner`) plays `rounds` greedy rounds against each candidate of every other team on
     /// `env` (agents that do not act through an actor act as `actors` says), from the same `seed` for
-    /// every pair, and scores wins + draws / 2 per round for `team`. The best mean score over the
-    /// opponents' candidates wins; the newest on a tie, so the latest actors stay unless another does
-    /// better.
+    /// every pair, and counts `team`'s wins (draws count for nobody: a team that only holds the other
+    /// side off is not chosen over one that wins). The best mean win rate over the opponents'
+    /// candidates is kept; the newest on a tie, so the latest actors stay unless another does better.
     #[allow(clippy::too_many_arguments)]
     pub fn select(
         &self,
@@ -227,7 +227,7 @@ impl OpponentPool {
                     Ok(vec![out(own, &x)?, out(other, &x)?])
                 };
                 let played = super::eval::play_rounds(env, team, &per_agent, act, rounds, seed, None)?;
-                scores[c][k] = (played.wins as f64 + played.draws as f64 / 2.0) / rounds as f64;
+                scores[c][k] = played.wins as f64 / rounds as f64;
             }
         }
         let mean: Vec<f64> = scores.iter().map(|r| r.iter().sum::<f64>() / r.len() as f64).collect();

@@ -346,7 +346,7 @@ fn final_actors_are_the_snapshot_that_scores_best_against_the_pool() {
     assert_eq!(s.candidates.last().map(String::as_str), Some("latest"));
     assert!(s.scores.len() == 4 && s.scores.iter().all(|r| r.len() == 4));
     for (row, m) in s.scores.iter().zip(&s.mean) {
-        assert!(row.iter().all(|v| (0.0..=1.0).contains(v) && (v * 16.0).fract() == 0.0), "{row:?}");
+        assert!(row.iter().all(|v| (0.0..=1.0).contains(v) && (v * 8.0).fract() == 0.0), "{row:?}");
         assert!((row.iter().sum::<f64>() / 4.0 - m).abs() < 1e-12);
     }
     let best = s.mean.iter().cloned().fold(f64::MIN, f64::max);
