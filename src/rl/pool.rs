@@ -134,8 +134,13 @@ impl OpponentPool {
     /// Draws, for a newly started episode in environment `b`, which snapshot (if any) plays each pooled
     /// team: with probability `pool_share` one drawn uniformly, else the current actors. An episode whose
     /// snapshot's ring slot is overwritten before it ends goes on with the newer snapshot in that slot.
+    /// With `pool_share: 0` nothing is drawn (the trainer's random stream is untouched), so a run that
+    /// only keeps snapshots for `select_teams` trains exactly as one without a pool.
     pub fn draw(&mut self, b: usize, rng: &mut ChaCha8Rng) {
         let t = self.teams();
+        if self.share <= 0.0 {
+            return;
+        }
         for k in 0..t {
             let pooled = !self.snapshots.is_empty() && rng.random::<f64>() < self.share;
             self.playing[b * t + k] =

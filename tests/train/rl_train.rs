@@ -316,8 +316,8 @@ fn opponent_pool_plays_past_actors_and_resumes_exactly() {
 /// with the best mean score. Against the same run without the choice, only the predators' actors and
 /// their targets differ, and they are bit for bit the chosen snapshot from the pool (the training
 /// environments, replay, critics and pool are untouched: the rounds are played on the environments and
-/// their state put back). Reopening the finished run chooses nothing again; a choice without a pool is a
-/// config error.
+/// their state put back). Reopening the finished run chooses nothing again; `pool_share: 0` keeps the
+/// snapshots without changing training; a choice without a pool is a config error.
 #[test]
 fn final_actors_are_the_snapshot_that_scores_best_against_the_pool() {
     let run = |dir: &Path, select: bool| {
@@ -387,6 +387,18 @@ fn final_actors_are_the_snapshot_that_scores_best_against_the_pool() {
     train_env(&again, &mut env(8)).unwrap();
     assert!(same(&tensors(&chosen_dir), &on), "reopening a finished run must not choose again");
     assert_eq!(std::fs::read_to_string(chosen_dir.join("selection.json")).unwrap(), text);
+
+    // `pool_share: 0` keeps snapshots without playing them: the training is the run without a pool.
+    let (kept, none) = (tmp("select-share0"), tmp("select-nopool"));
+    let mut k = run(&kept, false);
+    k.config.pool_share = 0.0;
+    let mut o = run(&none, false);
+    o.config.pool_teams.clear();
+    train_env(&k, &mut env(8)).unwrap();
+    train_env(&o, &mut env(8)).unwrap();
+    let mut learned = tensors(&kept);
+    learned.retain(|(n, _)| !n.starts_with("pool."));
+    assert!(same(&learned, &tensors(&none)), "pool_share 0 must not change training");
 
     let mut bad = run(&tmp("select-bad"), true);
     bad.config.pool_teams.clear();
