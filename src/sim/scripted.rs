@@ -1,8 +1,9 @@
 //! Scripted policies (the baselines and the opponents trained predators meet): prey head for the area
 //! their team's winning outcome names while evading the nearest capturer, jammers seek the largest
-//! predator group, predators hold a guard line in front of the area their opponents must reach and, once
-//! their group senses a prey, the nearest chases it while the second cuts it off from that area; every
-//! one steers around obstacles. Goals come from the scenario's outcomes (`in_area` in a `when` won by a
+//! predator group, predators hold a guard line in front of the area their opponents must reach (from
+//! step [`HUNT_AFTER`] on, the line sweeps toward the prey's spawn, so a prey that waits out of reach is
+//! found) and, once their group senses a prey, the nearest chases it while the second cuts it off from
+//! that area; every one steers around obstacles. Goals come from the scenario's outcomes (`in_area` in a `when` won by a
 //! team), not from area names.
 
 use super::model::{EnvState, Model};
@@ -32,6 +33,19 @@ const CUT_OFF: f32 = 25.0;
 /// 16 steps 99.7% and 98.6% (eval seed 999: 97.9%). Leading the prey by a fixed 3 steps of its velocity,
 /// which this replaced, won 96.3% and 92.7%.
 const INTERCEPT_STEPS: f32 = 16.0;
+
+/// Step of an episode from which the guard line advances toward the spawn of the robots it captures, at
+/// [`HUNT_PACE`] of the guards' top speed, so that a prey that waits out of reach is swept up instead of
+/// drawing the round. OUR choice, on scenario 4 (400 rounds, eval seed 12345; capture / intrusion /
+/// timeout): against the scripted prey and jammer the line that never advances won 390 / 5 / 5, from step
+/// 50 at full speed 395 / 5 / 0 (from step 30 at 0.8: 379 / 20 / 1; from step 40 at 0.8: 393 / 7 / 0);
+/// against a prey and jammer trained 300 episodes as a best response to the line that never advances
+/// (they wait: 0 / 0 / 400 against it) 382 / 0 / 18. The learning benchmark's actors cloned from it: 92.2–
+/// 96.8% in scenario 4 (from step 40 at 0.8: 87.0–93.8%). docs/LEARNING.md, row 12f.
+const HUNT_AFTER: f32 = 50.0;
+
+/// Share of the guards' top speed at which the line advances from [`HUNT_AFTER`] on (see there).
+const HUNT_PACE: f32 = 1.0;
 
 /// The scripted policy of every robot of one environment: actions `[N][act_dim]` in −1..1.
 pub fn actions(m: &Model, s: &EnvState, out: &mut [f32]) {
@@ -110,7 +124,8 @@ pub fn actions(m: &Model, s: &EnvState, out: &mut [f32]) {
 }
 
 /// Robot `r`'s post on the guard line: [`GUARD_MARGIN`] in front of the edge of `area` that faces the
-/// spawn of the robots `r` captures, posts spread evenly along that edge among the live robots of its role
+/// spawn of the robots `r` captures (farther from step [`HUNT_AFTER`] on), posts spread evenly along that
+/// edge among the live robots of its role
 /// in its group (Eq. 4), assigned in their order along the line (ties by robot index); with the line's
 /// direction (a unit vector). Ordered posts never make two guards cross, and they depend only on what
 /// the group knows, so a trained actor can learn them from its observation: posts by index within the
@@ -137,11 +152,22 @@ fn guard_post(m: &Model, s: &EnvState, r: usize, area: &super::geometry::Solid) 
     let count = mates.clone().count().max(1) as f32;
     let rank = mates.filter(|&v| coord(v) < coord(r)).count();
     let f = (rank as f32 + 0.5) / count;
+    // From HUNT_AFTER on, the line advances toward the spawn side, up to GUARD_MARGIN from the far wall.
+    let hunt = (s.step as f32 - HUNT_AFTER).max(0.0) * HUNT_PACE * role.speed.1 * m.scenario.world.dt;
+    let margin = GUARD_MARGIN + hunt;
     let (post, along) = if !along_x {
-        let x = if off.x >= 0.0 { hi.x + GUARD_MARGIN } else { lo.x - GUARD_MARGIN };
+        let x = if off.x >= 0.0 {
+            (hi.x + margin).min(m.world.x - GUARD_MARGIN)
+        } else {
+            (lo.x - margin).max(GUARD_MARGIN)
+        };
         (Vec2::new(x, lo.y + (hi.y - lo.y) * f), Vec2::Y)
     } else {
-        let y = if off.y >= 0.0 { hi.y + GUARD_MARGIN } else { lo.y - GUARD_MARGIN };
+        let y = if off.y >= 0.0 {
+            (hi.y + margin).min(m.world.y - GUARD_MARGIN)
+        } else {
+            (lo.y - margin).max(GUARD_MARGIN)
+        };
         (Vec2::new(lo.x + (hi.x - lo.x) * f, y), Vec2::X)
     };
     (post.clamp(Vec2::ZERO, m.world), along)
