@@ -319,6 +319,14 @@ impl<'a> Trainer<'a> {
                 }
             }
         };
+        let teams: Vec<String> = spec.agents.iter().map(|s| s.team.clone()).collect();
+        if let Some(t) = cfg.select_teams.iter().find(|t| !teams.contains(t)) {
+            return Err(UserError::plain(format!(
+                "select_teams: the scenario has no team `{t}` (its teams: {})",
+                unique(&teams).join(", ")
+            ))
+            .into());
+        }
         let mut pool = OpponentPool::new(cfg, &spec, &actors, nb)?;
         if let Some(p) = &mut pool {
             match &restored {
@@ -752,22 +760,15 @@ impl<'a> Trainer<'a> {
 
     /// Chooses each of `select_teams`' final actors among the pool's snapshots and its latest actors
     /// ([`OpponentPool::select`], on the training environments, all choices against the latest actors of
-    /// the others), copies the chosen
-    /// networks into the actors and their targets, and writes `selection.json`. Nothing to choose when the
-    /// run has no pool (a best response against frozen actors) or the team trains no agent.
+    /// the others), copies the chosen networks into the actors and their targets, and writes
+    /// `selection.json`. Nothing to choose when the run has no pool (a best response against frozen
+    /// actors) or the team trains no agent; unknown team names were refused when the run opened.
     fn select_final(&mut self) -> anyhow::Result<()> {
         let Some(pool) = &self.pool else { return Ok(()) };
         if self.cfg.select_teams.is_empty() {
             return Ok(());
         }
         let teams: Vec<String> = self.spec.agents.iter().map(|s| s.team.clone()).collect();
-        if let Some(t) = self.cfg.select_teams.iter().find(|t| !teams.contains(t)) {
-            return Err(UserError::plain(format!(
-                "select_teams: the scenario has no team `{t}` (its teams: {})",
-                unique(&teams).join(", ")
-            ))
-            .into());
-        }
         // The rounds are played on the training environments, whose state is put back afterwards.
         let state = self.env.save_state()?;
         let seed = self.job.seed ^ SELECT_SEED;

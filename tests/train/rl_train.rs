@@ -404,4 +404,11 @@ fn final_actors_are_the_snapshot_that_scores_best_against_the_pool() {
     bad.config.pool_teams.clear();
     let err = train_env(&bad, &mut env(8)).unwrap_err().to_string();
     assert!(err.contains("select_teams") && err.contains("pool_teams"), "{err}");
+    // An unknown team is refused when the run opens, before any training.
+    let typo_dir = tmp("select-typo");
+    let mut typo = run(&typo_dir, true);
+    typo.config.select_teams = vec!["wolves".into()];
+    let err = train_env(&typo, &mut env(8)).unwrap_err().to_string();
+    assert!(err.contains("no team `wolves`") && err.contains("predators"), "{err}");
+    assert!(!typo_dir.join("checkpoint.safetensors").exists(), "nothing may be trained for a typo");
 }
