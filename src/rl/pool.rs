@@ -21,7 +21,6 @@ use super::TrainEnv;
 use super::learner::Learner;
 use super::nets::BatchedMlp;
 use super::policy::AgentPolicy;
-use crate::diagnostic::UserError;
 use crate::env::EnvSpec;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
@@ -77,13 +76,7 @@ impl OpponentPool {
         nb: usize,
     ) -> anyhow::Result<Option<OpponentPool>> {
         let teams: Vec<String> = spec.agents.iter().map(|s| s.team.clone()).collect();
-        if let Some(t) = cfg.pool_teams.iter().find(|t| !teams.contains(t)) {
-            return Err(UserError::plain(format!(
-                "pool_teams: the scenario has no team `{t}` (its teams: {})",
-                super::trainer::unique(&teams).join(", ")
-            ))
-            .into());
-        }
+        super::trainer::known_teams("pool_teams", &cfg.pool_teams, &teams)?;
         let mut agents = Vec::new();
         for team in &cfg.pool_teams {
             let own: Vec<usize> =

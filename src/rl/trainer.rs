@@ -320,13 +320,7 @@ impl<'a> Trainer<'a> {
             }
         };
         let teams: Vec<String> = spec.agents.iter().map(|s| s.team.clone()).collect();
-        if let Some(t) = cfg.select_teams.iter().find(|t| !teams.contains(t)) {
-            return Err(UserError::plain(format!(
-                "select_teams: the scenario has no team `{t}` (its teams: {})",
-                unique(&teams).join(", ")
-            ))
-            .into());
-        }
+        known_teams("select_teams", &cfg.select_teams, &teams)?;
         let mut pool = OpponentPool::new(cfg, &spec, &actors, nb)?;
         if let Some(p) = &mut pool {
             match &restored {
@@ -1296,6 +1290,17 @@ fn non_finite_reward(
         last_ckpt.as_ref().map_or(String::new(), |p| format!(" (last good checkpoint: {})", p.display()))
     ))
     .with_help("a reward expression divides by zero or overflows; `mrs audit` shows every term of a state")
+}
+
+/// A user error naming `field` when one of `names` is not among the scenario's `teams` (per agent).
+pub(super) fn known_teams(field: &str, names: &[String], teams: &[String]) -> Result<(), UserError> {
+    match names.iter().find(|t| !teams.contains(t)) {
+        Some(t) => Err(UserError::plain(format!(
+            "{field}: the scenario has no team `{t}` (its teams: {})",
+            unique(teams).join(", ")
+        ))),
+        None => Ok(()),
+    }
 }
 
 pub(super) fn unique(v: &[String]) -> Vec<String> {
