@@ -138,6 +138,8 @@ pub struct Learner {
     guide_bc: Tensor,
     /// Whether any agent clones (a weight above 0).
     cloning: bool,
+    /// [`Config::guide_filter`].
+    filter: bool,
     pub device: Device,
 }
 
@@ -231,6 +233,7 @@ impl Learner {
             actor_reg: cfg.actor_reg,
             guide_bc: Tensor::full([n as i64], cfg.guide_bc, (Kind::Float, device)),
             cloning: cfg.guide_bc > 0.0,
+            filter: cfg.guide_filter,
             device,
         }
     }
@@ -424,10 +427,14 @@ impl Slice {
                 // Behaviour cloning on demonstrations, where the critic rates the demonstrated action ā_i above
                 // the actor's own (the Q filter of Nair et al. 2018): ‖π_i(o) − ā_i‖² weighted by `guide_bc`.
                 let expert = self.part(expert);
-                let q_expert = critic
-                    .forward_from_t(1, batch_pre.baddbmm(&own_wt, &(&expert - &act), 1.0, 1.0))
-                    .squeeze_dim(1);
-                let keep = q_expert.gt_tensor(&q_pi).to_kind(Kind::Float) * demo.unsqueeze(0) * &mask;
+                let keep = if self.filter {
+                    let q_expert = critic
+                        .forward_from_t(1, batch_pre.baddbmm(&own_wt, &(&expert - &act), 1.0, 1.0))
+                        .squeeze_dim(1);
+                    q_expert.gt_tensor(&q_pi).to_kind(Kind::Float) * demo.unsqueeze(0) * &mask
+                } else {
+                    demo.unsqueeze(0) * &mask
+                };
                 let diff = &pi - &expert;
                 let bc = diff.square().sum_dim_intlist(1, false, Kind::Float) * &keep;
                 loss += bc.sum_dim_intlist(1, false, Kind::Float) * &self.guide_bc;
@@ -558,6 +565,7 @@ impl Learner {
             actor_reg: self.actor_reg,
             guide_bc: self.guide_bc.narrow(0, a0 as i64, na as i64),
             cloning: self.cloning,
+            filter: self.filter,
         }
     }
 
@@ -793,6 +801,8 @@ struct Slice {
     /// `[n]` per-agent cloning weight, see [`Learner`].
     guide_bc: Tensor,
     cloning: bool,
+    /// [`Config::guide_filter`].
+    filter: bool,
 }
 
 /// A batch in the learner's feature-major layout (see [`Layers::forward_t`]), computed once per round
@@ -1212,8 +1222,11 @@ mod tests {
         let mut loss = -(&q_pi * &mask).sum_dim_intlist(1, false, Kind::Float) + reg * s.actor_reg;
         if let (Some(demo), Some(expert), true) = (&x.demo, &x.expert, s.cloning) {
             let expert = s.part(expert);
-            let keep = tch::no_grad(|| {
-                q_of(&expert).gt_tensor(&q_pi.detach()).to_kind(Kind::Float) * demo.unsqueeze(0) * &mask
+            let keep = tch::no_grad(|| match s.filter {
+                true => {
+                    q_of(&expert).gt_tensor(&q_pi.detach()).to_kind(Kind::Float) * demo.unsqueeze(0) * &mask
+                }
+                false => demo.unsqueeze(0) * &mask,
             });
             let bc = (&pi - &expert).square().sum_dim_intlist(1, false, Kind::Float) * keep;
             loss += bc.sum_dim_intlist(1, false, Kind::Float) * &s.guide_bc;
@@ -1223,8 +1236,8 @@ mod tests {
     }
 
     /// The hand-written backward passes ([`backprop`]) give autograd's gradients: MADDPG and DDPG, own and
-    /// shared actors, a masked agent and an external one, cloning on (for some agents) and off, one part
-    /// and several.
+    /// shared actors, a masked agent and an external one, cloning on (for some agents) and off, with and
+    /// without the Q filter, one part and several.
     #[test]
     fn hand_written_gradients_match_autograd() {
         let cases = [
@@ -1234,10 +1247,14 @@ mod tests {
             (Algo::Ddpg, [0, 1, 1, 2]),
         ];
         for (algo, group_of) in cases {
-            for (update_threads, demos, cloned) in
-                [(1, false, None), (3, true, None), (1, true, Some([true, false, true, true]))]
-            {
-                let cfg = Config { hidden: vec![16, 8], update_threads, ..Config::default() };
+            let mut filtered = None;
+            for (update_threads, demos, cloned, guide_filter) in [
+                (1, false, None, true),
+                (3, true, None, true),
+                (1, true, Some([true, false, true, true]), true),
+                (1, true, Some([true, false, true, true]), false),
+            ] {
+                let cfg = Config { hidden: vec![16, 8], update_threads, guide_filter, ..Config::default() };
                 let (o, a) = (3, 2);
                 let kinds = [AgentKind::Trained, AgentKind::External, AgentKind::Trained, AgentKind::Trained];
                 let l =
@@ -1247,6 +1264,17 @@ mod tests {
                 let slices = |l: &Learner| (0..l.parts.len()).map(|k| l.slice(k)).collect::<Vec<_>>();
                 l.in_parts(slices(&l), &x, Slice::critic_grads).unwrap();
                 l.in_parts(slices(&l), &x, Slice::actor_grads).unwrap();
+                // Without the Q filter the same demonstrations are cloned where the critic rejected them:
+                // the actor's gradient must change (the filter rejects some of them in these batches).
+                if guide_filter {
+                    filtered = Some(l.actor_grad.copy());
+                } else if let Some(f) = &filtered {
+                    let moved = (&l.actor_grad - f).norm().double_value(&[]);
+                    assert!(
+                        moved > 1e-4 * f.norm().double_value(&[]),
+                        "{algo:?}: guide_filter off changed nothing"
+                    );
+                }
                 let (critic, actor): (Vec<_>, Vec<_>) =
                     slices(&l).iter().map(|s| autograd_grads(s, &x)).unzip();
                 for (name, got, want) in [
@@ -1260,7 +1288,8 @@ mod tests {
                         let scale = want.norm().double_value(&[]);
                         assert!(
                             err <= 1e-5 * scale + 1e-7,
-                            "{algo:?} {group_of:?} {update_threads} parts, demos {demos}, {name} network {g}: \
+                            "{algo:?} {group_of:?} {update_threads} parts, demos {demos}, filter {guide_filter}, \
+                             {name} network {g}: \
                              |hand − autograd| {err} against |autograd| {scale}"
                         );
                     }
