@@ -18,6 +18,9 @@
 //! `win_rate` of its team — averaged over the last `smoothing` (default 50) episodes is ≥ `threshold`
 //! ([`crate::rl::stop`]). The budget left unused is not carried over to the next stage or the baseline
 //! ([`super::run`]).
+//!
+//! `best_response` (optional, e.g. `Episodes(300)`) is the training budget of each best response (fresh
+//! opponents against an arm's frozen final policy); without it, the target stage's budget.
 
 use super::{Budget, Criterion, Curriculum, Metric, ReportSettings, Stage};
 use crate::diagnostic::UserError;
@@ -46,6 +49,9 @@ struct CurriculumFile {
     /// The budget of every stage under `--budget paper` (Sect. 6.2: 20,000 iterations per stage).
     #[serde(default)]
     paper_budget: Option<Budget>,
+    /// Training budget of each best response; the target stage's when absent.
+    #[serde(default)]
+    best_response: Option<Budget>,
     /// Trainer overrides for every stage (a partial trainer config).
     #[serde(default)]
     trainer: Option<Box<RawValue>>,
@@ -196,6 +202,9 @@ pub fn parse_str(path: &Path, text: &str) -> Result<Curriculum, UserError> {
     }
     let paper_budget = file.paper_budget.unwrap_or(PAPER_BUDGET);
     ctx.check_budget(&paper_budget, &[Seg::Field("paper_budget")])?;
+    if let Some(b) = &file.best_response {
+        ctx.check_budget(b, &[Seg::Field("best_response")])?;
+    }
 
     let mut report = ReportSettings::default();
     if let Some(r) = &file.report {
@@ -237,6 +246,7 @@ pub fn parse_str(path: &Path, text: &str) -> Result<Curriculum, UserError> {
         seeds: file.seeds,
         eval_rounds: file.eval_rounds,
         paper_budget,
+        best_response: file.best_response,
         report,
     })
 }

@@ -39,6 +39,10 @@ pub struct Curriculum {
     pub eval_rounds: u32,
     /// Per-stage budget under `--budget paper`.
     pub paper_budget: Budget,
+    /// Training budget of each best response (fresh opponents against an arm's frozen final policy);
+    /// `None`: the target stage's budget. A fixed budget keeps the exploitability figure comparable when
+    /// the stages' budgets change.
+    pub best_response: Option<Budget>,
     pub report: ReportSettings,
 }
 
@@ -119,6 +123,7 @@ impl Curriculum {
                 if let Some(b) = &mut self.baseline {
                     b.budget = b.budget.scaled(f);
                 }
+                self.best_response = self.best_response.map(|b| b.scaled(f));
             }
             BudgetChoice::Paper => {
                 for s in &mut self.stages {
@@ -128,6 +133,7 @@ impl Curriculum {
                 if let Some(b) = &mut self.baseline {
                     b.budget = total.unwrap_or(self.paper_budget);
                 }
+                self.best_response = self.best_response.map(|_| self.paper_budget);
             }
         }
         self

@@ -83,6 +83,7 @@ pub fn manifest(r: &Resolved) -> Manifest {
         team: r.team.clone(),
         window: c.report.window,
         threshold: c.report.threshold,
+        best_response: c.best_response,
     }
 }
 
@@ -163,7 +164,7 @@ pub fn run(r: &Resolved, opts: &Options) -> Result<PathBuf> {
             chains.push(Chain { seed, arm: Arm::Straight });
         }
     }
-    let last_budget = c.stages.last().map_or(0, |s| s.budget.amount());
+    let last_budget = c.best_response.or(c.stages.last().map(|s| s.budget)).map_or(0, |b| b.amount());
     let chain_total = |chain: &Chain| match chain.arm {
         Arm::Scl => c.stages.iter().fold(0u64, |t, s| t.saturating_add(s.budget.amount())),
         Arm::Straight => c.baseline.as_ref().map_or(0, |b| b.budget.amount()),
@@ -285,7 +286,8 @@ impl ChainCtx<'_> {
         let label = format!("seed {seed} · best response to {what}");
         let against = schema::stage_dir(&opts.run_dir, seed, &final_name);
         let dir = schema::stage_dir(&opts.run_dir, seed, &schema::best_response_name(&final_name));
-        let br = BestResponse { config: cfg, scenario: target, budget: last.budget, against: &against };
+        let budget = c.best_response.unwrap_or(last.budget);
+        let br = BestResponse { config: cfg, scenario: target, budget, against: &against };
         best_response(r, opts, &br, seed, &dir, self.bar, &label, Progressed { slot, done_before })
     }
 }

@@ -303,10 +303,15 @@ pub fn markdown(
             1
         )
     );
+    let br_budget = match (m.best_response, m.stages.last()) {
+        (Some(b), _) => b.to_string(),
+        (None, Some(last)) => format!("the target stage's {}", last.budget),
+        (None, None) => "the target stage's budget".to_string(),
+    };
     let _ = writeln!(
         out,
-        "| win rate against a best response (fresh opponents trained against the frozen final policy for the \
-         target stage's budget), pooled [95% Wilson] | {} | {} | |",
+        "| win rate against a best response (fresh opponents trained against the frozen final policy for \
+         {br_budget}), pooled [95% Wilson] | {} | {} | |",
         win_cell(&seeds.iter().map(|s| s.br_scl).collect::<Vec<_>>()),
         win_cell(&seeds.iter().map(|s| s.br_base).collect::<Vec<_>>()),
     );

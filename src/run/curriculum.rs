@@ -43,6 +43,9 @@ pub struct Manifest {
     pub team: String,
     pub window: usize,
     pub threshold: Option<f64>,
+    /// The best responses' training budget when the curriculum fixes one (else the target stage's).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub best_response: Option<Budget>,
 }
 
 /// One stage of a [`Manifest`].

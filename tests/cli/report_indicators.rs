@@ -70,6 +70,7 @@ fn manifest() -> Manifest {
         team: "predators".into(),
         window: 2,
         threshold: None,
+        best_response: None,
     }
 }
 

@@ -23,6 +23,8 @@ fn curriculum_text(root: &Path) -> String {
     baseline: None,
     seeds: [7],
     eval_rounds: 4,
+    // A fixed best-response budget, other than the target stage's 2 episodes.
+    best_response: Episodes(3),
 )"#,
         s("scenario1.ron"),
         s("iras.ron")
@@ -61,7 +63,8 @@ fn stage_two_starts_from_stage_one_and_the_new_role_is_fresh() {
     let report = run::run(&resolved, &opts).unwrap();
     assert!(report.exists());
     // report.json beside report.md: every seed's indicators, the win rate against a best response
-    // (trained for the target stage's budget against the frozen final policy), the pooled rates.
+    // (trained for the curriculum's `best_response` budget against the frozen final policy), the pooled
+    // rates.
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(run_dir.join("report.json")).unwrap()).unwrap();
     assert_eq!(json["seeds"][0]["seed"], 7);
@@ -71,6 +74,10 @@ fn stage_two_starts_from_stage_one_and_the_new_role_is_fresh() {
     assert_eq!(json["seeds"][0]["straight"]["rounds"], 0, "no baseline in this curriculum");
     let br_dir = mrs::report::stage_dir(&run_dir, 7, &mrs::report::best_response_name("2-iras"));
     assert!(br_dir.join("eval_rounds.jsonl").exists(), "the best response's evaluation rounds are kept");
+    let br_done = mrs::report::StageDone::read(&br_dir).unwrap().expect("the best response's stage.json");
+    assert_eq!(br_done.episodes, 3, "the best response trains the curriculum's `best_response` budget");
+    let md = std::fs::read_to_string(run_dir.join("report.md")).unwrap();
+    assert!(md.contains("frozen final policy for 3 episodes)"), "report names the budget: {md}");
 
     let s1 = mrs::report::stage_dir(&run_dir, 7, "1-scenario1");
     let s2 = mrs::report::stage_dir(&run_dir, 7, "2-iras");
