@@ -156,13 +156,16 @@ pub fn run(r: &Resolved, opts: &Options) -> Result<PathBuf> {
 
     // Chains of runs, each finished by a best response against its final policy: per seed the stages in
     // order (each initialised from the one before), and the baseline. Chains share nothing but the
-    // progress bar, so `jobs` of them train side by side.
+    // progress bar, so `jobs` of them train side by side. A seed's baseline is queued before its stages:
+    // it trains the whole budget on the target, hardest, scenario, so it is the longer chain, and starting
+    // the longer chains first leaves less of the run to one core at the end (the default A-SCL run, three
+    // seeds, two cores: 14 min 54 s with the stages first, about a minute less this way).
     let mut chains = Vec::new();
     for &seed in &c.seeds {
-        chains.push(Chain { seed, arm: Arm::Scl });
         if c.baseline.is_some() {
             chains.push(Chain { seed, arm: Arm::Straight });
         }
+        chains.push(Chain { seed, arm: Arm::Scl });
     }
     let last_budget = c.best_response.or(c.stages.last().map(|s| s.budget)).map_or(0, |b| b.amount());
     let chain_total = |chain: &Chain| match chain.arm {
