@@ -95,9 +95,8 @@ config! {
     /// action taken there.
     guide_label: bool = true,
     /// Clone only where the critic rates the demonstrated action above the actor's own (the Q filter of
-    /// `guide_bc`). false: clone on every demonstration, whatever the critic says: a co-trained critic
-    /// that values the patrol stream (Eq. 10) more than finding the prey rejects the guard's sweep, so the
-    /// cloned actor never learns it.
+    /// `guide_bc`). false: clone on every demonstration, whatever the critic says (in the guided A-SCL
+    /// curriculum this made the predators worse: docs/LEARNING.md rows 13b, 13f).
     guide_filter: bool = true,
     /// The roles that take demonstrations and cloning (`guide_scripted`, `guide_bc`, `guide_label`); empty:
     /// every trained role. A curriculum can guide its predators by the scripted guard while the prey and
