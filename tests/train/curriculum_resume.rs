@@ -20,6 +20,7 @@ fn killed_curriculum_skips_finished_stages_and_resumes_the_running_one() {
     baseline: (budget: Steps(200)),
     seeds: [3],
     eval_rounds: 2,
+    best_response: Steps(200),
     trainer: (batch_size: 32, learning_starts: 64, update_every: 50, num_envs: 2, hidden: [8],
               checkpoint_every: 100),
 )"#,
@@ -34,8 +35,9 @@ fn killed_curriculum_skips_finished_stages_and_resumes_the_running_one() {
     let s1 = mrs::report::stage_dir(&run_dir, 3, "1-scenario1");
     let s2 = mrs::report::stage_dir(&run_dir, 3, "2-iras");
 
-    // First run: stage 1 (200 steps) completes, then stage 2 is "killed" at 300 of its 600 env steps
-    // (the abort applies to each stage's own steps; checkpoints every 100).
+    // First run, one chain at a time: the baseline's chain is queued first and completes (the baseline and
+    // its best response, 200 steps each); then stage 1 (200 steps) completes, and stage 2 is "killed" at
+    // 300 of its 600 env steps (the abort applies to each run's own steps; checkpoints every 100).
     opts.abort_after_steps = Some(300);
     let err = run::run(&resolved, &opts).unwrap_err();
     assert!(format!("{err:#}").contains("before its budget"), "{err:#}");
@@ -46,10 +48,21 @@ fn killed_curriculum_skips_finished_stages_and_resumes_the_running_one() {
     let killed_at = mrs::rl::Policy::load(&s2, tch::Device::Cpu).unwrap().meta.env_steps;
     assert!(killed_at > 0 && killed_at < 600, "{killed_at}");
 
-    // Second run: no abort. Finished stages are skipped (stage 1's metrics untouched), the rest resume.
+    let base = mrs::report::stage_dir(&run_dir, 3, "baseline");
+    let base_br = mrs::report::stage_dir(&run_dir, 3, &mrs::run::curriculum::best_response_name("baseline"));
+    assert!(base.join(run::STAGE_DONE).exists() && base_br.join(run::STAGE_DONE).exists());
+    let metrics_base = std::fs::read_to_string(base.join(mrs::run::METRICS)).unwrap();
+
+    // Second run: no abort. Finished runs are skipped (stage 1's and the baseline's metrics untouched),
+    // the rest resume.
     opts.abort_after_steps = None;
     run::run(&resolved, &opts).unwrap();
     assert_eq!(std::fs::read_to_string(s1.join(mrs::run::METRICS)).unwrap(), metrics1, "stage 1 re-ran");
+    assert_eq!(
+        std::fs::read_to_string(base.join(mrs::run::METRICS)).unwrap(),
+        metrics_base,
+        "baseline re-ran"
+    );
     for dir in [&s1, &s2, &mrs::report::stage_dir(&run_dir, 3, "baseline")] {
         assert!(dir.join(run::STAGE_DONE).exists(), "{} not done", dir.display());
     }
