@@ -386,9 +386,10 @@ struct BestResponse<'a> {
 }
 
 /// Trains fresh opponents (every role outside the report role's team, from new weights) against the
-/// frozen final policy of one arm for the target stage's budget, then plays the evaluation rounds
-/// between the two: the report team's win rate against a best response, beside its co-trained one. A
-/// high win rate that collapses here was beating its training partners, not the game.
+/// frozen final policy of one arm for the curriculum's `best_response` budget (else the target stage's),
+/// then plays the evaluation rounds between the two: the report team's win rate against a best response,
+/// beside its co-trained one. A high win rate that collapses here was beating its training partners, not
+/// the game.
 #[allow(clippy::too_many_arguments)]
 fn best_response(
     r: &Resolved,
