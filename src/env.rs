@@ -40,6 +40,13 @@ pub struct EnvSpec {
     pub horizon: u32,
 }
 
+impl EnvSpec {
+    /// Each agent's team, in agent order.
+    pub fn teams(&self) -> Vec<String> {
+        self.agents.iter().map(|s| s.team.clone()).collect()
+    }
+}
+
 /// What one [`VecEnv::step`] returns, borrowed from the env's buffers. An implementation keeps each
 /// buffer at one address for its whole life (the Python package hands out views of them, and checks
 /// this on every step).

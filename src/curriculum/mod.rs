@@ -113,6 +113,11 @@ impl std::str::FromStr for BudgetChoice {
 }
 
 impl Curriculum {
+    /// The training budget of each best response: `best_response`, else the target (last) stage's.
+    pub fn best_response_budget(&self) -> Option<Budget> {
+        self.best_response.or(self.stages.last().map(|s| s.budget))
+    }
+
     /// Applies `--budget`.
     pub fn with_budget(mut self, choice: BudgetChoice) -> Curriculum {
         match choice {

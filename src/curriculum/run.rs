@@ -167,13 +167,14 @@ pub fn run(r: &Resolved, opts: &Options) -> Result<PathBuf> {
         }
         chains.push(Chain { seed, arm: Arm::Scl });
     }
-    let last_budget = c.best_response.or(c.stages.last().map(|s| s.budget)).map_or(0, |b| b.amount());
+    let best_response_budget = c.best_response_budget().map_or(0, |b| b.amount());
     let chain_total = |chain: &Chain| match chain.arm {
         Arm::Scl => c.stages.iter().fold(0u64, |t, s| t.saturating_add(s.budget.amount())),
         Arm::Straight => c.baseline.as_ref().map_or(0, |b| b.budget.amount()),
     };
-    let total =
-        chains.iter().fold(0u64, |t, ch| t.saturating_add(chain_total(ch)).saturating_add(last_budget));
+    let total = chains
+        .iter()
+        .fold(0u64, |t, ch| t.saturating_add(chain_total(ch)).saturating_add(best_response_budget));
     let bar = Progress::new(opts.progress, total, chains.len());
     let ctx = ChainCtx { r, opts, configs: &configs, base_config: base_config.as_ref(), bar: &bar };
     let next = std::sync::atomic::AtomicUsize::new(0);
@@ -284,12 +285,13 @@ impl ChainCtx<'_> {
             }
         };
         // Exploitability: fresh opponents trained against the arm's frozen final policy.
-        let (Some(last), Some(cfg)) = (c.stages.last(), self.configs.last()) else { return Ok(()) };
+        let (Some(budget), Some(cfg)) = (c.best_response_budget(), self.configs.last()) else {
+            return Ok(());
+        };
         let target = &r.scenarios[r.scenarios.len() - 1];
         let label = format!("seed {seed} · best response to {what}");
         let against = schema::stage_dir(&opts.run_dir, seed, &final_name);
         let dir = schema::stage_dir(&opts.run_dir, seed, &schema::best_response_name(&final_name));
-        let budget = c.best_response.unwrap_or(last.budget);
         let br = BestResponse { config: cfg, scenario: target, budget, against: &against };
         best_response(r, opts, &br, seed, &dir, self.bar, &label, Progressed { slot, done_before })
     }

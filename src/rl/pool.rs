@@ -75,7 +75,7 @@ impl OpponentPool {
         actors: &[AgentPolicy],
         nb: usize,
     ) -> anyhow::Result<Option<OpponentPool>> {
-        let teams: Vec<String> = spec.agents.iter().map(|s| s.team.clone()).collect();
+        let teams = spec.teams();
         super::trainer::known_teams("pool_teams", &cfg.pool_teams, &teams)?;
         let mut agents = Vec::new();
         for team in &cfg.pool_teams {

@@ -319,7 +319,7 @@ impl<'a> Trainer<'a> {
                 }
             }
         };
-        let teams: Vec<String> = spec.agents.iter().map(|s| s.team.clone()).collect();
+        let teams = spec.teams();
         known_teams("select_teams", &cfg.select_teams, &teams)?;
         let mut pool = OpponentPool::new(cfg, &spec, &actors, nb)?;
         if let Some(p) = &mut pool {
@@ -762,7 +762,7 @@ impl<'a> Trainer<'a> {
         if self.cfg.select_teams.is_empty() {
             return Ok(());
         }
-        let teams: Vec<String> = self.spec.agents.iter().map(|s| s.team.clone()).collect();
+        let teams = self.spec.teams();
         // The rounds are played on the training environments, whose state is put back afterwards.
         let state = self.env.save_state()?;
         let seed = self.job.seed ^ SELECT_SEED;

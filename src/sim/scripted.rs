@@ -3,8 +3,8 @@
 //! predator group, predators hold a guard line in front of the area their opponents must reach (from
 //! step [`HUNT_AFTER`] on, the line sweeps toward the prey's spawn, so a prey that waits out of reach is
 //! found) and, once their group senses a prey, the nearest chases it while the second cuts it off from
-//! that area; every one steers around obstacles. Goals come from the scenario's outcomes (`in_area` in a `when` won by a
-//! team), not from area names.
+//! that area; every one steers around obstacles. Goals come from the scenario's outcomes (`in_area` in a
+//! `when` won by a team), not from area names.
 
 use super::model::{EnvState, Model};
 use glam::Vec2;
@@ -125,9 +125,9 @@ pub fn actions(m: &Model, s: &EnvState, out: &mut [f32]) {
 
 /// Robot `r`'s post on the guard line: [`GUARD_MARGIN`] in front of the edge of `area` that faces the
 /// spawn of the robots `r` captures (farther from step [`HUNT_AFTER`] on), posts spread evenly along that
-/// edge among the live robots of its role
-/// in its group (Eq. 4), assigned in their order along the line (ties by robot index); with the line's
-/// direction (a unit vector). Ordered posts never make two guards cross, and they depend only on what
+/// edge among the live robots of its role in its group (Eq. 4), assigned in their order along the line
+/// (ties by robot index); with the line's direction (a unit vector). Ordered posts never make two guards
+/// cross, and they depend only on what
 /// the group knows, so a trained actor can learn them from its observation: posts by index within the
 /// role won 78.2% in scenario 4 (a guard spawned at one end could be posted at the other), ordered posts
 /// among the whole role 98.8%, among the group 95.2%, and actors cloned from them 77.0% / 87.0%
