@@ -411,6 +411,8 @@ fn best_response(
     let resume = dir.join(crate::run::CHECKPOINT).exists();
     let mut job = TrainJob::new(Some(br.scenario.clone()), opts.algo, br.budget, seed, dir.to_path_buf());
     job.config = br.config.clone();
+    // The best response is the opponents' own: no team holds its weights at the end of it.
+    job.config.finish_teams.clear();
     job.slots = Some(r.layout.clone());
     job.resume = resume;
     job.device = opts.device;

@@ -82,8 +82,13 @@ config! {
     explore_decay_steps: u64 = 100_000,
     /// Share of episodes, at the start, in which trained agents act by the scenario's scripted policy
     /// (plus exploration noise) instead of their actor: off-policy demonstrations that show the critics
-    /// what a capture is worth. Decays linearly to 0 over `explore_decay_steps`; 0 turns it off.
+    /// what a capture is worth. Decays linearly to `guide_scripted_final` over `explore_decay_steps`; 0
+    /// turns it off.
     guide_scripted: f64 = 0.5,
+    /// Share of episodes played by the scripted policy after `explore_decay_steps` (the floor of
+    /// `guide_scripted`'s decay): a co-trained opponent keeps meeting the script itself, not only the
+    /// actors' copy of it. Ignored when `guide_scripted` is 0.
+    guide_scripted_final: f64 = 0.0,
     /// Weight of behaviour cloning in the actor loss on demonstrations (every transition with
     /// `guide_label`, else guided ones, `guide_scripted`): ‖π(o) − ā‖² toward the demonstrated action ā
     /// wherever the critic rates it above the actor's own (the Q filter of Nair et al. 2018, DDPG from
@@ -120,6 +125,14 @@ config! {
     select_teams: Vec<String> = Vec::new(),
     /// Greedy rounds per pair of candidates in `select_teams`' choice.
     select_rounds: u64 = 20,
+    /// Teams that alone keep learning over the last `finish_share` of the run's budget: from there on
+    /// every other trained agent holds its weights, so these teams end on a response to the others'
+    /// final policies (the last word in a co-trained run, which its exploitability check then tests).
+    /// A curriculum's best-response runs do not apply it. Empty: off.
+    finish_teams: Vec<String> = Vec::new(),
+    /// Share of the run's budget (its episodes or env steps), at its end, in which only `finish_teams`
+    /// learn.
+    finish_share: f64 = 0.2,
     /// Factor on every reward stored for learning (episode returns and reports stay unscaled): keeps Q
     /// values near unit scale when a scenario's terminal bonuses are large.
     reward_scale: f64 = 1.0,
@@ -210,7 +223,7 @@ impl Config {
     pub fn validate(&self) -> Result<(), String> {
         let pos = |x: f64| x > 0.0 && x.is_finite();
         let non_neg = |x: f64| x >= 0.0 && x.is_finite();
-        let checks: [(bool, &str); 28] = [
+        let checks: [(bool, &str); 30] = [
             ((0.0..=1.0).contains(&self.pool_share), "pool_share must be in 0..=1"),
             (self.select_rounds > 0, "select_rounds must be > 0"),
             (
@@ -223,6 +236,8 @@ impl Config {
             ),
             (pos(self.reward_scale), "reward_scale must be finite and > 0"),
             ((0.0..=1.0).contains(&self.guide_scripted), "guide_scripted must be in 0..=1"),
+            ((0.0..=1.0).contains(&self.guide_scripted_final), "guide_scripted_final must be in 0..=1"),
+            ((0.0..=1.0).contains(&self.finish_share), "finish_share must be in 0..=1"),
             ((1..=MAX_N_STEP).contains(&self.n_step), "n_step must be in 1..=100"),
             (non_neg(self.guide_bc), "guide_bc must be finite and >= 0"),
             (pos(self.actor_lr) && pos(self.critic_lr), "actor_lr and critic_lr must be finite and > 0"),
@@ -274,9 +289,11 @@ impl Config {
     }
 
     /// The share of newly started episodes played by the scripted guide after `env_steps` env steps
-    /// ([`Config::guide_scripted`], linear decay to 0 over `explore_decay_steps`).
+    /// ([`Config::guide_scripted`], linear decay to [`Config::guide_scripted_final`] over
+    /// `explore_decay_steps`).
     pub fn guide_at(&self, env_steps: u64) -> f64 {
-        (self.guide_scripted * (1.0 - self.decayed(env_steps))).clamp(0.0, 1.0)
+        let d = self.decayed(env_steps);
+        (self.guide_scripted * (1.0 - d) + self.guide_scripted_final * d).clamp(0.0, 1.0)
     }
 
     /// The config as pretty RON (what `config.ron` in a run directory holds).
@@ -318,5 +335,19 @@ mod tests {
         assert!((c.noise_at(0) - 0.3).abs() < 1e-12);
         assert!((c.noise_at(50) - 0.2).abs() < 1e-12);
         assert!((c.noise_at(1000) - 0.1).abs() < 1e-12);
+    }
+
+    #[test]
+    fn guide_share_decays_to_its_floor() {
+        let c = Config { guide_scripted: 0.5, explore_decay_steps: 100, ..Default::default() };
+        assert_eq!(c.guide_at(100), 0.0);
+        let floor = Config { guide_scripted_final: 0.2, ..c.clone() };
+        assert!((floor.guide_at(0) - 0.5).abs() < 1e-12);
+        assert!((floor.guide_at(50) - 0.35).abs() < 1e-12);
+        assert!((floor.guide_at(1000) - 0.2).abs() < 1e-12);
+        let bad = Config { guide_scripted_final: 1.5, ..c.clone() };
+        assert!(bad.validate().unwrap_err().contains("guide_scripted_final"));
+        let bad = Config { finish_share: -0.1, ..c };
+        assert!(bad.validate().unwrap_err().contains("finish_share"));
     }
 }

@@ -274,6 +274,24 @@ impl Learner {
     /// thread (one libtorch thread each) when there are several; optimiser steps and soft updates then run
     /// once over all networks, so no tensor is modified while another thread still reads it. Gradients
     /// come from hand-written backward passes ([`backprop`]) into preallocated buffers, without an
+    /// Stops training the agents where `hold[i]` is true (their critics and, once no trained agent
+    /// shares it, their actor network keep their weights from here on); the others train as before.
+    pub fn hold(&mut self, hold: &[bool]) {
+        let keep: Vec<f32> = Vec::<f32>::try_from(&self.trained.to(Device::Cpu))
+            .expect("a float vector")
+            .iter()
+            .zip(hold)
+            .map(|(&t, &h)| if h { 0.0 } else { t })
+            .collect();
+        let mut groups = vec![0f32; self.actor.groups() as usize];
+        for (i, &g) in self.group_of.iter().enumerate() {
+            groups[g] = groups[g].max(keep[i]);
+        }
+        let device = self.trained.device();
+        self.trained = Tensor::from_slice(&keep).to(device);
+        self.trained_groups = Tensor::from_slice(&groups).to(device);
+    }
+
     /// autograd graph.
     pub fn update(&mut self, batch: &Batch) -> Result<UpdateStats, NonFinite> {
         let slices = |l: &Learner| (0..l.parts.len()).map(|k| l.slice(k)).collect::<Vec<_>>();
@@ -996,6 +1014,31 @@ mod tests {
             assert_eq!(before[1], after[1], "{algo:?}: external agent 1 must not change");
             assert_eq!(before[2], after[2], "{algo:?}: masked agent 2 must not change");
         }
+    }
+
+    /// `hold` (the `finish_teams` stretch): held agents keep their actor and critic weights, the others
+    /// keep training; with a shared actor, the network trains while one of its agents does.
+    #[test]
+    fn held_agents_keep_their_weights() {
+        let cfg = Config { hidden: vec![8], ..Config::default() };
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let kinds = [AgentKind::Trained; 3];
+        // Agents 0 and 1 share actor 0; agent 2 has actor 1.
+        let mut l = Learner::new(Algo::Maddpg, &cfg, 3, 2, vec![0, 0, 1], &kinds, &mut rng, Device::Cpu);
+        let replay = replay_with(3, &[1.0, 1.0, 1.0], 4, false);
+        let mut srng = ChaCha8Rng::seed_from_u64(5);
+        l.update(&replay.sample(32, &mut srng, Device::Cpu)).unwrap();
+        l.hold(&[false, true, true]);
+        let actors: Vec<_> = (0..2).map(|g| snapshot(&l.actor, g)).collect();
+        let critics: Vec<_> = (0..3).map(|i| snapshot(&l.critic, i)).collect();
+        for _ in 0..3 {
+            l.update(&replay.sample(32, &mut srng, Device::Cpu)).unwrap();
+        }
+        assert_ne!(actors[0], snapshot(&l.actor, 0), "actor 0 still trains through agent 0");
+        assert_eq!(actors[1], snapshot(&l.actor, 1), "actor 1 (agent 2, held) must not change");
+        assert_ne!(critics[0], snapshot(&l.critic, 0), "agent 0's critic trains");
+        assert_eq!(critics[1], snapshot(&l.critic, 1), "held agent 1's critic must not change");
+        assert_eq!(critics[2], snapshot(&l.critic, 2), "held agent 2's critic must not change");
     }
 
     #[test]

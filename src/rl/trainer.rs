@@ -165,6 +165,10 @@ struct Trainer<'a> {
     guide_agents: Vec<bool>,
     /// Past actors that play a share of the pooled teams' episodes ([`super::Config::pool_teams`]).
     pool: Option<OpponentPool>,
+    /// Per agent: whether it holds its weights over the run's last stretch
+    /// ([`super::Config::finish_teams`]), and whether that stretch has begun.
+    finish_hold: Vec<bool>,
+    finishing: bool,
     any_net: bool,
     /// The team whose win rate the run tracks, and its last episodes.
     team: String,
@@ -321,6 +325,12 @@ impl<'a> Trainer<'a> {
         };
         let teams = spec.teams();
         known_teams("select_teams", &cfg.select_teams, &teams)?;
+        known_teams("finish_teams", &cfg.finish_teams, &teams)?;
+        let finish_hold: Vec<bool> = if cfg.finish_teams.is_empty() {
+            vec![false; n]
+        } else {
+            spec.agents.iter().map(|a| !cfg.finish_teams.contains(&a.team)).collect()
+        };
         let mut pool = OpponentPool::new(cfg, &spec, &actors, nb)?;
         if let Some(p) = &mut pool {
             match &restored {
@@ -374,6 +384,8 @@ impl<'a> Trainer<'a> {
             any_net: actors.iter().any(|k| k.uses_actor()),
             guide_agents,
             pool,
+            finish_hold,
+            finishing: false,
             actions: vec![0f32; nb * n * a],
             scripted: vec![0f32; nb * n * a],
             net_out: vec![0f32; nb * n * a],
@@ -413,6 +425,13 @@ impl<'a> Trainer<'a> {
 
     fn budget_done(&self) -> bool {
         self.job.budget.reached(self.meta.episodes, self.meta.env_steps)
+    }
+
+    /// Whether the run's last `finish_share` of its budget has begun (`finish_teams`).
+    fn finish_begun(&self) -> bool {
+        let amount = self.job.budget.amount() as f64;
+        let at = self.job.budget.progress(self.meta.episodes, self.meta.env_steps) as f64;
+        !self.cfg.finish_teams.is_empty() && at >= amount * (1.0 - self.cfg.finish_share)
     }
 
     /// Whether a transition of an environment whose episode is (not) guided is cloned (`guide_bc`).
@@ -568,6 +587,10 @@ impl<'a> Trainer<'a> {
     /// Update: one round (every trained agent, Eqs. 15–16) per `update_every` env steps once the buffer
     /// holds `learning_starts` transitions.
     fn update(&mut self) -> anyhow::Result<()> {
+        if !self.finishing && self.finish_begun() {
+            self.finishing = true;
+            self.learner.hold(&self.finish_hold);
+        }
         let every = self.cfg.update_every as u64;
         let ready = self.replay.len() >= self.cfg.learning_starts.max(self.cfg.batch_size);
         if !ready {

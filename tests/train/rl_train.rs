@@ -412,3 +412,43 @@ fn final_actors_are_the_snapshot_that_scores_best_against_the_pool() {
     assert!(err.contains("no team `wolves`") && err.contains("predators"), "{err}");
     assert!(!typo_dir.join("checkpoint.safetensors").exists(), "nothing may be trained for a typo");
 }
+
+/// The last word (`finish_teams`): over the run's last `finish_share` (here from 2 500 of 5 000 env
+/// steps) only the predators learn, so the prey's actor and critic are the same in the checkpoint at
+/// 3 000 steps as at the end while the predators' are not; and a run killed inside that stretch and
+/// resumed ends bit-identical to an uninterrupted one (the stretch follows from the counters alone).
+#[test]
+fn finish_teams_alone_learn_at_the_end_and_resume_exactly() {
+    let finish = |dir: &Path| {
+        let mut j = job(dir, Algo::Maddpg, 5_000, 6);
+        j.policies.clear();
+        j.config.finish_teams = vec!["predators".into()];
+        j.config.finish_share = 0.5;
+        j.config.checkpoint_every = 1_000;
+        j
+    };
+    let killed = tmp("finish-killed");
+    let mut j = finish(&killed);
+    j.abort_after_steps = Some(3_500);
+    train_env(&j, &mut env(8)).unwrap();
+    let at_kill = tensors(&killed);
+    let mut r = finish(&killed);
+    r.resume = true;
+    train_env(&r, &mut env(8)).unwrap();
+    let end = tensors(&killed);
+    let whole = tmp("finish-whole");
+    train_env(&finish(&whole), &mut env(8)).unwrap();
+    assert!(same(&end, &tensors(&whole)), "a killed and resumed run must equal an unkilled one");
+    // Networks are stacked per agent (no parameter sharing): predator#0, predator#1, prey#0.
+    let net = |t: &[(String, tch::Tensor)], name: &str, g: i64| {
+        t.iter().find(|(k, _)| k == name).unwrap_or_else(|| panic!("no {name}")).1.select(0, g)
+    };
+    for name in ["actor.w0", "critic.w0"] {
+        assert!(net(&at_kill, name, 2).equal(&net(&end, name, 2)), "the prey's {name} holds its weights");
+        assert!(!net(&at_kill, name, 0).equal(&net(&end, name, 0)), "predator#0's {name} keeps learning");
+    }
+    let mut bad = finish(&tmp("finish-bad"));
+    bad.config.finish_teams = vec!["wolves".into()];
+    let err = train_env(&bad, &mut env(8)).unwrap_err().to_string();
+    assert!(err.contains("no team `wolves`"), "{err}");
+}
