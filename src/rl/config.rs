@@ -82,12 +82,13 @@ config! {
     explore_decay_steps: u64 = 100_000,
     /// Share of episodes, at the start, in which trained agents act by the scenario's scripted policy
     /// (plus exploration noise) instead of their actor: off-policy demonstrations that show the critics
-    /// what a capture is worth. Decays linearly to `guide_scripted_final` over `explore_decay_steps`; 0
+    /// what a capture is worth. Moves linearly to `guide_scripted_final` over `explore_decay_steps`; 0
     /// turns it off.
     guide_scripted: f64 = 0.5,
-    /// Share of episodes played by the scripted policy after `explore_decay_steps` (the floor of
-    /// `guide_scripted`'s decay): a co-trained opponent keeps meeting the script itself, not only the
-    /// actors' copy of it. Ignored when `guide_scripted` is 0.
+    /// Share of episodes played by the scripted policy after `explore_decay_steps`, where
+    /// `guide_scripted`'s share ends (a floor when below it; above it the share rises): a co-trained
+    /// opponent keeps meeting the script itself, not only the actors' copy of it. Ignored when
+    /// `guide_scripted` is 0.
     guide_scripted_final: f64 = 0.0,
     /// Weight of behaviour cloning in the actor loss on demonstrations (every transition with
     /// `guide_label`, else guided ones, `guide_scripted`): ‖π(o) − ā‖² toward the demonstrated action ā
@@ -126,9 +127,12 @@ config! {
     /// Greedy rounds per pair of candidates in `select_teams`' choice.
     select_rounds: u64 = 20,
     /// Teams that alone keep learning over the last `finish_share` of the run's budget: from there on
-    /// every other trained agent holds its weights, so these teams end on a response to the others'
-    /// final policies (the last word in a co-trained run, which its exploitability check then tests).
-    /// A curriculum's best-response runs do not apply it. Empty: off.
+    /// every other trained agent holds its weights (it still acts as trained agents do, with exploration
+    /// noise and any guided episodes), so these teams' last snapshots and final actors are responses to
+    /// the others' final policies (the last word in a co-trained run, which its exploitability check then
+    /// tests; with `select_teams` the final choice may still pick an earlier snapshot). The stretch is
+    /// counted from the budget, so a stage that an `until` rule ends early may never reach it. A
+    /// curriculum's best-response runs do not apply it. Empty, or a share of 0: off.
     finish_teams: Vec<String> = Vec::new(),
     /// Share of the run's budget (its episodes or env steps), at its end, in which only `finish_teams`
     /// learn.

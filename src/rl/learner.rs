@@ -269,11 +269,6 @@ impl Learner {
         self.profile.clone()
     }
 
-    /// One update round for every trained agent on `batch`: critics, then actors on the stepped critics
-    /// (Eq. 15), then soft targets. The agents' gradients are computed per [`Part`], each part on its own
-    /// thread (one libtorch thread each) when there are several; optimiser steps and soft updates then run
-    /// once over all networks, so no tensor is modified while another thread still reads it. Gradients
-    /// come from hand-written backward passes ([`backprop`]) into preallocated buffers, without an
     /// Stops training the agents where `hold[i]` is true (their critics and, once no trained agent
     /// shares it, their actor network keep their weights from here on); the others train as before.
     pub fn hold(&mut self, hold: &[bool]) {
@@ -292,6 +287,11 @@ impl Learner {
         self.trained_groups = Tensor::from_slice(&groups).to(device);
     }
 
+    /// One update round for every trained agent on `batch`: critics, then actors on the stepped critics
+    /// (Eq. 15), then soft targets. The agents' gradients are computed per [`Part`], each part on its own
+    /// thread (one libtorch thread each) when there are several; optimiser steps and soft updates then run
+    /// once over all networks, so no tensor is modified while another thread still reads it. Gradients
+    /// come from hand-written backward passes ([`backprop`]) into preallocated buffers, without an
     /// autograd graph.
     pub fn update(&mut self, batch: &Batch) -> Result<UpdateStats, NonFinite> {
         let slices = |l: &Learner| (0..l.parts.len()).map(|k| l.slice(k)).collect::<Vec<_>>();

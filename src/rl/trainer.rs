@@ -431,7 +431,9 @@ impl<'a> Trainer<'a> {
     fn finish_begun(&self) -> bool {
         let amount = self.job.budget.amount() as f64;
         let at = self.job.budget.progress(self.meta.episodes, self.meta.env_steps) as f64;
-        !self.cfg.finish_teams.is_empty() && at >= amount * (1.0 - self.cfg.finish_share)
+        !self.cfg.finish_teams.is_empty()
+            && self.cfg.finish_share > 0.0
+            && at >= amount * (1.0 - self.cfg.finish_share)
     }
 
     /// Whether a transition of an environment whose episode is (not) guided is cloned (`guide_bc`).

@@ -415,8 +415,10 @@ fn final_actors_are_the_snapshot_that_scores_best_against_the_pool() {
 
 /// The last word (`finish_teams`): over the run's last `finish_share` (here from 2 500 of 5 000 env
 /// steps) only the predators learn, so the prey's actor and critic are the same in the checkpoint at
-/// 3 000 steps as at the end while the predators' are not; and a run killed inside that stretch and
-/// resumed ends bit-identical to an uninterrupted one (the stretch follows from the counters alone).
+/// 3 000 steps as at the end while the predators' are not, and they are the prey's of a run without the
+/// option stopped at 2 496 steps (8 environments: the last step before the stretch); and a run killed
+/// inside that stretch and resumed ends bit-identical to an uninterrupted one (the stretch follows from
+/// the counters alone).
 #[test]
 fn finish_teams_alone_learn_at_the_end_and_resume_exactly() {
     let finish = |dir: &Path| {
@@ -443,8 +445,15 @@ fn finish_teams_alone_learn_at_the_end_and_resume_exactly() {
     let net = |t: &[(String, tch::Tensor)], name: &str, g: i64| {
         t.iter().find(|(k, _)| k == name).unwrap_or_else(|| panic!("no {name}")).1.select(0, g)
     };
+    let before = tmp("finish-before");
+    let mut plain = finish(&before);
+    plain.config.finish_teams.clear();
+    plain.budget = Budget::Steps(2_496);
+    train_env(&plain, &mut env(8)).unwrap();
+    let before = tensors(&before);
     for name in ["actor.w0", "critic.w0"] {
         assert!(net(&at_kill, name, 2).equal(&net(&end, name, 2)), "the prey's {name} holds its weights");
+        assert!(net(&before, name, 2).equal(&net(&end, name, 2)), "the prey's {name} is held from 2 500 on");
         assert!(!net(&at_kill, name, 0).equal(&net(&end, name, 0)), "predator#0's {name} keeps learning");
     }
     let mut bad = finish(&tmp("finish-bad"));
