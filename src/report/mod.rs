@@ -422,6 +422,8 @@ pub struct ArmJson {
     pub computation_s: f64,
     /// Win rate of the same final policy against a best response trained against it (`None`: none).
     pub best_response_win_rate: Option<crate::rl::eval::Rate>,
+    /// Rounds against that best response per outcome (empty: none).
+    pub best_response_outcomes: BTreeMap<String, u64>,
 }
 
 /// One seed's indicators in `report.json`.
@@ -445,6 +447,8 @@ pub struct PooledJson {
     pub best_response_win_rate_straight: crate::rl::eval::Rate,
     pub outcomes_scl: BTreeMap<String, u64>,
     pub outcomes_straight: BTreeMap<String, u64>,
+    pub best_response_outcomes_scl: BTreeMap<String, u64>,
+    pub best_response_outcomes_straight: BTreeMap<String, u64>,
     /// Whether the two arms' 95% intervals do not overlap.
     pub intervals_separated: bool,
     pub computation_s_scl: f64,
@@ -479,6 +483,7 @@ impl ReportJson {
         let arm =
             |wins: (u64, u64), eval: &[EpisodeRecord], j: f64, a: f64, sp: Option<usize>, w: f64| ArmJson {
                 best_response_win_rate: None,
+                best_response_outcomes: BTreeMap::new(),
                 win_rate: Rate::of(wins.0, wins.1),
                 outcomes: outcome_counts(eval),
                 rounds: wins.1,
@@ -495,10 +500,12 @@ impl ReportJson {
                 threshold: Some(s.threshold).filter(|x| x.is_finite()),
                 scl: ArmJson {
                     best_response_win_rate: br(s.br_scl),
+                    best_response_outcomes: outcome_counts(&r.br_scl),
                     ..arm(s.wins_scl, &r.eval_scl, s.jumpstart_scl, s.asymptotic_scl, s.speed_scl, s.wall_scl)
                 },
                 straight: ArmJson {
                     best_response_win_rate: br(s.br_base),
+                    best_response_outcomes: outcome_counts(&r.br_baseline),
                     ..arm(
                         s.wins_base,
                         &r.eval_baseline,
@@ -533,6 +540,8 @@ impl ReportJson {
                 best_response_win_rate_straight: pool(&|s| s.br_base),
                 outcomes_scl: merged(&|r| &r.eval_scl),
                 outcomes_straight: merged(&|r| &r.eval_baseline),
+                best_response_outcomes_scl: merged(&|r| &r.br_scl),
+                best_response_outcomes_straight: merged(&|r| &r.br_baseline),
                 intervals_separated: scl.lo > straight.hi || straight.lo > scl.hi,
                 computation_s_scl: seeds.iter().map(|s| s.wall_scl).sum(),
                 computation_s_straight: seeds.iter().map(|s| s.wall_base).sum(),

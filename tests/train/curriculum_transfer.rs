@@ -71,6 +71,11 @@ fn stage_two_starts_from_stage_one_and_the_new_role_is_fresh() {
     assert_eq!(json["seeds"][0]["scl"]["rounds"], 4, "eval_rounds of the file");
     let br = &json["seeds"][0]["scl"]["best_response_win_rate"];
     assert!(br["rate"].as_f64().is_some_and(|r| (0.0..=1.0).contains(&r)), "best response played: {br}");
+    // Its outcome split counts every one of its evaluation rounds (4), per seed and pooled.
+    let split =
+        |v: &serde_json::Value| v.as_object().map(|m| m.values().filter_map(|c| c.as_u64()).sum::<u64>());
+    assert_eq!(split(&json["seeds"][0]["scl"]["best_response_outcomes"]), Some(4));
+    assert_eq!(split(&json["pooled"]["best_response_outcomes_scl"]), Some(4));
     assert_eq!(json["seeds"][0]["straight"]["rounds"], 0, "no baseline in this curriculum");
     let br_dir = mrs::report::stage_dir(&run_dir, 7, &mrs::report::best_response_name("2-iras"));
     assert!(br_dir.join("eval_rounds.jsonl").exists(), "the best response's evaluation rounds are kept");
