@@ -154,6 +154,16 @@ pub enum AgentKind {
     External,
 }
 
+/// `[G]` 1.0 for each of the `groups` actor networks that one of its agents (`group_of`) trains, from
+/// the agents' `[N]` trained flags.
+fn trained_networks(group_of: &[usize], groups: usize, trained: &[f32]) -> Vec<f32> {
+    let mut out = vec![0f32; groups];
+    for (&g, &t) in group_of.iter().zip(trained) {
+        out[g] = out[g].max(t);
+    }
+    out
+}
+
 impl Learner {
     /// Fresh networks. `group_of[i]` is agent `i`'s network (identity without parameter sharing).
     #[allow(clippy::too_many_arguments)]
@@ -187,10 +197,7 @@ impl Learner {
         let actor_opt = Adam::new(&actor, cfg.actor_lr, cfg.adam_eps);
         let critic_opt = Adam::new(&critic, cfg.critic_lr, cfg.adam_eps);
         let trained_v: Vec<f32> = kinds.iter().map(|k| f32::from(*k == AgentKind::Trained)).collect();
-        let mut trained_g = vec![0f32; groups];
-        for (i, &g) in group_of.iter().enumerate() {
-            trained_g[g] = trained_g[g].max(trained_v[i]);
-        }
+        let trained_g = trained_networks(&group_of, groups, &trained_v);
         let uses: Vec<u8> = kinds.iter().map(|k| u8::from(*k != AgentKind::External)).collect();
         let parts = partition(&group_of, cfg.update_parts(n));
         let part_index = parts
@@ -278,10 +285,7 @@ impl Learner {
             .zip(hold)
             .map(|(&t, &h)| if h { 0.0 } else { t })
             .collect();
-        let mut groups = vec![0f32; self.actor.groups() as usize];
-        for (i, &g) in self.group_of.iter().enumerate() {
-            groups[g] = groups[g].max(keep[i]);
-        }
+        let groups = trained_networks(&self.group_of, self.actor.groups() as usize, &keep);
         let device = self.trained.device();
         self.trained = Tensor::from_slice(&keep).to(device);
         self.trained_groups = Tensor::from_slice(&groups).to(device);

@@ -165,8 +165,8 @@ struct Trainer<'a> {
     guide_agents: Vec<bool>,
     /// Past actors that play a share of the pooled teams' episodes ([`super::Config::pool_teams`]).
     pool: Option<OpponentPool>,
-    /// Per agent: whether it holds its weights over the run's last stretch
-    /// ([`super::Config::finish_teams`]), and whether that stretch has begun.
+    /// Per agent: whether it holds its weights over the run's last stretch, its team not among
+    /// [`super::Config::finish_teams`] (used only when that is set); and whether the stretch has begun.
     finish_hold: Vec<bool>,
     finishing: bool,
     any_net: bool,
@@ -326,11 +326,7 @@ impl<'a> Trainer<'a> {
         let teams = spec.teams();
         known_teams("select_teams", &cfg.select_teams, &teams)?;
         known_teams("finish_teams", &cfg.finish_teams, &teams)?;
-        let finish_hold: Vec<bool> = if cfg.finish_teams.is_empty() {
-            vec![false; n]
-        } else {
-            spec.agents.iter().map(|a| !cfg.finish_teams.contains(&a.team)).collect()
-        };
+        let finish_hold: Vec<bool> = teams.iter().map(|t| !cfg.finish_teams.contains(t)).collect();
         let mut pool = OpponentPool::new(cfg, &spec, &actors, nb)?;
         if let Some(p) = &mut pool {
             match &restored {

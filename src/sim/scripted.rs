@@ -127,11 +127,10 @@ pub fn actions(m: &Model, s: &EnvState, out: &mut [f32]) {
 /// spawn of the robots `r` captures (farther from step [`HUNT_AFTER`] on), posts spread evenly along that
 /// edge among the live robots of its role in its group (Eq. 4), assigned in their order along the line
 /// (ties by robot index); with the line's direction (a unit vector). Ordered posts never make two guards
-/// cross, and they depend only on what
-/// the group knows, so a trained actor can learn them from its observation: posts by index within the
-/// role won 78.2% in scenario 4 (a guard spawned at one end could be posted at the other), ordered posts
-/// among the whole role 98.8%, among the group 95.2%, and actors cloned from them 77.0% / 87.0%
-/// (docs/LEARNING.md, rows 6a, 6b, 6k and 6f).
+/// cross, and they depend only on what the group knows, so a trained actor can learn them from its
+/// observation: posts by index within the role won 78.2% in scenario 4 (a guard spawned at one end could
+/// be posted at the other), ordered posts among the whole role 98.8%, among the group 95.2%, and actors
+/// cloned from them 77.0% / 87.0% (docs/LEARNING.md, rows 6a, 6b, 6k and 6f).
 fn guard_post(m: &Model, s: &EnvState, r: usize, area: &super::geometry::Solid) -> (Vec2, Vec2) {
     let role = &m.scenario.roles[m.role_of[r]];
     let (lo, hi) = area.bounds();
