@@ -34,8 +34,13 @@ pub fn to_text(s: &Scenario) -> String {
         let _ = writeln!(o, "  [{id}] {}: {}", a.name, shape(&a.shape));
     }
     let ob = &s.obstacles;
-    let _ =
-        writeln!(o, "obstacles: links blocked by obstacles: {}", if ob.block_links { "yes" } else { "no" });
+    let yes = |b: bool| if b { "yes" } else { "no" };
+    let _ = writeln!(
+        o,
+        "obstacles: links blocked by obstacles: {}; robots steer clear of obstacles: {}",
+        yes(ob.block_links),
+        yes(ob.steer_clear)
+    );
     for f in &ob.fixed {
         let _ = writeln!(o, "  fixed {}", shape(f));
     }

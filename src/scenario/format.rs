@@ -120,6 +120,8 @@ pub struct FileObstacles {
     pub random: Option<Vec<FileRandom>>,
     /// Links need line of sight (scenario 4).
     pub block_links: Option<bool>,
+    /// Every robot's controller turns a commanded heading that runs into an obstacle.
+    pub steer_clear: Option<bool>,
 }
 
 #[derive(Debug, Clone, Deserialize)]

@@ -74,6 +74,11 @@ pub struct Obstacles {
     pub random: Vec<RandomObstacles>,
     /// Links between robots need line of sight: the segment i–k must not cross an obstacle (scenario 4).
     pub block_links: bool,
+    /// Every robot's controller steers clear of obstacles: a commanded heading whose next two moves would
+    /// end inside an obstacle is turned by the smallest multiple of 15° that keeps them clear
+    /// ([`crate::sim::systems::steer_clear`]), so a policy gives the intent and the robot finds the way
+    /// round. Off, a move into an obstacle is blocked (Eq. 6) and the policy must steer itself.
+    pub steer_clear: bool,
 }
 
 /// `count` obstacles of one kind, placed uniformly at random under constraints.

@@ -239,6 +239,7 @@ fn merge(acc: &mut FileScenario, layer: &Source) -> R<()> {
         merge_opt(&mut a.fixed, o.fixed);
         merge_opt(&mut a.random, o.random);
         merge_opt(&mut a.block_links, o.block_links);
+        merge_opt(&mut a.steer_clear, o.steer_clear);
     }
     if let Some(roles) = over.roles {
         let acc_roles = acc.roles.get_or_insert_with(Vec::new);
@@ -1049,6 +1050,11 @@ impl Lower<'_> {
                 min_gap: g.min_gap,
             });
         }
-        Ok(ir::Obstacles { fixed, random, block_links: o.block_links.unwrap_or(false) })
+        Ok(ir::Obstacles {
+            fixed,
+            random,
+            block_links: o.block_links.unwrap_or(false),
+            steer_clear: o.steer_clear.unwrap_or(false),
+        })
     }
 }

@@ -7,13 +7,8 @@
 //! `when` won by a team), not from area names.
 
 use super::model::{EnvState, Model};
+use super::systems::steer_clear;
 use glam::Vec2;
-
-/// Headings tried, in order, when the straight move is blocked: ±15°, ±30°, … ±180°.
-const STEER_STEPS: usize = 12;
-
-/// Steps of look-ahead along a heading that must stay clear of obstacles.
-const LOOK_AHEAD: f32 = 2.0;
 
 /// Metres in front of the guarded area's facing edge where the guard line runs. OUR choice, tuned on
 /// scenario 4 against the scripted prey and jammer (400 rounds, eval seed 12345) with the first guard:
@@ -117,7 +112,13 @@ pub fn actions(m: &Model, s: &EnvState, out: &mut [f32]) {
             }
             d
         };
-        let dir = steer_clear(m, s, r, dir);
+        // Scenarios whose robots steer clear of obstacles themselves (`steer_clear`) get the heading as
+        // it is, so that an actor cloned from it learns the intent and the robot's controller the detour.
+        let dir = if m.scenario.obstacles.steer_clear {
+            dir
+        } else {
+            steer_clear(m, s, r, dir, role.speed.1 * m.scenario.world.dt)
+        };
         let a = m.robot_agent[r] * crate::compile::ACT_DIM;
         out[a..a + 2].copy_from_slice(&role.action_toward(dir));
     }
@@ -217,39 +218,6 @@ fn intercept_time(p: Vec2, speed: f32, q: Vec2, v: Vec2, cap: f32) -> f32 {
         if disc < 0.0 { vec![] } else { vec![(-b - disc.sqrt()) / (2.0 * a), (-b + disc.sqrt()) / (2.0 * a)] }
     };
     roots.into_iter().filter(|t| *t > 0.0).fold(cap, f32::min)
-}
-
-/// `dir` turned by the smallest multiple of 15° (alternating sides, the side nearer `dir` first) whose
-/// next [`LOOK_AHEAD`] moves at full speed stay outside every obstacle; `dir` itself when it is clear,
-/// when nothing is clear, or when it is zero. A robot that would otherwise press against an obstacle for a
-/// whole episode (a blocked move leaves it where it was, Eq. 6) slides around it instead.
-fn steer_clear(m: &Model, s: &EnvState, r: usize, dir: Vec2) -> Vec2 {
-    if s.obstacles.is_empty() || dir.length_squared() < 1e-9 {
-        return dir;
-    }
-    let role = &m.scenario.roles[m.role_of[r]];
-    let step = role.speed.1 * m.scenario.world.dt;
-    let p = s.pos[r];
-    let clear = |d: Vec2| {
-        let u = d.normalize_or_zero();
-        (1..=LOOK_AHEAD as usize).all(|k| {
-            let q = (p + u * step * k as f32).clamp(Vec2::ZERO, m.world);
-            !s.obstacles.iter().any(|o| o.contains(q))
-        })
-    };
-    if clear(dir) {
-        return dir;
-    }
-    let turn = std::f32::consts::PI / STEER_STEPS as f32;
-    for k in 1..=STEER_STEPS {
-        for side in [1.0f32, -1.0] {
-            let d = Vec2::from_angle(side * turn * k as f32).rotate(dir);
-            if clear(d) {
-                return d;
-            }
-        }
-    }
-    dir
 }
 
 #[cfg(test)]

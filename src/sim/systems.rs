@@ -286,15 +286,59 @@ pub fn schedule(systems: &[System]) -> Schedule {
 
 /// Act: maps each live robot's policy outputs (−1..1) to a velocity through its role's action space
 /// ([`crate::scenario::ir::Role::velocity`]: speed onto `[v_min, v_max]` and heading `θ = c + a·π`, or
-/// a Cartesian direction). Also
-/// records who is live at the start of the step.
+/// a Cartesian direction), turned clear of obstacles by [`steer_clear`] where the scenario says robots
+/// steer themselves (`obstacles.steer_clear`). Also records who is live at the start of the step.
 pub fn act(m: &Model, s: &mut EnvState, actions: &[f32]) {
+    let steer = m.scenario.obstacles.steer_clear && !s.obstacles.is_empty();
     for r in 0..m.n {
         s.live_at_start[r] = !s.destroyed[r];
         let a = m.robot_agent[r] * crate::compile::ACT_DIM;
         let role = &m.scenario.roles[m.role_of[r]];
         s.vel[r] = if s.destroyed[r] { Vec2::ZERO } else { role.velocity([actions[a], actions[a + 1]]) };
+        if steer {
+            let v = s.vel[r];
+            s.vel[r] = steer_clear(m, s, r, v, v.length() * m.scenario.world.dt);
+        }
     }
+}
+
+/// Headings tried, in order, when the straight move is blocked: ±15°, ±30°, … ±180°.
+const STEER_STEPS: usize = 12;
+
+/// Moves of look-ahead along a heading that must stay clear of obstacles.
+const LOOK_AHEAD: usize = 2;
+
+/// `dir` turned by the smallest multiple of 15° (alternating sides, the side nearer `dir` first) whose
+/// next [`LOOK_AHEAD`] moves of length `step` from robot `r`'s position stay outside every obstacle;
+/// `dir` itself when it is clear, when nothing is clear, or when it is zero. The turn keeps `dir`'s
+/// length. A robot that would otherwise press against an obstacle for a whole episode (a blocked move
+/// leaves it where it was, Eq. 6) slides around it instead. Every scripted policy steers with it, and
+/// so does [`act`] for every robot of a scenario with `obstacles.steer_clear` (MODEL.md, Sect. 2.2).
+pub fn steer_clear(m: &Model, s: &EnvState, r: usize, dir: Vec2, step: f32) -> Vec2 {
+    if s.obstacles.is_empty() || dir.length_squared() < 1e-9 {
+        return dir;
+    }
+    let p = s.pos[r];
+    let clear = |d: Vec2| {
+        let u = d.normalize_or_zero();
+        (1..=LOOK_AHEAD).all(|k| {
+            let q = (p + u * step * k as f32).clamp(Vec2::ZERO, m.world);
+            !s.obstacles.iter().any(|o| o.contains(q))
+        })
+    };
+    if clear(dir) {
+        return dir;
+    }
+    let turn = std::f32::consts::PI / STEER_STEPS as f32;
+    for k in 1..=STEER_STEPS {
+        for side in [1.0f32, -1.0] {
+            let d = Vec2::from_angle(side * turn * k as f32).rotate(dir);
+            if clear(d) {
+                return d;
+            }
+        }
+    }
+    dir
 }
 
 /// Move: `p += v·dt`, clamped to the world; a move ending inside an obstacle is blocked (the robot stays)

@@ -54,6 +54,7 @@ fn paper_scenario() -> Scenario {
                 min_gap: 5.0,
             }],
             block_links: true,
+            steer_clear: false,
         },
         constants: vec![],
         roles: vec![predator, prey, jammer],

@@ -168,3 +168,36 @@ fn blocked_move_counts_as_obstacle_hit() {
     assert_eq!(robot(&r, "predator#1").position, [110.0, 150.0]);
     close(term(robot(&r, "predator#1"), "obstacle"), 0.0);
 }
+
+#[test]
+fn steering_robot_slides_round_an_obstacle() {
+    // The state of `blocked_move_counts_as_obstacle_hit`, with `obstacles.steer_clear`: predator#0's
+    // heading θ = 0 from (100,100) at 10 m/s would end at (110,100), inside the circle at (110,100) r 5.
+    // ±15° ends at (109.659, 102.588), 2.61 m from the centre: inside. +30° (the counter-clockwise side
+    // first) ends at (108.660, 105.000), 5.18 m from the centre, and its second move at (117.321, 110.000),
+    // 12.4 m: clear. So predator#0 moves to (108.660, 105.000) with no hit, Eq. 6 gives 0, and its velocity
+    // keeps its length (10 m/s). predator#1's path is clear: it reaches (110,150) as before.
+    use mrs::env::VecEnv;
+    let mut scenario = support::sim::scenario(0);
+    scenario.obstacles.steer_clear = true;
+    let mut env = SimEnv::new(&scenario, None, 1).expect("sim builds");
+    let pos: Vec<Vec2> =
+        [(100.0, 100.0), (100.0, 150.0), (20.0, 20.0), (20.0, 180.0), (190.0, 100.0), (190.0, 190.0)]
+            .iter()
+            .map(|&(x, y)| Vec2::new(x, y))
+            .collect();
+    let circle = Solid::new(&Shape::Circle { center: Vec2::new(110.0, 100.0), radius: 5.0 });
+    env.set_state(0, &pos, Some(&[circle]), 0);
+    let mut actions = vec![-1.0f32; 6 * 2];
+    actions[0] = 1.0;
+    actions[1] = 0.0;
+    actions[2] = 1.0;
+    actions[3] = 0.0;
+    env.step(&actions);
+    let r = env.audit(0);
+    let [x, y] = robot(&r, "predator#0").position;
+    close(x, 100.0 + 10.0 * 30f32.to_radians().cos());
+    close(y, 105.0);
+    close(term(robot(&r, "predator#0"), "obstacle"), 0.0);
+    assert_eq!(robot(&r, "predator#1").position, [110.0, 150.0]);
+}

@@ -115,6 +115,7 @@ pub fn scenario(random_obstacles: u32) -> Scenario {
                 vec![]
             },
             block_links: true,
+            steer_clear: false,
         },
         constants: vec![],
         roles: vec![predator, prey, jammer],
