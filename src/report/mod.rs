@@ -315,6 +315,7 @@ pub fn markdown(
         win_cell(&seeds.iter().map(|s| s.br_scl).collect::<Vec<_>>()),
         win_cell(&seeds.iter().map(|s| s.br_base).collect::<Vec<_>>()),
     );
+    let _ = writeln!(out, "\nOrdering: {}.", Ordering::of_seeds(seeds).sentence());
     let _ = writeln!(out, "\n### Per seed\n");
     let _ = writeln!(
         out,
@@ -451,8 +452,67 @@ pub struct PooledJson {
     pub best_response_outcomes_straight: BTreeMap<String, u64>,
     /// Whether the two arms' 95% intervals do not overlap.
     pub intervals_separated: bool,
+    /// Which arm is above, by those intervals ([`Ordering`]).
+    pub ordering: Ordering,
     pub computation_s_scl: f64,
     pub computation_s_straight: f64,
+}
+
+/// Which arm's predators win more evaluation rounds, read from the two arms' pooled 95% Wilson intervals
+/// (the one place the ordering is decided; `report.md` says it in words, `report.json` as a value).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Ordering {
+    /// The curriculum's interval lies wholly above straight training's.
+    SclAbove,
+    /// Straight training's interval lies wholly above the curriculum's.
+    StraightAbove,
+    /// The intervals overlap: the rounds played do not order the arms.
+    Overlapping,
+    /// An arm played no evaluation rounds (a curriculum without a baseline).
+    NoRounds,
+}
+
+impl Ordering {
+    /// The ordering of `scl` and `straight`, each `(wins, rounds)` pooled over seeds.
+    pub fn of(scl: (u64, u64), straight: (u64, u64)) -> Ordering {
+        if scl.1 == 0 || straight.1 == 0 {
+            return Ordering::NoRounds;
+        }
+        let (a, b) =
+            (crate::rl::eval::Rate::of(scl.0, scl.1), crate::rl::eval::Rate::of(straight.0, straight.1));
+        if a.lo > b.hi {
+            Ordering::SclAbove
+        } else if b.lo > a.hi {
+            Ordering::StraightAbove
+        } else {
+            Ordering::Overlapping
+        }
+    }
+
+    /// The ordering of the seeds' evaluation rounds, each arm's wins and rounds summed over seeds.
+    fn of_seeds(seeds: &[SeedIndicators]) -> Ordering {
+        let total = |f: fn(&SeedIndicators) -> (u64, u64)| {
+            seeds.iter().map(f).fold((0, 0), |(w, n), (a, b)| (w + a, n + b))
+        };
+        Ordering::of(total(|s| s.wins_scl), total(|s| s.wins_base))
+    }
+
+    /// The ordering as a sentence of `report.md`.
+    pub fn sentence(self) -> &'static str {
+        match self {
+            Ordering::SclAbove => {
+                "the curriculum's predators win more evaluation rounds than straight training's, with separated 95% intervals"
+            }
+            Ordering::StraightAbove => {
+                "straight training's predators win more evaluation rounds than the curriculum's, with separated 95% intervals"
+            }
+            Ordering::Overlapping => {
+                "the 95% intervals of the two arms overlap: these rounds do not order the curriculum and straight training"
+            }
+            Ordering::NoRounds => "an arm played no evaluation rounds: no ordering",
+        }
+    }
 }
 
 /// `report.json`: every indicator per seed and pooled, for comparing runs without parsing markdown.
@@ -522,6 +582,7 @@ impl ReportJson {
             let (w, n) = seeds.iter().map(f).fold((0, 0), |(w, n), (a, b)| (w + a, n + b));
             Rate::of(w, n)
         };
+        let ordering = Ordering::of_seeds(&seeds);
         let merged = |f: &dyn Fn(&SeedRuns) -> &[EpisodeRecord]| {
             let all: Vec<EpisodeRecord> = runs.iter().flat_map(|r| f(r).iter().cloned()).collect();
             outcome_counts(&all)
@@ -542,11 +603,30 @@ impl ReportJson {
                 outcomes_straight: merged(&|r| &r.eval_baseline),
                 best_response_outcomes_scl: merged(&|r| &r.br_scl),
                 best_response_outcomes_straight: merged(&|r| &r.br_baseline),
-                intervals_separated: scl.lo > straight.hi || straight.lo > scl.hi,
+                intervals_separated: matches!(ordering, Ordering::SclAbove | Ordering::StraightAbove),
+                ordering,
                 computation_s_scl: seeds.iter().map(|s| s.wall_scl).sum(),
                 computation_s_straight: seeds.iter().map(|s| s.wall_base).sum(),
             },
             notes: notes.to_vec(),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Ordering;
+
+    /// Pooled rounds of shipped runs, intervals worked out with the Wilson formula (z = 1.96):
+    /// 534/600 → [86.2, 91.3]% and 467/600 → [74.3, 81.0]%: the curriculum above (row 14e);
+    /// 577/600 → [94.3, 97.4]% and 594/600 → [97.8, 99.5]%: straight training above (row 15a);
+    /// 50/100 → [40.4, 59.6]% and 55/100 → [45.2, 64.4]%: overlapping; no baseline rounds: none.
+    #[test]
+    fn ordering_reads_the_pooled_intervals() {
+        assert_eq!(Ordering::of((534, 600), (467, 600)), Ordering::SclAbove);
+        assert_eq!(Ordering::of((577, 600), (594, 600)), Ordering::StraightAbove);
+        assert_eq!(Ordering::of((50, 100), (55, 100)), Ordering::Overlapping);
+        assert_eq!(Ordering::of((4, 4), (0, 0)), Ordering::NoRounds);
+        assert!(Ordering::StraightAbove.sentence().starts_with("straight training's predators win more"));
     }
 }
