@@ -315,7 +315,16 @@ pub fn markdown(
         win_cell(&seeds.iter().map(|s| s.br_scl).collect::<Vec<_>>()),
         win_cell(&seeds.iter().map(|s| s.br_base).collect::<Vec<_>>()),
     );
-    let _ = writeln!(out, "\nOrdering: {}.", Ordering::of_seeds(seeds).sentence());
+    let _ = writeln!(
+        out,
+        "\nOrdering against the co-trained opponents: {}.",
+        Ordering::of_seeds(seeds, |s| (s.wins_scl, s.wins_base)).sentence()
+    );
+    let _ = writeln!(
+        out,
+        "\nOrdering against a best response: {}.",
+        Ordering::of_seeds(seeds, |s| (s.br_scl, s.br_base)).sentence()
+    );
     let _ = writeln!(out, "\n### Per seed\n");
     let _ = writeln!(
         out,
@@ -454,6 +463,8 @@ pub struct PooledJson {
     pub intervals_separated: bool,
     /// Which arm is above, by those intervals ([`Ordering`]).
     pub ordering: Ordering,
+    /// Which arm is above against a best response to each arm's final policy.
+    pub best_response_ordering: Ordering,
     pub computation_s_scl: f64,
     pub computation_s_straight: f64,
 }
@@ -490,12 +501,14 @@ impl Ordering {
         }
     }
 
-    /// The ordering of the seeds' evaluation rounds, each arm's wins and rounds summed over seeds.
-    fn of_seeds(seeds: &[SeedIndicators]) -> Ordering {
-        let total = |f: fn(&SeedIndicators) -> (u64, u64)| {
-            seeds.iter().map(f).fold((0, 0), |(w, n), (a, b)| (w + a, n + b))
-        };
-        Ordering::of(total(|s| s.wins_scl), total(|s| s.wins_base))
+    /// The ordering of the seeds' rounds that `arms` picks (the curriculum's and straight training's
+    /// `(wins, rounds)` of one seed), each arm's wins and rounds summed over seeds.
+    fn of_seeds(seeds: &[SeedIndicators], arms: fn(&SeedIndicators) -> ((u64, u64), (u64, u64))) -> Ordering {
+        let (scl, straight) = seeds
+            .iter()
+            .map(arms)
+            .fold(((0, 0), (0, 0)), |(a, b), (x, y)| ((a.0 + x.0, a.1 + x.1), (b.0 + y.0, b.1 + y.1)));
+        Ordering::of(scl, straight)
     }
 
     /// The ordering as a sentence of `report.md`.
@@ -582,7 +595,7 @@ impl ReportJson {
             let (w, n) = seeds.iter().map(f).fold((0, 0), |(w, n), (a, b)| (w + a, n + b));
             Rate::of(w, n)
         };
-        let ordering = Ordering::of_seeds(&seeds);
+        let ordering = Ordering::of_seeds(seeds, |s| (s.wins_scl, s.wins_base));
         let merged = |f: &dyn Fn(&SeedRuns) -> &[EpisodeRecord]| {
             let all: Vec<EpisodeRecord> = runs.iter().flat_map(|r| f(r).iter().cloned()).collect();
             outcome_counts(&all)
@@ -605,6 +618,7 @@ impl ReportJson {
                 best_response_outcomes_straight: merged(&|r| &r.br_baseline),
                 intervals_separated: matches!(ordering, Ordering::SclAbove | Ordering::StraightAbove),
                 ordering,
+                best_response_ordering: Ordering::of_seeds(seeds, |s| (s.br_scl, s.br_base)),
                 computation_s_scl: seeds.iter().map(|s| s.wall_scl).sum(),
                 computation_s_straight: seeds.iter().map(|s| s.wall_base).sum(),
             },

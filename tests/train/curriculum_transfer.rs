@@ -78,13 +78,17 @@ fn stage_two_starts_from_stage_one_and_the_new_role_is_fresh() {
     assert_eq!(split(&json["pooled"]["best_response_outcomes_scl"]), Some(4));
     assert_eq!(json["seeds"][0]["straight"]["rounds"], 0, "no baseline in this curriculum");
     assert_eq!(json["pooled"]["ordering"], "no_rounds", "no baseline, no ordering");
+    assert_eq!(json["pooled"]["best_response_ordering"], "no_rounds");
     let br_dir = mrs::report::stage_dir(&run_dir, 7, &mrs::report::best_response_name("2-iras"));
     assert!(br_dir.join("eval_rounds.jsonl").exists(), "the best response's evaluation rounds are kept");
     let br_done = mrs::report::StageDone::read(&br_dir).unwrap().expect("the best response's stage.json");
     assert_eq!(br_done.episodes, 3, "the best response trains the curriculum's `best_response` budget");
     let md = std::fs::read_to_string(run_dir.join("report.md")).unwrap();
     assert!(md.contains("frozen final policy for 3 episodes)"), "report names the budget: {md}");
-    assert!(md.contains("Ordering: an arm played no evaluation rounds"), "report says the ordering: {md}");
+    assert!(
+        md.contains("Ordering against the co-trained opponents: an arm played no evaluation rounds"),
+        "report says the ordering: {md}"
+    );
 
     let s1 = mrs::report::stage_dir(&run_dir, 7, "1-scenario1");
     let s2 = mrs::report::stage_dir(&run_dir, 7, "2-iras");
