@@ -1,7 +1,7 @@
 //! The per-environment computations of one step, each in exactly one function, and the bevy_ecs
 //! schedule that runs them over every environment in phase order
-//! (Act → Move → Sense → Communicate → Reward → Outcome → Observe): two bevy systems, `simulate`
-//! (Act to Outcome, each environment through every stage in turn) and `observe_system`.
+//! (Act → Move → Sense → Communicate → Reward → Outcome → Observe): one bevy system, which takes each
+//! environment through every stage in turn.
 
 use super::model::{EnvId, EnvState, Finished, Model};
 use crate::compile::{ObsLayout, SelfField, SlotField, System};
@@ -235,52 +235,63 @@ pub fn run_stages(m: &Model, s: &mut EnvState, keep: fn(System) -> bool) {
     }
 }
 
-/// Builds the schedule of a plan's systems (the model's `plan.systems`), in that order: the systems
-/// before [`System::Observe`] (Act to Outcome) as one bevy system, `simulate`, and Observe as another.
+/// Builds the schedule of a plan's systems (the model's `plan.systems`), in that order, as one bevy
+/// system: the systems before [`System::Observe`] (Act to Outcome), then Observe.
 ///
-/// `simulate` takes each environment through every one of its systems in turn (one query pass, the
-/// environment's state hot in cache, one bevy system's fixed cost instead of one per system). While
-/// the shard's [`Profile`] is on it runs them system by system instead, each over every environment
-/// and timed: the same computations on the same states (environments are independent), so the results
-/// are the same bits either way.
+/// The system takes each environment through every one of the plan's systems in turn, Observe
+/// included (one query pass, the environment's state hot in cache, one bevy system's fixed cost
+/// instead of one per system). While the shard's [`Profile`] is on it runs them system by system
+/// instead, each over every environment and timed: the same computations on the same states
+/// (environments are independent), so the results are the same bits either way.
 pub fn schedule(systems: &[System]) -> Schedule {
     let mut schedule = Schedule::default();
     schedule.set_executor(SingleThreadedExecutor::new());
     let split = systems.iter().position(|&s| matches!(runs(s), Runs::Observe)).unwrap_or(systems.len());
     assert!(split + 1 >= systems.len(), "observe is the plan's last system");
+    let observes = split < systems.len();
     let stages: Vec<(System, Runs)> = systems[..split].iter().map(|&s| (s, runs(s))).collect();
-    let simulate = move |shard: Res<ShardRes>, mut q: Query<(&EnvId, &mut EnvState)>| {
+    let step = move |shard: Res<ShardRes>,
+                     mut out: ResMut<Outputs>,
+                     mut q: Query<(&EnvId, &mut EnvState, &mut Finished)>| {
         let (m, start, actions) = (&*shard.model, shard.start, &shard.actions);
         let per_env = m.agent_robot.len() * crate::compile::ACT_DIM;
+        let out = out.bypass_change_detection();
         let run = |run: Runs, b: usize, s: &mut EnvState| match run {
             Runs::Act => act(m, s, &actions[b * per_env..(b + 1) * per_env]),
             Runs::Stage(f) => f(m, s),
-            Runs::Observe => unreachable!("observe is a system of its own"),
+            Runs::Observe => unreachable!("observe runs after the stages"),
         };
         if shard.profile.is_on() {
             for &(system, r) in &stages {
                 shard.profile.time(system, || {
-                    for (id, mut s) in &mut q {
+                    for (id, mut s, _) in &mut q {
                         run(r, id.0 - start, s.bypass_change_detection());
                     }
                 });
             }
+            if observes {
+                shard.profile.time(System::Observe, || {
+                    for (id, mut s, mut fin) in &mut q {
+                        let (s, fin) = (s.bypass_change_detection(), fin.bypass_change_detection());
+                        observe_env(m, out, id.0, id.0 - start, s, fin);
+                    }
+                });
+            }
         } else {
-            for (id, mut s) in &mut q {
+            for (id, mut s, mut fin) in &mut q {
                 let (b, s) = (id.0 - start, s.bypass_change_detection());
                 for &(_, r) in &stages {
                     run(r, b, s);
+                }
+                if observes {
+                    observe_env(m, out, id.0, b, s, fin.bypass_change_detection());
                 }
             }
         }
     };
     // No system has deferred parameters (commands): nothing to apply after the last one.
     schedule.set_apply_final_deferred(false);
-    if split < systems.len() {
-        schedule.add_systems((simulate, observe_system).chain());
-    } else {
-        schedule.add_systems(simulate);
-    }
+    schedule.add_systems(step);
     schedule
 }
 
@@ -646,65 +657,45 @@ pub fn observe(m: &Model, s: &EnvState, obs: &mut [f32], mask: &mut [f32]) {
     }
 }
 
-#[allow(clippy::type_complexity)]
-fn observe_system(
-    shard: Res<ShardRes>,
-    out: ResMut<Outputs>,
-    q: Query<(&EnvId, &mut EnvState, &mut Finished)>,
-) {
-    shard.profile.time(System::Observe, || observe_all(&shard.model, shard.start, out, q));
-}
-
-/// [`observe_system`]'s work: rewards, flags and observations into the shard's buffers, and the
-/// automatic reset of finished environments.
-#[allow(clippy::type_complexity)]
-fn observe_all(
-    m: &Model,
-    start: usize,
-    mut out: ResMut<Outputs>,
-    mut q: Query<(&EnvId, &mut EnvState, &mut Finished)>,
-) {
+/// Observe for one environment (global index `id`, row `b` of the shard's buffers): its rewards,
+/// flags and observations into the shard's buffers, and the automatic reset when it finished.
+fn observe_env(m: &Model, out: &mut Outputs, id: usize, b: usize, s: &mut EnvState, fin: &mut Finished) {
     let (na, d, t) = (m.agent_robot.len(), m.obs_dim, m.max_terms);
-    let out = &mut *out;
-    for (id, mut s, mut fin) in &mut q {
-        // `b` indexes this shard's buffers; the global `id.0` seeds the next episode.
-        let b = id.0 - start;
-        let (s, fin) = (s.bypass_change_detection(), fin.bypass_change_detection());
-        // This environment's rows of the per-agent buffers, sliced once.
-        let rewards = &mut out.rewards[b * na..(b + 1) * na];
-        let step_mask = &mut out.step_mask[b * na..(b + 1) * na];
-        let term_rows = &mut out.term_rewards[b * na * t..(b + 1) * na * t];
-        for (a, robot) in m.agent_robot.iter().enumerate() {
-            let row = &mut term_rows[a * t..(a + 1) * t];
-            match *robot {
-                Some(r) => {
-                    let r = r as usize;
-                    rewards[a] = s.total[r];
-                    row.copy_from_slice(&s.terms[r * t..(r + 1) * t]);
-                    step_mask[a] = if s.live_at_start[r] { 1.0 } else { 0.0 };
-                }
-                None => {
-                    rewards[a] = 0.0;
-                    row.fill(0.0);
-                    step_mask[a] = 0.0;
-                }
+    // This environment's rows of the per-agent buffers, sliced once.
+    let rewards = &mut out.rewards[b * na..(b + 1) * na];
+    let step_mask = &mut out.step_mask[b * na..(b + 1) * na];
+    let term_rows = &mut out.term_rewards[b * na * t..(b + 1) * na * t];
+    for (a, robot) in m.agent_robot.iter().enumerate() {
+        let row = &mut term_rows[a * t..(a + 1) * t];
+        match *robot {
+            Some(r) => {
+                let r = r as usize;
+                rewards[a] = s.total[r];
+                row.copy_from_slice(&s.terms[r * t..(r + 1) * t]);
+                step_mask[a] = if s.live_at_start[r] { 1.0 } else { 0.0 };
+            }
+            None => {
+                rewards[a] = 0.0;
+                row.fill(0.0);
+                step_mask[a] = 0.0;
             }
         }
-        out.terminated[b] = s.terminated;
-        out.truncated[b] = s.truncated;
-        out.outcome[b] = s.outcome;
-        let rows = b * na * d..(b + 1) * na * d;
-        let mask = b * na..(b + 1) * na;
-        observe(m, s, &mut out.final_obs[rows.clone()], &mut out.mask[mask.clone()]);
-        fin.fresh = s.terminated || s.truncated;
-        if fin.fresh {
-            fin.state.clone_from(s);
-            let (seed, episode) = (s.seed, s.episode + 1);
-            super::spawn::reset_env(m, s, seed, id.0, episode);
-            observe(m, s, &mut out.obs[rows], &mut out.mask[mask]);
-        } else {
-            let (obs, fin_obs) = (&mut out.obs, &out.final_obs);
-            obs[rows.clone()].copy_from_slice(&fin_obs[rows]);
-        }
+    }
+    out.terminated[b] = s.terminated;
+    out.truncated[b] = s.truncated;
+    out.outcome[b] = s.outcome;
+    let rows = b * na * d..(b + 1) * na * d;
+    let mask = b * na..(b + 1) * na;
+    observe(m, s, &mut out.final_obs[rows.clone()], &mut out.mask[mask.clone()]);
+    fin.fresh = s.terminated || s.truncated;
+    if fin.fresh {
+        fin.state.clone_from(s);
+        // The global `id` seeds the next episode.
+        let (seed, episode) = (s.seed, s.episode + 1);
+        super::spawn::reset_env(m, s, seed, id, episode);
+        observe(m, s, &mut out.obs[rows], &mut out.mask[mask]);
+    } else {
+        let (obs, fin_obs) = (&mut out.obs, &out.final_obs);
+        obs[rows.clone()].copy_from_slice(&fin_obs[rows]);
     }
 }
