@@ -447,36 +447,60 @@ pub fn comm_mode(m: &Model, s: &mut EnvState) {
 pub fn links(m: &Model, s: &mut EnvState) {
     let n = m.n;
     let block = m.scenario.obstacles.block_links;
-    let live = s.live_mask;
-    s.link_mask.fill(0);
+    // The fields as separate borrows: their buffers' addresses stay in registers across the stores.
+    let EnvState {
+        pos,
+        comm_radius,
+        obstacles,
+        link_mask,
+        linked,
+        sensed_mask,
+        group_id,
+        scope_hits: scope_hit,
+        scope_mask,
+        group_mask,
+        joint_mask,
+        group,
+        joint_sensed,
+        visible,
+        live_mask,
+        ..
+    } = s;
+    let (pos, comm_radius, obstacles, sensed_mask) =
+        (&pos[..n], &comm_radius[..n], &obstacles[..], &sensed_mask[..n]);
+    let (link_mask, group_mask, joint_mask) =
+        (&mut link_mask[..n], &mut group_mask[..n], &mut joint_mask[..n]);
+    let (group_id, scope_hit, visible) = (&mut group_id[..n], &mut scope_hit[..n], &mut visible[..n]);
+    let live = *live_mask;
+    link_mask.fill(0);
     for i in 0..n {
         // Live teammates with comm modes after `i` (pairs once each).
         let mut bits = live & m.comm_mates[i] & !(u64::MAX >> (63 - i));
         if live & (1 << i) == 0 || bits == 0 {
             continue;
         }
-        let (pi, ri) = (s.pos[i], s.comm_radius[i]);
+        let (pi, ri) = (pos[i], comm_radius[i]);
         while bits != 0 {
             let k = bits.trailing_zeros() as usize;
             bits &= bits - 1;
-            let range = ri.min(s.comm_radius[k]);
-            if range <= 0.0 || pi.distance(s.pos[k]) > range {
+            let range = ri.min(comm_radius[k]);
+            if range <= 0.0 || pi.distance(pos[k]) > range {
                 continue;
             }
-            if block && s.obstacles.iter().any(|o| o.blocks_segment(pi, s.pos[k])) {
+            if block && obstacles.iter().any(|o| o.blocks_segment(pi, pos[k])) {
                 continue;
             }
-            s.link_mask[i] |= 1 << k;
-            s.link_mask[k] |= 1 << i;
+            link_mask[i] |= 1 << k;
+            link_mask[k] |= 1 << i;
         }
     }
-    for r in 0..n {
-        push_bits(&mut s.linked, r, s.link_mask[r]);
+    for (r, &mask) in link_mask.iter().enumerate() {
+        push_bits(linked, r, mask);
     }
     // Groups: DFS over links (on bit masks) from each not-yet-grouped robot, in index order (Eq. 4).
     let all = if n == 64 { u64::MAX } else { (1u64 << n) - 1 };
     let mut unassigned = all;
-    s.scope_mask = 0;
+    let mut scopes = 0u64;
     let mut next_group = 0u32;
     while unassigned != 0 {
         let start = unassigned.trailing_zeros() as usize;
@@ -486,7 +510,7 @@ pub fn links(m: &Model, s: &mut EnvState) {
             let v = frontier.trailing_zeros() as usize;
             frontier &= frontier - 1;
             members |= 1 << v;
-            frontier |= s.link_mask[v] & !members;
+            frontier |= link_mask[v] & !members;
         }
         unassigned &= !members;
         // Joint sensing (Eq. 5) and joint comm scope (Eq. 7) of this group.
@@ -496,34 +520,37 @@ pub fn links(m: &Model, s: &mut EnvState) {
         while bits != 0 {
             let v = bits.trailing_zeros() as usize;
             bits &= bits - 1;
-            joint |= s.sensed_mask[v];
-            let (c, rc) = (s.pos[v], s.comm_radius[v]);
+            joint |= sensed_mask[v];
+            let (c, rc) = (pos[v], comm_radius[v]);
             // (`intersects_disc` is false unless the radius is > 0: a robot without comm range tests none.)
-            scope_hits = scope_hits || (rc > 0.0 && s.obstacles.iter().any(|o| o.intersects_disc(c, rc)));
+            scope_hits = scope_hits || (rc > 0.0 && obstacles.iter().any(|o| o.intersects_disc(c, rc)));
+        }
+        if scope_hits {
+            scopes |= members;
         }
         let mut bits = members;
         while bits != 0 {
             let v = bits.trailing_zeros() as usize;
             bits &= bits - 1;
-            s.group_id[v] = next_group;
-            s.scope_hits[v] = scope_hits;
-            s.scope_mask |= u64::from(scope_hits) << v;
-            s.group_mask[v] = members;
-            s.joint_mask[v] = joint;
-            push_bits(&mut s.group, v, members);
-            push_bits(&mut s.joint_sensed, v, joint);
+            group_id[v] = next_group;
+            scope_hit[v] = scope_hits;
+            group_mask[v] = members;
+            joint_mask[v] = joint;
+            push_bits(group, v, members);
+            push_bits(joint_sensed, v, joint);
         }
         next_group += 1;
     }
+    *scope_mask = scopes;
     // What each robot sees in its observation ([`visible`]), as bit masks.
     for r in 0..n {
         let seen = if m.observation[r] == crate::scenario::ir::ObservationKind::Global {
             live
         } else {
             // Group members are teammates by construction; joint-sensed robots are opponents.
-            (s.group_mask[r] | s.joint_mask[r]) & live
+            (group_mask[r] | joint_mask[r]) & live
         };
-        s.visible[r] = seen | 1 << r;
+        visible[r] = seen | 1 << r;
     }
 }
 
