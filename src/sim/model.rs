@@ -67,6 +67,9 @@ pub struct Model {
     pub slotted: u64,
     /// Per robot: where its agent slot's block starts in an observation row (`ObsLayout::slot`).
     pub slot_at: Vec<usize>,
+    /// Per robot: the speed its observation's velocities are divided by (its role's `v_max`, at least
+    /// 1e-6).
+    pub obs_speed: Vec<f32>,
     pub obs_dim: usize,
     pub max_terms: usize,
 }
@@ -152,6 +155,7 @@ impl Model {
         let sensing_radius =
             role_of.iter().map(|&r| scenario.roles[r].sensing_radius.unwrap_or(0.0)).collect();
         let jamming_radius = role_of.iter().map(|&r| scenario.roles[r].jamming_radius).collect();
+        let obs_speed = role_of.iter().map(|&r| scenario.roles[r].speed.1.max(1e-6)).collect();
         let mut model = Model {
             n,
             role_robots,
@@ -183,6 +187,7 @@ impl Model {
                 .iter()
                 .map(|&a| crate::compile::ObsLayout::slot(a, crate::compile::SlotField::Relative))
                 .collect(),
+            obs_speed,
             agent_robot,
             robot_agent,
             plan,

@@ -645,40 +645,44 @@ pub fn visible(s: &EnvState, r: usize, k: usize) -> bool {
 /// Observe: writes environment `s`'s observation rows `[N][obs_dim]` in the plan's [`ObsLayout`] and
 /// its mask row.
 pub fn observe(m: &Model, s: &EnvState, obs: &mut [f32], mask: &mut [f32]) {
-    let d = m.plan.layout.dim();
+    let (n, d) = (m.n, m.plan.layout.dim());
     let horizon = m.scenario.world.horizon.max(1) as f32;
     let side = m.world.x.max(m.world.y);
+    // Per-robot columns cut to the robot count, so that a slot's robot indexes them unchecked.
+    let (pos, vel, slot_at) = (&s.pos[..n], &s.vel[..n], &m.slot_at[..n]);
+    let time = s.step as f32 / horizon;
     obs.fill(0.0);
-    for (a, robot) in m.agent_robot.iter().enumerate() {
+    for (a, (robot, mask)) in m.agent_robot.iter().zip(&mut mask[..]).enumerate() {
         let Some(r) = *robot else {
-            mask[a] = 0.0;
+            *mask = 0.0;
             continue;
         };
         let r = r as usize;
-        mask[a] = if s.destroyed[r] { 0.0 } else { 1.0 };
+        *mask = if s.destroyed[r] { 0.0 } else { 1.0 };
         if s.destroyed[r] {
             continue;
         }
         let row = &mut obs[a * d..(a + 1) * d];
-        let vmax = m.scenario.roles[m.role_of[r]].speed.1.max(1e-6);
-        let p = s.pos[r] / m.world * 2.0 - Vec2::ONE;
-        let v = s.vel[r] / vmax;
+        let vmax = m.obs_speed[r];
+        let pr = pos[r];
+        let p = pr / m.world * 2.0 - Vec2::ONE;
+        let v = vel[r] / vmax;
         let at = ObsLayout::own;
         row[at(SelfField::Position)..][..2].copy_from_slice(&[p.x, p.y]);
         row[at(SelfField::Velocity)..][..2].copy_from_slice(&[v.x, v.y]);
         row[at(SelfField::CommRadius)] = s.comm_radius[r] / side;
-        row[at(SelfField::Time)] = s.step as f32 / horizon;
+        row[at(SelfField::Time)] = time;
         let linked = s.link_mask[r];
         // The visible robots that fill an agent slot, each written into its slot.
-        let mut bits = s.visible[r] & m.slotted;
-        while bits != 0 {
-            let k = bits.trailing_zeros() as usize;
-            bits &= bits - 1;
-            let rel = (s.pos[k] - s.pos[r]) / m.world;
-            let vk = s.vel[k] / vmax;
+        let visible = s.visible[r] & m.slotted;
+        for (k, ((&pk, &vk), &at)) in pos.iter().zip(vel).zip(slot_at).enumerate() {
+            if visible >> k & 1 == 0 {
+                continue;
+            }
+            let rel = (pk - pr) / m.world;
+            let vk = vk / vmax;
             let link = (linked >> k & 1) as f32;
             // The slot's whole block in one write, fields in `SLOT_ORDER`.
-            let at = m.slot_at[k];
             row[at..at + ObsLayout::SLOT_BLOCK].copy_from_slice(&[rel.x, rel.y, 1.0, link, vk.x, vk.y]);
         }
     }
