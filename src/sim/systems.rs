@@ -300,11 +300,13 @@ pub fn schedule(systems: &[System]) -> Schedule {
 /// a Cartesian direction). Also
 /// records who is live at the start of the step.
 pub fn act(m: &Model, s: &mut EnvState, actions: &[f32]) {
-    for r in 0..m.n {
-        s.live_at_start[r] = !s.destroyed[r];
+    let n = m.n;
+    let (destroyed, live_at_start, vel) = (&s.destroyed[..n], &mut s.live_at_start[..n], &mut s.vel[..n]);
+    for r in 0..n {
+        live_at_start[r] = !destroyed[r];
         let a = m.robot_agent[r] * crate::compile::ACT_DIM;
         let role = &m.scenario.roles[m.role_of[r]];
-        s.vel[r] = if s.destroyed[r] { Vec2::ZERO } else { role.velocity([actions[a], actions[a + 1]]) };
+        vel[r] = if destroyed[r] { Vec2::ZERO } else { role.velocity([actions[a], actions[a + 1]]) };
     }
 }
 
@@ -332,19 +334,21 @@ pub fn motion(m: &Model, s: &mut EnvState) {
 /// Move: robots of a captured role within a capturer's destruction radius are destroyed (Sect. 3.1 (3));
 /// they leave the world (masked, excluded from every set). Refreshes the live robots per role.
 pub fn capture(m: &Model, s: &mut EnvState) {
+    let n = m.n;
     let mut live = live_mask(m, s);
-    for r in 0..m.n {
+    let (pos, destroyed) = (&s.pos[..n], &mut s.destroyed[..n]);
+    for r in 0..n {
         let targets = m.capture_targets[r];
         if targets == 0 || live & (1 << r) == 0 {
             continue;
         }
-        let (radius, p) = (m.capture[r].0, s.pos[r]);
+        let (radius, p) = (m.capture[r].0, pos[r]);
         let mut bits = live & targets;
         while bits != 0 {
             let v = bits.trailing_zeros() as usize;
             bits &= bits - 1;
-            if p.distance(s.pos[v]) <= radius {
-                s.destroyed[v] = true;
+            if p.distance(pos[v]) <= radius {
+                destroyed[v] = true;
                 live &= !(1 << v);
             }
         }
@@ -357,50 +361,57 @@ pub fn capture(m: &Model, s: &mut EnvState) {
 
 /// The robots of `s` not destroyed, as a bit mask.
 fn live_mask(m: &Model, s: &EnvState) -> u64 {
-    (0..m.n).filter(|&r| !s.destroyed[r]).fold(0u64, |acc, r| acc | 1 << r)
+    s.destroyed[..m.n].iter().enumerate().fold(0u64, |acc, (r, &d)| if d { acc } else { acc | 1 << r })
 }
 
 /// Sense: opponents within `r_s` (Eq. 1), or every opponent under global observation.
 pub fn perception(m: &Model, s: &mut EnvState) {
-    let live = s.live_mask;
-    for r in 0..m.n {
+    let (n, live) = (m.n, s.live_mask);
+    let (pos, sensed_mask, sets) = (&s.pos[..n], &mut s.sensed_mask[..n], &mut s.sensed);
+    for r in 0..n {
         let mut sensed = 0u64;
         if live & (1 << r) != 0 {
             let global = m.observation[r] == crate::scenario::ir::ObservationKind::Global;
-            let (rs, p) = (m.sensing_radius[r], s.pos[r]);
-            let mut bits = live & m.opponents[r];
-            while bits != 0 {
-                let o = bits.trailing_zeros() as usize;
-                bits &= bits - 1;
-                if global || p.distance(s.pos[o]) <= rs {
-                    sensed |= 1 << o;
+            let opponents = live & m.opponents[r];
+            if global {
+                sensed = opponents;
+            } else {
+                let (rs, p) = (m.sensing_radius[r], pos[r]);
+                let mut bits = opponents;
+                while bits != 0 {
+                    let o = bits.trailing_zeros() as usize;
+                    bits &= bits - 1;
+                    if p.distance(pos[o]) <= rs {
+                        sensed |= 1 << o;
+                    }
                 }
             }
         }
-        s.sensed_mask[r] = sensed;
-        push_bits(&mut s.sensed, r, sensed);
+        sensed_mask[r] = sensed;
+        push_bits(sets, r, sensed);
     }
 }
 
 /// Sense: for each jammer, the live robots with comm modes strictly within its jamming radius `r_o`
 /// (Eq. 13's set; strict, matching Eq. 3's `d_il < r_o`).
 pub fn jamming(m: &Model, s: &mut EnvState) {
-    let live = s.live_mask;
-    for r in 0..m.n {
+    let (n, live) = (m.n, s.live_mask);
+    let (pos, jamming_mask, sets) = (&s.pos[..n], &mut s.jamming_mask[..n], &mut s.jamming);
+    for r in 0..n {
         let mut jammed = 0u64;
         if let (true, Some(ro)) = (live & (1 << r) != 0, m.jamming_radius[r]) {
-            let p = s.pos[r];
+            let p = pos[r];
             let mut bits = live & m.comm_robots & !(1 << r);
             while bits != 0 {
                 let v = bits.trailing_zeros() as usize;
                 bits &= bits - 1;
-                if p.distance(s.pos[v]) < ro {
+                if p.distance(pos[v]) < ro {
                     jammed |= 1 << v;
                 }
             }
         }
-        s.jamming_mask[r] = jammed;
-        push_bits(&mut s.jamming, r, jammed);
+        jamming_mask[r] = jammed;
+        push_bits(sets, r, jammed);
     }
 }
 
