@@ -165,40 +165,149 @@ impl SetL {
             SetE::Team { of, same, roles } => SetL::Team { of, same, roles },
         }
     }
+}
 
+/// The mask of a lowered set, one type per kind of set (and per relation), so that a closure generic
+/// over it computes the mask without matching on the set's kind: [`with_mask!`] picks the type once,
+/// when the expression is lowered.
+trait MaskFn: Send + Sync + 'static {
+    /// The set's robots on state `c` with variables `v`.
+    fn mask(&self, c: &Columns<'_>, v: &Vars) -> u64;
+}
+
+/// [`SetL::Role`].
+struct RoleM(usize);
+
+impl MaskFn for RoleM {
     #[inline(always)]
-    fn mask(&self, c: &Columns<'_>, v: &Vars, t: &Tables) -> u64 {
-        match *self {
-            SetL::Role(role) => c.live & c.role_robots.get(role).copied().unwrap_or(0),
-            SetL::Roles(roles) => c.live & robots_of(c, roles),
-            SetL::Rel { rel, of, roles } => relation(c, rel, robot(of, v) as usize, roles),
-            SetL::RelMe { rel, roles } => relation(c, rel, v.me as usize, roles),
-            SetL::Team { of, same, roles } => {
-                let of = robot(of, v);
-                let team = t.team_mask.get(c.role_of[of as usize]).copied().unwrap_or(0);
-                let all = if t.roles >= 64 { u64::MAX } else { (1u64 << t.roles) - 1 };
-                let mask = if same { team } else { !team } & roles & all;
-                c.live & robots_of(c, mask) & !(1u64 << of)
-            }
-        }
+    fn mask(&self, c: &Columns<'_>, _: &Vars) -> u64 {
+        c.live & c.role_robots.get(self.0).copied().unwrap_or(0)
     }
 }
 
-/// Robot `of`'s relation `rel`, filtered by role.
+/// [`SetL::Roles`].
+struct RolesM(RoleMask);
+
+impl MaskFn for RolesM {
+    #[inline(always)]
+    fn mask(&self, c: &Columns<'_>, _: &Vars) -> u64 {
+        c.live & robots_of(c, self.0)
+    }
+}
+
+/// [`SetL::RelMe`] for relation number `REL` ([`rel_index`]).
+struct RelMeM<const REL: u8>(Filter);
+
+impl<const REL: u8> MaskFn for RelMeM<REL> {
+    #[inline(always)]
+    fn mask(&self, c: &Columns<'_>, v: &Vars) -> u64 {
+        filtered(c, relation_of::<REL>(c, v.me as usize), self.0)
+    }
+}
+
+/// [`SetL::Rel`] for relation number `REL` ([`rel_index`]).
+struct RelM<const REL: u8>(RobotRef, Filter);
+
+impl<const REL: u8> MaskFn for RelM<REL> {
+    #[inline(always)]
+    fn mask(&self, c: &Columns<'_>, v: &Vars) -> u64 {
+        filtered(c, relation_of::<REL>(c, robot(self.0, v) as usize), self.1)
+    }
+}
+
+/// [`SetL::Team`], with the tables it reads.
+struct TeamM {
+    of: RobotRef,
+    same: bool,
+    roles: RoleMask,
+    t: Tables,
+}
+
+impl MaskFn for TeamM {
+    #[inline(always)]
+    fn mask(&self, c: &Columns<'_>, v: &Vars) -> u64 {
+        let of = robot(self.of, v);
+        let team = self.t.team_mask.get(c.role_of[of as usize]).copied().unwrap_or(0);
+        let all = if self.t.roles >= 64 { u64::MAX } else { (1u64 << self.t.roles) - 1 };
+        let mask = if self.same { team } else { !team } & self.roles & all;
+        c.live & robots_of(c, mask) & !(1u64 << of)
+    }
+}
+
+/// The number of relation `rel` in [`relation_of`].
+const fn rel_index(rel: Relation) -> u8 {
+    match rel {
+        Relation::Sensed => 0,
+        Relation::JointSensed => 1,
+        Relation::Linked => 2,
+        Relation::Group => 3,
+        Relation::Jamming => 4,
+    }
+}
+
+/// Robot `of`'s relation number `REL` ([`rel_index`]).
 #[inline(always)]
-fn relation(c: &Columns<'_>, rel: Relation, of: usize, roles: Filter) -> u64 {
-    let m = match rel {
-        Relation::Sensed => c.sensed[of],
-        Relation::JointSensed => c.joint_sensed[of],
-        Relation::Linked => c.linked[of],
-        Relation::Group => c.group[of],
-        Relation::Jamming => c.jamming[of],
-    };
+fn relation_of<const REL: u8>(c: &Columns<'_>, of: usize) -> u64 {
+    match REL {
+        0 => c.sensed[of],
+        1 => c.joint_sensed[of],
+        2 => c.linked[of],
+        3 => c.group[of],
+        _ => c.jamming[of],
+    }
+}
+
+/// `m` filtered by role.
+#[inline(always)]
+fn filtered(c: &Columns<'_>, m: u64, roles: Filter) -> u64 {
     match roles {
         Filter::All => m,
         Filter::One(role) => m & c.role_robots.get(role).copied().unwrap_or(0),
         Filter::Many(roles) => m & robots_of(c, roles),
     }
+}
+
+/// `$f($m, args...)` with the const `$k` the number of relation `$rel` ([`rel_index`]), for
+/// [`with_mask!`].
+macro_rules! by_rel {
+    ($rel:expr, $k:ident => $m:expr, $f:ident($($arg:expr),*)) => {
+        match $rel {
+            Relation::Sensed => {
+                const $k: u8 = rel_index(Relation::Sensed);
+                $f($m, $($arg),*)
+            }
+            Relation::JointSensed => {
+                const $k: u8 = rel_index(Relation::JointSensed);
+                $f($m, $($arg),*)
+            }
+            Relation::Linked => {
+                const $k: u8 = rel_index(Relation::Linked);
+                $f($m, $($arg),*)
+            }
+            Relation::Group => {
+                const $k: u8 = rel_index(Relation::Group);
+                $f($m, $($arg),*)
+            }
+            Relation::Jamming => {
+                const $k: u8 = rel_index(Relation::Jamming);
+                $f($m, $($arg),*)
+            }
+        }
+    };
+}
+
+/// `$f(mask, args...)` with the [`MaskFn`] of set `$set` (a `&SetE`) lowered against tables `$t`:
+/// one instance of the generic `$f` per kind of set and relation.
+macro_rules! with_mask {
+    ($set:expr, $t:expr, $f:ident($($arg:expr),*)) => {{
+        match SetL::new($set, $t) {
+            SetL::Role(role) => $f(RoleM(role), $($arg),*),
+            SetL::Roles(roles) => $f(RolesM(roles), $($arg),*),
+            SetL::RelMe { rel, roles } => by_rel!(rel, K => RelMeM::<K>(roles), $f($($arg),*)),
+            SetL::Rel { rel, of, roles } => by_rel!(rel, K => RelM::<K>(of, roles), $f($($arg),*)),
+            SetL::Team { of, same, roles } => $f(TeamM { of, same, roles, t: $t.clone() }, $($arg),*),
+        }
+    }};
 }
 
 /// The value of an empty aggregate, count (`?? k`) or quantifier, lowered: a constant is read without
@@ -327,31 +436,41 @@ pub fn num(e: &NumE, t: &Tables) -> NumF {
         NumE::Step => Box::new(|c, _| f64::from(c.step)),
         NumE::Agg { op, src, empty } => agg(*op, src, empty, t),
         NumE::Count { set, cond, empty } => {
-            let (set, empty, tab) = (SetL::new(set, t), Empty::num(empty, t), t.clone());
+            let empty = Empty::num(empty, t);
             match cond {
-                None => Box::new(move |c, v| {
-                    let m = set.mask(c, v, &tab);
-                    if m != 0 { f64::from(m.count_ones()) } else { empty.value(c, v) }
-                }),
+                None => with_mask!(set, t, count_all(empty)),
                 Some((slot, cond)) => {
                     let (s, cond) = (usize::from(*slot) % MAX_VARS, boolean(cond, t));
-                    Box::new(move |c, v| {
-                        let m = set.mask(c, v, &tab);
-                        if m == 0 {
-                            return empty.value(c, v);
-                        }
-                        let mut n = 0u32;
-                        bits(m, |r| {
-                            v.slots[s] = r;
-                            n += u32::from(cond(c, v));
-                            true
-                        });
-                        f64::from(n)
-                    })
+                    with_mask!(set, t, count_where(s, cond, empty))
                 }
             }
         }
     }
+}
+
+/// `count(S) ?? k`: the members of `set`, or the empty value.
+fn count_all<M: MaskFn>(set: M, empty: Empty<f64>) -> NumF {
+    Box::new(move |c, v| {
+        let m = set.mask(c, v);
+        if m != 0 { f64::from(m.count_ones()) } else { empty.value(c, v) }
+    })
+}
+
+/// `count(x in S: cond) ?? k`: the members of `set` (bound to slot `s`) for which `cond` holds.
+fn count_where<M: MaskFn>(set: M, s: usize, cond: BoolF, empty: Empty<f64>) -> NumF {
+    Box::new(move |c, v| {
+        let m = set.mask(c, v);
+        if m == 0 {
+            return empty.value(c, v);
+        }
+        let mut n = 0u32;
+        bits(m, |r| {
+            v.slots[s] = r;
+            n += u32::from(cond(c, v));
+            true
+        });
+        f64::from(n)
+    })
 }
 
 /// `a op b`, with a constant operand folded into the closure.
@@ -394,69 +513,87 @@ fn arith(op: Arith, a: &NumE, b: &NumE, t: &Tables) -> NumF {
     }
 }
 
-/// An aggregate over numbers: one closure per operator and source, so that evaluating it matches on
-/// neither. Members are visited in ascending robot index.
-// The fold's step is written once for every operator (`acc = acc + x`, `acc = acc.min(x)`, ...).
-#[allow(clippy::assign_op_pattern)]
+/// An aggregate over numbers: one closure per operator, source and kind of set, so that evaluating it
+/// matches on none of them. Members are visited in ascending robot index.
 fn agg(op: NumAgg, src: &NumSrc, empty: &NumE, t: &Tables) -> NumF {
     let empty = Empty::num(empty, t);
-    let tab = t.clone();
-    // Folds the numbers of `src` from `init` with `step`; no number gives the empty value.
+    match src {
+        NumSrc::Dist { from, set } => with_mask!(set, t, dist_agg(op, *from, empty)),
+        NumSrc::Bind { slot, set, body } => {
+            let (slot, body) = (usize::from(*slot) % MAX_VARS, num(body, t));
+            with_mask!(set, t, bind_agg(op, slot, body, empty))
+        }
+    }
+}
+
+/// `op(dist(from, S))`: the distances from `from` to the members of `set` (`from` itself never one,
+/// see `eval::each_number`).
+// The fold's step is written once for every operator (`acc = acc + x`, `acc = acc.min(x)`, ...).
+#[allow(clippy::assign_op_pattern)]
+fn dist_agg<M: MaskFn>(set: M, op: NumAgg, from: RobotRef, empty: Empty<f64>) -> NumF {
+    // Folds the distances from `$from` (the robot the given expression resolves) from `$init` with
+    // `$step`; no member gives the empty value.
     macro_rules! fold {
-        ($init:expr, |$acc:ident, $x:ident| $step:expr, |$n:ident, $res:ident| $finish:expr) => {
-            match src {
-                NumSrc::Dist { from, set } => {
-                    let set = SetL::new(set, t);
-                    // Distances from `$from`, the robot resolved by the given expression.
-                    macro_rules! dist {
-                        (|$v:ident| $from:expr) => {
-                            Box::new(move |c, $v| {
-                                let (mut $n, mut $acc) = (0usize, $init);
-                                // A robot's distance to itself is never a member (see `eval::each_number`).
-                                let from = $from;
-                                let m = set.mask(c, $v, &tab) & !(1u64 << from);
-                                let p = c.pos[from as usize];
-                                bits(m, |r| {
-                                    let $x = f64::from(p.distance(c.pos[r as usize]));
-                                    $n += 1;
-                                    $acc = $step;
-                                    true
-                                });
-                                if $n == 0 {
-                                    empty.value(c, $v)
-                                } else {
-                                    let $res = $acc;
-                                    $finish
-                                }
-                            })
-                        };
-                    }
-                    match *from {
-                        RobotRef::Me => dist!(|v| v.me),
-                        from => dist!(|v| robot(from, v)),
-                    }
-                }
-                NumSrc::Bind { slot, set, body } => {
-                    let (slot, set, body) = (usize::from(*slot) % MAX_VARS, SetL::new(set, t), num(body, t));
-                    Box::new(move |c, v| {
+        ($init:expr, |$acc:ident, $x:ident| $step:expr, |$n:ident, $res:ident| $finish:expr) => {{
+            macro_rules! dist {
+                (|$v:ident| $from:expr) => {
+                    Box::new(move |c, $v| {
                         let (mut $n, mut $acc) = (0usize, $init);
-                        let m = set.mask(c, v, &tab);
+                        let from = $from;
+                        let m = set.mask(c, $v) & !(1u64 << from);
+                        let p = c.pos[from as usize];
                         bits(m, |r| {
-                            v.slots[slot] = r;
-                            let $x = body(c, v);
+                            let $x = f64::from(p.distance(c.pos[r as usize]));
                             $n += 1;
                             $acc = $step;
                             true
                         });
                         if $n == 0 {
-                            empty.value(c, v)
+                            empty.value(c, $v)
                         } else {
                             let $res = $acc;
                             $finish
                         }
                     })
-                }
+                };
             }
+            match from {
+                RobotRef::Me => dist!(|v| v.me),
+                from => dist!(|v| robot(from, v)),
+            }
+        }};
+    }
+    match op {
+        NumAgg::Min => fold!(f64::INFINITY, |acc, x| acc.min(x), |n, r| r),
+        NumAgg::Max => fold!(f64::NEG_INFINITY, |acc, x| acc.max(x), |n, r| r),
+        NumAgg::Sum => fold!(0.0f64, |acc, x| acc + x, |n, r| r),
+        NumAgg::Mean => fold!(0.0f64, |acc, x| acc + x, |n, r| r / n as f64),
+        NumAgg::Count => fold!(0.0f64, |acc, _x| acc + 1.0, |n, r| r),
+    }
+}
+
+/// `op(x in S: body)`: `body` for each member of `set` bound to slot `slot`.
+#[allow(clippy::assign_op_pattern)]
+fn bind_agg<M: MaskFn>(set: M, op: NumAgg, slot: usize, body: NumF, empty: Empty<f64>) -> NumF {
+    macro_rules! fold {
+        ($init:expr, |$acc:ident, $x:ident| $step:expr, |$n:ident, $res:ident| $finish:expr) => {
+            Box::new(move |c, v| {
+                let (mut $n, mut $acc) = (0usize, $init);
+                let m = set.mask(c, v);
+                bits(m, |r| {
+                    v.slots[slot] = r;
+                    let $x = body(c, v);
+                    $n += 1;
+                    $acc = $step;
+                    true
+                });
+                if $n == 0 {
+                    empty.value(c, v)
+                } else {
+                    let $res = $acc;
+                    $finish
+                }
+            })
         };
     }
     match op {
@@ -509,35 +646,43 @@ pub fn boolean(e: &BoolE, t: &Tables) -> BoolF {
             per_robot!(*r, |c, v, k| c.areas.contains(area, c.pos[k as usize]))
         }
         BoolE::Quant { all, set, cond, empty } => {
-            let (all, set, empty, tab) = (*all, SetL::new(set, t), Empty::boolean(empty, t), t.clone());
+            let (all, empty) = (*all, Empty::boolean(empty, t));
             match cond {
-                None => {
-                    Box::new(move |c, v| if set.mask(c, v, &tab) != 0 { true } else { empty.value(c, v) })
-                }
+                None => with_mask!(set, t, nonempty(empty)),
                 Some((slot, cond)) => {
                     let (s, cond) = (usize::from(*slot) % MAX_VARS, boolean(cond, t));
-                    Box::new(move |c, v| {
-                        let m = set.mask(c, v, &tab);
-                        if m == 0 {
-                            return empty.value(c, v);
-                        }
-                        // `any` stops at the first true member, `all` at the first false one.
-                        let mut result = all;
-                        bits(m, |r| {
-                            v.slots[s] = r;
-                            let holds = cond(c, v);
-                            if holds != all {
-                                result = holds;
-                                return false;
-                            }
-                            true
-                        });
-                        result
-                    })
+                    with_mask!(set, t, quantified(all, s, cond, empty))
                 }
             }
         }
     }
+}
+
+/// `any(S)` / `all(S)` without a condition: whether `set` has a member, else the empty value.
+fn nonempty<M: MaskFn>(set: M, empty: Empty<bool>) -> BoolF {
+    Box::new(move |c, v| if set.mask(c, v) != 0 { true } else { empty.value(c, v) })
+}
+
+/// `any(x in S: cond)` (`all` false) or `all(x in S: cond)`: `cond` for the members of `set` bound to
+/// slot `s`; `any` stops at the first true member, `all` at the first false one.
+fn quantified<M: MaskFn>(set: M, all: bool, s: usize, cond: BoolF, empty: Empty<bool>) -> BoolF {
+    Box::new(move |c, v| {
+        let m = set.mask(c, v);
+        if m == 0 {
+            return empty.value(c, v);
+        }
+        let mut result = all;
+        bits(m, |r| {
+            v.slots[s] = r;
+            let holds = cond(c, v);
+            if holds != all {
+                result = holds;
+                return false;
+            }
+            true
+        });
+        result
+    })
 }
 
 /// `a op b` on numbers, with a constant operand folded into the closure.
