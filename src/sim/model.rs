@@ -63,6 +63,9 @@ pub struct Model {
     pub agent_robot: Vec<Option<RobotIx>>,
     /// Per robot: its agent slot.
     pub robot_agent: Vec<usize>,
+    /// Whether agent slot `k` is robot `k` for every slot and robot (the per-agent buffers then have
+    /// the per-robot state's rows in the same order).
+    pub slots_are_robots: bool,
     /// The robots that fill an agent slot.
     pub slotted: u64,
     /// Per robot: where its agent slot's block starts in an observation row (`ObsLayout::slot`).
@@ -155,6 +158,8 @@ impl Model {
         let sensing_radius =
             role_of.iter().map(|&r| scenario.roles[r].sensing_radius.unwrap_or(0.0)).collect();
         let jamming_radius = role_of.iter().map(|&r| scenario.roles[r].jamming_radius).collect();
+        let slots_are_robots =
+            agent_robot.len() == n && agent_robot.iter().enumerate().all(|(a, r)| *r == Some(a as RobotIx));
         let obs_speed = role_of.iter().map(|&r| scenario.roles[r].speed.1.max(1e-6)).collect();
         let mut model = Model {
             n,
@@ -188,6 +193,7 @@ impl Model {
                 .map(|&a| crate::compile::ObsLayout::slot(a, crate::compile::SlotField::Relative))
                 .collect(),
             obs_speed,
+            slots_are_robots,
             agent_robot,
             robot_agent,
             plan,

@@ -707,21 +707,15 @@ fn observe_env(m: &Model, out: &mut Outputs, id: usize, b: usize, s: &mut EnvSta
     let rewards = &mut out.rewards[b * na..(b + 1) * na];
     let step_mask = &mut out.step_mask[b * na..(b + 1) * na];
     let term_rows = &mut out.term_rewards[b * na * t..(b + 1) * na * t];
-    for (a, robot) in m.agent_robot.iter().enumerate() {
-        let row = &mut term_rows[a * t..(a + 1) * t];
-        match *robot {
-            Some(r) => {
-                let r = r as usize;
-                rewards[a] = s.total[r];
-                row.copy_from_slice(&s.terms[r * t..(r + 1) * t]);
-                step_mask[a] = if s.live_at_start[r] { 1.0 } else { 0.0 };
-            }
-            None => {
-                rewards[a] = 0.0;
-                row.fill(0.0);
-                step_mask[a] = 0.0;
-            }
+    if m.slots_are_robots {
+        // Agent `a` is robot `a`: the rows are the state's, copied whole.
+        rewards.copy_from_slice(&s.total);
+        term_rows.copy_from_slice(&s.terms);
+        for (mask, &live) in step_mask.iter_mut().zip(&s.live_at_start) {
+            *mask = if live { 1.0 } else { 0.0 };
         }
+    } else {
+        per_agent_rewards(m, s, rewards, step_mask, term_rows);
     }
     out.terminated[b] = s.terminated;
     out.truncated[b] = s.truncated;
@@ -739,5 +733,33 @@ fn observe_env(m: &Model, out: &mut Outputs, id: usize, b: usize, s: &mut EnvSta
     } else {
         let (obs, fin_obs) = (&mut out.obs, &out.final_obs);
         obs[rows.clone()].copy_from_slice(&fin_obs[rows]);
+    }
+}
+
+/// [`observe_env`]'s rewards, term rewards and step mask of each agent slot from its robot's
+/// (zeros for an absent slot).
+fn per_agent_rewards(
+    m: &Model,
+    s: &EnvState,
+    rewards: &mut [f32],
+    step_mask: &mut [f32],
+    term_rows: &mut [f32],
+) {
+    let t = m.max_terms;
+    for (a, robot) in m.agent_robot.iter().enumerate() {
+        let row = &mut term_rows[a * t..(a + 1) * t];
+        match *robot {
+            Some(r) => {
+                let r = r as usize;
+                rewards[a] = s.total[r];
+                row.copy_from_slice(&s.terms[r * t..(r + 1) * t]);
+                step_mask[a] = if s.live_at_start[r] { 1.0 } else { 0.0 };
+            }
+            None => {
+                rewards[a] = 0.0;
+                row.fill(0.0);
+                step_mask[a] = 0.0;
+            }
+        }
     }
 }
