@@ -82,7 +82,7 @@ pub struct SimEnv {
     threads: usize,
     /// The persistent workers besides the calling thread (none for a single shard).
     pool: pool::Pool,
-    /// The whole batch's buffers, filled from the shards' own when there are several.
+    /// The whole batch's buffers; each shard's [`Outputs`] are windows onto its rows.
     out: Outputs,
 }
 
@@ -157,7 +157,7 @@ impl SimEnv {
                 start,
                 actions: vec![0.0; len * na * crate::compile::ACT_DIM],
             });
-            world.insert_resource(if count > 1 { Outputs::default() } else { Outputs::new(len, na, d, t) });
+            world.insert_resource(Outputs::default());
             let entities = (start..start + len)
                 .map(|b| {
                     let state = EnvState::new(&model);
@@ -167,17 +167,14 @@ impl SimEnv {
             shards.push(Shard { world, schedule: systems::schedule(&model.plan.systems), start, entities });
             start += len;
         }
-        let mut out = Outputs::default();
-        if count > 1 {
-            // The shards write their rows of the batch's buffers in place.
-            out = Outputs::new(num_envs, na, d, t);
-            let lens: Vec<usize> = shards.iter().map(|sh| sh.entities.len()).collect();
-            // SAFETY: `out` moves into the SimEnv with the shards and is never resized; its heap
-            // storage lives as long as they do. The shards write it only inside `step` and `reset`,
-            // and `outputs` reads it only outside them.
-            for (shard, window) in shards.iter_mut().zip(unsafe { out.windows(&lens, na, d, t) }) {
-                shard.world.insert_resource(window);
-            }
+        // The shards (one or several) write their rows of the batch's buffers in place.
+        let mut out = Outputs::new(num_envs, na, d, t);
+        let lens: Vec<usize> = shards.iter().map(|sh| sh.entities.len()).collect();
+        // SAFETY: `out` moves into the SimEnv with the shards and is never resized; its heap
+        // storage lives as long as they do. The shards write it only inside `step` and `reset`,
+        // and `outputs` reads it only outside them.
+        for (shard, window) in shards.iter_mut().zip(unsafe { out.windows(&lens, na, d, t) }) {
+            shard.world.insert_resource(window);
         }
         let workers = if count > 1 { threads - 1 } else { 0 };
         let mut env = SimEnv { spec, model, shards, threads, out, pool: pool::Pool::new(workers) };
@@ -292,13 +289,9 @@ impl SimEnv {
         }
     }
 
-    /// The whole batch's buffers: the single shard's own, or the batch's, which the shards' windows
-    /// filled in place.
+    /// The whole batch's buffers, which the shards' windows filled in place.
     fn outputs(&self) -> &Outputs {
-        match self.shards.as_slice() {
-            [one] => one.world.resource::<Outputs>(),
-            _ => &self.out,
-        }
+        &self.out
     }
 }
 
