@@ -28,8 +28,8 @@ pub struct ShardRes {
 }
 
 /// One of [`Outputs`]' buffers: storage of its own, or a window onto consecutive rows of the whole
-/// batch's buffer. With several shards each shard's [`Outputs`] are windows ([`Outputs::windows`]), so its
-/// systems write their rows of the batch in place and no step gathers them.
+/// batch's buffer. Each shard's [`Outputs`] are windows ([`Outputs::windows`]), one shard or several, so
+/// its systems write their rows of the batch in place and no step gathers them.
 pub struct Buf<T> {
     ptr: std::ptr::NonNull<T>,
     len: usize,
