@@ -50,6 +50,18 @@ impl<'de> serde::Deserialize<'de> for Solid {
     }
 }
 
+/// The bounding box of segment `a`–`b`, as [`Solid::blocks_segment_within`] takes it.
+#[inline]
+pub fn segment_box(a: Vec2, b: Vec2) -> Aabb {
+    Aabb::new(a.min(b), a.max(b))
+}
+
+/// The bounding box of the disc of radius `r` around `c`, as [`Solid::intersects_disc_within`] takes it.
+#[inline]
+pub fn disc_box(c: Vec2, r: f32) -> Aabb {
+    Aabb::new(c - Vec2::splat(r), c + Vec2::splat(r))
+}
+
 impl Solid {
     /// Prepares `shape` for queries.
     pub fn new(shape: &Shape) -> Solid {
@@ -123,8 +135,14 @@ impl Solid {
     /// overlap.
     #[inline]
     pub fn blocks_segment(&self, a: Vec2, b: Vec2) -> bool {
-        let seg_box = Aabb::new(a.min(b), a.max(b));
-        self.aabb.intersects(&seg_box) && self.blocks_segment_in_box(a, b)
+        self.blocks_segment_within(&segment_box(a, b), a, b)
+    }
+
+    /// [`Solid::blocks_segment`] given the segment's bounding box ([`segment_box`]), computed once for
+    /// testing the segment against several shapes.
+    #[inline]
+    pub fn blocks_segment_within(&self, seg_box: &Aabb, a: Vec2, b: Vec2) -> bool {
+        self.aabb.intersects(seg_box) && self.blocks_segment_in_box(a, b)
     }
 
     /// [`Solid::blocks_segment`] for a segment whose bounding box overlaps the shape's.
@@ -150,11 +168,17 @@ impl Solid {
     /// (Inlined up to the bounding-box test, like [`Solid::blocks_segment`].)
     #[inline]
     pub fn intersects_disc(&self, c: Vec2, r: f32) -> bool {
+        self.intersects_disc_within(&disc_box(c, r), c, r)
+    }
+
+    /// [`Solid::intersects_disc`] given the disc's bounding box ([`disc_box`]), computed once for
+    /// testing the disc against several shapes.
+    #[inline]
+    pub fn intersects_disc_within(&self, disc_box: &Aabb, c: Vec2, r: f32) -> bool {
         if r <= 0.0 {
             return false;
         }
-        let disc_box = Aabb::new(c - Vec2::splat(r), c + Vec2::splat(r));
-        self.aabb.intersects(&disc_box) && self.disc_in_box(c, r)
+        self.aabb.intersects(disc_box) && self.disc_in_box(c, r)
     }
 
     /// [`Solid::intersects_disc`] for a disc whose bounding box overlaps the shape's.

@@ -3,6 +3,7 @@
 //! (Act → Move → Sense → Communicate → Reward → Outcome → Observe): one bevy system, which takes each
 //! environment through every stage in turn.
 
+use super::geometry::{disc_box, segment_box};
 use super::model::{EnvId, EnvState, Finished, Model};
 use crate::compile::{ObsLayout, SelfField, SlotField, System};
 use crate::dsl::{RobotIx, Vars};
@@ -498,8 +499,12 @@ pub fn links(m: &Model, s: &mut EnvState) {
             if range <= 0.0 || pi.distance(pos[k]) > range {
                 continue;
             }
-            if block && obstacles.iter().any(|o| o.blocks_segment(pi, pos[k])) {
-                continue;
+            if block {
+                // The segment's box once, tested against every obstacle's.
+                let (pk, seg) = (pos[k], segment_box(pi, pos[k]));
+                if obstacles.iter().any(|o| o.blocks_segment_within(&seg, pi, pk)) {
+                    continue;
+                }
             }
             link_mask[i] |= 1 << k;
             link_mask[k] |= 1 << i;
@@ -534,7 +539,11 @@ pub fn links(m: &Model, s: &mut EnvState) {
             joint |= sensed_mask[v];
             let (c, rc) = (pos[v], comm_radius[v]);
             // (`intersects_disc` is false unless the radius is > 0: a robot without comm range tests none.)
-            scope_hits = scope_hits || (rc > 0.0 && obstacles.iter().any(|o| o.intersects_disc(c, rc)));
+            scope_hits = scope_hits
+                || (rc > 0.0 && {
+                    let disc = disc_box(c, rc);
+                    obstacles.iter().any(|o| o.intersects_disc_within(&disc, c, rc))
+                });
         }
         if scope_hits {
             scopes |= members;
