@@ -1,8 +1,9 @@
 //! The per-environment computations of one step, each in exactly one function, and the bevy_ecs
 //! schedule that runs them over every environment in phase order
-//! (Act → Move → Sense → Communicate → Reward → Outcome → Observe): two bevy systems, `simulate`
-//! (Act to Outcome, each environment through every stage in turn) and `observe_system`.
+//! (Act → Move → Sense → Communicate → Reward → Outcome → Observe): one bevy system, which takes each
+//! environment through every stage in turn.
 
+use super::geometry::{disc_box, segment_box};
 use super::model::{EnvId, EnvState, Finished, Model};
 use crate::compile::{ObsLayout, SelfField, SlotField, System};
 use crate::dsl::{RobotIx, Vars};
@@ -28,8 +29,8 @@ pub struct ShardRes {
 }
 
 /// One of [`Outputs`]' buffers: storage of its own, or a window onto consecutive rows of the whole
-/// batch's buffer. With several shards each shard's [`Outputs`] are windows ([`Outputs::windows`]), so its
-/// systems write their rows of the batch in place and no step gathers them.
+/// batch's buffer. Each shard's [`Outputs`] are windows ([`Outputs::windows`]), one shard or several, so
+/// its systems write their rows of the batch in place and no step gathers them.
 pub struct Buf<T> {
     ptr: std::ptr::NonNull<T>,
     len: usize,
@@ -235,52 +236,63 @@ pub fn run_stages(m: &Model, s: &mut EnvState, keep: fn(System) -> bool) {
     }
 }
 
-/// Builds the schedule of a plan's systems (the model's `plan.systems`), in that order: the systems
-/// before [`System::Observe`] (Act to Outcome) as one bevy system, `simulate`, and Observe as another.
+/// Builds the schedule of a plan's systems (the model's `plan.systems`), in that order, as one bevy
+/// system: the systems before [`System::Observe`] (Act to Outcome), then Observe.
 ///
-/// `simulate` takes each environment through every one of its systems in turn (one query pass, the
-/// environment's state hot in cache, one bevy system's fixed cost instead of one per system). While
-/// the shard's [`Profile`] is on it runs them system by system instead, each over every environment
-/// and timed: the same computations on the same states (environments are independent), so the results
-/// are the same bits either way.
+/// The system takes each environment through every one of the plan's systems in turn, Observe
+/// included (one query pass, the environment's state hot in cache, one bevy system's fixed cost
+/// instead of one per system). While the shard's [`Profile`] is on it runs them system by system
+/// instead, each over every environment and timed: the same computations on the same states
+/// (environments are independent), so the results are the same bits either way.
 pub fn schedule(systems: &[System]) -> Schedule {
     let mut schedule = Schedule::default();
     schedule.set_executor(SingleThreadedExecutor::new());
     let split = systems.iter().position(|&s| matches!(runs(s), Runs::Observe)).unwrap_or(systems.len());
     assert!(split + 1 >= systems.len(), "observe is the plan's last system");
+    let observes = split < systems.len();
     let stages: Vec<(System, Runs)> = systems[..split].iter().map(|&s| (s, runs(s))).collect();
-    let simulate = move |shard: Res<ShardRes>, mut q: Query<(&EnvId, &mut EnvState)>| {
+    let step = move |shard: Res<ShardRes>,
+                     mut out: ResMut<Outputs>,
+                     mut q: Query<(&EnvId, &mut EnvState, &mut Finished)>| {
         let (m, start, actions) = (&*shard.model, shard.start, &shard.actions);
         let per_env = m.agent_robot.len() * crate::compile::ACT_DIM;
+        let out = out.bypass_change_detection();
         let run = |run: Runs, b: usize, s: &mut EnvState| match run {
             Runs::Act => act(m, s, &actions[b * per_env..(b + 1) * per_env]),
             Runs::Stage(f) => f(m, s),
-            Runs::Observe => unreachable!("observe is a system of its own"),
+            Runs::Observe => unreachable!("observe runs after the stages"),
         };
         if shard.profile.is_on() {
             for &(system, r) in &stages {
                 shard.profile.time(system, || {
-                    for (id, mut s) in &mut q {
+                    for (id, mut s, _) in &mut q {
                         run(r, id.0 - start, s.bypass_change_detection());
                     }
                 });
             }
+            if observes {
+                shard.profile.time(System::Observe, || {
+                    for (id, mut s, mut fin) in &mut q {
+                        let (s, fin) = (s.bypass_change_detection(), fin.bypass_change_detection());
+                        observe_env(m, out, id.0, id.0 - start, s, fin);
+                    }
+                });
+            }
         } else {
-            for (id, mut s) in &mut q {
+            for (id, mut s, mut fin) in &mut q {
                 let (b, s) = (id.0 - start, s.bypass_change_detection());
                 for &(_, r) in &stages {
                     run(r, b, s);
+                }
+                if observes {
+                    observe_env(m, out, id.0, b, s, fin.bypass_change_detection());
                 }
             }
         }
     };
     // No system has deferred parameters (commands): nothing to apply after the last one.
     schedule.set_apply_final_deferred(false);
-    if split < systems.len() {
-        schedule.add_systems((simulate, observe_system).chain());
-    } else {
-        schedule.add_systems(simulate);
-    }
+    schedule.add_systems(step);
     schedule
 }
 
@@ -289,13 +301,18 @@ pub fn schedule(systems: &[System]) -> Schedule {
 /// a Cartesian direction), turned clear of obstacles by [`steer_clear`] where the scenario says robots
 /// steer themselves (`obstacles.steer_clear`). Also records who is live at the start of the step.
 pub fn act(m: &Model, s: &mut EnvState, actions: &[f32]) {
-    let steer = m.scenario.obstacles.steer_clear && !s.obstacles.is_empty();
-    for r in 0..m.n {
-        s.live_at_start[r] = !s.destroyed[r];
+    let n = m.n;
+    let (destroyed, live_at_start, vel) = (&s.destroyed[..n], &mut s.live_at_start[..n], &mut s.vel[..n]);
+    for r in 0..n {
+        live_at_start[r] = !destroyed[r];
         let a = m.robot_agent[r] * crate::compile::ACT_DIM;
         let role = &m.scenario.roles[m.role_of[r]];
-        s.vel[r] = if s.destroyed[r] { Vec2::ZERO } else { role.velocity([actions[a], actions[a + 1]]) };
-        if steer {
+        vel[r] = if destroyed[r] { Vec2::ZERO } else { role.velocity([actions[a], actions[a + 1]]) };
+    }
+    // Steering reads positions and obstacles only, so turning every velocity after all are set gives
+    // what turning each as it is set would.
+    if m.scenario.obstacles.steer_clear && !s.obstacles.is_empty() {
+        for r in 0..n {
             let v = s.vel[r];
             s.vel[r] = steer_clear(m, s, r, v, v.length() * m.scenario.world.dt);
         }
@@ -365,19 +382,21 @@ pub fn motion(m: &Model, s: &mut EnvState) {
 /// Move: robots of a captured role within a capturer's destruction radius are destroyed (Sect. 3.1 (3));
 /// they leave the world (masked, excluded from every set). Refreshes the live robots per role.
 pub fn capture(m: &Model, s: &mut EnvState) {
+    let n = m.n;
     let mut live = live_mask(m, s);
-    for r in 0..m.n {
+    let (pos, destroyed) = (&s.pos[..n], &mut s.destroyed[..n]);
+    for r in 0..n {
         let targets = m.capture_targets[r];
         if targets == 0 || live & (1 << r) == 0 {
             continue;
         }
-        let (radius, p) = (m.capture[r].0, s.pos[r]);
+        let (radius, p) = (m.capture[r].0, pos[r]);
         let mut bits = live & targets;
         while bits != 0 {
             let v = bits.trailing_zeros() as usize;
             bits &= bits - 1;
-            if p.distance(s.pos[v]) <= radius {
-                s.destroyed[v] = true;
+            if p.distance(pos[v]) <= radius {
+                destroyed[v] = true;
                 live &= !(1 << v);
             }
         }
@@ -390,50 +409,57 @@ pub fn capture(m: &Model, s: &mut EnvState) {
 
 /// The robots of `s` not destroyed, as a bit mask.
 fn live_mask(m: &Model, s: &EnvState) -> u64 {
-    (0..m.n).filter(|&r| !s.destroyed[r]).fold(0u64, |acc, r| acc | 1 << r)
+    s.destroyed[..m.n].iter().enumerate().fold(0u64, |acc, (r, &d)| if d { acc } else { acc | 1 << r })
 }
 
 /// Sense: opponents within `r_s` (Eq. 1), or every opponent under global observation.
 pub fn perception(m: &Model, s: &mut EnvState) {
-    let live = s.live_mask;
-    for r in 0..m.n {
+    let (n, live) = (m.n, s.live_mask);
+    let (pos, sensed_mask, sets) = (&s.pos[..n], &mut s.sensed_mask[..n], &mut s.sensed);
+    for r in 0..n {
         let mut sensed = 0u64;
         if live & (1 << r) != 0 {
             let global = m.observation[r] == crate::scenario::ir::ObservationKind::Global;
-            let (rs, p) = (m.sensing_radius[r], s.pos[r]);
-            let mut bits = live & m.opponents[r];
-            while bits != 0 {
-                let o = bits.trailing_zeros() as usize;
-                bits &= bits - 1;
-                if global || p.distance(s.pos[o]) <= rs {
-                    sensed |= 1 << o;
+            let opponents = live & m.opponents[r];
+            if global {
+                sensed = opponents;
+            } else {
+                let (rs, p) = (m.sensing_radius[r], pos[r]);
+                let mut bits = opponents;
+                while bits != 0 {
+                    let o = bits.trailing_zeros() as usize;
+                    bits &= bits - 1;
+                    if p.distance(pos[o]) <= rs {
+                        sensed |= 1 << o;
+                    }
                 }
             }
         }
-        s.sensed_mask[r] = sensed;
-        push_bits(&mut s.sensed, r, sensed);
+        sensed_mask[r] = sensed;
+        push_bits(sets, r, sensed);
     }
 }
 
 /// Sense: for each jammer, the live robots with comm modes strictly within its jamming radius `r_o`
 /// (Eq. 13's set; strict, matching Eq. 3's `d_il < r_o`).
 pub fn jamming(m: &Model, s: &mut EnvState) {
-    let live = s.live_mask;
-    for r in 0..m.n {
+    let (n, live) = (m.n, s.live_mask);
+    let (pos, jamming_mask, sets) = (&s.pos[..n], &mut s.jamming_mask[..n], &mut s.jamming);
+    for r in 0..n {
         let mut jammed = 0u64;
         if let (true, Some(ro)) = (live & (1 << r) != 0, m.jamming_radius[r]) {
-            let p = s.pos[r];
+            let p = pos[r];
             let mut bits = live & m.comm_robots & !(1 << r);
             while bits != 0 {
                 let v = bits.trailing_zeros() as usize;
                 bits &= bits - 1;
-                if p.distance(s.pos[v]) < ro {
+                if p.distance(pos[v]) < ro {
                     jammed |= 1 << v;
                 }
             }
         }
-        s.jamming_mask[r] = jammed;
-        push_bits(&mut s.jamming, r, jammed);
+        jamming_mask[r] = jammed;
+        push_bits(sets, r, jammed);
     }
 }
 
@@ -480,36 +506,64 @@ pub fn comm_mode(m: &Model, s: &mut EnvState) {
 pub fn links(m: &Model, s: &mut EnvState) {
     let n = m.n;
     let block = m.scenario.obstacles.block_links;
-    let live = s.live_mask;
-    s.link_mask.fill(0);
+    // The fields as separate borrows: their buffers' addresses stay in registers across the stores.
+    let EnvState {
+        pos,
+        comm_radius,
+        obstacles,
+        link_mask,
+        linked,
+        sensed_mask,
+        group_id,
+        scope_hits: scope_hit,
+        scope_mask,
+        group_mask,
+        joint_mask,
+        group,
+        joint_sensed,
+        visible,
+        live_mask,
+        ..
+    } = s;
+    let (pos, comm_radius, obstacles, sensed_mask) =
+        (&pos[..n], &comm_radius[..n], &obstacles[..], &sensed_mask[..n]);
+    let (link_mask, group_mask, joint_mask) =
+        (&mut link_mask[..n], &mut group_mask[..n], &mut joint_mask[..n]);
+    let (group_id, scope_hit, visible) = (&mut group_id[..n], &mut scope_hit[..n], &mut visible[..n]);
+    let live = *live_mask;
+    link_mask.fill(0);
     for i in 0..n {
         // Live teammates with comm modes after `i` (pairs once each).
         let mut bits = live & m.comm_mates[i] & !(u64::MAX >> (63 - i));
         if live & (1 << i) == 0 || bits == 0 {
             continue;
         }
-        let (pi, ri) = (s.pos[i], s.comm_radius[i]);
+        let (pi, ri) = (pos[i], comm_radius[i]);
         while bits != 0 {
             let k = bits.trailing_zeros() as usize;
             bits &= bits - 1;
-            let range = ri.min(s.comm_radius[k]);
-            if range <= 0.0 || pi.distance(s.pos[k]) > range {
+            let range = ri.min(comm_radius[k]);
+            if range <= 0.0 || pi.distance(pos[k]) > range {
                 continue;
             }
-            if block && s.obstacles.iter().any(|o| o.blocks_segment(pi, s.pos[k])) {
-                continue;
+            if block {
+                // The segment's box once, tested against every obstacle's.
+                let (pk, seg) = (pos[k], segment_box(pi, pos[k]));
+                if obstacles.iter().any(|o| o.blocks_segment_within(&seg, pi, pk)) {
+                    continue;
+                }
             }
-            s.link_mask[i] |= 1 << k;
-            s.link_mask[k] |= 1 << i;
+            link_mask[i] |= 1 << k;
+            link_mask[k] |= 1 << i;
         }
     }
-    for r in 0..n {
-        push_bits(&mut s.linked, r, s.link_mask[r]);
+    for (r, &mask) in link_mask.iter().enumerate() {
+        push_bits(linked, r, mask);
     }
     // Groups: DFS over links (on bit masks) from each not-yet-grouped robot, in index order (Eq. 4).
     let all = if n == 64 { u64::MAX } else { (1u64 << n) - 1 };
     let mut unassigned = all;
-    s.scope_mask = 0;
+    let mut scopes = 0u64;
     let mut next_group = 0u32;
     while unassigned != 0 {
         let start = unassigned.trailing_zeros() as usize;
@@ -519,7 +573,7 @@ pub fn links(m: &Model, s: &mut EnvState) {
             let v = frontier.trailing_zeros() as usize;
             frontier &= frontier - 1;
             members |= 1 << v;
-            frontier |= s.link_mask[v] & !members;
+            frontier |= link_mask[v] & !members;
         }
         unassigned &= !members;
         // Joint sensing (Eq. 5) and joint comm scope (Eq. 7) of this group.
@@ -529,34 +583,41 @@ pub fn links(m: &Model, s: &mut EnvState) {
         while bits != 0 {
             let v = bits.trailing_zeros() as usize;
             bits &= bits - 1;
-            joint |= s.sensed_mask[v];
-            let (c, rc) = (s.pos[v], s.comm_radius[v]);
+            joint |= sensed_mask[v];
+            let (c, rc) = (pos[v], comm_radius[v]);
             // (`intersects_disc` is false unless the radius is > 0: a robot without comm range tests none.)
-            scope_hits = scope_hits || (rc > 0.0 && s.obstacles.iter().any(|o| o.intersects_disc(c, rc)));
+            scope_hits = scope_hits
+                || (rc > 0.0 && {
+                    let disc = disc_box(c, rc);
+                    obstacles.iter().any(|o| o.intersects_disc_within(&disc, c, rc))
+                });
+        }
+        if scope_hits {
+            scopes |= members;
         }
         let mut bits = members;
         while bits != 0 {
             let v = bits.trailing_zeros() as usize;
             bits &= bits - 1;
-            s.group_id[v] = next_group;
-            s.scope_hits[v] = scope_hits;
-            s.scope_mask |= u64::from(scope_hits) << v;
-            s.group_mask[v] = members;
-            s.joint_mask[v] = joint;
-            push_bits(&mut s.group, v, members);
-            push_bits(&mut s.joint_sensed, v, joint);
+            group_id[v] = next_group;
+            scope_hit[v] = scope_hits;
+            group_mask[v] = members;
+            joint_mask[v] = joint;
+            push_bits(group, v, members);
+            push_bits(joint_sensed, v, joint);
         }
         next_group += 1;
     }
+    *scope_mask = scopes;
     // What each robot sees in its observation ([`visible`]), as bit masks.
     for r in 0..n {
         let seen = if m.observation[r] == crate::scenario::ir::ObservationKind::Global {
             live
         } else {
             // Group members are teammates by construction; joint-sensed robots are opponents.
-            (s.group_mask[r] | s.joint_mask[r]) & live
+            (group_mask[r] | joint_mask[r]) & live
         };
-        s.visible[r] = seen | 1 << r;
+        visible[r] = seen | 1 << r;
     }
 }
 
@@ -651,104 +712,110 @@ pub fn visible(s: &EnvState, r: usize, k: usize) -> bool {
 /// Observe: writes environment `s`'s observation rows `[N][obs_dim]` in the plan's [`ObsLayout`] and
 /// its mask row.
 pub fn observe(m: &Model, s: &EnvState, obs: &mut [f32], mask: &mut [f32]) {
-    let d = m.plan.layout.dim();
+    let (n, d) = (m.n, m.plan.layout.dim());
     let horizon = m.scenario.world.horizon.max(1) as f32;
     let side = m.world.x.max(m.world.y);
+    // Per-robot columns cut to the robot count, so that a slot's robot indexes them unchecked.
+    let (pos, vel, slot_at) = (&s.pos[..n], &s.vel[..n], &m.slot_at[..n]);
+    let time = s.step as f32 / horizon;
     obs.fill(0.0);
-    for (a, robot) in m.agent_robot.iter().enumerate() {
+    for (a, (robot, mask)) in m.agent_robot.iter().zip(&mut mask[..]).enumerate() {
         let Some(r) = *robot else {
-            mask[a] = 0.0;
+            *mask = 0.0;
             continue;
         };
         let r = r as usize;
-        mask[a] = if s.destroyed[r] { 0.0 } else { 1.0 };
+        *mask = if s.destroyed[r] { 0.0 } else { 1.0 };
         if s.destroyed[r] {
             continue;
         }
         let row = &mut obs[a * d..(a + 1) * d];
-        let vmax = m.scenario.roles[m.role_of[r]].speed.1.max(1e-6);
-        let p = s.pos[r] / m.world * 2.0 - Vec2::ONE;
-        let v = s.vel[r] / vmax;
+        let vmax = m.obs_speed[r];
+        let pr = pos[r];
+        let p = pr / m.world * 2.0 - Vec2::ONE;
+        let v = vel[r] / vmax;
         let at = ObsLayout::own;
         row[at(SelfField::Position)..][..2].copy_from_slice(&[p.x, p.y]);
         row[at(SelfField::Velocity)..][..2].copy_from_slice(&[v.x, v.y]);
         row[at(SelfField::CommRadius)] = s.comm_radius[r] / side;
-        row[at(SelfField::Time)] = s.step as f32 / horizon;
+        row[at(SelfField::Time)] = time;
         let linked = s.link_mask[r];
         // The visible robots that fill an agent slot, each written into its slot.
-        let mut bits = s.visible[r] & m.slotted;
-        while bits != 0 {
-            let k = bits.trailing_zeros() as usize;
-            bits &= bits - 1;
-            let rel = (s.pos[k] - s.pos[r]) / m.world;
-            let vk = s.vel[k] / vmax;
+        let visible = s.visible[r] & m.slotted;
+        for (k, ((&pk, &vk), &at)) in pos.iter().zip(vel).zip(slot_at).enumerate() {
+            if visible >> k & 1 == 0 {
+                continue;
+            }
+            let rel = (pk - pr) / m.world;
+            let vk = vk / vmax;
             let link = (linked >> k & 1) as f32;
             // The slot's whole block in one write, fields in `SLOT_ORDER`.
-            let at = m.slot_at[k];
             row[at..at + ObsLayout::SLOT_BLOCK].copy_from_slice(&[rel.x, rel.y, 1.0, link, vk.x, vk.y]);
         }
     }
 }
 
-#[allow(clippy::type_complexity)]
-fn observe_system(
-    shard: Res<ShardRes>,
-    out: ResMut<Outputs>,
-    q: Query<(&EnvId, &mut EnvState, &mut Finished)>,
-) {
-    shard.profile.time(System::Observe, || observe_all(&shard.model, shard.start, out, q));
+/// Observe for one environment (global index `id`, row `b` of the shard's buffers): its rewards,
+/// flags and observations into the shard's buffers, and the automatic reset when it finished.
+fn observe_env(m: &Model, out: &mut Outputs, id: usize, b: usize, s: &mut EnvState, fin: &mut Finished) {
+    let (na, d, t) = (m.agent_robot.len(), m.obs_dim, m.max_terms);
+    // This environment's rows of the per-agent buffers, sliced once.
+    let rewards = &mut out.rewards[b * na..(b + 1) * na];
+    let step_mask = &mut out.step_mask[b * na..(b + 1) * na];
+    let term_rows = &mut out.term_rewards[b * na * t..(b + 1) * na * t];
+    if m.slots_are_robots {
+        // Agent `a` is robot `a`: the rows are the state's, copied whole.
+        rewards.copy_from_slice(&s.total);
+        term_rows.copy_from_slice(&s.terms);
+        for (mask, &live) in step_mask.iter_mut().zip(&s.live_at_start) {
+            *mask = if live { 1.0 } else { 0.0 };
+        }
+    } else {
+        per_agent_rewards(m, s, rewards, step_mask, term_rows);
+    }
+    out.terminated[b] = s.terminated;
+    out.truncated[b] = s.truncated;
+    out.outcome[b] = s.outcome;
+    let rows = b * na * d..(b + 1) * na * d;
+    let mask = b * na..(b + 1) * na;
+    observe(m, s, &mut out.final_obs[rows.clone()], &mut out.mask[mask.clone()]);
+    fin.fresh = s.terminated || s.truncated;
+    if fin.fresh {
+        fin.state.clone_from(s);
+        // The global `id` seeds the next episode.
+        let (seed, episode) = (s.seed, s.episode + 1);
+        super::spawn::reset_env(m, s, seed, id, episode);
+        observe(m, s, &mut out.obs[rows], &mut out.mask[mask]);
+    } else {
+        let (obs, fin_obs) = (&mut out.obs, &out.final_obs);
+        obs[rows.clone()].copy_from_slice(&fin_obs[rows]);
+    }
 }
 
-/// [`observe_system`]'s work: rewards, flags and observations into the shard's buffers, and the
-/// automatic reset of finished environments.
-#[allow(clippy::type_complexity)]
-fn observe_all(
+/// [`observe_env`]'s rewards, term rewards and step mask of each agent slot from its robot's
+/// (zeros for an absent slot).
+fn per_agent_rewards(
     m: &Model,
-    start: usize,
-    mut out: ResMut<Outputs>,
-    mut q: Query<(&EnvId, &mut EnvState, &mut Finished)>,
+    s: &EnvState,
+    rewards: &mut [f32],
+    step_mask: &mut [f32],
+    term_rows: &mut [f32],
 ) {
-    let (na, d, t) = (m.agent_robot.len(), m.obs_dim, m.max_terms);
-    let out = &mut *out;
-    for (id, mut s, mut fin) in &mut q {
-        // `b` indexes this shard's buffers; the global `id.0` seeds the next episode.
-        let b = id.0 - start;
-        let (s, fin) = (s.bypass_change_detection(), fin.bypass_change_detection());
-        // This environment's rows of the per-agent buffers, sliced once.
-        let rewards = &mut out.rewards[b * na..(b + 1) * na];
-        let step_mask = &mut out.step_mask[b * na..(b + 1) * na];
-        let term_rows = &mut out.term_rewards[b * na * t..(b + 1) * na * t];
-        for (a, robot) in m.agent_robot.iter().enumerate() {
-            let row = &mut term_rows[a * t..(a + 1) * t];
-            match *robot {
-                Some(r) => {
-                    let r = r as usize;
-                    rewards[a] = s.total[r];
-                    row.copy_from_slice(&s.terms[r * t..(r + 1) * t]);
-                    step_mask[a] = if s.live_at_start[r] { 1.0 } else { 0.0 };
-                }
-                None => {
-                    rewards[a] = 0.0;
-                    row.fill(0.0);
-                    step_mask[a] = 0.0;
-                }
+    let t = m.max_terms;
+    for (a, robot) in m.agent_robot.iter().enumerate() {
+        let row = &mut term_rows[a * t..(a + 1) * t];
+        match *robot {
+            Some(r) => {
+                let r = r as usize;
+                rewards[a] = s.total[r];
+                row.copy_from_slice(&s.terms[r * t..(r + 1) * t]);
+                step_mask[a] = if s.live_at_start[r] { 1.0 } else { 0.0 };
             }
-        }
-        out.terminated[b] = s.terminated;
-        out.truncated[b] = s.truncated;
-        out.outcome[b] = s.outcome;
-        let rows = b * na * d..(b + 1) * na * d;
-        let mask = b * na..(b + 1) * na;
-        observe(m, s, &mut out.final_obs[rows.clone()], &mut out.mask[mask.clone()]);
-        fin.fresh = s.terminated || s.truncated;
-        if fin.fresh {
-            fin.state.clone_from(s);
-            let (seed, episode) = (s.seed, s.episode + 1);
-            super::spawn::reset_env(m, s, seed, id.0, episode);
-            observe(m, s, &mut out.obs[rows], &mut out.mask[mask]);
-        } else {
-            let (obs, fin_obs) = (&mut out.obs, &out.final_obs);
-            obs[rows.clone()].copy_from_slice(&fin_obs[rows]);
+            None => {
+                rewards[a] = 0.0;
+                row.fill(0.0);
+                step_mask[a] = 0.0;
+            }
         }
     }
 }
