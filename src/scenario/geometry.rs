@@ -138,6 +138,13 @@ impl Solid {
         self.blocks_segment_within(&segment_box(a, b), a, b)
     }
 
+    /// Whether the shape's bounding box overlaps the box `b`; when it does not, no point of `b` lies in
+    /// the shape.
+    #[inline]
+    pub fn box_overlaps(&self, b: &Aabb) -> bool {
+        self.aabb.intersects(b)
+    }
+
     /// [`Solid::blocks_segment`] given the segment's bounding box ([`segment_box`]), computed once for
     /// testing the segment against several shapes.
     #[inline]

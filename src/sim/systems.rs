@@ -336,11 +336,19 @@ pub fn steer_clear(m: &Model, s: &EnvState, r: usize, dir: Vec2, step: f32) -> V
         return dir;
     }
     let p = s.pos[r];
+    // Every point tried lies within LOOK_AHEAD moves of p (clamping to the world keeps it there): only
+    // obstacles whose boxes reach that far can block, and a robot far from all of them goes on at once.
+    // The margin keeps rounding from dropping an obstacle whose box only touches the reach.
+    let reach = disc_box(p, step * LOOK_AHEAD as f32 * 1.001 + 1e-3);
+    let near = || s.obstacles.iter().filter(|o| o.box_overlaps(&reach));
+    if near().next().is_none() {
+        return dir;
+    }
     let clear = |d: Vec2| {
         let u = d.normalize_or_zero();
         (1..=LOOK_AHEAD).all(|k| {
             let q = (p + u * step * k as f32).clamp(Vec2::ZERO, m.world);
-            !s.obstacles.iter().any(|o| o.contains(q))
+            !near().any(|o| o.contains(q))
         })
     };
     if clear(dir) {
