@@ -484,6 +484,9 @@ pub enum Ordering {
     NoRounds,
 }
 
+/// One seed's `(wins, rounds)` for the curriculum and for straight training, in that order.
+type ArmRounds = ((u64, u64), (u64, u64));
+
 impl Ordering {
     /// The ordering of `scl` and `straight`, each `(wins, rounds)` pooled over seeds.
     pub fn of(scl: (u64, u64), straight: (u64, u64)) -> Ordering {
@@ -503,7 +506,7 @@ impl Ordering {
 
     /// The ordering of the seeds' rounds that `arms` picks (the curriculum's and straight training's
     /// `(wins, rounds)` of one seed), each arm's wins and rounds summed over seeds.
-    fn of_seeds(seeds: &[SeedIndicators], arms: fn(&SeedIndicators) -> ((u64, u64), (u64, u64))) -> Ordering {
+    fn of_seeds(seeds: &[SeedIndicators], arms: fn(&SeedIndicators) -> ArmRounds) -> Ordering {
         let (scl, straight) = seeds
             .iter()
             .map(arms)
