@@ -315,15 +315,22 @@ pub fn markdown(
         win_cell(&seeds.iter().map(|s| s.br_scl).collect::<Vec<_>>()),
         win_cell(&seeds.iter().map(|s| s.br_base).collect::<Vec<_>>()),
     );
+    let won = won_outcomes(runs, &m.team);
     let _ = writeln!(
         out,
-        "\nOrdering against the co-trained opponents: {}.",
-        Ordering::of_seeds(seeds, |s| (s.wins_scl, s.wins_base)).sentence()
+        "\nOrdering against the co-trained opponents: {}.{}",
+        Ordering::of_seeds(seeds, |s| (s.wins_scl, s.wins_base)).sentence(),
+        outcome_gap(
+            &pooled_outcomes(runs, |r| &r.eval_scl),
+            &pooled_outcomes(runs, |r| &r.eval_baseline),
+            &won
+        )
     );
     let _ = writeln!(
         out,
-        "\nOrdering against a best response: {}.",
-        Ordering::of_seeds(seeds, |s| (s.br_scl, s.br_base)).sentence()
+        "\nOrdering against a best response: {}.{}",
+        Ordering::of_seeds(seeds, |s| (s.br_scl, s.br_base)).sentence(),
+        outcome_gap(&pooled_outcomes(runs, |r| &r.br_scl), &pooled_outcomes(runs, |r| &r.br_baseline), &won)
     );
     let _ = writeln!(out, "\n### Per seed\n");
     let _ = writeln!(
@@ -543,6 +550,57 @@ pub struct ReportJson {
     pub notes: Vec<String>,
 }
 
+/// Each outcome's rounds over every seed's records that `arm` picks (one arm's evaluation rounds).
+fn pooled_outcomes(runs: &[SeedRuns], arm: fn(&SeedRuns) -> &[EpisodeRecord]) -> BTreeMap<String, u64> {
+    let mut out = BTreeMap::new();
+    for (k, n) in runs.iter().flat_map(|r| outcome_counts(arm(r))) {
+        *out.entry(k).or_default() += n;
+    }
+    out
+}
+
+/// The outcomes that `team` won in any of the runs' evaluation rounds (e.g. `capture` for the predators).
+fn won_outcomes(runs: &[SeedRuns], team: &str) -> std::collections::BTreeSet<String> {
+    runs.iter()
+        .flat_map(|r| [&r.eval_scl, &r.eval_baseline, &r.br_scl, &r.br_baseline])
+        .flatten()
+        .filter(|r| r.winner.as_deref() == Some(team))
+        .map(|r| r.outcome.clone())
+        .collect()
+}
+
+/// Where two arms' pooled rounds differ, as a sentence for report.md (empty when either played none):
+/// every outcome's rounds, curriculum / straight, and among the outcomes the report's team did not win
+/// (`won`) the one with the widest gap: the rounds the lower arm loses or draws where the other wins (an
+/// ordering says which arm is above; this says why).
+fn outcome_gap(
+    scl: &BTreeMap<String, u64>,
+    straight: &BTreeMap<String, u64>,
+    won: &std::collections::BTreeSet<String>,
+) -> String {
+    if scl.is_empty() || straight.is_empty() {
+        return String::new();
+    }
+    let names: std::collections::BTreeSet<&String> = scl.keys().chain(straight.keys()).collect();
+    let count = |m: &BTreeMap<String, u64>, k: &str| m.get(k).copied().unwrap_or(0);
+    let cells: Vec<String> =
+        names.iter().map(|k| format!("{k} {} / {}", count(scl, k), count(straight, k))).collect();
+    let widest = names
+        .iter()
+        .filter(|k| !won.contains(k.as_str()))
+        .map(|k| (k, count(scl, k).abs_diff(count(straight, k))))
+        .max_by(|a, b| a.1.cmp(&b.1).then_with(|| b.0.cmp(a.0)));
+    let gap = match widest {
+        Some((k, d)) if d > 0 => {
+            let more =
+                if count(scl, k) > count(straight, k) { "the curriculum's" } else { "straight training's" };
+            format!("; the widest gap in the rounds not won is `{k}`: {d} more of them in {more}")
+        }
+        _ => "; the rounds not won do not differ".to_string(),
+    };
+    format!(" Outcomes pooled (curriculum / straight): {}{gap}.", cells.join(", "))
+}
+
 fn outcome_counts(records: &[EpisodeRecord]) -> BTreeMap<String, u64> {
     let mut out = BTreeMap::new();
     for r in records {
@@ -632,7 +690,42 @@ impl ReportJson {
 
 #[cfg(test)]
 mod tests {
-    use super::Ordering;
+    use super::{Ordering, outcome_gap};
+    use std::collections::{BTreeMap, BTreeSet};
+
+    fn counts(pairs: &[(&str, u64)]) -> BTreeMap<String, u64> {
+        pairs.iter().map(|&(k, n)| (k.to_string(), n)).collect()
+    }
+
+    /// Session 15's run (row 15b), pooled co-trained rounds: curriculum capture 529, timeout 71; straight
+    /// capture 558, timeout 42. The predators win only `capture`, so the rounds not won are the timeouts:
+    /// |71 − 42| = 29 more in the curriculum's. Against a best response (capture / intrusion / timeout
+    /// 489 / 0 / 111 against 202 / 253 / 145): intrusion |0 − 253| = 253, timeout |111 − 145| = 34, so
+    /// the widest is the intrusions, straight training's.
+    #[test]
+    fn outcome_gap_names_the_widest_difference_in_the_rounds_not_won() {
+        let won: BTreeSet<String> = ["capture".to_string()].into();
+        let gap = outcome_gap(
+            &counts(&[("capture", 529), ("timeout", 71)]),
+            &counts(&[("capture", 558), ("timeout", 42)]),
+            &won,
+        );
+        assert_eq!(
+            gap,
+            " Outcomes pooled (curriculum / straight): capture 529 / 558, timeout 71 / 42; the widest gap in the \
+             rounds not won is `timeout`: 29 more of them in the curriculum's."
+        );
+        let br = outcome_gap(
+            &counts(&[("capture", 489), ("timeout", 111)]),
+            &counts(&[("capture", 202), ("intrusion", 253), ("timeout", 145)]),
+            &won,
+        );
+        assert!(br.contains("intrusion 0 / 253"), "{br}");
+        assert!(br.ends_with("is `intrusion`: 253 more of them in straight training's."), "{br}");
+        assert_eq!(outcome_gap(&counts(&[("capture", 4)]), &BTreeMap::new(), &won), "");
+        let level = outcome_gap(&counts(&[("capture", 4)]), &counts(&[("capture", 4)]), &won);
+        assert!(level.ends_with("the rounds not won do not differ."), "{level}");
+    }
 
     /// Pooled rounds of shipped runs, intervals worked out with the Wilson formula (z = 1.96):
     /// 534/600 → [86.2, 91.3]% and 467/600 → [74.3, 81.0]%: the curriculum above (row 14e);
