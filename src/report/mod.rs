@@ -657,10 +657,6 @@ impl ReportJson {
             Rate::of(w, n)
         };
         let ordering = Ordering::of_seeds(seeds, |s| (s.wins_scl, s.wins_base));
-        let merged = |f: &dyn Fn(&SeedRuns) -> &[EpisodeRecord]| {
-            let all: Vec<EpisodeRecord> = runs.iter().flat_map(|r| f(r).iter().cloned()).collect();
-            outcome_counts(&all)
-        };
         let (scl, straight) = (pool(&|s| s.wins_scl), pool(&|s| s.wins_base));
         ReportJson {
             curriculum: manifest.name.clone(),
@@ -673,10 +669,10 @@ impl ReportJson {
                 win_rate_straight: straight,
                 best_response_win_rate_scl: pool(&|s| s.br_scl),
                 best_response_win_rate_straight: pool(&|s| s.br_base),
-                outcomes_scl: merged(&|r| &r.eval_scl),
-                outcomes_straight: merged(&|r| &r.eval_baseline),
-                best_response_outcomes_scl: merged(&|r| &r.br_scl),
-                best_response_outcomes_straight: merged(&|r| &r.br_baseline),
+                outcomes_scl: pooled_outcomes(runs, |r| &r.eval_scl),
+                outcomes_straight: pooled_outcomes(runs, |r| &r.eval_baseline),
+                best_response_outcomes_scl: pooled_outcomes(runs, |r| &r.br_scl),
+                best_response_outcomes_straight: pooled_outcomes(runs, |r| &r.br_baseline),
                 intervals_separated: matches!(ordering, Ordering::SclAbove | Ordering::StraightAbove),
                 ordering,
                 best_response_ordering: Ordering::of_seeds(seeds, |s| (s.br_scl, s.br_base)),
