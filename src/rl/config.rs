@@ -72,6 +72,10 @@ config! {
     hidden: Vec<usize> = vec![64, 64],
     /// Env steps (summed over environments) between update rounds; one round updates every trained agent.
     update_every: usize = 4,
+    /// Update rounds per actor step (TD3's delayed policy update, Fujimoto et al. 2018): the critics
+    /// learn every round, the actors and their target networks every `actor_every`-th. 1: every round
+    /// (Eqs. 15–16 as openai/maddpg runs them).
+    actor_every: usize = 1,
     /// Transitions in the buffer before the first update (openai/maddpg: 25,600, batch × episode length).
     learning_starts: usize = 2_000,
     /// Std of the Gaussian exploration noise added to trained actors' actions at the start.
@@ -227,7 +231,7 @@ impl Config {
     pub fn validate(&self) -> Result<(), String> {
         let pos = |x: f64| x > 0.0 && x.is_finite();
         let non_neg = |x: f64| x >= 0.0 && x.is_finite();
-        let checks: [(bool, &str); 30] = [
+        let checks: [(bool, &str); 31] = [
             ((0.0..=1.0).contains(&self.pool_share), "pool_share must be in 0..=1"),
             (self.select_rounds > 0, "select_rounds must be > 0"),
             (
@@ -253,6 +257,7 @@ impl Config {
             (self.buffer_size >= self.batch_size, "buffer_size must be >= batch_size"),
             (self.buffer_size <= MAX_BUFFER, "buffer_size must be at most 100000000"),
             (self.update_every > 0, "update_every must be > 0"),
+            (self.actor_every > 0, "actor_every must be > 0"),
             (self.num_envs > 0, "num_envs must be > 0"),
             (self.num_envs <= MAX_ENVS, "num_envs must be at most 65536"),
             (self.hidden.iter().all(|&h| h > 0), "hidden widths must be > 0"),

@@ -72,11 +72,13 @@ impl PhaseClock {
 /// What one update round measured, per agent (critics) or per actor network.
 #[derive(Debug)]
 pub struct UpdateStats {
-    /// Mean squared TD error per agent (Eq. 16).
+    /// Mean squared TD error per agent (Eq. 16); NaN for an agent the round did not compute (frozen,
+    /// held).
     pub critic_loss: Vec<f32>,
-    /// Actor loss per agent (−Q plus regularisation and cloning).
+    /// Actor loss per agent (−Q plus regularisation and cloning; NaN as above); empty in a round without
+    /// an actor step ([`Learner::update_with`]).
     pub actor_loss: Vec<f32>,
-    /// Mean Q_i(S, a) over the live rows of the batch, per agent.
+    /// Mean Q_i(S, a) over the live rows of the batch, per agent (NaN as above).
     pub q: Vec<f32>,
     /// Global gradient norm before clipping: per critic `[N]` / per actor network `[G]`, left on the
     /// device until read ([`UpdateStats::grad_norms`]).
@@ -116,10 +118,9 @@ pub struct Learner {
     uses_actor: Tensor,
     /// Agents whose gradients are computed together (one thread each), from [`Config::update_threads`].
     parts: Vec<Part>,
-    /// Per part, computed once: its agents' actor-network index ([`BatchedMlp::index`], relative to the
-    /// part's first network) and [`own_action_rows`].
-    part_index: Vec<Option<Tensor>>,
-    part_rows: Vec<(i64, i64)>,
+    /// What an update round computes: each part narrowed to the agents it trains now
+    /// ([`active_parts`]; recomputed by [`Learner::hold`]).
+    active: Vec<Active>,
     /// The threads that compute the parts (none with a single part).
     workers: Workers,
     /// Wall time per phase of [`Learner::update`], summed over rounds, while profiling
@@ -200,17 +201,7 @@ impl Learner {
         let trained_g = trained_networks(&group_of, groups, &trained_v);
         let uses: Vec<u8> = kinds.iter().map(|k| u8::from(*k != AgentKind::External)).collect();
         let parts = partition(&group_of, cfg.update_parts(n));
-        let part_index = parts
-            .iter()
-            .map(|p| {
-                let local: Vec<i64> =
-                    group_of[p.agents.clone()].iter().map(|&g| (g - p.groups.start) as i64).collect();
-                (!local.iter().enumerate().all(|(i, &g)| i as i64 == g))
-                    .then(|| Tensor::from_slice(&local).to(device))
-            })
-            .collect();
-        let part_rows =
-            parts.iter().map(|p| own_action_rows(algo, n, p.agents.clone(), obs_dim, act_dim)).collect();
+        let active = active_parts(&parts, &group_of, &trained_v, (algo, obs_dim, act_dim), device);
         let (critic_grad, actor_grad) = (critic.flat.zeros_like(), actor.flat.zeros_like());
         Learner {
             algo,
@@ -232,8 +223,7 @@ impl Learner {
             critic_grad,
             actor_grad,
             parts,
-            part_index,
-            part_rows,
+            active,
             gamma: cfg.gamma,
             tau: cfg.tau,
             grad_clip: cfg.grad_clip,
@@ -287,6 +277,8 @@ impl Learner {
             .collect();
         let groups = trained_networks(&self.group_of, self.actor.groups() as usize, &keep);
         let device = self.trained.device();
+        self.active =
+            active_parts(&self.parts, &self.group_of, &keep, (self.algo, self.obs_dim, self.act_dim), device);
         self.trained = Tensor::from_slice(&keep).to(device);
         self.trained_groups = Tensor::from_slice(&groups).to(device);
     }
@@ -298,7 +290,15 @@ impl Learner {
     /// come from hand-written backward passes ([`backprop`]) into preallocated buffers, without an
     /// autograd graph.
     pub fn update(&mut self, batch: &Batch) -> Result<UpdateStats, NonFinite> {
-        let slices = |l: &Learner| (0..l.parts.len()).map(|k| l.slice(k)).collect::<Vec<_>>();
+        self.update_with(batch, true)
+    }
+
+    /// [`Learner::update`], with the actor step and the target actors' soft update only where
+    /// `actor_step` holds (TD3's delayed policy update, [`super::config::Config::actor_every`]): the
+    /// critics learn every round. A round without it reports no actor losses and zero actor gradient
+    /// norms.
+    pub fn update_with(&mut self, batch: &Batch, actor_step: bool) -> Result<UpdateStats, NonFinite> {
+        let slices = |l: &Learner| (0..l.active.len()).map(|k| l.slice(k)).collect::<Vec<_>>();
         let mut clock = PhaseClock::new(self.profile.is_some());
         let batch = Inputs::new(batch);
         clock.lap();
@@ -308,26 +308,29 @@ impl Learner {
         self.critic_opt.step(&mut self.critic, &self.critic_grad, &self.trained);
         clock.lap();
 
-        let actor = self.in_parts(slices(self), &batch, Slice::actor_grads)?;
-        clock.lap();
-        let actor_grad_norm = clip_per_network(&self.actor_grad, self.grad_clip);
-        self.actor_opt.step(&mut self.actor, &self.actor_grad, &self.trained_groups);
-        clock.lap();
+        let (actor_loss, actor_grad_norm) = if actor_step {
+            let actor = self.in_parts(slices(self), &batch, Slice::actor_grads)?;
+            clock.lap();
+            let actor_grad_norm = clip_per_network(&self.actor_grad, self.grad_clip);
+            self.actor_opt.step(&mut self.actor, &self.actor_grad, &self.trained_groups);
+            clock.lap();
+            (self.per_agent(&actor, 0), actor_grad_norm)
+        } else {
+            clock.lap();
+            clock.lap();
+            (Vec::new(), Tensor::zeros([self.actor.groups()], (Kind::Float, self.device)))
+        };
 
         self.target_critic.soft_update(&self.critic, self.tau);
-        self.target_actor.soft_update(&self.actor, self.tau);
+        if actor_step {
+            self.target_actor.soft_update(&self.actor, self.tau);
+        }
         clock.lap();
         if let Some(p) = &mut self.profile {
             p.add(&clock.laps);
         }
         // Critic parts report each agent's loss, then its mean Q.
-        let (mut critic_loss, mut q) = (Vec::with_capacity(self.n), Vec::with_capacity(self.n));
-        for (part, chunk) in self.parts.iter().zip(critic.chunks()) {
-            let na = part.agents.len();
-            critic_loss.extend_from_slice(&chunk[..na]);
-            q.extend_from_slice(&chunk[na..]);
-        }
-        let actor_loss = actor.values.concat();
+        let (critic_loss, q) = (self.per_agent(&critic, 0), self.per_agent(&critic, 1));
         Ok(UpdateStats { critic_loss, actor_loss, q, critic_grad_norm, actor_grad_norm })
     }
 }
@@ -556,10 +559,21 @@ impl Learner {
         Ok(out)
     }
 
+    /// Entry `which` of each active part's values, `[values of its agents…]` per block, spread over all
+    /// `N` agents: NaN for the agents no part computed this round (frozen, held).
+    fn per_agent(&self, out: &Gathered, which: usize) -> Vec<f32> {
+        let mut v = vec![f32::NAN; self.n];
+        for (a, chunk) in self.active.iter().zip(out.chunks()) {
+            let na = a.part.agents.len();
+            v[a.part.agents.clone()].copy_from_slice(&chunk[which * na..(which + 1) * na]);
+        }
+        v
+    }
+
     /// Views of everything part `k`'s update reads (Send: plain tensor handles sharing this learner's
     /// storage).
     fn slice(&self, k: usize) -> Slice {
-        let part = &self.parts[k];
+        let Active { part, index, rows } = &self.active[k];
         let (a0, na) = (part.agents.start, part.agents.len());
         Slice {
             algo: self.algo,
@@ -569,7 +583,7 @@ impl Learner {
             actor: self.actor.narrow(
                 part.groups.start,
                 part.groups.len(),
-                self.part_index[k].as_ref().map(|i| i.shallow_clone()),
+                index.as_ref().map(|i| i.shallow_clone()),
             ),
             critic: self.critic.narrow(a0, na, None),
             critic_grad: self.critic_grad.narrow(0, a0 as i64, na as i64),
@@ -582,7 +596,7 @@ impl Learner {
             target_critic: self.target_critic.narrow(a0, na, None),
             trained: self.trained.narrow(0, a0 as i64, na as i64),
             uses_actor_all: self.uses_actor.shallow_clone(),
-            own_action_rows: self.part_rows[k],
+            own_action_rows: *rows,
             gamma: self.gamma,
             actor_reg: self.actor_reg,
             guide_bc: self.guide_bc.narrow(0, a0 as i64, na as i64),
@@ -715,6 +729,45 @@ pub fn partition(group_of: &[usize], k: usize) -> Vec<Part> {
             let gs = &group_of[w[0]..w[1]];
             let (lo, hi) = (gs.iter().min().copied().unwrap_or(0), gs.iter().max().map_or(0, |g| g + 1));
             Part { agents: w[0]..w[1], groups: lo..hi }
+        })
+        .collect()
+}
+
+/// One part of an update round as it runs now: the agents it computes (a [`Part`] narrowed to the hull
+/// of its trained agents), their actor-network index relative to the first of its networks
+/// ([`BatchedMlp::index`], `None` for the identity) and [`own_action_rows`].
+#[derive(Debug)]
+struct Active {
+    part: Part,
+    index: Option<Tensor>,
+    rows: (i64, i64),
+}
+
+/// Each part narrowed to the agents it trains (`trained[i] > 0`): from its first trained agent to its
+/// last (an untrained one between them is computed and weighted 0, as before), with the actor networks
+/// those agents use; a part that trains none is left out. A round then spends nothing on frozen or held
+/// agents (a best response's frozen predators, the opponents of a `finish_teams` stretch), whose
+/// gradients would be weighted 0; the trained agents' gradients are the same computation.
+fn active_parts(
+    parts: &[Part],
+    group_of: &[usize],
+    trained: &[f32],
+    (algo, obs_dim, act_dim): (Algo, usize, usize),
+    device: Device,
+) -> Vec<Active> {
+    let n = group_of.len();
+    parts
+        .iter()
+        .filter_map(|p| {
+            let on: Vec<usize> = p.agents.clone().filter(|&i| trained[i] > 0.0).collect();
+            let agents = *on.first()?..on.last()? + 1;
+            let gs = &group_of[agents.clone()];
+            let groups = gs.iter().min().copied().unwrap_or(0)..gs.iter().max().map_or(0, |g| g + 1);
+            let local: Vec<i64> = gs.iter().map(|&g| (g - groups.start) as i64).collect();
+            let index = (!local.iter().enumerate().all(|(i, &g)| i as i64 == g))
+                .then(|| Tensor::from_slice(&local).to(device));
+            let rows = own_action_rows(algo, n, agents.clone(), obs_dim, act_dim);
+            Some(Active { part: Part { agents, groups }, index, rows })
         })
         .collect()
 }
@@ -1045,6 +1098,37 @@ mod tests {
         assert_eq!(critics[2], snapshot(&l.critic, 2), "held agent 2's critic must not change");
     }
 
+    /// A round without its actor step (`actor_every` > 1) moves the critics and their targets only:
+    /// actors and target actors keep their weights, and the round reports no actor losses.
+    #[test]
+    fn a_round_without_its_actor_step_moves_only_the_critics() {
+        let cfg = Config { hidden: vec![8], ..Config::default() };
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let kinds = [AgentKind::Trained; 3];
+        let mut l = Learner::new(Algo::Maddpg, &cfg, 3, 2, vec![0, 1, 2], &kinds, &mut rng, Device::Cpu);
+        let replay = replay_with(3, &[1.0, 1.0, 1.0], 4, true);
+        let mut srng = ChaCha8Rng::seed_from_u64(5);
+        l.update(&replay.sample(32, &mut srng, Device::Cpu)).unwrap();
+        let nets = |l: &Learner| {
+            (0..3)
+                .map(|g| [&l.actor, &l.target_actor, &l.critic, &l.target_critic].map(|net| snapshot(net, g)))
+                .collect::<Vec<_>>()
+        };
+        let before = nets(&l);
+        let stats = l.update_with(&replay.sample(32, &mut srng, Device::Cpu), false).unwrap();
+        let after = nets(&l);
+        assert!(stats.actor_loss.is_empty() && stats.critic_loss.len() == 3);
+        for g in 0..3 {
+            assert_eq!(before[g][0], after[g][0], "actor {g} must not change");
+            assert_eq!(before[g][1], after[g][1], "target actor {g} must not change");
+            assert_ne!(before[g][2], after[g][2], "critic {g} trains");
+            assert_ne!(before[g][3], after[g][3], "target critic {g} follows");
+        }
+        let stats = l.update_with(&replay.sample(32, &mut srng, Device::Cpu), true).unwrap();
+        assert_eq!(stats.actor_loss.len(), 3);
+        assert_ne!(after[0][0], snapshot(&l.actor, 0), "the next actor step moves actor 0");
+    }
+
     #[test]
     fn profiling_times_every_phase_and_changes_nothing() {
         let cfg = Config { hidden: vec![8], ..Config::default() };
@@ -1308,7 +1392,7 @@ mod tests {
                     test_learner(algo, &cfg, (o, a), &group_of, &kinds, 11, cloned.as_ref().map(|c| &c[..]));
                 let replay = replay_with(4, &[1.0, 1.0, 0.0, 1.0], 12, demos);
                 let x = Inputs::new(&replay.sample(32, &mut ChaCha8Rng::seed_from_u64(13), Device::Cpu));
-                let slices = |l: &Learner| (0..l.parts.len()).map(|k| l.slice(k)).collect::<Vec<_>>();
+                let slices = |l: &Learner| (0..l.active.len()).map(|k| l.slice(k)).collect::<Vec<_>>();
                 l.in_parts(slices(&l), &x, Slice::critic_grads).unwrap();
                 l.in_parts(slices(&l), &x, Slice::actor_grads).unwrap();
                 // Without the Q filter the same demonstrations are cloned where the critic rejected them:

@@ -599,7 +599,8 @@ impl<'a> Trainer<'a> {
             let batch = self.replay.sample(self.cfg.batch_size, &mut self.rng, self.job.device);
             let meta = &self.meta;
             let last = &self.last_ckpt;
-            let stats = self.learner.update(&batch).map_err(|e| {
+            let actor_step = (self.meta.update_rounds + 1).is_multiple_of(self.cfg.actor_every as u64);
+            let stats = self.learner.update_with(&batch, actor_step).map_err(|e| {
                 anyhow::anyhow!(
                     "{} loss of agent `{}` is {} at env step {} (update round {}); last good checkpoint kept{}",
                     e.network,
@@ -657,17 +658,27 @@ impl<'a> Trainer<'a> {
             by_role.entry(r.clone()).or_default().push(i);
         }
         let (critic_norm, actor_norm) = stats.grad_norms();
+        // A role's agents that the round computed (none while it is held: `finish_teams`).
+        let computed =
+            |idx: &[usize]| idx.iter().copied().filter(|&i| stats.critic_loss[i].is_finite()).collect();
         let mean =
             |v: &[f32], idx: &[usize]| idx.iter().map(|&i| f64::from(v[i])).sum::<f64>() / idx.len() as f64;
         for (role, idx) in &by_role {
-            self.logs.scalar(&format!("loss/critic/{role}"), step, mean(&stats.critic_loss, idx))?;
-            self.logs.scalar(&format!("loss/actor/{role}"), step, mean(&stats.actor_loss, idx))?;
-            self.logs.scalar(&format!("q/{role}"), step, mean(&stats.q, idx))?;
-            self.logs.scalar(&format!("grad_norm/critic/{role}"), step, mean(&critic_norm, idx))?;
+            let idx: Vec<usize> = computed(idx);
+            if idx.is_empty() {
+                continue;
+            }
+            self.logs.scalar(&format!("loss/critic/{role}"), step, mean(&stats.critic_loss, &idx))?;
+            if !stats.actor_loss.is_empty() {
+                self.logs.scalar(&format!("loss/actor/{role}"), step, mean(&stats.actor_loss, &idx))?;
+            }
+            self.logs.scalar(&format!("q/{role}"), step, mean(&stats.q, &idx))?;
+            self.logs.scalar(&format!("grad_norm/critic/{role}"), step, mean(&critic_norm, &idx))?;
         }
         let group_of = &self.meta.group_of;
         for (g, name) in self.nets.iter().enumerate() {
-            if group_of.iter().zip(&trained).any(|(&x, &t)| x == g && t) {
+            let computed = |(i, &x): (usize, &usize)| x == g && trained[i] && stats.actor_loss[i].is_finite();
+            if !stats.actor_loss.is_empty() && group_of.iter().enumerate().any(computed) {
                 self.logs.scalar(&format!("grad_norm/actor/{name}"), step, f64::from(actor_norm[g]))?;
             }
         }
