@@ -21,6 +21,9 @@
 //!
 //! `best_response` (optional, e.g. `Episodes(300)`) is the training budget of each best response (fresh
 //! opponents against an arm's frozen final policy); without it, the target stage's budget.
+//! `best_response_trainer` (optional, a partial trainer config like `trainer`) is the best responses'
+//! trainer in place of the target stage's, so that the exploitability check keeps its strength when the
+//! co-trained arms' recipe changes (e.g. fewer update rounds).
 
 use super::{Budget, Criterion, Curriculum, Metric, ReportSettings, Stage};
 use crate::diagnostic::UserError;
@@ -52,6 +55,9 @@ struct CurriculumFile {
     /// Training budget of each best response; the target stage's when absent.
     #[serde(default)]
     best_response: Option<Budget>,
+    /// The best responses' trainer (a partial trainer config); the target stage's when absent.
+    #[serde(default)]
+    best_response_trainer: Option<Box<RawValue>>,
     /// Trainer overrides for every stage (a partial trainer config).
     #[serde(default)]
     trainer: Option<Box<RawValue>>,
@@ -247,6 +253,10 @@ pub fn parse_str(path: &Path, text: &str) -> Result<Curriculum, UserError> {
         eval_rounds: file.eval_rounds,
         paper_budget,
         best_response: file.best_response,
+        best_response_trainer: file
+            .best_response_trainer
+            .as_ref()
+            .map(|t| (t.get_ron().trim().to_string(), ctx.span(&[Seg::Field("best_response_trainer")]))),
         report,
     })
 }

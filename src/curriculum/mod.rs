@@ -43,6 +43,9 @@ pub struct Curriculum {
     /// `None`: the target stage's budget. A fixed budget keeps the exploitability figure comparable when
     /// the stages' budgets change.
     pub best_response: Option<Budget>,
+    /// The best responses' trainer overrides (RON text of a partial trainer config) and where the file
+    /// writes them; `None`: the target stage's trainer.
+    pub best_response_trainer: Option<(String, Range<usize>)>,
     pub report: ReportSettings,
 }
 
@@ -113,6 +116,21 @@ impl std::str::FromStr for BudgetChoice {
 }
 
 impl Curriculum {
+    /// The best responses' run as a stage, for its trainer config ([`run::stage_config`]): the target
+    /// stage (its scenario and replay buffer) with `best_response_trainer` in place of its trainer when
+    /// the file sets one. `None` without stages.
+    pub fn best_response_stage(&self) -> Option<Stage> {
+        let mut stage = self.stages.last()?.clone();
+        stage.name = "best response".into();
+        stage.until = None;
+        stage.until_span = None;
+        if let Some((text, span)) = &self.best_response_trainer {
+            stage.trainer = Some(text.clone());
+            stage.trainer_span = Some(span.clone());
+        }
+        Some(stage)
+    }
+
     /// The training budget of each best response: `best_response`, else the target (last) stage's.
     pub fn best_response_budget(&self) -> Option<Budget> {
         self.best_response.or(self.stages.last().map(|s| s.budget))
@@ -383,7 +401,8 @@ impl Resolved {
 pub fn check(path: &Path) -> Result<Resolved, UserError> {
     let resolved = resolve(parse(path)?)?;
     let flags = crate::rl::ConfigFlags::default();
-    for stage in resolved.curriculum.stages.iter().chain(resolved.curriculum.baseline.iter()) {
+    let c = &resolved.curriculum;
+    for stage in c.stages.iter().chain(c.baseline.iter()).chain(c.best_response_stage().iter()) {
         run::stage_config(&resolved, stage, &flags)?;
     }
     Ok(resolved)

@@ -153,6 +153,7 @@ pub fn run(r: &Resolved, opts: &Options) -> Result<PathBuf> {
     let configs: Vec<Config> =
         c.stages.iter().map(|s| stage_config(r, s, &opts.flags)).collect::<Result<_, _>>()?;
     let base_config = c.baseline.as_ref().map(|b| stage_config(r, b, &opts.flags)).transpose()?;
+    let br_config = c.best_response_stage().map(|s| stage_config(r, &s, &opts.flags)).transpose()?;
 
     // Chains of runs, each finished by a best response against its final policy: per seed the stages in
     // order (each initialised from the one before), and the baseline. Chains share nothing but the
@@ -176,7 +177,14 @@ pub fn run(r: &Resolved, opts: &Options) -> Result<PathBuf> {
         .iter()
         .fold(0u64, |t, ch| t.saturating_add(chain_total(ch)).saturating_add(best_response_budget));
     let bar = Progress::new(opts.progress, total, chains.len());
-    let ctx = ChainCtx { r, opts, configs: &configs, base_config: base_config.as_ref(), bar: &bar };
+    let ctx = ChainCtx {
+        r,
+        opts,
+        configs: &configs,
+        base_config: base_config.as_ref(),
+        br_config: br_config.as_ref(),
+        bar: &bar,
+    };
     let next = std::sync::atomic::AtomicUsize::new(0);
     let failure: std::sync::Mutex<Option<anyhow::Error>> = std::sync::Mutex::new(None);
     std::thread::scope(|scope| {
@@ -228,6 +236,8 @@ struct ChainCtx<'a> {
     opts: &'a Options,
     configs: &'a [Config],
     base_config: Option<&'a Config>,
+    /// The best responses' trainer ([`super::Curriculum::best_response_stage`]).
+    br_config: Option<&'a Config>,
     bar: &'a Progress,
 }
 
@@ -285,7 +295,7 @@ impl ChainCtx<'_> {
             }
         };
         // Exploitability: fresh opponents trained against the arm's frozen final policy.
-        let (Some(budget), Some(cfg)) = (c.best_response_budget(), self.configs.last()) else {
+        let (Some(budget), Some(cfg)) = (c.best_response_budget(), self.br_config) else {
             return Ok(());
         };
         let target = &r.scenarios[r.scenarios.len() - 1];

@@ -5,6 +5,7 @@
 mod support;
 
 mod checkpoint_format;
+mod curriculum_best_response;
 mod curriculum_invalid;
 mod render_browser;
 mod render_cli;
