@@ -816,11 +816,14 @@ impl Workers {
     }
 
     /// Runs job `i` on thread `i` and returns the results in order.
+    /// Runs job `k` on thread `k`; fewer jobs than threads (a part that trains nothing now) leave the
+    /// last threads idle.
     fn run(&self, jobs: Vec<Job>) -> Vec<PartResult> {
+        let k = jobs.len();
         for (tx, job) in self.jobs.iter().zip(jobs) {
             tx.send(job).expect("update worker thread is gone");
         }
-        self.results.iter().map(|rx| rx.recv().expect("update worker thread panicked")).collect()
+        self.results.iter().take(k).map(|rx| rx.recv().expect("update worker thread panicked")).collect()
     }
 }
 
@@ -1127,6 +1130,30 @@ mod tests {
         let stats = l.update_with(&replay.sample(32, &mut srng, Device::Cpu), true).unwrap();
         assert_eq!(stats.actor_loss.len(), 3);
         assert_ne!(after[0][0], snapshot(&l.actor, 0), "the next actor step moves actor 0");
+    }
+
+    /// Parts that train nothing are left out of a round, on parallel parts too: with three parts and the
+    /// middle one held, the round runs two jobs on three threads, moves the other parts' agents and
+    /// reports NaN for the held ones.
+    #[test]
+    fn a_held_part_is_skipped_on_parallel_parts() {
+        let cfg = Config { hidden: vec![8], update_threads: 3, ..Config::default() };
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let kinds = [AgentKind::Trained; 6];
+        let mut l = Learner::new(Algo::Maddpg, &cfg, 3, 2, (0..6).collect(), &kinds, &mut rng, Device::Cpu);
+        assert_eq!(l.parts.len(), 3);
+        l.hold(&[false, false, true, true, false, false]);
+        assert_eq!(l.active.len(), 2);
+        let replay = replay_with(6, &[1.0; 6], 4, false);
+        let before: Vec<_> = (0..6).map(|g| snapshot(&l.critic, g)).collect();
+        let mut srng = ChaCha8Rng::seed_from_u64(5);
+        let stats = l.update(&replay.sample(32, &mut srng, Device::Cpu)).unwrap();
+        for (i, was) in before.iter().enumerate() {
+            let held = i == 2 || i == 3;
+            assert_eq!(*was == snapshot(&l.critic, i as i64), held, "critic {i}");
+            assert_eq!(stats.critic_loss[i].is_nan(), held, "critic loss {i}");
+            assert_eq!(stats.actor_loss[i].is_nan(), held, "actor loss {i}");
+        }
     }
 
     #[test]
