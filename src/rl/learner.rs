@@ -1260,6 +1260,14 @@ mod tests {
                 1,
             );
             for i in 0..n as i64 {
+                // An untrained agent is computed only where its part also trains one (the hull of the
+                // part's trained agents, [`active_parts`]): alone in its part (three threads, own actors)
+                // it reports NaN.
+                if !l.active.iter().any(|p| p.part.agents.contains(&(i as usize))) {
+                    assert_ne!(kinds[i as usize], AgentKind::Trained, "a trained agent is always computed");
+                    assert!(stats.critic_loss[i as usize].is_nan() && stats.actor_loss[i as usize].is_nan());
+                    continue;
+                }
                 let m = batch.mask.select(1, i);
                 let live = f64::max(m.sum(Kind::Float).double_value(&[]), 1.0);
                 let q_next = naive_mlp(&s0, "target_critic", i, &critic_in(i, &batch.next_obs, &a_next))
@@ -1433,13 +1441,33 @@ mod tests {
                         "{algo:?}: guide_filter off changed nothing"
                     );
                 }
-                let (critic, actor): (Vec<_>, Vec<_>) =
-                    slices(&l).iter().map(|s| autograd_grads(s, &x)).unzip();
+                // Each computed part's rows (a part training nothing, the external agent alone in its
+                // part with three threads, is not computed: [`active_parts`]).
+                let parts = slices(&l);
+                let (critic, actor): (Vec<_>, Vec<_>) = parts.iter().map(|s| autograd_grads(s, &x)).unzip();
+                let rows = |net: &Tensor, k: usize, groups: bool| {
+                    let a = &l.active[k].part;
+                    let (start, len) = if groups {
+                        (a.groups.start, a.groups.len())
+                    } else {
+                        (a.agents.start, a.agents.len())
+                    };
+                    net.narrow(0, start as i64, len as i64)
+                };
+                let got_critic = Tensor::cat(
+                    &(0..parts.len()).map(|k| rows(&l.critic_grad, k, false)).collect::<Vec<_>>(),
+                    0,
+                );
+                let got_actor = Tensor::cat(
+                    &(0..parts.len()).map(|k| rows(&l.actor_grad, k, true)).collect::<Vec<_>>(),
+                    0,
+                );
                 for (name, got, want) in [
-                    ("critic", &l.critic_grad, Tensor::cat(&critic, 0)),
-                    ("actor", &l.actor_grad, Tensor::cat(&actor, 0)),
+                    ("critic", &got_critic, Tensor::cat(&critic, 0)),
+                    ("actor", &got_actor, Tensor::cat(&actor, 0)),
                 ] {
                     assert!(want.abs().max().double_value(&[]) > 1e-3, "{name}: degenerate reference");
+                    assert_eq!(got.size(), want.size(), "{name}: rows of the computed parts");
                     for g in 0..want.size()[0] {
                         let (got, want) = (got.get(g), want.get(g));
                         let err = (&got - &want).norm().double_value(&[]);
