@@ -72,13 +72,15 @@ impl PhaseClock {
 /// What one update round measured, per agent (critics) or per actor network.
 #[derive(Debug)]
 pub struct UpdateStats {
-    /// Mean squared TD error per agent (Eq. 16); NaN for an agent the round did not compute (frozen,
-    /// held).
+    /// `[N]` whether the round computed agent `i` (its part trains at least one agent, [`active_parts`]);
+    /// the per-agent values below mean nothing where it is false (frozen, held: they hold NaN).
+    pub computed: Vec<bool>,
+    /// Mean squared TD error per agent (Eq. 16).
     pub critic_loss: Vec<f32>,
-    /// Actor loss per agent (−Q plus regularisation and cloning; NaN as above); empty in a round without
-    /// an actor step ([`Learner::update_with`]).
+    /// Actor loss per agent (−Q plus regularisation and cloning); empty in a round without an actor step
+    /// ([`Learner::update_with`]).
     pub actor_loss: Vec<f32>,
-    /// Mean Q_i(S, a) over the live rows of the batch, per agent (NaN as above).
+    /// Mean Q_i(S, a) over the live rows of the batch, per agent.
     pub q: Vec<f32>,
     /// Global gradient norm before clipping: per critic `[N]` / per actor network `[G]`, left on the
     /// device until read ([`UpdateStats::grad_norms`]).
@@ -331,7 +333,11 @@ impl Learner {
         }
         // Critic parts report each agent's loss, then its mean Q.
         let (critic_loss, q) = (self.per_agent(&critic, 0), self.per_agent(&critic, 1));
-        Ok(UpdateStats { critic_loss, actor_loss, q, critic_grad_norm, actor_grad_norm })
+        let mut computed = vec![false; self.n];
+        for a in &self.active {
+            computed[a.part.agents.clone()].fill(true);
+        }
+        Ok(UpdateStats { computed, critic_loss, actor_loss, q, critic_grad_norm, actor_grad_norm })
     }
 }
 
@@ -1151,8 +1157,9 @@ mod tests {
         for (i, was) in before.iter().enumerate() {
             let held = i == 2 || i == 3;
             assert_eq!(*was == snapshot(&l.critic, i as i64), held, "critic {i}");
-            assert_eq!(stats.critic_loss[i].is_nan(), held, "critic loss {i}");
-            assert_eq!(stats.actor_loss[i].is_nan(), held, "actor loss {i}");
+            assert_eq!(stats.computed[i], !held, "computed {i}");
+            assert_eq!(stats.critic_loss[i].is_finite(), !held, "critic loss {i}");
+            assert_eq!(stats.actor_loss[i].is_finite(), !held, "actor loss {i}");
         }
     }
 
@@ -1263,7 +1270,9 @@ mod tests {
                 // An untrained agent is computed only where its part also trains one (the hull of the
                 // part's trained agents, [`active_parts`]): alone in its part (three threads, own actors)
                 // it reports NaN.
-                if !l.active.iter().any(|p| p.part.agents.contains(&(i as usize))) {
+                let in_a_part = l.active.iter().any(|p| p.part.agents.contains(&(i as usize)));
+                assert_eq!(stats.computed[i as usize], in_a_part, "agent {i}: computed flag");
+                if !in_a_part {
                     assert_ne!(kinds[i as usize], AgentKind::Trained, "a trained agent is always computed");
                     assert!(stats.critic_loss[i as usize].is_nan() && stats.actor_loss[i as usize].is_nan());
                     continue;

@@ -659,8 +659,7 @@ impl<'a> Trainer<'a> {
         }
         let (critic_norm, actor_norm) = stats.grad_norms();
         // A role's agents that the round computed (none while it is held: `finish_teams`).
-        let computed =
-            |idx: &[usize]| idx.iter().copied().filter(|&i| stats.critic_loss[i].is_finite()).collect();
+        let computed = |idx: &[usize]| idx.iter().copied().filter(|&i| stats.computed[i]).collect();
         let mean =
             |v: &[f32], idx: &[usize]| idx.iter().map(|&i| f64::from(v[i])).sum::<f64>() / idx.len() as f64;
         for (role, idx) in &by_role {
@@ -677,7 +676,7 @@ impl<'a> Trainer<'a> {
         }
         let group_of = &self.meta.group_of;
         for (g, name) in self.nets.iter().enumerate() {
-            let computed = |(i, &x): (usize, &usize)| x == g && trained[i] && stats.actor_loss[i].is_finite();
+            let computed = |(i, &x): (usize, &usize)| x == g && trained[i] && stats.computed[i];
             if !stats.actor_loss.is_empty() && group_of.iter().enumerate().any(computed) {
                 self.logs.scalar(&format!("grad_norm/actor/{name}"), step, f64::from(actor_norm[g]))?;
             }
