@@ -128,7 +128,9 @@ config! {
     /// side's recent history, not on wherever a cycling arms race stands when the budget runs out. Needs
     /// `pool_teams` (its snapshots; `pool_share: 0` takes them without playing them). Empty: off.
     select_teams: Vec<String> = Vec::new(),
-    /// Greedy rounds per pair of candidates in `select_teams`' choice.
+    /// Greedy rounds per pair of candidates in `select_teams`' choice; candidates whose opponents are the
+    /// same networks (snapshots taken while those held their weights: `finish_teams`) pool their rounds
+    /// into one longer match against them instead of replaying identical ones.
     select_rounds: u64 = 20,
     /// Teams that alone keep learning over the last `finish_share` of the run's budget: from there on
     /// every other trained agent holds its weights (it still acts as trained agents do, with exploration

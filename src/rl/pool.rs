@@ -35,18 +35,60 @@ pub struct Selection {
     pub team: String,
     /// The run's env steps when the choice was made (the end of its budget).
     pub env_steps: u64,
-    /// Greedy rounds played by each pair of candidates (the same environments' seeds for every pair).
+    /// Greedy rounds played by each pair of candidates (the same environments' seeds for every pair);
+    /// against other teams' actors that several candidates share, this many per candidate, played once
+    /// (`rounds_against`).
     pub rounds_per_pair: u64,
     /// Candidates, oldest first: `snapshot J` (the J-th snapshot of the run, taken at the first step at
     /// or after env step J × `pool_every`), then `latest` (the actors as the budget ended).
     pub candidates: Vec<String>,
     /// `scores[c][o]`: the team's win rate (wins per round; a draw is nobody's win, as in evaluation)
-    /// with its candidate `c` against the other teams' candidate `o` (the same list).
+    /// with its candidate `c` against the other teams' candidate `o` (the same list); the same for every
+    /// `o` that shares its other teams' actors (`same_as`).
     pub scores: Vec<Vec<f64>>,
+    /// Per candidate `o`, the first candidate whose other teams' actors are the very same networks (`o`
+    /// itself when no earlier one is): snapshots taken while those teams held their weights (a
+    /// `finish_teams` stretch) or do not learn. Replaying identical networks from the same seeds would
+    /// repeat identical rounds, so each set of identical opponents is played once, with its share of
+    /// the rounds. Empty in a `selection.json` written before it was recorded.
+    #[serde(default)]
+    pub same_as: Vec<usize>,
+    /// Per candidate `o`, the rounds played against its other teams' actors: `rounds_per_pair` times the
+    /// candidates that share them, so the choice spends what the pairs would and learns more from it.
+    #[serde(default)]
+    pub rounds_against: Vec<u64>,
     /// Per candidate, its mean win rate over every opponent candidate.
     pub mean: Vec<f64>,
     /// The candidate kept: the best mean win rate, the newest on a tie.
     pub chosen: usize,
+}
+
+/// Per candidate of [`OpponentPool::select`] (`nets`: its actors, one network set per candidate), the
+/// first candidate whose actors of the teams other than `team` (agents acting through an actor,
+/// `per_agent`) are the same networks, weight for weight: its own index when no earlier one is.
+fn same_opponents(
+    nets: &[&BatchedMlp],
+    learner: &Learner,
+    per_agent: &[AgentPolicy],
+    teams: &[String],
+    team: &str,
+) -> Vec<usize> {
+    let groups: BTreeSet<i64> = (0..per_agent.len())
+        .filter(|&i| teams[i] != team && matches!(per_agent[i], AgentPolicy::Actor { .. }))
+        .map(|i| learner.group_of[i] as i64)
+        .collect();
+    let groups: Vec<i64> = groups.into_iter().collect();
+    let of = |net: &BatchedMlp| {
+        let index = Tensor::from_slice(&groups).to(net.flat.device());
+        net.flat.index_select(0, &index)
+    };
+    let keys: Vec<Tensor> = nets.iter().map(|net| of(net)).collect();
+    let mut same_as: Vec<usize> = Vec::with_capacity(nets.len());
+    for k in 0..nets.len() {
+        let first = (0..k).find(|&j| same_as[j] == j && keys[j].equal(&keys[k]));
+        same_as.push(first.unwrap_or(k));
+    }
+    same_as
 }
 
 /// The snapshots of one run and which of them plays each environment's pooled teams.
@@ -184,8 +226,10 @@ impl OpponentPool {
     /// actors of `learner`) plays `rounds` greedy rounds against each candidate of every other team on
     /// `env` (agents that do not act through an actor act as `actors` says), from the same `seed` for
     /// every pair, and counts `team`'s wins (draws count for nobody: a team that only holds the other
-    /// side off is not chosen over one that wins). The best mean win rate over the opponents'
-    /// candidates is kept; the newest on a tie, so the latest actors stay unless another does better.
+    /// side off is not chosen over one that wins). Opponent candidates whose actors are the same
+    /// networks are played once, `rounds` times their count ([`Selection::same_as`]). The best mean win
+    /// rate over the opponents' candidates is kept; the newest on a tie, so the latest actors stay
+    /// unless another does better.
     #[allow(clippy::too_many_arguments)]
     pub fn select(
         &self,
@@ -217,15 +261,22 @@ impl OpponentPool {
         let out = |net: &BatchedMlp, x: &Tensor| -> anyhow::Result<Vec<f32>> {
             Ok(Vec::<f32>::try_from(&learner.act_with(net, x).contiguous().view(-1).to(Device::Cpu))?)
         };
+        let same_as = same_opponents(&nets, learner, &per_agent, teams, team);
+        let shared = |k: usize| same_as.iter().filter(|&&j| j == k).count() as u64;
+        let rounds_against: Vec<u64> = same_as.iter().map(|&j| rounds * shared(j)).collect();
         let mut scores = vec![vec![0.0; nets.len()]; nets.len()];
         for (c, own) in nets.iter().enumerate() {
-            for (k, other) in nets.iter().enumerate() {
+            for (k, other) in nets.iter().enumerate().filter(|&(k, _)| same_as[k] == k) {
                 let act = |obs: &[f32]| -> anyhow::Result<Vec<Vec<f32>>> {
                     let x = Tensor::from_slice(obs).reshape([-1, n, o]).to(device);
                     Ok(vec![out(own, &x)?, out(other, &x)?])
                 };
-                let played = super::eval::play_rounds(env, team, &per_agent, act, rounds, seed, None)?;
-                scores[c][k] = played.wins as f64 / rounds as f64;
+                let r = rounds_against[k];
+                let played = super::eval::play_rounds(env, team, &per_agent, act, r, seed, None)?;
+                scores[c][k] = played.wins as f64 / r as f64;
+            }
+            for k in 0..nets.len() {
+                scores[c][k] = scores[c][same_as[k]];
             }
         }
         let mean: Vec<f64> = scores.iter().map(|r| r.iter().sum::<f64>() / r.len() as f64).collect();
@@ -237,6 +288,8 @@ impl OpponentPool {
             rounds_per_pair: rounds,
             candidates,
             scores,
+            same_as,
+            rounds_against,
             mean,
             chosen,
         })

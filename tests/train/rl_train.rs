@@ -311,6 +311,43 @@ fn opponent_pool_plays_past_actors_and_resumes_exactly() {
     assert!(err.contains("no team `wolves`") && err.contains("predators"), "{err}");
 }
 
+/// Opponents that held their weights (`finish_teams`) are the same networks in several candidates: the
+/// final choice plays them once, with those candidates' rounds pooled (`same_as`, `rounds_against`),
+/// instead of replaying identical rounds. Here the prey holds from env step 400 on, so the three
+/// snapshots (at 2,500, 3,000 and 3,500) and the latest actors share one prey: every predator candidate
+/// plays 4 × 8 rounds against it, and its score is the same in every column.
+#[test]
+fn final_choice_plays_opponents_that_held_their_weights_once() {
+    let dir = tmp("select-held");
+    let mut j = job(&dir, Algo::Maddpg, 4_000, 5);
+    j.policies.clear();
+    j.config.pool_teams = vec!["predators".into(), "prey".into()];
+    j.config.pool_every = 500;
+    j.config.pool_size = 3;
+    j.config.pool_share = 0.0;
+    j.config.select_teams = vec!["predators".into()];
+    j.config.select_rounds = 8;
+    j.config.finish_teams = vec!["predators".into()];
+    j.config.finish_share = 0.9;
+    train_env(&j, &mut env(8)).unwrap();
+    let text = std::fs::read_to_string(dir.join("selection.json")).unwrap();
+    let sel: Vec<mrs::rl::pool::Selection> = serde_json::from_str(&text).unwrap();
+    let s = &sel[0];
+    assert_eq!(s.candidates.len(), 4, "{text}");
+    assert_eq!((s.same_as.clone(), s.rounds_against.clone()), (vec![0; 4], vec![32; 4]), "{text}");
+    for (row, m) in s.scores.iter().zip(&s.mean) {
+        assert!(row.iter().all(|v| v == &row[0] && (v * 32.0).fract() == 0.0), "{row:?}");
+        assert_eq!(*m, row[0]);
+    }
+    // The predators kept learning, so their candidates differ: the choice still has something to pick.
+    let t = tensors(&dir);
+    let pool: Vec<_> = (0..3)
+        .map(|k| t.iter().find(|(n, _)| *n == format!("pool.{k}")).unwrap().1.shallow_clone())
+        .collect();
+    assert!(!pool[0].get(0).equal(&pool[1].get(0)), "the predators' snapshots should differ");
+    assert!(pool[0].get(2).equal(&pool[1].get(2)) && pool[1].get(2).equal(&pool[2].get(2)), "the prey held");
+}
+
 /// The final choice among snapshots (`select_teams`): `selection.json` scores every predator candidate
 /// (each snapshot, then the latest actors) against every candidate of the prey, and the run keeps the one
 /// with the best mean score. Against the same run without the choice, only the predators' actors and
@@ -345,6 +382,8 @@ fn final_actors_are_the_snapshot_that_scores_best_against_the_pool() {
     assert_eq!(s.candidates.len(), 4, "{:?}", s.candidates);
     assert_eq!(s.candidates.last().map(String::as_str), Some("latest"));
     assert!(s.scores.len() == 4 && s.scores.iter().all(|r| r.len() == 4));
+    // The prey learns throughout, so every candidate's prey is its own: each pair plays its 8 rounds.
+    assert_eq!((s.same_as.clone(), s.rounds_against.clone()), (vec![0, 1, 2, 3], vec![8; 4]));
     for (row, m) in s.scores.iter().zip(&s.mean) {
         assert!(row.iter().all(|v| (0.0..=1.0).contains(v) && (v * 8.0).fract() == 0.0), "{row:?}");
         assert!((row.iter().sum::<f64>() / 4.0 - m).abs() < 1e-12);
