@@ -128,10 +128,17 @@ config! {
     /// side's recent history, not on wherever a cycling arms race stands when the budget runs out. Needs
     /// `pool_teams` (its snapshots; `pool_share: 0` takes them without playing them). Empty: off.
     select_teams: Vec<String> = Vec::new(),
-    /// Greedy rounds per pair of candidates in `select_teams`' choice; candidates whose opponents are the
-    /// same networks (snapshots taken while those held their weights: `finish_teams`) pool their rounds
-    /// into one longer match against them instead of replaying identical ones.
+    /// Greedy rounds per pair of candidates in `select_teams`' choice. Opponents that several candidates
+    /// share (the same networks: snapshots taken while they held their weights, `finish_teams`) are
+    /// played once, since identical networks from the same seeds play identical rounds.
     select_rounds: u64 = 20,
+    /// Play opponents that several candidates share (see `select_rounds`) for the rounds of all those
+    /// candidates pooled (`select_rounds` × their count), a sharper score against them at the cost of
+    /// the replays it saves. false: `select_rounds` rounds, the scores of replaying every pair. Over
+    /// seeds 1–15 of curricula/a-scl.ron (docs/LEARNING.md row 19e) pooling sharpened the choice against
+    /// the final, held opponents and moved A-SCL's predators from 87.2% to 89.6% against their
+    /// co-trained opponents but from 61.5% to 52.0% against a best response.
+    select_pool_rounds: bool = false,
     /// Teams that alone keep learning over the last `finish_share` of the run's budget: from there on
     /// every other trained agent holds its weights (it still acts as trained agents do, with exploration
     /// noise and any guided episodes), so these teams' last snapshots and final actors are responses to

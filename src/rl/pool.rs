@@ -36,8 +36,7 @@ pub struct Selection {
     /// The run's env steps when the choice was made (the end of its budget).
     pub env_steps: u64,
     /// Greedy rounds played by each pair of candidates (the same environments' seeds for every pair);
-    /// against other teams' actors that several candidates share, this many per candidate, played once
-    /// (`rounds_against`).
+    /// other teams' actors that several candidates share are played once (`same_as`, `rounds_against`).
     pub rounds_per_pair: u64,
     /// Candidates, oldest first: `snapshot J` (the J-th snapshot of the run, taken at the first step at
     /// or after env step J × `pool_every`), then `latest` (the actors as the budget ended).
@@ -48,13 +47,14 @@ pub struct Selection {
     pub scores: Vec<Vec<f64>>,
     /// Per candidate `o`, the first candidate whose other teams' actors are the very same networks (`o`
     /// itself when no earlier one is): snapshots taken while those teams held their weights (a
-    /// `finish_teams` stretch) or do not learn. Replaying identical networks from the same seeds would
-    /// repeat identical rounds, so each set of identical opponents is played once, with its share of
-    /// the rounds. Empty in a `selection.json` written before it was recorded.
+    /// `finish_teams` stretch). Replaying identical networks from the same seeds would repeat identical
+    /// rounds, so each set of identical opponents is played once. Empty in a `selection.json` written
+    /// before it was recorded.
     #[serde(default)]
     pub same_as: Vec<usize>,
-    /// Per candidate `o`, the rounds played against its other teams' actors: `rounds_per_pair` times the
-    /// candidates that share them, so the choice spends what the pairs would and learns more from it.
+    /// Per candidate `o`, the rounds played against its other teams' actors: `rounds_per_pair`, or with
+    /// `select_pool_rounds` that many times the candidates that share them (one match of their pooled
+    /// rounds: a sharper score for what the replays would have cost).
     #[serde(default)]
     pub rounds_against: Vec<u64>,
     /// Per candidate, its mean win rate over every opponent candidate.
@@ -227,7 +227,8 @@ impl OpponentPool {
     /// `env` (agents that do not act through an actor act as `actors` says), from the same `seed` for
     /// every pair, and counts `team`'s wins (draws count for nobody: a team that only holds the other
     /// side off is not chosen over one that wins). Opponent candidates whose actors are the same
-    /// networks are played once, `rounds` times their count ([`Selection::same_as`]). The best mean win
+    /// networks are played once ([`Selection::same_as`]), for `rounds` or, with `pool_rounds`, `rounds`
+    /// times their count. The best mean win
     /// rate over the opponents' candidates is kept; the newest on a tie, so the latest actors stay
     /// unless another does better.
     #[allow(clippy::too_many_arguments)]
@@ -239,6 +240,7 @@ impl OpponentPool {
         teams: &[String],
         env: &mut dyn TrainEnv,
         rounds: u64,
+        pool_rounds: bool,
         seed: u64,
         device: Device,
     ) -> anyhow::Result<Selection> {
@@ -263,7 +265,8 @@ impl OpponentPool {
         };
         let same_as = same_opponents(&nets, learner, &per_agent, teams, team);
         let shared = |k: usize| same_as.iter().filter(|&&j| j == k).count() as u64;
-        let rounds_against: Vec<u64> = same_as.iter().map(|&j| rounds * shared(j)).collect();
+        let rounds_against: Vec<u64> =
+            same_as.iter().map(|&j| if pool_rounds { rounds * shared(j) } else { rounds }).collect();
         let mut scores = vec![vec![0.0; nets.len()]; nets.len()];
         for (c, own) in nets.iter().enumerate() {
             for (k, other) in nets.iter().enumerate().filter(|&(k, _)| same_as[k] == k) {

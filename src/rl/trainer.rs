@@ -813,6 +813,7 @@ impl<'a> Trainer<'a> {
                 &teams,
                 &mut *self.env,
                 self.cfg.select_rounds,
+                self.cfg.select_pool_rounds,
                 seed,
                 self.job.device,
             )?;

@@ -312,13 +312,29 @@ fn opponent_pool_plays_past_actors_and_resumes_exactly() {
 }
 
 /// Opponents that held their weights (`finish_teams`) are the same networks in several candidates: the
-/// final choice plays them once, with those candidates' rounds pooled (`same_as`, `rounds_against`),
-/// instead of replaying identical rounds. Here the prey holds from env step 400 on, so the three
-/// snapshots (at 2,500, 3,000 and 3,500) and the latest actors share one prey: every predator candidate
-/// plays 4 × 8 rounds against it, and its score is the same in every column.
+/// final choice plays them once (`same_as`, `rounds_against`) instead of replaying identical rounds, for
+/// `select_rounds` or, with `select_pool_rounds`, those candidates' rounds pooled. Here the prey holds
+/// from env step 400 on, so the three snapshots (at 2,500, 3,000 and 3,500) and the latest actors share
+/// one prey: every predator candidate plays 8 (pooled: 4 × 8) rounds against it, its score the same in
+/// every column.
 #[test]
 fn final_choice_plays_opponents_that_held_their_weights_once() {
-    let dir = tmp("select-held");
+    let once = held_choice("select-held", false);
+    assert_eq!((once.same_as.clone(), once.rounds_against.clone()), (vec![0; 4], vec![8; 4]));
+    let pooled = held_choice("select-held-pooled", true);
+    assert_eq!((pooled.same_as.clone(), pooled.rounds_against.clone()), (vec![0; 4], vec![32; 4]));
+    for (s, rounds) in [(&once, 8.0), (&pooled, 32.0)] {
+        for (row, m) in s.scores.iter().zip(&s.mean) {
+            assert!(row.iter().all(|v| v == &row[0] && (v * rounds).fract() == 0.0), "{row:?}");
+            assert_eq!(*m, row[0]);
+        }
+    }
+}
+
+/// The final choice of a run whose prey holds from env step 400 on (see the test above); also checks
+/// that the predators' snapshots differ while the prey's are one network.
+fn held_choice(name: &str, pool_rounds: bool) -> mrs::rl::pool::Selection {
+    let dir = tmp(name);
     let mut j = job(&dir, Algo::Maddpg, 4_000, 5);
     j.policies.clear();
     j.config.pool_teams = vec!["predators".into(), "prey".into()];
@@ -329,16 +345,12 @@ fn final_choice_plays_opponents_that_held_their_weights_once() {
     j.config.select_rounds = 8;
     j.config.finish_teams = vec!["predators".into()];
     j.config.finish_share = 0.9;
+    j.config.select_pool_rounds = pool_rounds;
     train_env(&j, &mut env(8)).unwrap();
     let text = std::fs::read_to_string(dir.join("selection.json")).unwrap();
-    let sel: Vec<mrs::rl::pool::Selection> = serde_json::from_str(&text).unwrap();
-    let s = &sel[0];
-    assert_eq!(s.candidates.len(), 4, "{text}");
-    assert_eq!((s.same_as.clone(), s.rounds_against.clone()), (vec![0; 4], vec![32; 4]), "{text}");
-    for (row, m) in s.scores.iter().zip(&s.mean) {
-        assert!(row.iter().all(|v| v == &row[0] && (v * 32.0).fract() == 0.0), "{row:?}");
-        assert_eq!(*m, row[0]);
-    }
+    let mut sel: Vec<mrs::rl::pool::Selection> = serde_json::from_str(&text).unwrap();
+    assert_eq!(sel.len(), 1, "{text}");
+    assert_eq!(sel[0].candidates.len(), 4, "{text}");
     // The predators kept learning, so their candidates differ: the choice still has something to pick.
     let t = tensors(&dir);
     let pool: Vec<_> = (0..3)
@@ -346,6 +358,7 @@ fn final_choice_plays_opponents_that_held_their_weights_once() {
         .collect();
     assert!(!pool[0].get(0).equal(&pool[1].get(0)), "the predators' snapshots should differ");
     assert!(pool[0].get(2).equal(&pool[1].get(2)) && pool[1].get(2).equal(&pool[2].get(2)), "the prey held");
+    sel.remove(0)
 }
 
 /// The final choice among snapshots (`select_teams`): `selection.json` scores every predator candidate
