@@ -78,11 +78,8 @@ fn same_opponents(
         .map(|i| learner.group_of[i] as i64)
         .collect();
     let groups: Vec<i64> = groups.into_iter().collect();
-    let of = |net: &BatchedMlp| {
-        let index = Tensor::from_slice(&groups).to(net.flat.device());
-        net.flat.index_select(0, &index)
-    };
-    let keys: Vec<Tensor> = nets.iter().map(|net| of(net)).collect();
+    let index = Tensor::from_slice(&groups).to(learner.actor.flat.device());
+    let keys: Vec<Tensor> = nets.iter().map(|net| net.flat.index_select(0, &index)).collect();
     let mut same_as: Vec<usize> = Vec::with_capacity(nets.len());
     for k in 0..nets.len() {
         let first = (0..k).find(|&j| same_as[j] == j && keys[j].equal(&keys[k]));
@@ -228,9 +225,8 @@ impl OpponentPool {
     /// every pair, and counts `team`'s wins (draws count for nobody: a team that only holds the other
     /// side off is not chosen over one that wins). Opponent candidates whose actors are the same
     /// networks are played once ([`Selection::same_as`]), for `rounds` or, with `pool_rounds`, `rounds`
-    /// times their count. The best mean win
-    /// rate over the opponents' candidates is kept; the newest on a tie, so the latest actors stay
-    /// unless another does better.
+    /// times their count. The best mean win rate over the opponents' candidates is kept; the newest on
+    /// a tie, so the latest actors stay unless another does better.
     #[allow(clippy::too_many_arguments)]
     pub fn select(
         &self,
