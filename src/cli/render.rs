@@ -8,6 +8,7 @@
 use crate::audit::AuditReport;
 use crate::diagnostic::UserError;
 use crate::render::{self, Format, Options, episode};
+use crate::rl::policy::AgentPolicy;
 use std::path::{Path, PathBuf};
 
 /// Who acts in an episode rendered from a scenario file.
@@ -38,6 +39,13 @@ pub struct Args {
     /// trained policy, so `--policy` with a run is an error rather than ignored.
     #[arg(long, value_enum)]
     pub policy: Option<PolicyKind>,
+    /// For a run's episode: the predators (the run's first team) play scripted or random instead of as
+    /// the run trained, e.g. the scripted guard against a trained prey.
+    #[arg(long, value_enum)]
+    pub predators: Option<PolicyKind>,
+    /// For a run's episode: every other team plays scripted or random instead of as the run trained.
+    #[arg(long, value_enum)]
+    pub opponents: Option<PolicyKind>,
     /// Episode seed (for a layout: the placement of random obstacles shown); default 0, as `mrs train`
     /// and `mrs bench` (`mrs eval` plays its rounds from 12345).
     #[arg(long, default_value_t = 0)]
@@ -77,10 +85,35 @@ impl Args {
                 .into());
             }
             let mut run = episode::open_run(&self.input, self.seed)?;
-            let title = format!("trained policy of {}, seed {}", run.name, self.seed);
+            let team = crate::rl::eval::primary_of(run.slots.roles.iter().map(|r| r.team.as_str()));
+            let mut sides = Vec::new();
+            for (own, kind) in [(true, self.predators), (false, self.opponents)] {
+                let Some(kind) = kind else { continue };
+                let how = match kind {
+                    PolicyKind::Scripted => AgentPolicy::Scripted,
+                    PolicyKind::Random => AgentPolicy::Random,
+                };
+                run.play_side(&team, own, how);
+                sides.push(format!(
+                    "{} {}",
+                    if own { team.as_str() } else { "opponents" },
+                    policy_name(kind)
+                ));
+            }
+            let sides = if sides.is_empty() { String::new() } else { format!(" ({})", sides.join(", ")) };
+            let title = format!("trained policy of {}{sides}, seed {}", run.name, self.seed);
             let ep = episode::record(&run.scenario, Some(&run.slots), &mut run.policy, self.seed, title)?;
             episode::write(&run.scenario, &ep, &self.out, &opts)?;
             return self.wrote();
+        }
+        if self.predators.is_some() || self.opponents.is_some() {
+            let flag = if self.predators.is_some() { "--predators" } else { "--opponents" };
+            return Err(UserError::plain(format!(
+                "{flag}: chooses how one side of a run's episode plays; {} is a scenario file",
+                self.input.display()
+            ))
+            .with_help("a scenario file's episode takes --policy scripted|random for every role")
+            .into());
         }
         let scenario = crate::scenario::load(&self.input)?;
         let wants_episode = self.episode || matches!(format, Format::Gif | Format::Html);

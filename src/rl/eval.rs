@@ -164,10 +164,15 @@ impl std::fmt::Display for EvalReport {
 
 /// The team whose wins are counted: `predators` when present, else the first agent's team.
 pub fn primary_team(spec: &crate::env::EnvSpec) -> String {
-    if spec.agents.iter().any(|a| a.team == "predators") {
+    primary_of(spec.agents.iter().map(|a| a.team.as_str()))
+}
+
+/// [`primary_team`] among the teams of agents listed in slot order.
+pub fn primary_of<'a>(mut teams: impl Iterator<Item = &'a str> + Clone) -> String {
+    if teams.clone().any(|t| t == "predators") {
         "predators".into()
     } else {
-        spec.agents.first().map_or_else(String::new, |a| a.team.clone())
+        teams.next().unwrap_or_default().into()
     }
 }
 

@@ -231,6 +231,35 @@ fn episode_of_a_trained_policy_from_its_run_directory() {
     assert_eq!(code, 0, "{err}");
     let c = std::fs::read_to_string(d.join("scripted.svg")).unwrap();
     assert_ne!(frames(&a).get(1), frames(&c).get(1));
+    // `--predators scripted` hands the run's predators to the guard: this run's prey is scripted too, so
+    // every frame is the scripted episode's, only the title says who played.
+    let (code, err) =
+        mrs(&["render", &s(&run_dir), "--predators", "scripted", "--seed", "5", "-o", &out("guard.svg")]);
+    assert_eq!(code, 0, "{err}");
+    let g = std::fs::read_to_string(d.join("guard.svg")).unwrap();
+    assert!(g.contains("trained policy of run (predators scripted), seed 5"), "title");
+    assert_eq!(frames(&g).len(), frames(&c).len());
+    let retitled = g.replace("trained policy of run (predators scripted)", "scripted policy");
+    assert_eq!(frames(&retitled), frames(&c), "the scripted episode's frames");
+    // The other side can be changed alone: random opponents move the prey differently.
+    let (code, err) = mrs(&[
+        "render",
+        &s(&run_dir),
+        "--predators",
+        "scripted",
+        "--opponents",
+        "random",
+        "-o",
+        &out("r.svg"),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let r = std::fs::read_to_string(d.join("r.svg")).unwrap();
+    assert!(r.contains("(predators scripted, opponents random)"));
+    assert_ne!(frames(&r).get(1), frames(&g).get(1));
+    // On a scenario file the sides do not exist: refused with exit 2, pointing at --policy.
+    let (code, err) = mrs(&["render", &scenario1(), "--predators", "scripted", "-o", &out("x.svg")]);
+    assert_eq!(code, 2);
+    assert!(err.contains("--predators") && err.contains("--policy"), "{err}");
 }
 
 /// A state that cannot be is a located error with exit code 2 in `mrs audit` and `mrs render` alike:
