@@ -125,13 +125,21 @@ pub fn actions(m: &Model, s: &EnvState, out: &mut [f32]) {
 }
 
 /// Robot `r`'s post on the guard line: [`GUARD_MARGIN`] in front of the edge of `area` that faces the
-/// spawn of the robots `r` captures (farther from step [`HUNT_AFTER`] on), posts spread evenly along that
-/// edge among the live robots of its role in its group (Eq. 4), assigned in their order along the line
-/// (ties by robot index); with the line's direction (a unit vector). Ordered posts never make two guards
-/// cross, and they depend only on what the group knows, so a trained actor can learn them from its
-/// observation: posts by index within the role won 78.2% in scenario 4 (a guard spawned at one end could
-/// be posted at the other), ordered posts among the whole role 98.8%, among the group 95.2%, and actors
-/// cloned from them 77.0% / 87.0% (docs/LEARNING.md, rows 6a, 6b, 6k and 6f).
+/// spawn of the robots `r` captures (farther from step [`HUNT_AFTER`] on), posts spread evenly among the
+/// live robots of its role in its group (Eq. 4), assigned in their order along the line (ties by robot
+/// index), over the group's share of the edge (its guards among the role's live ones) centred on where
+/// the group stands along it; with the line's direction (a unit vector). A group of the whole role
+/// spreads over the whole edge. Ordered posts never make two guards cross, and they depend only on what
+/// the group knows, so a trained actor can learn them from its observation: posts by index within the
+/// role won 78.2% in scenario 4 (a guard spawned at one end could be posted at the other), ordered posts
+/// among the whole role 98.8%, among the group 95.2%, and actors cloned from them 77.0% / 87.0%
+/// (docs/LEARNING.md, rows 6a, 6b, 6k and 6f). Until session 20 a group spread over the whole edge
+/// whatever its size, so a guard the jammer cut off ran for the middle and back each time it left and
+/// re-entered the jamming disc, while co-trained prey waited in the corner it left open; against 120
+/// prey and jammers of earlier curriculum runs (co-trained and best responses, 200 rounds each, eval seed
+/// 12345) the share centred on the group captures 95.9% instead of 90.8% (timeouts 4.0% instead of 8.4%,
+/// intrusions 0.05% instead of 0.8%), and the scripted prey and jammer as before (395 / 5 / 0 of 400);
+/// docs/LEARNING.md, row 20a.
 fn guard_post(m: &Model, s: &EnvState, r: usize, area: &super::geometry::Solid) -> (Vec2, Vec2) {
     let role = &m.scenario.roles[m.role_of[r]];
     let (lo, hi) = area.bounds();
@@ -150,8 +158,15 @@ fn guard_post(m: &Model, s: &EnvState, r: usize, area: &super::geometry::Solid) 
         .map(|&v| v as usize)
         .filter(|&v| !s.destroyed[v] && m.role_of[v] == m.role_of[r]);
     let count = mates.clone().count().max(1) as f32;
-    let rank = mates.filter(|&v| coord(v) < coord(r)).count();
-    let f = (rank as f32 + 0.5) / count;
+    let rank = mates.clone().filter(|&v| coord(v) < coord(r)).count();
+    // The group holds its share of the line (its live guards among the role's), centred where the group
+    // stands along it: a whole role spreads over the whole line, a guard cut off by jamming keeps its lane.
+    let live = (0..m.n).filter(|&v| !s.destroyed[v] && m.role_of[v] == m.role_of[r]).count().max(1) as f32;
+    let share = count / live;
+    let (base, len) = if along_x { (lo.x, hi.x - lo.x) } else { (lo.y, hi.y - lo.y) };
+    let mean = mates.map(|v| coord(v).0).sum::<f32>() / count;
+    let centre = ((mean - base) / len.max(1e-6)).clamp(share * 0.5, 1.0 - share * 0.5);
+    let f = centre + share * ((rank as f32 + 0.5) / count - 0.5);
     // From HUNT_AFTER on, the line advances toward the spawn side, up to GUARD_MARGIN from the far wall.
     let hunt = (s.step as f32 - HUNT_AFTER).max(0.0) * HUNT_PACE * role.speed.1 * m.scenario.world.dt;
     let margin = GUARD_MARGIN + hunt;

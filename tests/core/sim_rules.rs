@@ -201,3 +201,38 @@ fn steering_robot_slides_round_an_obstacle() {
     close(term(robot(&r, "predator#0"), "obstacle"), 0.0);
     assert_eq!(robot(&r, "predator#1").position, [110.0, 150.0]);
 }
+
+/// The scripted guard's posts in scenario 3 at step 0 (the line 15 m in front of the protected band,
+/// x = 55, along y over 0–200; docs/MODEL.md). predator#0..2 stand at (60, 20), (60, 60), (60, 100)
+/// and are linked (80 m apart at most, conventional mode: the jammer at (70, 180) is 80.6 m from
+/// predator#2). predator#3 at (60, 180) is 10 m from the jammer and 80 m from its nearest teammate:
+/// jammed, a group of one. No prey is sensed (it is at (190, 100), 130 m away).
+/// - The group of three holds 3/4 of the line centred on its mean y = 60, clamped to [75, 125] m: 75 m;
+///   its posts at 75 + 150·((rank + 0.5)/3 − 0.5) = 25, 75, 125 m, so predator#0 heads (−5, +5),
+///   predator#1 (−5, +15), predator#2 (−5, +25).
+/// - predator#3 holds 1/4 of the line centred on its own y = 180, clamped to [25, 175] m: its post is
+///   (55, 175), heading (−5, −5) — it keeps its lane. Spread over the whole line as a group of one, it
+///   would have run for the middle, (55, 100): heading (−5, −80).
+#[test]
+fn guards_hold_their_groups_share_of_the_line() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/scenario3.ron");
+    let scenario = mrs::scenario::load(&path).expect("scenario 3 loads");
+    let mut env = SimEnv::new(&scenario, None, 1).expect("sim builds");
+    let pos: Vec<Vec2> =
+        [(60.0, 20.0), (60.0, 60.0), (60.0, 100.0), (60.0, 180.0), (190.0, 100.0), (70.0, 180.0)]
+            .iter()
+            .map(|&(x, y)| Vec2::new(x, y))
+            .collect();
+    env.set_state(0, &pos, None, 0);
+    let r = env.audit(0);
+    assert_eq!(robot(&r, "predator#3").comm_mode, "jammed");
+    assert_eq!(robot(&r, "predator#0").group, robot(&r, "predator#2").group);
+    let mut actions = vec![0.0f32; 6 * 2];
+    env.scripted_actions(&mut actions);
+    for (k, (dx, dy)) in [(-5.0f32, 5.0f32), (-5.0, 15.0), (-5.0, 25.0), (-5.0, -5.0)].into_iter().enumerate()
+    {
+        let want = Vec2::new(dx, dy).normalize();
+        close(actions[2 * k], want.x);
+        close(actions[2 * k + 1], want.y);
+    }
+}
