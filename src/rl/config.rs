@@ -118,6 +118,14 @@ config! {
     pool_teams: Vec<String> = Vec::new(),
     /// Share of a pooled team's episodes played by one of its snapshots (drawn per episode, uniformly).
     pool_share: f64 = 0.5,
+    /// Share of a pooled team's episodes played by the scenario's scripted policy for that team (drawn per
+    /// episode before `pool_share`'s snapshot, with exploration noise on trained agents as for any
+    /// actor): e.g. the scripted prey and jammer, which attack head on, keep meeting predators whose
+    /// co-trained prey has learned to wait, so the predators do not forget to defend. 0: never (the
+    /// trainer's random stream is as without it).
+    pool_scripted: f64 = 0.0,
+    /// The pooled teams `pool_scripted` applies to; empty: every team of `pool_teams`.
+    pool_scripted_teams: Vec<String> = Vec::new(),
     /// Env steps between snapshots of the actors (the first at the run's start).
     pool_every: u64 = 2_500,
     /// Snapshots kept (the oldest is replaced).
@@ -240,8 +248,13 @@ impl Config {
     pub fn validate(&self) -> Result<(), String> {
         let pos = |x: f64| x > 0.0 && x.is_finite();
         let non_neg = |x: f64| x >= 0.0 && x.is_finite();
-        let checks: [(bool, &str); 31] = [
+        let checks: [(bool, &str); 33] = [
             ((0.0..=1.0).contains(&self.pool_share), "pool_share must be in 0..=1"),
+            ((0.0..=1.0).contains(&self.pool_scripted), "pool_scripted must be in 0..=1"),
+            (
+                self.pool_scripted_teams.iter().all(|t| self.pool_teams.contains(t)),
+                "pool_scripted_teams must be teams of pool_teams (the scripted policy plays a pooled team's episodes)",
+            ),
             (self.select_rounds > 0, "select_rounds must be > 0"),
             (
                 self.select_teams.is_empty() || !self.pool_teams.is_empty(),

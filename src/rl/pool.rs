@@ -98,12 +98,20 @@ pub struct OpponentPool {
     taken: u64,
     /// The env step at which the next snapshot is taken.
     next: u64,
-    /// `[B][T]`: the snapshot playing team `t` in environment `b`'s open episode, −1 for the current actors.
+    /// `[B][T]`: the snapshot playing team `t` in environment `b`'s open episode, [`CURRENT`] for the
+    /// current actors, [`SCRIPTED`] for the scenario's scripted policy.
     playing: Vec<i64>,
     every: u64,
     size: usize,
     share: f64,
+    /// Per pooled team, the share of its episodes the scripted policy plays (`pool_scripted`).
+    scripted: Vec<f64>,
 }
+
+/// `playing`: the team's current actors play the episode.
+const CURRENT: i64 = -1;
+/// `playing`: the scenario's scripted policy plays the team's episode (`pool_scripted`).
+const SCRIPTED: i64 = -2;
 
 impl OpponentPool {
     /// The pool of a run, `None` when `pool_teams` is empty or no pooled team has a trained agent that
@@ -116,13 +124,17 @@ impl OpponentPool {
     ) -> anyhow::Result<Option<OpponentPool>> {
         let teams = spec.teams();
         super::trainer::known_teams("pool_teams", &cfg.pool_teams, &teams)?;
+        super::trainer::known_teams("pool_scripted_teams", &cfg.pool_scripted_teams, &teams)?;
         let mut agents = Vec::new();
+        let mut scripted = Vec::new();
         for team in &cfg.pool_teams {
             let own: Vec<usize> =
                 (0..actors.len()).filter(|&i| &teams[i] == team && actors[i].trained()).collect();
             let learners_against = (0..actors.len()).any(|i| &teams[i] != team && actors[i].trained());
             if !own.is_empty() && learners_against {
                 agents.push(own);
+                let listed = cfg.pool_scripted_teams.is_empty() || cfg.pool_scripted_teams.contains(team);
+                scripted.push(if listed { cfg.pool_scripted } else { 0.0 });
             }
         }
         if agents.is_empty() {
@@ -138,6 +150,7 @@ impl OpponentPool {
             every: cfg.pool_every.max(1),
             size: cfg.pool_size.max(1),
             share: cfg.pool_share,
+            scripted,
         }))
     }
 
@@ -170,27 +183,49 @@ impl OpponentPool {
     /// only keeps snapshots for `select_teams` trains exactly as one without a pool.
     pub fn draw(&mut self, b: usize, rng: &mut ChaCha8Rng) {
         let t = self.teams();
-        if self.share <= 0.0 {
-            return;
-        }
         for k in 0..t {
-            let pooled = !self.snapshots.is_empty() && rng.random::<f64>() < self.share;
-            self.playing[b * t + k] =
-                if pooled { rng.random_range(0..self.snapshots.len()) as i64 } else { -1 };
+            let scripted = self.scripted[k] > 0.0 && rng.random::<f64>() < self.scripted[k];
+            let pooled = !scripted
+                && self.share > 0.0
+                && !self.snapshots.is_empty()
+                && rng.random::<f64>() < self.share;
+            self.playing[b * t + k] = if scripted {
+                SCRIPTED
+            } else if pooled {
+                rng.random_range(0..self.snapshots.len()) as i64
+            } else {
+                CURRENT
+            };
         }
     }
 
+    /// Whether the scripted policy may play a pooled team's episode (`pool_scripted` > 0): the trainer
+    /// then computes scripted actions every step.
+    pub fn plays_scripted(&self) -> bool {
+        self.scripted.iter().any(|&s| s > 0.0)
+    }
+
     /// Replaces, in `net_out` (`[B][N][A]`, the current actors' outputs for `obs` `[B, N, O]`), the rows
-    /// of every pooled team's agents by the outputs of the snapshot playing it in that environment.
+    /// of every pooled team's agents by the outputs of the snapshot playing it in that environment, or by
+    /// `scripted` (`[B][N][A]`, the scripted actions of the step) where the scripted policy plays it.
     pub fn overwrite(
         &self,
         learner: &Learner,
         obs: &Tensor,
+        scripted: &[f32],
         net_out: &mut [f32],
         n: usize,
         a: usize,
     ) -> anyhow::Result<()> {
         let t = self.teams();
+        for (b, row) in self.playing.chunks(t).enumerate() {
+            for (k, _) in row.iter().enumerate().filter(|&(_, &p)| p == SCRIPTED) {
+                for &i in &self.agents[k] {
+                    let j = (b * n + i) * a;
+                    net_out[j..j + a].copy_from_slice(&scripted[j..j + a]);
+                }
+            }
+        }
         let used: BTreeSet<i64> = self.playing.iter().copied().filter(|&s| s >= 0).collect();
         for s in used {
             let out =
@@ -336,7 +371,7 @@ impl OpponentPool {
             None => vec![-1; nb * self.teams()],
         };
         anyhow::ensure!(
-            playing.len() == nb * self.teams() && playing.iter().all(|&p| p < held as i64),
+            playing.len() == nb * self.teams() && playing.iter().all(|&p| p >= SCRIPTED && p < held as i64),
             "checkpoint `pool.playing` does not fit this run's environments and pool"
         );
         self.playing = playing;

@@ -376,7 +376,10 @@ impl<'a> Trainer<'a> {
             job,
             cfg,
             team: trained_team(&spec, &actors),
-            any_scripted: actors.contains(&AgentPolicy::Scripted) || cfg.guide_scripted > 0.0 || demos,
+            any_scripted: actors.contains(&AgentPolicy::Scripted)
+                || cfg.guide_scripted > 0.0
+                || demos
+                || pool.as_ref().is_some_and(OpponentPool::plays_scripted),
             any_net: actors.iter().any(|k| k.uses_actor()),
             guide_agents,
             pool,
@@ -450,11 +453,13 @@ impl<'a> Trainer<'a> {
                 Tensor::from_slice(&self.c.obs).reshape([nb as i64, n as i64, o as i64]).to(self.job.device);
             let out = self.learner.act(&x).contiguous().view(-1).to(Device::Cpu);
             self.net_out.copy_from_slice(&Vec::<f32>::try_from(&out)?);
-            if let Some(p) = &self.pool {
-                p.overwrite(&self.learner, &x, &mut self.net_out, n, a)?;
+            if self.any_scripted {
+                self.env.scripted_actions(&mut self.scripted)?;
             }
-        }
-        if self.any_scripted {
+            if let Some(p) = &self.pool {
+                p.overwrite(&self.learner, &x, &self.scripted, &mut self.net_out, n, a)?;
+            }
+        } else if self.any_scripted {
             self.env.scripted_actions(&mut self.scripted)?;
         }
         let sigma = self.cfg.noise_at(self.meta.env_steps);

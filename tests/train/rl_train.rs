@@ -311,6 +311,59 @@ fn opponent_pool_plays_past_actors_and_resumes_exactly() {
     assert!(err.contains("no team `wolves`") && err.contains("predators"), "{err}");
 }
 
+/// `pool_scripted` hands a share of a pooled team's episodes to the scenario's scripted policy. With a
+/// share of 1 and no exploration noise every prey action in the buffer is the toy's scripted one, a unit
+/// vector (the prey's own actor, a tanh layer, gives none: checked on the same run with a share of 0),
+/// the checkpoint marks every prey episode as scripted (`pool.playing` −2), and a run killed at 3,000
+/// steps and resumed ends bit-identical to an uninterrupted one. A team outside `pool_teams` is refused.
+#[test]
+fn pool_scripted_plays_the_scripted_policy_for_a_share_of_episodes() {
+    let job_with = |dir: &Path, steps: u64, share: f64| {
+        let mut j = job(dir, Algo::Maddpg, steps, 5);
+        j.policies.clear();
+        j.config.pool_teams = vec!["predators".into(), "prey".into()];
+        j.config.pool_share = 0.0;
+        j.config.pool_scripted = share;
+        j.config.pool_scripted_teams = vec!["prey".into()];
+        j.config.explore_noise = 0.0;
+        j.config.explore_noise_final = 0.0;
+        j.config.guide_scripted = 0.0;
+        j
+    };
+    // Prey actions (the last agent's two outputs) of every buffered transition, as vector lengths.
+    let prey_norms = |dir: &Path| -> Vec<f32> {
+        let t = tensors(dir);
+        let act: Vec<f32> = Vec::try_from(&t.iter().find(|(k, _)| k == "replay.act").unwrap().1).unwrap();
+        let n = PursuitConfig::default().predators + 1;
+        act.chunks(n * 2).map(|row| (row[2 * n - 2].powi(2) + row[2 * n - 1].powi(2)).sqrt()).collect()
+    };
+    let whole = tmp("pool-scripted-whole");
+    train_env(&job_with(&whole, 5_000, 1.0), &mut env(8)).unwrap();
+    let norms = prey_norms(&whole);
+    assert!(norms.len() >= 4_000 && norms.iter().all(|x| (x - 1.0).abs() < 1e-4), "scripted prey moves");
+    let t = tensors(&whole);
+    let playing: Vec<i64> = Vec::try_from(&t.iter().find(|(k, _)| k == "pool.playing").unwrap().1).unwrap();
+    // [B][T]: the predators' column plays their current actors (−1), the prey's the scripted policy (−2).
+    assert!(playing.chunks(2).all(|r| r == [-1, -2]), "{playing:?}");
+    let own = tmp("pool-scripted-off");
+    train_env(&job_with(&own, 2_000, 0.0), &mut env(8)).unwrap();
+    assert!(prey_norms(&own).iter().filter(|x| (*x - 1.0).abs() > 1e-3).count() > 1_000, "the prey's actor");
+    let killed = tmp("pool-scripted-killed");
+    let mut j = job_with(&killed, 5_000, 0.5);
+    j.abort_after_steps = Some(3_000);
+    train_env(&j, &mut env(8)).unwrap();
+    let mut r = job_with(&killed, 5_000, 0.5);
+    r.resume = true;
+    train_env(&r, &mut env(8)).unwrap();
+    let half = tmp("pool-scripted-half");
+    train_env(&job_with(&half, 5_000, 0.5), &mut env(8)).unwrap();
+    assert!(same(&tensors(&killed), &tensors(&half)), "a killed and resumed run must equal an unkilled one");
+    let mut bad = job_with(&tmp("pool-scripted-bad"), 1_000, 0.5);
+    bad.config.pool_teams = vec!["predators".into()];
+    let err = train_env(&bad, &mut env(8)).unwrap_err().to_string();
+    assert!(err.contains("pool_scripted_teams must be teams of pool_teams"), "{err}");
+}
+
 /// Opponents that held their weights (`finish_teams`) are the same networks in several candidates: the
 /// final choice plays them once (`same_as`, `rounds_against`) instead of replaying identical rounds, for
 /// `select_rounds` or, with `select_pool_rounds`, those candidates' rounds pooled. Here the prey holds
