@@ -12,6 +12,10 @@
 //! some trained agent outside it learns against it: a best response trained against frozen predators
 //! does not play its own past selves.
 //!
+//! `pool_scripted` hands a share of a pooled team's episodes to the scenario's scripted policy instead:
+//! the scripted prey and jammer attack head on, which a co-trained prey facing a line it cannot break
+//! stops doing, so predators trained against it alone forget to defend (docs/LEARNING.md, row 20e).
+//!
 //! The same snapshots let a run end on the policy that holds up best against the other side's history
 //! rather than on whichever point of the cycle its budget stops at ([`OpponentPool::select`],
 //! `select_teams`): every candidate of a team (each snapshot and the latest actors) plays greedy rounds
@@ -176,11 +180,12 @@ impl OpponentPool {
         self.next = (env_steps / self.every + 1) * self.every;
     }
 
-    /// Draws, for a newly started episode in environment `b`, which snapshot (if any) plays each pooled
-    /// team: with probability `pool_share` one drawn uniformly, else the current actors. An episode whose
-    /// snapshot's ring slot is overwritten before it ends goes on with the newer snapshot in that slot.
-    /// With `pool_share: 0` nothing is drawn (the trainer's random stream is untouched), so a run that
-    /// only keeps snapshots for `select_teams` trains exactly as one without a pool.
+    /// Draws, for a newly started episode in environment `b`, who plays each pooled team: with
+    /// probability `pool_scripted` (for the teams it names) the scripted policy, else with probability
+    /// `pool_share` a snapshot drawn uniformly, else the current actors. An episode whose snapshot's ring
+    /// slot is overwritten before it ends goes on with the newer snapshot in that slot. With both shares
+    /// 0 nothing is drawn (the trainer's random stream is untouched), so a run that only keeps snapshots
+    /// for `select_teams` trains exactly as one without a pool.
     pub fn draw(&mut self, b: usize, rng: &mut ChaCha8Rng) {
         let t = self.teams();
         for k in 0..t {
