@@ -120,6 +120,8 @@ struct ReportFile {
     window: Option<u64>,
     #[serde(default)]
     threshold: Option<f64>,
+    #[serde(default)]
+    note: Option<String>,
 }
 
 /// The paper's budget per stage (Sect. 6.2), used by `--budget paper` when the file sets none.
@@ -237,6 +239,7 @@ pub fn parse_str(path: &Path, text: &str) -> Result<Curriculum, UserError> {
             }
             report.threshold = Some(t);
         }
+        report.note = r.note.as_ref().map(|n| n.split_whitespace().collect::<Vec<_>>().join(" "));
         report.role_span = Some(ctx.span(&[Seg::Field("report"), Seg::Field("role")]));
     }
 

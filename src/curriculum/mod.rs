@@ -83,13 +83,16 @@ pub struct ReportSettings {
     /// Learning-speed threshold on the smoothed return; `None`: 90% of the way from the baseline's
     /// jumpstart value to its asymptotic value.
     pub threshold: Option<f64>,
+    /// The curriculum author's reading of its results (e.g. why an arm is or is not above), shown in
+    /// `report.md` under the orderings and kept in `report.json`; whitespace runs become one space.
+    pub note: Option<String>,
     #[serde(skip)]
     pub role_span: Option<Range<usize>>,
 }
 
 impl Default for ReportSettings {
     fn default() -> Self {
-        ReportSettings { role: "predator".into(), window: 50, threshold: None, role_span: None }
+        ReportSettings { role: "predator".into(), window: 50, threshold: None, note: None, role_span: None }
     }
 }
 

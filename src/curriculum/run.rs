@@ -84,6 +84,7 @@ pub fn manifest(r: &Resolved) -> Manifest {
         window: c.report.window,
         threshold: c.report.threshold,
         best_response: c.best_response,
+        note: c.report.note.clone(),
     }
 }
 

@@ -332,6 +332,9 @@ pub fn markdown(
         Ordering::of_seeds(seeds, |s| (s.br_scl, s.br_base)).sentence(),
         outcome_gap(&pooled_outcomes(runs, |r| &r.br_scl), &pooled_outcomes(runs, |r| &r.br_baseline), &won)
     );
+    if let Some(note) = &m.note {
+        let _ = writeln!(out, "\nThe curriculum file's note (`report.note`): {note}");
+    }
     let _ = writeln!(out, "\n### Per seed\n");
     let _ = writeln!(
         out,
@@ -548,6 +551,9 @@ pub struct ReportJson {
     pub seeds: Vec<SeedJson>,
     pub pooled: PooledJson,
     pub notes: Vec<String>,
+    /// The curriculum file's `report.note`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub note: Option<String>,
 }
 
 /// Each outcome's rounds over every seed's records that `arm` picks (one arm's evaluation rounds).
@@ -680,6 +686,7 @@ impl ReportJson {
                 computation_s_straight: seeds.iter().map(|s| s.wall_base).sum(),
             },
             notes: notes.to_vec(),
+            note: manifest.note.clone(),
         }
     }
 }

@@ -46,6 +46,9 @@ pub struct Manifest {
     /// The best responses' training budget when the curriculum fixes one (else the target stage's).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub best_response: Option<Budget>,
+    /// The curriculum file's `report.note`, when it has one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub note: Option<String>,
 }
 
 /// One stage of a [`Manifest`].

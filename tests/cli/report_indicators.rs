@@ -71,6 +71,7 @@ fn manifest() -> Manifest {
         window: 2,
         threshold: None,
         best_response: None,
+        note: Some("Both arms clone the guard.".into()),
     }
 }
 
@@ -163,6 +164,22 @@ fn report_is_regenerated_from_the_files_alone() {
     assert_eq!(String::from_utf8_lossy(&out.stdout).trim(), path.display().to_string());
     let md = std::fs::read_to_string(&path).unwrap();
     crate::support::assert_snapshot("report__synthetic", &md);
+    // The curriculum file's `report.note` follows the orderings, and report.json keeps it.
+    assert!(md.contains("\nThe curriculum file's note (`report.note`): Both arms clone the guard.\n"));
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("report.json")).unwrap()).unwrap();
+    assert_eq!(json["note"], "Both arms clone the guard.");
+    // Parsed from a file, its line breaks and indentation become single spaces.
+    let text = r#"Curriculum(
+        stages: [(scenario: "../scenarios/scenario1.ron", budget: Episodes(2), replay: 10)],
+        seeds: [1],
+        eval_rounds: 2,
+        report: (note: "Both arms
+            clone   the guard."),
+    )"#;
+    let root = crate::support::root();
+    let c = mrs::curriculum::parse_str(&root.join("curricula/note.ron"), text).unwrap();
+    assert_eq!(c.report.note.as_deref(), Some("Both arms clone the guard."));
     for name in ["returns-per-stage", "scl-vs-straight", "win-rate"] {
         let svg = std::fs::read_to_string(dir.path().join(format!("plots/{name}.svg"))).unwrap();
         assert!(
