@@ -39,8 +39,8 @@ pub struct Args {
     /// trained policy, so `--policy` with a run is an error rather than ignored.
     #[arg(long, value_enum)]
     pub policy: Option<PolicyKind>,
-    /// For a run's episode: the predators (the primary team, as `mrs eval` counts it) play scripted or random instead of as
-    /// the run trained, e.g. the scripted guard against a trained prey.
+    /// For a run's episode: the predators (the primary team, as `mrs eval` counts it) play scripted or
+    /// random instead of as the run trained, e.g. the scripted guard against a trained prey.
     #[arg(long, value_enum)]
     pub predators: Option<PolicyKind>,
     /// For a run's episode: every other team plays scripted or random instead of as the run trained.
