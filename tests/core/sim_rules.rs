@@ -9,13 +9,17 @@ use mrs::scenario::ir::Shape;
 use mrs::sim::SimEnv;
 use mrs::sim::geometry::Solid;
 
+/// Robot positions in index order: predator#0..3, prey#0, jammer#0.
+fn positions(pos: [(f32, f32); 6]) -> Vec<Vec2> {
+    pos.iter().map(|&(x, y)| Vec2::new(x, y)).collect()
+}
+
 /// Robots in index order: predator#0..3, prey#0, jammer#0.
 fn audit(pos: [(f32, f32); 6], obstacles: &[Shape]) -> AuditReport {
     let scenario = support::sim::scenario(0);
     let mut env = SimEnv::new(&scenario, None, 1).expect("sim builds");
-    let p: Vec<Vec2> = pos.iter().map(|&(x, y)| Vec2::new(x, y)).collect();
     let solids: Vec<Solid> = obstacles.iter().map(Solid::new).collect();
-    env.set_state(0, &p, Some(&solids), 0);
+    env.set_state(0, &positions(pos), Some(&solids), 0);
     env.audit(0)
 }
 
@@ -147,11 +151,14 @@ fn blocked_move_counts_as_obstacle_hit() {
     use mrs::env::VecEnv;
     let scenario = support::sim::scenario(0);
     let mut env = SimEnv::new(&scenario, None, 1).expect("sim builds");
-    let pos: Vec<Vec2> =
-        [(100.0, 100.0), (100.0, 150.0), (20.0, 20.0), (20.0, 180.0), (190.0, 100.0), (190.0, 190.0)]
-            .iter()
-            .map(|&(x, y)| Vec2::new(x, y))
-            .collect();
+    let pos = positions([
+        (100.0, 100.0),
+        (100.0, 150.0),
+        (20.0, 20.0),
+        (20.0, 180.0),
+        (190.0, 100.0),
+        (190.0, 190.0),
+    ]);
     let circle = Solid::new(&Shape::Circle { center: Vec2::new(110.0, 100.0), radius: 5.0 });
     env.set_state(0, &pos, Some(&[circle]), 0);
     // Speed −1 → v_min = 0 (stay) for everyone but predators 0 and 1 (speed 1, heading 0 → θ = the
@@ -181,11 +188,14 @@ fn steering_robot_slides_round_an_obstacle() {
     let mut scenario = support::sim::scenario(0);
     scenario.obstacles.steer_clear = true;
     let mut env = SimEnv::new(&scenario, None, 1).expect("sim builds");
-    let pos: Vec<Vec2> =
-        [(100.0, 100.0), (100.0, 150.0), (20.0, 20.0), (20.0, 180.0), (190.0, 100.0), (190.0, 190.0)]
-            .iter()
-            .map(|&(x, y)| Vec2::new(x, y))
-            .collect();
+    let pos = positions([
+        (100.0, 100.0),
+        (100.0, 150.0),
+        (20.0, 20.0),
+        (20.0, 180.0),
+        (190.0, 100.0),
+        (190.0, 190.0),
+    ]);
     let circle = Solid::new(&Shape::Circle { center: Vec2::new(110.0, 100.0), radius: 5.0 });
     env.set_state(0, &pos, Some(&[circle]), 0);
     let mut actions = vec![-1.0f32; 6 * 2];
@@ -215,14 +225,11 @@ fn steering_robot_slides_round_an_obstacle() {
 ///   would have run for the middle, (55, 100): heading (−5, −80).
 #[test]
 fn guards_hold_their_groups_share_of_the_line() {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/scenario3.ron");
-    let scenario = mrs::scenario::load(&path).expect("scenario 3 loads");
+    let scenario =
+        mrs::scenario::load(&support::root().join("scenarios/scenario3.ron")).expect("scenario 3 loads");
     let mut env = SimEnv::new(&scenario, None, 1).expect("sim builds");
-    let pos: Vec<Vec2> =
-        [(60.0, 20.0), (60.0, 60.0), (60.0, 100.0), (60.0, 180.0), (190.0, 100.0), (70.0, 180.0)]
-            .iter()
-            .map(|&(x, y)| Vec2::new(x, y))
-            .collect();
+    let pos =
+        positions([(60.0, 20.0), (60.0, 60.0), (60.0, 100.0), (60.0, 180.0), (190.0, 100.0), (70.0, 180.0)]);
     env.set_state(0, &pos, None, 0);
     let r = env.audit(0);
     assert_eq!(robot(&r, "predator#3").comm_mode, "jammed");
