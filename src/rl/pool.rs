@@ -222,30 +222,27 @@ impl OpponentPool {
         n: usize,
         a: usize,
     ) -> anyhow::Result<()> {
-        let t = self.teams();
-        for (b, row) in self.playing.chunks(t).enumerate() {
-            for (k, _) in row.iter().enumerate().filter(|&(_, &p)| p == SCRIPTED) {
-                for &i in &self.agents[k] {
-                    let j = (b * n + i) * a;
-                    net_out[j..j + a].copy_from_slice(&scripted[j..j + a]);
-                }
-            }
-        }
+        self.copy_rows(SCRIPTED, scripted, net_out, n, a);
         let used: BTreeSet<i64> = self.playing.iter().copied().filter(|&s| s >= 0).collect();
         for s in used {
             let out =
                 learner.act_with(&self.snapshots[s as usize], obs).contiguous().view(-1).to(Device::Cpu);
-            let out = Vec::<f32>::try_from(&out)?;
-            for (b, row) in self.playing.chunks(t).enumerate() {
-                for (k, _) in row.iter().enumerate().filter(|&(_, &p)| p == s) {
-                    for &i in &self.agents[k] {
-                        let j = (b * n + i) * a;
-                        net_out[j..j + a].copy_from_slice(&out[j..j + a]);
-                    }
+            self.copy_rows(s, &Vec::<f32>::try_from(&out)?, net_out, n, a);
+        }
+        Ok(())
+    }
+
+    /// Copies, from `src` into `net_out` (both `[B][N][A]`), the rows of every pooled team's agents in
+    /// the environments where `who` (a snapshot, or [`SCRIPTED`]) plays that team.
+    fn copy_rows(&self, who: i64, src: &[f32], net_out: &mut [f32], n: usize, a: usize) {
+        for (b, row) in self.playing.chunks(self.teams()).enumerate() {
+            for (k, _) in row.iter().enumerate().filter(|&(_, &p)| p == who) {
+                for &i in &self.agents[k] {
+                    let j = (b * n + i) * a;
+                    net_out[j..j + a].copy_from_slice(&src[j..j + a]);
                 }
             }
         }
-        Ok(())
     }
 
     /// The snapshots in the order they were taken, oldest first, each with its number (0 for the first).
