@@ -151,17 +151,13 @@ fn guard_post(m: &Model, s: &EnvState, r: usize, area: &super::geometry::Solid) 
     let off = from - from.clamp(lo, hi);
     let along_x = off.x.abs() < off.y.abs();
     let coord = |v: usize| if along_x { (s.pos[v].x, v) } else { (s.pos[v].y, v) };
-    let mates = s
-        .group
-        .row(r)
-        .iter()
-        .map(|&v| v as usize)
-        .filter(|&v| !s.destroyed[v] && m.role_of[v] == m.role_of[r]);
+    let guard = |v: &usize| !s.destroyed[*v] && m.role_of[*v] == m.role_of[r];
+    let mates = s.group.row(r).iter().map(|&v| v as usize).filter(guard);
     let count = mates.clone().count().max(1) as f32;
     let rank = mates.clone().filter(|&v| coord(v) < coord(r)).count();
     // The group holds its share of the line (its live guards among the role's), centred where the group
     // stands along it: a whole role spreads over the whole line, a guard cut off by jamming keeps its lane.
-    let live = (0..m.n).filter(|&v| !s.destroyed[v] && m.role_of[v] == m.role_of[r]).count().max(1) as f32;
+    let live = (0..m.n).filter(guard).count().max(1) as f32;
     let share = count / live;
     let (base, len) = if along_x { (lo.x, hi.x - lo.x) } else { (lo.y, hi.y - lo.y) };
     let mean = mates.map(|v| coord(v).0).sum::<f32>() / count;
