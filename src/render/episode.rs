@@ -134,18 +134,15 @@ impl Trained {
 
 impl Run {
     /// Lets every agent of `team` (`own`) or of every other team (`!own`) act as `how` instead of as the
-    /// run trained, e.g. the scripted guard against a trained prey. Returns the number of agents changed.
-    pub fn play_side(&mut self, team: &str, own: bool, how: AgentPolicy) -> usize {
-        let mut changed = 0;
+    /// run trained, e.g. the scripted guard against a trained prey.
+    pub fn play_side(&mut self, team: &str, own: bool, how: AgentPolicy) {
         let teams =
             self.slots.roles.iter().flat_map(|r| std::iter::repeat_n(r.team.as_str(), r.slots as usize));
         for (policy, t) in self.policy.policies.iter_mut().zip(teams) {
             if (t == team) == own {
                 *policy = how;
-                changed += 1;
             }
         }
-        changed
     }
 }
 
