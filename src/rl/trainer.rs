@@ -448,19 +448,18 @@ impl<'a> Trainer<'a> {
         if let Some(p) = &mut self.pool {
             p.maybe_snapshot(&self.learner, self.meta.env_steps);
         }
+        // Scripted actions first: a pooled team's episode may be played by them (`pool_scripted`).
+        if self.any_scripted {
+            self.env.scripted_actions(&mut self.scripted)?;
+        }
         if self.any_net {
             let x =
                 Tensor::from_slice(&self.c.obs).reshape([nb as i64, n as i64, o as i64]).to(self.job.device);
             let out = self.learner.act(&x).contiguous().view(-1).to(Device::Cpu);
             self.net_out.copy_from_slice(&Vec::<f32>::try_from(&out)?);
-            if self.any_scripted {
-                self.env.scripted_actions(&mut self.scripted)?;
-            }
             if let Some(p) = &self.pool {
                 p.overwrite(&self.learner, &x, &self.scripted, &mut self.net_out, n, a)?;
             }
-        } else if self.any_scripted {
-            self.env.scripted_actions(&mut self.scripted)?;
         }
         let sigma = self.cfg.noise_at(self.meta.env_steps);
         let noise = Normal::new(0.0f32, sigma.max(0.0) as f32).context("exploration noise")?;
