@@ -1,5 +1,7 @@
 //! Running a curriculum: per seed, every stage (each a normal run directory, initialised from the
 //! previous stage by the transfer plan, Eq. 20), the baseline, evaluation rounds, then the report.
+//! Each arm's final run (the target stage, the baseline) plays its evaluation rounds twice: against its
+//! co-trained opponents (`eval_rounds.jsonl`) and against the scripted ones (`eval_scripted.jsonl`).
 //!
 //! Early advance: a stage with `until` ends once its criterion holds ([`rl::stop`], checked by the
 //! trainer after every episode, for the report role and its team). The budget it did not use is NOT
@@ -9,7 +11,9 @@
 //!
 //! Resume: a stage with `stage.json` is finished and skipped; a stage with a checkpoint but no
 //! `stage.json` is resumed by the trainer (`TrainJob::resume`; one that had already met its criterion
-//! stops again at once); anything else starts afresh.
+//! stops again at once); anything else starts afresh. Evaluation files are written before `stage.json`,
+//! so a finished stage has them all (one finished by an older binary may lack `eval_scripted.jsonl`; the
+//! report shows that row as missing).
 
 use super::{Budget, Resolved, Stage, transfer};
 use crate::diagnostic::UserError;
@@ -355,12 +359,43 @@ fn run_stage(
         );
     }
     if evaluate {
-        write_eval(r, scenario, dir, seed, config.num_envs, opts.device, label)?;
+        for against in [Opponents::Own, Opponents::Scripted] {
+            write_eval(r, scenario, dir, seed, config.num_envs, opts.device, against, label)?;
+        }
     }
     write_done(dir, &summary, init.and_then(|i| i.agent_map))
 }
 
-/// Plays a run's evaluation rounds ([`evaluate_stage`]) and keeps them in its `eval_rounds.jsonl`.
+/// Whom a run's report team plays in its evaluation rounds, and the file that keeps those rounds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Opponents {
+    /// The run's own other roles: its co-trained opponents, or a best response's (`eval_rounds.jsonl`).
+    Own,
+    /// The simulator's scripted policies for every other team (`eval_scripted.jsonl`).
+    Scripted,
+}
+
+impl Opponents {
+    /// The file in the run directory that keeps these rounds.
+    fn file(self) -> &'static str {
+        match self {
+            Opponents::Own => schema::EVAL_ROUNDS,
+            Opponents::Scripted => schema::EVAL_SCRIPTED,
+        }
+    }
+
+    /// Where the other teams' actions come from, for run directory `dir`.
+    fn source(self, dir: &Path) -> rl::eval::Source {
+        match self {
+            Opponents::Own => rl::eval::Source::Run(dir.to_path_buf()),
+            Opponents::Scripted => rl::eval::Source::Scripted,
+        }
+    }
+}
+
+/// Plays a run's evaluation rounds against `against` ([`evaluate_stage`]) and keeps them, atomically, in
+/// the run directory's file for them ([`Opponents::file`]).
+#[allow(clippy::too_many_arguments)]
 fn write_eval(
     r: &Resolved,
     scenario: &Scenario,
@@ -368,13 +403,19 @@ fn write_eval(
     seed: u64,
     num_envs: usize,
     device: tch::Device,
+    against: Opponents,
     label: &str,
 ) -> Result<()> {
-    let records = evaluate_stage(r, scenario, dir, seed, num_envs, device)
-        .with_context(|| format!("{label}: evaluation failed"))?;
+    let records = evaluate_stage(r, scenario, dir, seed, num_envs, device, against).with_context(|| {
+        let what = match against {
+            Opponents::Own => "evaluation",
+            Opponents::Scripted => "evaluation against the scripted opponents",
+        };
+        format!("{label}: {what} failed")
+    })?;
     let text: String =
         records.iter().map(|e| serde_json::to_string(e).map(|s| s + "\n")).collect::<Result<_, _>>()?;
-    crate::run::write_atomic(&dir.join(schema::EVAL_ROUNDS), text.as_bytes())
+    crate::run::write_atomic(&dir.join(against.file()), text.as_bytes())
 }
 
 /// Marks a run finished: its `stage.json` from the training summary and the agent map it started from.
@@ -439,7 +480,7 @@ fn best_response(
     if !br.budget.reached(summary.episodes, summary.env_steps) {
         anyhow::bail!("{label}: stopped before its budget of {}; resume with --resume", br.budget);
     }
-    write_eval(r, br.scenario, dir, seed, br.config.num_envs, opts.device, label)?;
+    write_eval(r, br.scenario, dir, seed, br.config.num_envs, opts.device, Opponents::Own, label)?;
     write_done(dir, &summary, None)
 }
 
@@ -447,9 +488,11 @@ fn best_response(
 const BEST_RESPONSE_SEED: u64 = 0xb357_4e5b;
 
 /// The evaluation rounds of a stage's final policy (the trainer's evaluation, [`rl::eval::evaluate_team`]):
-/// every agent acts through the stage's checkpoint without exploration, rounds are counted for the
-/// report role's team, on the shared layout with `num_envs` environments. The environments are reset
-/// with `seed ^ EVAL_SEED` so the rounds do not replay the starts of the stage's first training episodes.
+/// the report role's team acts through the stage's checkpoint without exploration, every other team as
+/// `against` says (the same checkpoint, or the scripted policies); rounds are counted for the report
+/// team, on the shared layout with `num_envs` environments. The environments are reset with
+/// `seed ^ EVAL_SEED` so the rounds do not replay the starts of the stage's first training episodes; both
+/// kinds of opponents meet the same starts.
 fn evaluate_stage(
     r: &Resolved,
     scenario: &Scenario,
@@ -457,12 +500,14 @@ fn evaluate_stage(
     seed: u64,
     num_envs: usize,
     device: tch::Device,
+    against: Opponents,
 ) -> Result<Vec<crate::run::EpisodeRecord>> {
     let mut env = crate::sim::SimEnv::new(scenario, Some(&r.layout), num_envs.max(1))?;
-    let policy = rl::eval::Source::Run(dir.to_path_buf());
+    let own = rl::eval::Source::Run(dir.to_path_buf());
+    let others = against.source(dir);
     let rounds = u64::from(r.curriculum.eval_rounds);
     let rounds = rl::eval::Rounds::new(rounds, seed ^ EVAL_SEED, device);
-    let report = rl::eval::evaluate_team(&mut env, &r.team, &policy, &policy, &rounds)?;
+    let report = rl::eval::evaluate_team(&mut env, &r.team, &own, &others, &rounds)?;
     Ok(report.records)
 }
 

@@ -4,7 +4,8 @@
 //! A curriculum run directory holds `curriculum.json` (the [`Manifest`]: stages, seeds, report settings)
 //! and, per seed, one normal run directory per stage and one for the baseline (see [`stage_dir`]), each
 //! with `metrics.jsonl` (training episodes, [`EpisodeRecord`]) and, for the target stage and the
-//! baseline, `eval_rounds.jsonl` (evaluation rounds, same record format), and once the stage finished
+//! baseline, `eval_rounds.jsonl` (evaluation rounds, same record format) and `eval_scripted.jsonl` (the
+//! same final policy's rounds against the scenario's scripted opponents), and once the stage finished
 //! `stage.json` ([`StageDone`]: where an `until` rule made it advance early). [`write`] turns these into
 //! `report.md` and `plots/*.{svg,png}`; `mrs report RUN_DIR` calls it again at any time.
 //!
@@ -13,7 +14,8 @@
 //! - asymptotic performance: mean return over the last `window` episodes;
 //! - learning speed: target-scenario episodes until the `window`-episode mean return reaches the threshold;
 //! - computation time: wall seconds of all stages against the baseline, and the reduction in %;
-//! - win rate: the team's wins over the evaluation rounds, with a 95% Wilson interval.
+//! - win rate: the team's wins over the evaluation rounds, with a 95% Wilson interval; beside it the
+//!   same final policy's win rate against a best response and against the scripted opponents.
 
 pub mod compare;
 pub mod plots;
@@ -27,8 +29,8 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 pub use crate::run::curriculum::{
-    EVAL_ROUNDS, MANIFEST, METRICS, Manifest, ManifestStage, STAGE_DONE, StageDone, best_response_name,
-    eval_rounds, stage_dir,
+    EVAL_ROUNDS, EVAL_SCRIPTED, MANIFEST, METRICS, Manifest, ManifestStage, STAGE_DONE, StageDone,
+    best_response_name, eval_rounds, stage_dir,
 };
 
 pub use crate::run::read_records;
@@ -49,6 +51,10 @@ pub struct SeedRuns {
     /// (empty where none was trained).
     pub br_scl: Vec<EpisodeRecord>,
     pub br_baseline: Vec<EpisodeRecord>,
+    /// Evaluation rounds of the same policies against the scenario's scripted opponents (empty where the
+    /// run has no `eval_scripted.jsonl`, e.g. one finished by an older binary).
+    pub scripted_scl: Vec<EpisodeRecord>,
+    pub scripted_baseline: Vec<EpisodeRecord>,
 }
 
 /// Reads every seed's records of a curriculum run.
@@ -63,11 +69,13 @@ pub fn read_runs(run: &Path, manifest: &Manifest) -> Result<Vec<SeedRuns>> {
         }
         let last = manifest.stages.last().map(|s| s.name.as_str()).unwrap_or("");
         s.eval_scl = read_records(&eval_rounds(&stage_dir(run, seed, last)))?;
+        s.scripted_scl = read_records(&stage_dir(run, seed, last).join(EVAL_SCRIPTED))?;
         s.br_scl = read_records(&eval_rounds(&stage_dir(run, seed, &best_response_name(last))))?;
         if let Some(b) = &manifest.baseline {
             let base = stage_dir(run, seed, &b.name);
             s.baseline = read_records(&base.join(METRICS))?;
             s.eval_baseline = read_records(&eval_rounds(&base))?;
+            s.scripted_baseline = read_records(&base.join(EVAL_SCRIPTED))?;
             s.br_baseline = read_records(&eval_rounds(&stage_dir(run, seed, &best_response_name(&b.name))))?;
         }
         out.push(s);
@@ -113,6 +121,9 @@ pub struct SeedIndicators {
     /// Wins and rounds against a best response to each arm's final policy.
     pub br_scl: (u64, u64),
     pub br_base: (u64, u64),
+    /// Wins and rounds against the scenario's scripted opponents (`(0, 0)`: not played).
+    pub scripted_scl: (u64, u64),
+    pub scripted_base: (u64, u64),
 }
 
 impl SeedIndicators {
@@ -154,6 +165,8 @@ pub fn indicators(
         wins_base: wins(&runs.eval_baseline, team),
         br_scl: wins(&runs.br_scl, team),
         br_base: wins(&runs.br_baseline, team),
+        scripted_scl: wins(&runs.scripted_scl, team),
+        scripted_base: wins(&runs.scripted_baseline, team),
     }
 }
 
@@ -179,6 +192,11 @@ fn speed_cell(xs: &[Option<usize>]) -> String {
 pub(crate) fn win_cell(seeds: &[(u64, u64)]) -> String {
     let (w, n) = seeds.iter().fold((0, 0), |(w, n), (a, b)| (w + a, n + b));
     rate_cell(w, n)
+}
+
+/// One seed's `wins/rounds`, or `–` when it played no rounds (a file an older binary did not write).
+fn rounds_cell((w, n): (u64, u64)) -> String {
+    if n == 0 { "–".to_string() } else { format!("{w}/{n}") }
 }
 
 /// `rate% [lo, hi] (k/n)` with the 95% Wilson interval, or `–` when there were no rounds.
@@ -315,6 +333,13 @@ pub fn markdown(
         win_cell(&seeds.iter().map(|s| s.br_scl).collect::<Vec<_>>()),
         win_cell(&seeds.iter().map(|s| s.br_base).collect::<Vec<_>>()),
     );
+    let _ = writeln!(
+        out,
+        "| win rate against the scripted opponents (the scenario's scripted prey and jammer), pooled [95% \
+         Wilson] | {} | {} | |",
+        win_cell(&seeds.iter().map(|s| s.scripted_scl).collect::<Vec<_>>()),
+        win_cell(&seeds.iter().map(|s| s.scripted_base).collect::<Vec<_>>()),
+    );
     let won = won_outcomes(runs, &m.team);
     let _ = writeln!(
         out,
@@ -332,19 +357,29 @@ pub fn markdown(
         Ordering::of_seeds(seeds, |s| (s.br_scl, s.br_base)).sentence(),
         outcome_gap(&pooled_outcomes(runs, |r| &r.br_scl), &pooled_outcomes(runs, |r| &r.br_baseline), &won)
     );
+    let _ = writeln!(
+        out,
+        "\nOrdering against the scripted opponents: {}.{}",
+        Ordering::of_seeds(seeds, |s| (s.scripted_scl, s.scripted_base)).sentence(),
+        outcome_gap(
+            &pooled_outcomes(runs, |r| &r.scripted_scl),
+            &pooled_outcomes(runs, |r| &r.scripted_baseline),
+            &won
+        )
+    );
     if let Some(note) = &m.note {
         let _ = writeln!(out, "\nThe curriculum file's note (`report.note`): {note}");
     }
     let _ = writeln!(out, "\n### Per seed\n");
     let _ = writeln!(
         out,
-        "| seed | jumpstart SCL / straight | asymptotic SCL / straight | episodes to threshold SCL / straight | wall s SCL / straight | wins SCL / straight |\n|---|---|---|---|---|---|"
+        "| seed | jumpstart SCL / straight | asymptotic SCL / straight | episodes to threshold SCL / straight | wall s SCL / straight | wins SCL / straight | wins vs scripted SCL / straight |\n|---|---|---|---|---|---|---|"
     );
     let opt = |x: Option<usize>| x.map_or("–".to_string(), |n| n.to_string());
     for s in seeds {
         let _ = writeln!(
             out,
-            "| {} | {:.2} / {:.2} | {:.2} / {:.2} | {} / {} | {:.1} / {:.1} | {}/{} / {}/{} |",
+            "| {} | {:.2} / {:.2} | {:.2} / {:.2} | {} / {} | {:.1} / {:.1} | {}/{} / {}/{} | {} / {} |",
             s.seed,
             s.jumpstart_scl,
             s.jumpstart_base,
@@ -357,7 +392,9 @@ pub fn markdown(
             s.wins_scl.0,
             s.wins_scl.1,
             s.wins_base.0,
-            s.wins_base.1
+            s.wins_base.1,
+            rounds_cell(s.scripted_scl),
+            rounds_cell(s.scripted_base)
         );
     }
     let _ = writeln!(
@@ -444,6 +481,11 @@ pub struct ArmJson {
     pub best_response_win_rate: Option<crate::rl::eval::Rate>,
     /// Rounds against that best response per outcome (empty: none).
     pub best_response_outcomes: BTreeMap<String, u64>,
+    /// Win rate of the same final policy against the scenario's scripted opponents (`None`: no
+    /// `eval_scripted.jsonl`).
+    pub scripted_win_rate: Option<crate::rl::eval::Rate>,
+    /// Rounds against the scripted opponents per outcome (empty: none).
+    pub scripted_outcomes: BTreeMap<String, u64>,
 }
 
 /// One seed's indicators in `report.json`.
@@ -469,12 +511,19 @@ pub struct PooledJson {
     pub outcomes_straight: BTreeMap<String, u64>,
     pub best_response_outcomes_scl: BTreeMap<String, u64>,
     pub best_response_outcomes_straight: BTreeMap<String, u64>,
+    /// Against the scenario's scripted opponents, pooled over seeds (`None`: that arm played no such rounds).
+    pub scripted_win_rate_scl: Option<crate::rl::eval::Rate>,
+    pub scripted_win_rate_straight: Option<crate::rl::eval::Rate>,
+    pub scripted_outcomes_scl: BTreeMap<String, u64>,
+    pub scripted_outcomes_straight: BTreeMap<String, u64>,
     /// Whether the two arms' 95% intervals do not overlap.
     pub intervals_separated: bool,
     /// Which arm is above, by those intervals ([`Ordering`]).
     pub ordering: Ordering,
     /// Which arm is above against a best response to each arm's final policy.
     pub best_response_ordering: Ordering,
+    /// Which arm is above against the scenario's scripted opponents.
+    pub scripted_ordering: Ordering,
     pub computation_s_scl: f64,
     pub computation_s_straight: f64,
 }
@@ -568,7 +617,9 @@ fn pooled_outcomes(runs: &[SeedRuns], arm: fn(&SeedRuns) -> &[EpisodeRecord]) ->
 /// The outcomes that `team` won in any of the runs' evaluation rounds (e.g. `capture` for the predators).
 fn won_outcomes(runs: &[SeedRuns], team: &str) -> std::collections::BTreeSet<String> {
     runs.iter()
-        .flat_map(|r| [&r.eval_scl, &r.eval_baseline, &r.br_scl, &r.br_baseline])
+        .flat_map(|r| {
+            [&r.eval_scl, &r.eval_baseline, &r.br_scl, &r.br_baseline, &r.scripted_scl, &r.scripted_baseline]
+        })
         .flatten()
         .filter(|r| r.winner.as_deref() == Some(team))
         .map(|r| r.outcome.clone())
@@ -619,11 +670,14 @@ impl ReportJson {
     /// The JSON report of a curriculum run's records and indicators.
     pub fn of(manifest: &Manifest, runs: &[SeedRuns], seeds: &[SeedIndicators], notes: &[String]) -> Self {
         use crate::rl::eval::Rate;
-        let br = |w: (u64, u64)| (w.1 > 0).then(|| Rate::of(w.0, w.1));
+        // A rate where rounds were played (`None`: none).
+        let played = |w: (u64, u64)| (w.1 > 0).then(|| Rate::of(w.0, w.1));
         let arm =
             |wins: (u64, u64), eval: &[EpisodeRecord], j: f64, a: f64, sp: Option<usize>, w: f64| ArmJson {
                 best_response_win_rate: None,
                 best_response_outcomes: BTreeMap::new(),
+                scripted_win_rate: None,
+                scripted_outcomes: BTreeMap::new(),
                 win_rate: Rate::of(wins.0, wins.1),
                 outcomes: outcome_counts(eval),
                 rounds: wins.1,
@@ -639,13 +693,17 @@ impl ReportJson {
                 seed: s.seed,
                 threshold: Some(s.threshold).filter(|x| x.is_finite()),
                 scl: ArmJson {
-                    best_response_win_rate: br(s.br_scl),
+                    best_response_win_rate: played(s.br_scl),
                     best_response_outcomes: outcome_counts(&r.br_scl),
+                    scripted_win_rate: played(s.scripted_scl),
+                    scripted_outcomes: outcome_counts(&r.scripted_scl),
                     ..arm(s.wins_scl, &r.eval_scl, s.jumpstart_scl, s.asymptotic_scl, s.speed_scl, s.wall_scl)
                 },
                 straight: ArmJson {
-                    best_response_win_rate: br(s.br_base),
+                    best_response_win_rate: played(s.br_base),
                     best_response_outcomes: outcome_counts(&r.br_baseline),
+                    scripted_win_rate: played(s.scripted_base),
+                    scripted_outcomes: outcome_counts(&r.scripted_baseline),
                     ..arm(
                         s.wins_base,
                         &r.eval_baseline,
@@ -658,8 +716,12 @@ impl ReportJson {
                 time_reduction_pct: Some(s.time_reduction_pct()).filter(|x| x.is_finite()),
             })
             .collect();
+        // Wins and rounds summed over seeds, and their rate.
+        let sum = |f: &dyn Fn(&SeedIndicators) -> (u64, u64)| {
+            seeds.iter().map(f).fold((0, 0), |(w, n), (a, b)| (w + a, n + b))
+        };
         let pool = |f: &dyn Fn(&SeedIndicators) -> (u64, u64)| {
-            let (w, n) = seeds.iter().map(f).fold((0, 0), |(w, n), (a, b)| (w + a, n + b));
+            let (w, n) = sum(f);
             Rate::of(w, n)
         };
         let ordering = Ordering::of_seeds(seeds, |s| (s.wins_scl, s.wins_base));
@@ -679,9 +741,14 @@ impl ReportJson {
                 outcomes_straight: pooled_outcomes(runs, |r| &r.eval_baseline),
                 best_response_outcomes_scl: pooled_outcomes(runs, |r| &r.br_scl),
                 best_response_outcomes_straight: pooled_outcomes(runs, |r| &r.br_baseline),
+                scripted_win_rate_scl: played(sum(&|s| s.scripted_scl)),
+                scripted_win_rate_straight: played(sum(&|s| s.scripted_base)),
+                scripted_outcomes_scl: pooled_outcomes(runs, |r| &r.scripted_scl),
+                scripted_outcomes_straight: pooled_outcomes(runs, |r| &r.scripted_baseline),
                 intervals_separated: matches!(ordering, Ordering::SclAbove | Ordering::StraightAbove),
                 ordering,
                 best_response_ordering: Ordering::of_seeds(seeds, |s| (s.br_scl, s.br_base)),
+                scripted_ordering: Ordering::of_seeds(seeds, |s| (s.scripted_scl, s.scripted_base)),
                 computation_s_scl: seeds.iter().map(|s| s.wall_scl).sum(),
                 computation_s_straight: seeds.iter().map(|s| s.wall_base).sum(),
             },

@@ -1,6 +1,7 @@
 //! The schema of a curriculum run directory: `curriculum.json` (the [`Manifest`]), one run directory
-//! per seed and stage ([`stage_dir`]), `eval_rounds.jsonl` of the evaluated stages and `stage.json`
-//! ([`StageDone`]) once a stage finished. Written by `curriculum`, read by `report`.
+//! per seed and stage ([`stage_dir`]), `eval_rounds.jsonl` of the evaluated stages (and, for each arm's
+//! final run, `eval_scripted.jsonl`) and `stage.json` ([`StageDone`]) once a stage finished. Written by
+//! `curriculum`, read by `report`.
 
 use super::Budget;
 use super::stop::{Criterion, EarlyStop};
@@ -15,6 +16,11 @@ pub const METRICS: &str = super::METRICS;
 /// Evaluation rounds of a run directory's final policy, one [`super::EpisodeRecord`] per line (summaries
 /// of evaluations are `evals.json`, [`super::EVALS`]: one file name per kind of record).
 pub const EVAL_ROUNDS: &str = "eval_rounds.jsonl";
+/// Evaluation rounds of an arm's final run (the target stage, the baseline) with its report team against
+/// the simulator's scripted policies for every other team (the scenario's scripted prey and jammer), on
+/// the same starts as its [`EVAL_ROUNDS`]; one [`super::EpisodeRecord`] per line. Runs finished by an
+/// older binary lack it: the report shows the row as missing.
+pub const EVAL_SCRIPTED: &str = "eval_scripted.jsonl";
 
 /// The name [`EVAL_ROUNDS`] had in curriculum runs written before it was renamed.
 const EVAL_ROUNDS_BEFORE: &str = "eval.jsonl";

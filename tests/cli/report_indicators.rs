@@ -1,4 +1,5 @@
-//! The curriculum report from synthetic metrics files: indicator values against hand computation,
+//! The curriculum report from synthetic metrics files: indicator values against hand computation (the
+//! win rates against the scripted opponents too, and their row missing where `eval_scripted.jsonl` is),
 //! and `report::write` producing report.md (with where a stage advanced early) and the plots from the
 //! files alone; `mrs report` skipping a truncated last line with a warning and rejecting a corrupt one.
 
@@ -41,6 +42,20 @@ fn evaluation(wins: u64, rounds: u64) -> Vec<EpisodeRecord> {
         .collect()
 }
 
+/// Rounds against the scripted opponents: `wins` captures by the predators, then `intrusions` won by
+/// the opponents, the rest of the `rounds` timeouts (draws).
+fn against_scripted(wins: u64, intrusions: u64, rounds: u64) -> Vec<EpisodeRecord> {
+    (0..rounds)
+        .map(|i| match i {
+            i if i < wins => record(i + 1, 0.0, 0.0, Some("predators")),
+            i if i < wins + intrusions => {
+                EpisodeRecord { outcome: "intrusion".into(), ..record(i + 1, 0.0, 0.0, Some("opponents")) }
+            }
+            i => record(i + 1, 0.0, 0.0, None),
+        })
+        .collect()
+}
+
 fn write_jsonl(path: &Path, records: &[EpisodeRecord]) {
     std::fs::create_dir_all(path.parent().unwrap()).unwrap();
     let text: String = records.iter().map(|r| serde_json::to_string(r).unwrap() + "\n").collect();
@@ -77,16 +92,34 @@ fn manifest() -> Manifest {
 
 /// Seed 1 and 2 of a two-stage run; the baseline is the same for both. Stage 1 (budget 6, until the
 /// 2-episode mean return ≥ 0 after 4 episodes) advanced early after episode 4 for seed 1; seed 2's
-/// returns stayed below 0, so it trained all 6 episodes.
+/// returns stayed below 0, so it trained all 6 episodes. Against the scripted opponents (captures /
+/// intrusions / timeouts of 10): seed 1 SCL 10 / 0 / 0, straight 4 / 5 / 1; seed 2 SCL 9 / 0 / 1,
+/// straight 4 / 4 / 2.
 fn write_run(dir: &Path) {
     let m = manifest();
     m.write(dir).unwrap();
     let baseline = training(&[1.0, 3.0, 4.0, 6.0, 7.0, 8.0, 8.0, 9.0], 20.0);
     let seeds = [
-        (1, training(&[0.0; 4], 4.0), training(&[5.0, 7.0, 8.0, 9.0], 6.0), (8, 10), (5, 10)),
-        (2, training(&[-1.0; 6], 6.0), training(&[3.0, 5.0, 8.0, 9.0], 6.0), (9, 10), (6, 10)),
+        (
+            1,
+            training(&[0.0; 4], 4.0),
+            training(&[5.0, 7.0, 8.0, 9.0], 6.0),
+            (8, 10),
+            (5, 10),
+            (10, 0),
+            (4, 5),
+        ),
+        (
+            2,
+            training(&[-1.0; 6], 6.0),
+            training(&[3.0, 5.0, 8.0, 9.0], 6.0),
+            (9, 10),
+            (6, 10),
+            (9, 0),
+            (4, 4),
+        ),
     ];
-    for (seed, s1, s2, scl_wins, base_wins) in seeds {
+    for (seed, s1, s2, scl_wins, base_wins, scl_scripted, base_scripted) in seeds {
         let last = s1.last().unwrap();
         let done = StageDone {
             episodes: last.episode,
@@ -113,7 +146,19 @@ fn write_run(dir: &Path) {
             &report::stage_dir(dir, seed, "baseline").join(report::EVAL_ROUNDS),
             &evaluation(base_wins.0, base_wins.1),
         );
+        write_jsonl(
+            &report::stage_dir(dir, seed, "2-scenario2").join(report::EVAL_SCRIPTED),
+            &against_scripted(scl_scripted.0, scl_scripted.1, 10),
+        );
+        write_jsonl(
+            &report::stage_dir(dir, seed, "baseline").join(report::EVAL_SCRIPTED),
+            &against_scripted(base_scripted.0, base_scripted.1, 10),
+        );
     }
+}
+
+fn read_json(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
 }
 
 #[test]
@@ -135,6 +180,7 @@ fn indicators_match_hand_computation() {
     assert_eq!((s1.wall_scl, s1.wall_base), (10.0, 20.0));
     assert!((s1.time_reduction_pct() - 50.0).abs() < 1e-9);
     assert_eq!((s1.wins_scl, s1.wins_base), ((8, 10), (5, 10)));
+    assert_eq!((s1.scripted_scl, s1.scripted_base), ((10, 10), (4, 10)));
     // Seed 2. Jumpstart mean(3, 5) = 4; 2-episode means 4, 6.5, 8.5 → episode 4; wall 6 + 6 = 12 s (−40%).
     let s2 = &got[1];
     assert_eq!(s2.jumpstart_scl, 4.0);
@@ -142,6 +188,7 @@ fn indicators_match_hand_computation() {
     assert_eq!(s2.wall_scl, 12.0);
     assert!((s2.time_reduction_pct() - 40.0).abs() < 1e-9);
     assert_eq!(s2.wins_scl, (9, 10));
+    assert_eq!((s2.scripted_scl, s2.scripted_base), ((9, 10), (4, 10)));
 
     // Over seeds: jumpstart SCL 5 ± √2; reduction 45 ± √50 = 7.07; pooled wins 17/20 = 85%,
     // Wilson [63.96, 94.76]; straight 11/20 = 55%.
@@ -151,6 +198,117 @@ fn indicators_match_hand_computation() {
     assert!(md.contains("85.0% [64.0, 94.8] (17/20)"), "{md}");
     assert!(md.contains("55.0% ["), "{md}");
     assert!(md.contains("4.0 ± 0.0 (2/2 seeds reached)"), "{md}");
+    // Against the scripted opponents, pooled: SCL 10 + 9 = 19/20 = 95%, Wilson [76.39, 99.11]; straight
+    // 4 + 4 = 8/20 = 40%, Wilson [21.88, 61.34]. 76.39 > 61.34: separated, the curriculum above. The
+    // predators win only captures; among the rest, intrusions 0 / 9 and timeouts 1 / 3: the widest gap is
+    // the 9 intrusions of straight training.
+    assert!(
+        md.contains(
+            "| win rate against the scripted opponents (the scenario's scripted prey and jammer), pooled \
+             [95% Wilson] | 95.0% [76.4, 99.1] (19/20) | 40.0% [21.9, 61.3] (8/20) | |"
+        ),
+        "{md}"
+    );
+    assert!(
+        md.contains(
+            "\nOrdering against the scripted opponents: the curriculum's predators win more evaluation \
+             rounds than straight training's, with separated 95% intervals. Outcomes pooled (curriculum / \
+             straight): capture 19 / 8, intrusion 0 / 9, timeout 1 / 3; the widest gap in the rounds not won \
+             is `intrusion`: 9 more of them in straight training's.\n"
+        ),
+        "{md}"
+    );
+    assert!(md.contains("| 8/10 / 5/10 | 10/10 / 4/10 |\n"), "{md}");
+    assert!(md.contains("| 9/10 / 6/10 | 9/10 / 4/10 |\n"), "{md}");
+}
+
+/// report.json keeps the rounds against the scripted opponents per seed and pooled; where a run has no
+/// `eval_scripted.jsonl` (finished by a binary that did not write it) its values are missing — `–` in
+/// report.md, `null` in report.json — and the report is still written.
+#[test]
+fn scripted_rounds_in_report_json_and_missing_where_the_file_is() {
+    let dir = tempfile::tempdir().unwrap();
+    write_run(dir.path());
+    report::write(dir.path()).unwrap();
+    let json = read_json(&dir.path().join("report.json"));
+    // Seed 1: SCL 10/10 (Wilson [72.25, 100]), straight 4/10 = 40% with 5 intrusions and a timeout.
+    let scl = &json["seeds"][0]["scl"];
+    assert_eq!(scl["scripted_win_rate"]["count"], 10);
+    assert_eq!(scl["scripted_win_rate"]["rate"], 1.0);
+    assert_eq!(scl["scripted_outcomes"], serde_json::json!({"capture": 10}));
+    let straight = &json["seeds"][0]["straight"];
+    assert_eq!(straight["scripted_win_rate"]["count"], 4);
+    assert_eq!(straight["scripted_win_rate"]["rate"], 0.4);
+    assert_eq!(
+        straight["scripted_outcomes"],
+        serde_json::json!({"capture": 4, "intrusion": 5, "timeout": 1})
+    );
+    // Pooled: 19/20 against 8/20 (see `indicators_match_hand_computation`), separated.
+    let pooled = &json["pooled"];
+    assert_eq!(pooled["scripted_win_rate_scl"]["count"], 19);
+    assert_eq!(pooled["scripted_win_rate_scl"]["rate"], 0.95);
+    assert_eq!(pooled["scripted_win_rate_straight"]["count"], 8);
+    let lo = pooled["scripted_win_rate_scl"]["lo"].as_f64().unwrap();
+    assert!((lo - 0.763_869).abs() < 1e-5, "{lo}");
+    assert_eq!(pooled["scripted_outcomes_scl"], serde_json::json!({"capture": 19, "timeout": 1}));
+    assert_eq!(
+        pooled["scripted_outcomes_straight"],
+        serde_json::json!({"capture": 8, "intrusion": 9, "timeout": 3})
+    );
+    assert_eq!(pooled["scripted_ordering"], "scl_above");
+
+    // Seed 2's baseline without the file: its cells are missing, straight pools seed 1 alone (4/10 = 40%,
+    // Wilson [16.82, 68.73]), still below SCL's [76.39, 99.11].
+    let seed2_base = report::stage_dir(dir.path(), 2, "baseline").join(report::EVAL_SCRIPTED);
+    std::fs::remove_file(&seed2_base).unwrap();
+    let md = std::fs::read_to_string(report::write(dir.path()).unwrap()).unwrap();
+    assert!(md.contains("| 9/10 / 6/10 | 9/10 / – |\n"), "{md}");
+    assert!(
+        md.contains("pooled [95% Wilson] | 95.0% [76.4, 99.1] (19/20) | 40.0% [16.8, 68.7] (4/10) | |"),
+        "{md}"
+    );
+    let json = read_json(&dir.path().join("report.json"));
+    assert!(json["seeds"][1]["straight"]["scripted_win_rate"].is_null());
+    assert_eq!(json["seeds"][1]["straight"]["scripted_outcomes"], serde_json::json!({}));
+    assert_eq!(json["seeds"][1]["scl"]["scripted_win_rate"]["count"], 9);
+    assert_eq!(json["pooled"]["scripted_win_rate_straight"]["count"], 4);
+    assert_eq!(json["pooled"]["scripted_ordering"], "scl_above");
+
+    // No run has the file: the row and the per-seed cells are missing, the ordering has no rounds, and the
+    // other rows are as before.
+    for seed in [1, 2] {
+        for run in ["2-scenario2", "baseline"] {
+            let _ =
+                std::fs::remove_file(report::stage_dir(dir.path(), seed, run).join(report::EVAL_SCRIPTED));
+        }
+    }
+    let md = std::fs::read_to_string(report::write(dir.path()).unwrap()).unwrap();
+    assert!(
+        md.contains(
+            "| win rate against the scripted opponents (the scenario's scripted prey and jammer), pooled \
+             [95% Wilson] | – (no evaluation rounds) | – (no evaluation rounds) | |"
+        ),
+        "{md}"
+    );
+    assert!(md.contains("| 8/10 / 5/10 | – / – |\n"), "{md}");
+    assert!(
+        md.contains(
+            "\nOrdering against the scripted opponents: an arm played no evaluation rounds: no ordering.\n"
+        ),
+        "{md}"
+    );
+    assert!(md.contains("85.0% [64.0, 94.8] (17/20)"), "{md}");
+    let json = read_json(&dir.path().join("report.json"));
+    for seed in 0..2 {
+        for arm in ["scl", "straight"] {
+            assert!(json["seeds"][seed][arm]["scripted_win_rate"].is_null(), "seed {seed} {arm}");
+            assert_eq!(json["seeds"][seed][arm]["scripted_outcomes"], serde_json::json!({}));
+        }
+    }
+    assert!(json["pooled"]["scripted_win_rate_scl"].is_null());
+    assert!(json["pooled"]["scripted_win_rate_straight"].is_null());
+    assert_eq!(json["pooled"]["scripted_ordering"], "no_rounds");
+    assert_eq!(json["pooled"]["win_rate_scl"]["count"], 17);
 }
 
 #[test]
@@ -166,8 +324,7 @@ fn report_is_regenerated_from_the_files_alone() {
     crate::support::assert_snapshot("report__synthetic", &md);
     // The curriculum file's `report.note` follows the orderings, and report.json keeps it.
     assert!(md.contains("\nThe curriculum file's note (`report.note`): Both arms clone the guard.\n"));
-    let json: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.path().join("report.json")).unwrap()).unwrap();
+    let json = read_json(&dir.path().join("report.json"));
     assert_eq!(json["note"], "Both arms clone the guard.");
     // Parsed from a file, its line breaks and indentation become single spaces.
     let text = r#"Curriculum(

@@ -72,6 +72,19 @@ fn killed_curriculum_skips_finished_stages_and_resumes_the_running_one() {
     let episodes: Vec<u64> = records.iter().map(|r| r.episode).collect();
     assert_eq!(episodes, (1..=episodes.len() as u64).collect::<Vec<_>>(), "no episode counted twice");
     assert!(run_dir.join("report.md").exists());
+    // Both arms' final runs played the evaluation rounds against the scripted opponents too (eval_rounds
+    // of the file, 2), kept beside stage.json; the killed stage 2 wrote them when it finished.
+    let scripted = |d: &Path| mrs::report::read_records(&d.join(mrs::report::EVAL_SCRIPTED)).unwrap();
+    for dir in [&s2, &base] {
+        assert_eq!(scripted(dir).len(), 2, "{}: eval_scripted.jsonl", dir.display());
+    }
+    assert!(!s1.join(mrs::report::EVAL_SCRIPTED).exists(), "stage 1 is not an arm's final run");
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run_dir.join("report.json")).unwrap()).unwrap();
+    for arm in ["scl", "straight"] {
+        let rate = &json["seeds"][0][arm]["scripted_win_rate"];
+        assert!(rate["rate"].as_f64().is_some_and(|r| (0.0..=1.0).contains(&r)), "{arm}: {rate}");
+    }
 
     // Exact: every stage ends as in a curriculum never killed (all tensors; metrics but wall seconds),
     // whose stages and baseline (two chains) trained side by side.
@@ -102,5 +115,10 @@ fn killed_curriculum_skips_finished_stages_and_resumes_the_running_one() {
             r
         };
         assert_eq!(metrics(&a), metrics(&b), "{stage}: metrics differ from the unkilled curriculum");
+    }
+    for stage in ["2-iras", "baseline"] {
+        let (a, b) =
+            (mrs::report::stage_dir(&run_dir, 3, stage), mrs::report::stage_dir(&straight, 3, stage));
+        assert_eq!(scripted(&a), scripted(&b), "{stage}: rounds against the scripted opponents differ");
     }
 }

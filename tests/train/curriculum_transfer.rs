@@ -136,5 +136,10 @@ fn stage_two_starts_from_stage_one_and_the_new_role_is_fresh() {
 
     // The evaluation rounds and the report exist, and stage.json marks both stages done.
     assert_eq!(mrs::report::read_records(&s2.join(mrs::report::EVAL_ROUNDS)).unwrap().len(), 4);
+    // The target stage also played them against the scripted prey and jammer (report.json: a rate for
+    // SCL, none for the missing baseline).
+    assert_eq!(mrs::report::read_records(&s2.join(mrs::report::EVAL_SCRIPTED)).unwrap().len(), 4);
+    assert_eq!(split(&json["seeds"][0]["scl"]["scripted_outcomes"]), Some(4));
+    assert!(json["seeds"][0]["straight"]["scripted_win_rate"].is_null());
     assert!(s1.join(run::STAGE_DONE).exists() && s2.join(run::STAGE_DONE).exists());
 }
