@@ -335,7 +335,7 @@ pub fn markdown(
     );
     let _ = writeln!(
         out,
-        "| win rate against the scripted opponents (the scenario's scripted prey and jammer), pooled [95% \
+        "| win rate against the scripted opponents (the scenario's scripted policies), pooled [95% \
          Wilson] | {} | {} | |",
         win_cell(&seeds.iter().map(|s| s.scripted_scl).collect::<Vec<_>>()),
         win_cell(&seeds.iter().map(|s| s.scripted_base).collect::<Vec<_>>()),

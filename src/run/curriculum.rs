@@ -17,7 +17,7 @@ pub const METRICS: &str = super::METRICS;
 /// of evaluations are `evals.json`, [`super::EVALS`]: one file name per kind of record).
 pub const EVAL_ROUNDS: &str = "eval_rounds.jsonl";
 /// Evaluation rounds of an arm's final run (the target stage, the baseline) with its report team against
-/// the simulator's scripted policies for every other team (the scenario's scripted prey and jammer), on
+/// the simulator's scripted policies for every other team (in the shipped scenarios the scripted prey and jammer), on
 /// the same starts as its [`EVAL_ROUNDS`]; one [`super::EpisodeRecord`] per line. Runs finished by an
 /// older binary lack it: the report shows the row as missing.
 pub const EVAL_SCRIPTED: &str = "eval_scripted.jsonl";

@@ -204,7 +204,7 @@ fn indicators_match_hand_computation() {
     // the 9 intrusions of straight training.
     assert!(
         md.contains(
-            "| win rate against the scripted opponents (the scenario's scripted prey and jammer), pooled \
+            "| win rate against the scripted opponents (the scenario's scripted policies), pooled \
              [95% Wilson] | 95.0% [76.4, 99.1] (19/20) | 40.0% [21.9, 61.3] (8/20) | |"
         ),
         "{md}"
@@ -285,7 +285,7 @@ fn scripted_rounds_in_report_json_and_missing_where_the_file_is() {
     let md = std::fs::read_to_string(report::write(dir.path()).unwrap()).unwrap();
     assert!(
         md.contains(
-            "| win rate against the scripted opponents (the scenario's scripted prey and jammer), pooled \
+            "| win rate against the scripted opponents (the scenario's scripted policies), pooled \
              [95% Wilson] | – (no evaluation rounds) | – (no evaluation rounds) | |"
         ),
         "{md}"
