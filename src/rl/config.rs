@@ -133,8 +133,10 @@ config! {
     /// Teams whose final actors are chosen among the pool's snapshots and their latest actors by greedy
     /// rounds against the other teams' candidates ([`super::pool::OpponentPool::select`]; the scores are
     /// kept in the run's `selection.json`): the run ends on the policy that wins most against the other
-    /// side's recent history, not on wherever a cycling arms race stands when the budget runs out. Needs
-    /// `pool_teams` (its snapshots; `pool_share: 0` takes them without playing them). Empty: off.
+    /// side's recent history, not on wherever a cycling arms race stands when the budget runs out. With
+    /// `pool_scripted`, the other side's scripted policy is part of that history: every candidate also
+    /// plays it, and its score counts with the scripted share. Needs `pool_teams` (its snapshots;
+    /// `pool_share: 0` takes them without playing them). Empty: off.
     select_teams: Vec<String> = Vec::new(),
     /// Greedy rounds per pair of candidates in `select_teams`' choice. Opponents that several candidates
     /// share (the same networks: snapshots taken while they held their weights, `finish_teams`) are

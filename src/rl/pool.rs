@@ -61,7 +61,18 @@ pub struct Selection {
     /// rounds: a sharper score for what the replays would have cost).
     #[serde(default)]
     pub rounds_against: Vec<u64>,
-    /// Per candidate, its mean win rate over every opponent candidate.
+    /// Per candidate, its win rate against the scripted policy of the other pooled teams that
+    /// `pool_scripted` hands episodes to (every other team not so played acting through its latest
+    /// actors), over `rounds_per_pair` rounds; empty when no other team's episodes go to the scripted
+    /// policy (or in a `selection.json` written before it was recorded).
+    #[serde(default)]
+    pub scripted: Vec<f64>,
+    /// The share of the other teams' training episodes the scripted policy plays (`pool_scripted`), the
+    /// weight of `scripted` in `mean`; 0 when `scripted` is empty.
+    #[serde(default)]
+    pub scripted_share: f64,
+    /// Per candidate, its expected win rate over the other side's training mixture: `scripted` weighted
+    /// by `scripted_share`, and the mean over every opponent candidate (`scores[c]`) by the rest.
     pub mean: Vec<f64>,
     /// The candidate kept: the best mean win rate, the newest on a tie.
     pub chosen: usize,
@@ -262,8 +273,12 @@ impl OpponentPool {
     /// every pair, and counts `team`'s wins (draws count for nobody: a team that only holds the other
     /// side off is not chosen over one that wins). Opponent candidates whose actors are the same
     /// networks are played once ([`Selection::same_as`]), for `rounds` or, with `pool_rounds`, `rounds`
-    /// times their count. The best mean win rate over the opponents' candidates is kept; the newest on
-    /// a tie, so the latest actors stay unless another does better.
+    /// times their count. Where `pool_scripted` hands a share of another pooled team's episodes to its
+    /// scripted policy, each candidate also plays `rounds` rounds against that policy, which counts in the
+    /// mean with that share ([`Selection::mean`]): the choice is scored against the mixture the other
+    /// side trained with, so predators that beat the co-trained prey but let the scripted attack through
+    /// are not kept over ones that stop both. The best mean is kept; the newest on a tie, so the latest
+    /// actors stay unless another does better.
     #[allow(clippy::too_many_arguments)]
     pub fn select(
         &self,
@@ -315,7 +330,34 @@ impl OpponentPool {
                 scores[c][k] = scores[c][same_as[k]];
             }
         }
-        let mean: Vec<f64> = scores.iter().map(|r| r.iter().sum::<f64>() / r.len() as f64).collect();
+        // The other pooled teams whose episodes the scripted policy may play, and the share it plays.
+        let by_script: Vec<usize> = (0..self.teams())
+            .filter(|&k| self.scripted[k] > 0.0 && self.agents[k].first().is_some_and(|&i| teams[i] != team))
+            .collect();
+        let scripted_share = by_script.iter().map(|&k| self.scripted[k]).fold(0.0, f64::max);
+        let mut scripted = Vec::new();
+        if !by_script.is_empty() {
+            let mut against_script = per_agent.clone();
+            for &i in by_script.iter().flat_map(|&k| &self.agents[k]) {
+                against_script[i] = AgentPolicy::Scripted;
+            }
+            for own in &nets {
+                let act = |obs: &[f32]| -> anyhow::Result<Vec<Vec<f32>>> {
+                    let x = Tensor::from_slice(obs).reshape([-1, n, o]).to(device);
+                    Ok(vec![out(own, &x)?, out(&learner.actor, &x)?])
+                };
+                let played = super::eval::play_rounds(env, team, &against_script, act, rounds, seed, None)?;
+                scripted.push(played.wins as f64 / rounds as f64);
+            }
+        }
+        let mean: Vec<f64> = scores
+            .iter()
+            .enumerate()
+            .map(|(c, r)| {
+                let history = r.iter().sum::<f64>() / r.len() as f64;
+                scripted.get(c).map_or(history, |&w| scripted_share * w + (1.0 - scripted_share) * history)
+            })
+            .collect();
         let chosen =
             (0..mean.len()).rev().fold(mean.len() - 1, |best, c| if mean[c] > mean[best] { c } else { best });
         Ok(Selection {
@@ -326,6 +368,8 @@ impl OpponentPool {
             scores,
             same_as,
             rounds_against,
+            scripted_share: if scripted.is_empty() { 0.0 } else { scripted_share },
+            scripted,
             mean,
             chosen,
         })

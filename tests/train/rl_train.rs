@@ -414,6 +414,39 @@ fn held_choice(name: &str, pool_rounds: bool) -> mrs::rl::pool::Selection {
     sel.remove(0)
 }
 
+/// With `pool_scripted`, the final choice also scores every candidate against the scripted policy of
+/// the team whose episodes it shares (here half of the prey's): `selection.json` holds one win rate per
+/// candidate against it (multiples of 1/8 for 8 rounds), and each candidate's mean is the expected win
+/// rate over the prey's training mixture, half the scripted prey and half the mean over the prey's
+/// candidates. The kept candidate has the best such mean, the newest on a tie.
+#[test]
+fn final_choice_scores_the_scripted_opponents_with_their_share() {
+    let dir = tmp("select-scripted");
+    let mut j = job(&dir, Algo::Maddpg, 4_000, 5);
+    j.policies.clear();
+    j.config.pool_teams = vec!["predators".into(), "prey".into()];
+    j.config.pool_every = 500;
+    j.config.pool_size = 3;
+    j.config.pool_share = 0.0;
+    j.config.pool_scripted = 0.5;
+    j.config.pool_scripted_teams = vec!["prey".into()];
+    j.config.select_teams = vec!["predators".into()];
+    j.config.select_rounds = 8;
+    train_env(&j, &mut env(8)).unwrap();
+    let text = std::fs::read_to_string(dir.join("selection.json")).unwrap();
+    let sel: Vec<mrs::rl::pool::Selection> = serde_json::from_str(&text).unwrap();
+    let s = &sel[0];
+    assert_eq!((s.candidates.len(), s.scripted.len(), s.scripted_share), (4, 4, 0.5), "{text}");
+    assert!(s.scripted.iter().all(|v| (0.0..=1.0).contains(v) && (v * 8.0).fract() == 0.0), "{text}");
+    for ((row, w), m) in s.scores.iter().zip(&s.scripted).zip(&s.mean) {
+        let history = row.iter().sum::<f64>() / row.len() as f64;
+        assert!((0.5 * w + 0.5 * history - m).abs() < 1e-12, "{text}");
+    }
+    let best = s.mean.iter().cloned().fold(f64::MIN, f64::max);
+    assert_eq!(s.mean[s.chosen], best);
+    assert!(s.mean[s.chosen + 1..].iter().all(|&m| m < best), "ties go to the newest: {:?}", s.mean);
+}
+
 /// The final choice among snapshots (`select_teams`): `selection.json` scores every predator candidate
 /// (each snapshot, then the latest actors) against every candidate of the prey, and the run keeps the one
 /// with the best mean score. Against the same run without the choice, only the predators' actors and
@@ -454,6 +487,8 @@ fn final_actors_are_the_snapshot_that_scores_best_against_the_pool() {
         assert!(row.iter().all(|v| (0.0..=1.0).contains(v) && (v * 8.0).fract() == 0.0), "{row:?}");
         assert!((row.iter().sum::<f64>() / 4.0 - m).abs() < 1e-12);
     }
+    // No episode went to the prey's scripted policy, so the choice plays no rounds against it.
+    assert!(s.scripted.is_empty() && s.scripted_share == 0.0, "{text}");
     let best = s.mean.iter().cloned().fold(f64::MIN, f64::max);
     assert_eq!(s.mean[s.chosen], best);
     assert!(s.mean[s.chosen + 1..].iter().all(|&m| m < best), "ties go to the newest: {:?}", s.mean);
