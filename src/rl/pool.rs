@@ -315,16 +315,21 @@ impl OpponentPool {
         let shared = |k: usize| same_as.iter().filter(|&&j| j == k).count() as u64;
         let rounds_against: Vec<u64> =
             same_as.iter().map(|&j| if pool_rounds { rounds * shared(j) } else { rounds }).collect();
-        let mut scores = vec![vec![0.0; nets.len()]; nets.len()];
-        for (c, own) in nets.iter().enumerate() {
-            for (k, other) in nets.iter().enumerate().filter(|&(k, _)| same_as[k] == k) {
+        // `team`'s win rate over `r` greedy rounds, its agents acting through `own`, the other teams'
+        // actor-driven agents through `other` (the rest as `policies` says).
+        let mut win_rate =
+            |own: &BatchedMlp, other: &BatchedMlp, policies: &[AgentPolicy], r: u64| -> anyhow::Result<f64> {
                 let act = |obs: &[f32]| -> anyhow::Result<Vec<Vec<f32>>> {
                     let x = Tensor::from_slice(obs).reshape([-1, n, o]).to(device);
                     Ok(vec![out(own, &x)?, out(other, &x)?])
                 };
-                let r = rounds_against[k];
-                let played = super::eval::play_rounds(env, team, &per_agent, act, r, seed, None)?;
-                scores[c][k] = played.wins as f64 / r as f64;
+                let played = super::eval::play_rounds(env, team, policies, act, r, seed, None)?;
+                Ok(played.wins as f64 / r as f64)
+            };
+        let mut scores = vec![vec![0.0; nets.len()]; nets.len()];
+        for (c, own) in nets.iter().enumerate() {
+            for (k, other) in nets.iter().enumerate().filter(|&(k, _)| same_as[k] == k) {
+                scores[c][k] = win_rate(own, other, &per_agent, rounds_against[k])?;
             }
             for k in 0..nets.len() {
                 scores[c][k] = scores[c][same_as[k]];
@@ -342,12 +347,7 @@ impl OpponentPool {
                 against_script[i] = AgentPolicy::Scripted;
             }
             for own in &nets {
-                let act = |obs: &[f32]| -> anyhow::Result<Vec<Vec<f32>>> {
-                    let x = Tensor::from_slice(obs).reshape([-1, n, o]).to(device);
-                    Ok(vec![out(own, &x)?, out(&learner.actor, &x)?])
-                };
-                let played = super::eval::play_rounds(env, team, &against_script, act, rounds, seed, None)?;
-                scripted.push(played.wins as f64 / rounds as f64);
+                scripted.push(win_rate(own, &learner.actor, &against_script, rounds)?);
             }
         }
         let mean: Vec<f64> = scores
