@@ -143,13 +143,13 @@ fn capture_and_intrusion_outcomes() {
     close(prey.reward_total, terms + 10.0);
 }
 
-#[test]
-fn blocked_move_counts_as_obstacle_hit() {
-    // predator#0 at (100,100) moves at full speed (10 m/s, dt 1) along θ = 0 into the circle at (110,100)
-    // r 5: the move is blocked (it stays at (100,100)) and Eq. 6 gives -a = -1. predator#1 moves the same
-    // way from (100,150) with a clear path: it reaches (110,150) and its obstacle term is 0.
+/// Predators 0 and 1 at (100,100) and (100,150) move one step at full speed along θ = 0 (+x), beside a
+/// circle at (110,100) r 5; every other robot stays (speed −1 → v_min = 0). The audit after the step,
+/// with `obstacles.steer_clear` as given.
+fn move_beside_a_circle(steer_clear: bool) -> AuditReport {
     use mrs::env::VecEnv;
-    let scenario = support::sim::scenario(0);
+    let mut scenario = support::sim::scenario(0);
+    scenario.obstacles.steer_clear = steer_clear;
     let mut env = SimEnv::new(&scenario, None, 1).expect("sim builds");
     let pos = positions([
         (100.0, 100.0),
@@ -161,15 +161,21 @@ fn blocked_move_counts_as_obstacle_hit() {
     ]);
     let circle = Solid::new(&Shape::Circle { center: Vec2::new(110.0, 100.0), radius: 5.0 });
     env.set_state(0, &pos, Some(&[circle]), 0);
-    // Speed −1 → v_min = 0 (stay) for everyone but predators 0 and 1 (speed 1, heading 0 → θ = the
-    // predators' heading centre 0°, along +x).
     let mut actions = vec![-1.0f32; 6 * 2];
     actions[0] = 1.0;
     actions[1] = 0.0;
     actions[2] = 1.0;
     actions[3] = 0.0;
     env.step(&actions);
-    let r = env.audit(0);
+    env.audit(0)
+}
+
+#[test]
+fn blocked_move_counts_as_obstacle_hit() {
+    // predator#0 at (100,100) moves at full speed (10 m/s, dt 1) along θ = 0 into the circle at (110,100)
+    // r 5: the move is blocked (it stays at (100,100)) and Eq. 6 gives -a = -1. predator#1 moves the same
+    // way from (100,150) with a clear path: it reaches (110,150) and its obstacle term is 0.
+    let r = move_beside_a_circle(false);
     assert_eq!(robot(&r, "predator#0").position, [100.0, 100.0]);
     close(term(robot(&r, "predator#0"), "obstacle"), -1.0);
     assert_eq!(robot(&r, "predator#1").position, [110.0, 150.0]);
@@ -184,27 +190,7 @@ fn steering_robot_slides_round_an_obstacle() {
     // first) ends at (108.660, 105.000), 5.18 m from the centre, and its second move at (117.321, 110.000),
     // 12.4 m: clear. So predator#0 moves to (108.660, 105.000) with no hit, Eq. 6 gives 0, and its velocity
     // keeps its length (10 m/s). predator#1's path is clear: it reaches (110,150) as before.
-    use mrs::env::VecEnv;
-    let mut scenario = support::sim::scenario(0);
-    scenario.obstacles.steer_clear = true;
-    let mut env = SimEnv::new(&scenario, None, 1).expect("sim builds");
-    let pos = positions([
-        (100.0, 100.0),
-        (100.0, 150.0),
-        (20.0, 20.0),
-        (20.0, 180.0),
-        (190.0, 100.0),
-        (190.0, 190.0),
-    ]);
-    let circle = Solid::new(&Shape::Circle { center: Vec2::new(110.0, 100.0), radius: 5.0 });
-    env.set_state(0, &pos, Some(&[circle]), 0);
-    let mut actions = vec![-1.0f32; 6 * 2];
-    actions[0] = 1.0;
-    actions[1] = 0.0;
-    actions[2] = 1.0;
-    actions[3] = 0.0;
-    env.step(&actions);
-    let r = env.audit(0);
+    let r = move_beside_a_circle(true);
     let [x, y] = robot(&r, "predator#0").position;
     close(x, 100.0 + 10.0 * 30f32.to_radians().cos());
     close(y, 105.0);

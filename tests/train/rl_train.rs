@@ -384,11 +384,11 @@ fn final_choice_plays_opponents_that_held_their_weights_once() {
     }
 }
 
-/// The final choice of a run whose prey holds from env step 400 on (see the test above); also checks
-/// that the predators' snapshots differ while the prey's are one network.
-fn held_choice(name: &str, pool_rounds: bool) -> mrs::rl::pool::Selection {
-    let dir = tmp(name);
-    let mut j = job(&dir, Algo::Maddpg, 4_000, 5);
+/// A 4,000-step run of every role trained whose predators and prey keep three snapshots (one every 500
+/// env steps) without playing them (`pool_share: 0`), and whose predators' final actors are chosen among
+/// them in 8 rounds per pair.
+fn select_job(dir: &Path) -> TrainJob {
+    let mut j = job(dir, Algo::Maddpg, 4_000, 5);
     j.policies.clear();
     j.config.pool_teams = vec!["predators".into(), "prey".into()];
     j.config.pool_every = 500;
@@ -396,6 +396,14 @@ fn held_choice(name: &str, pool_rounds: bool) -> mrs::rl::pool::Selection {
     j.config.pool_share = 0.0;
     j.config.select_teams = vec!["predators".into()];
     j.config.select_rounds = 8;
+    j
+}
+
+/// The final choice of a run whose prey holds from env step 400 on (see the test above); also checks
+/// that the predators' snapshots differ while the prey's are one network.
+fn held_choice(name: &str, pool_rounds: bool) -> mrs::rl::pool::Selection {
+    let dir = tmp(name);
+    let mut j = select_job(&dir);
     j.config.finish_teams = vec!["predators".into()];
     j.config.finish_share = 0.9;
     j.config.select_pool_rounds = pool_rounds;
@@ -422,16 +430,9 @@ fn held_choice(name: &str, pool_rounds: bool) -> mrs::rl::pool::Selection {
 #[test]
 fn final_choice_scores_the_scripted_opponents_with_their_share() {
     let dir = tmp("select-scripted");
-    let mut j = job(&dir, Algo::Maddpg, 4_000, 5);
-    j.policies.clear();
-    j.config.pool_teams = vec!["predators".into(), "prey".into()];
-    j.config.pool_every = 500;
-    j.config.pool_size = 3;
-    j.config.pool_share = 0.0;
+    let mut j = select_job(&dir);
     j.config.pool_scripted = 0.5;
     j.config.pool_scripted_teams = vec!["prey".into()];
-    j.config.select_teams = vec!["predators".into()];
-    j.config.select_rounds = 8;
     train_env(&j, &mut env(8)).unwrap();
     let text = std::fs::read_to_string(dir.join("selection.json")).unwrap();
     let sel: Vec<mrs::rl::pool::Selection> = serde_json::from_str(&text).unwrap();
