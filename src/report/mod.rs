@@ -341,32 +341,27 @@ pub fn markdown(
         win_cell(&seeds.iter().map(|s| s.scripted_base).collect::<Vec<_>>()),
     );
     let won = won_outcomes(runs, &m.team);
-    let _ = writeln!(
-        out,
-        "\nOrdering against the co-trained opponents: {}.{}",
-        Ordering::of_seeds(seeds, |s| (s.wins_scl, s.wins_base)).sentence(),
-        outcome_gap(
-            &pooled_outcomes(runs, |r| &r.eval_scl),
-            &pooled_outcomes(runs, |r| &r.eval_baseline),
-            &won
-        )
-    );
-    let _ = writeln!(
-        out,
-        "\nOrdering against a best response: {}.{}",
-        Ordering::of_seeds(seeds, |s| (s.br_scl, s.br_base)).sentence(),
-        outcome_gap(&pooled_outcomes(runs, |r| &r.br_scl), &pooled_outcomes(runs, |r| &r.br_baseline), &won)
-    );
-    let _ = writeln!(
-        out,
-        "\nOrdering against the scripted opponents: {}.{}",
-        Ordering::of_seeds(seeds, |s| (s.scripted_scl, s.scripted_base)).sentence(),
-        outcome_gap(
-            &pooled_outcomes(runs, |r| &r.scripted_scl),
-            &pooled_outcomes(runs, |r| &r.scripted_baseline),
-            &won
-        )
-    );
+    // Per kind of opponent: its name, both arms' wins per seed, and each arm's rounds.
+    type Arm = fn(&SeedRuns) -> &[EpisodeRecord];
+    type Wins = fn(&SeedIndicators) -> ArmRounds;
+    let kinds: [(&str, Wins, Arm, Arm); 3] = [
+        ("the co-trained opponents", |s| (s.wins_scl, s.wins_base), |r| &r.eval_scl, |r| &r.eval_baseline),
+        ("a best response", |s| (s.br_scl, s.br_base), |r| &r.br_scl, |r| &r.br_baseline),
+        (
+            "the scripted opponents",
+            |s| (s.scripted_scl, s.scripted_base),
+            |r| &r.scripted_scl,
+            |r| &r.scripted_baseline,
+        ),
+    ];
+    for (against, wins, scl, straight) in kinds {
+        let _ = writeln!(
+            out,
+            "\nOrdering against {against}: {}.{}",
+            Ordering::of_seeds(seeds, wins).sentence(),
+            outcome_gap(&pooled_outcomes(runs, scl), &pooled_outcomes(runs, straight), &won)
+        );
+    }
     if let Some(note) = &m.note {
         let _ = writeln!(out, "\nThe curriculum file's note (`report.note`): {note}");
     }
