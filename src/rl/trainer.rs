@@ -1231,7 +1231,11 @@ impl Collection {
 fn job_record(job: &TrainJob) -> JobRecord {
     JobRecord {
         scenario: job.scenario.as_ref().map_or_else(|| "env".into(), |s| s.name.clone()),
-        scenario_path: job.scenario.as_ref().map(|s| s.source.clone()).unwrap_or_default(),
+        scenario_path: job
+            .scenario
+            .as_ref()
+            .map(|s| crate::run::record::recorded_scenario_path(&s.source))
+            .unwrap_or_default(),
         algo: job.algo,
         budget: job.budget,
         seed: job.seed,

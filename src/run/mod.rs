@@ -5,8 +5,8 @@
 //!
 //! Layout of `runs/<scenario>__<algo>__<seed>__<time>/`:
 //! `scenario.json` (the resolved scenario), `config.ron` (the trainer [`crate::rl::Config`]),
-//! `job.json` (algorithm, seed, budget, role policies; the mrs version, git commit and command line that
-//! started it), `metrics.jsonl`,
+//! `job.json` (algorithm, seed, budget, role policies, the scenario file's absolute path; the mrs version,
+//! git commit and command line that started it), `metrics.jsonl`,
 //! `checkpoint.safetensors` (the latest checkpoint, replaced atomically), `run.lock` (held by the process
 //! training the run) and, once `mrs eval --save` has run, `evals.json` (evaluation results); with
 //! `--log tensorboard,csv`, TensorBoard event files and `scalars.csv` ([`log`]).

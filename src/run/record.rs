@@ -84,7 +84,8 @@ pub struct InitFrom {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct JobRecord {
     pub scenario: String,
-    /// Scenario file the run was started from.
+    /// Scenario file the run was started from: absolute ([`recorded_scenario_path`]); older files kept it
+    /// as given, often relative.
     pub scenario_path: PathBuf,
     pub algo: Algo,
     pub budget: Budget,
@@ -130,6 +131,14 @@ pub fn read_job_record(dir: &Path) -> anyhow::Result<JobRecord> {
     })?;
     serde_json::from_str(&text)
         .map_err(|e| crate::diagnostic::json_error(&path, &text, &e, "job record").into())
+}
+
+/// The scenario file a run recorded, as `job.json` keeps it for a new run: absolute (canonicalized when
+/// the run starts), so that `mrs eval`, `mrs render` and `mrs train --resume` find it from any directory.
+/// A path that cannot be canonicalized (a run without a scenario file keeps an empty one) is kept as it
+/// is.
+pub fn recorded_scenario_path(source: &Path) -> PathBuf {
+    std::fs::canonicalize(source).unwrap_or_else(|_| source.to_path_buf())
 }
 
 /// What a checkpoint records besides tensors: its `__metadata__`, one key per field with the field's JSON
