@@ -24,7 +24,7 @@ pub struct Args {
     /// trained: the opponents it trained against when they were random or scripted).
     #[arg(long)]
     pub opponents: Option<String>,
-    /// Scenario file to play instead of the run's own `scenario.json` source.
+    /// Scenario file to play instead of the run's own (the one its `job.json` names).
     #[arg(long)]
     pub scenario: Option<PathBuf>,
     /// Environments played in parallel.
@@ -60,11 +60,8 @@ impl Args {
         }
         let device = crate::rl::parse_device(&self.device)?;
         let run_dir = crate::run::run_dir_of(&self.run);
-        let scenario_path = match &self.scenario {
-            Some(p) => p.clone(),
-            None => crate::rl::read_job_record(&run_dir)?.scenario_path,
-        };
-        let scenario = crate::scenario::load(&scenario_path)?;
+        let job = crate::rl::read_job_record(&run_dir)?;
+        let scenario = crate::run::record::load_run_scenario(&run_dir, &job, self.scenario.as_deref())?;
         let own = Source::Run(self.run.clone());
         let parse = |flag: &str, s: &Option<String>| -> Result<Source, UserError> {
             let source =

@@ -3,7 +3,8 @@
 //! - `mrs render SCENARIO -o layout.svg|png` — the layout alone;
 //! - `mrs render SCENARIO --state STATE.ron|AUDIT.json -o out.svg|png` — one state as `mrs audit` sees it;
 //! - `mrs render SCENARIO --episode [--policy scripted|random] [--seed S] -o out.svg|gif|html` — one episode;
-//! - `mrs render RUN_DIR|CHECKPOINT [--seed S] -o out.svg|gif|html` — one episode of a trained policy.
+//! - `mrs render RUN_DIR|CHECKPOINT [--scenario FILE] [--seed S] -o out.svg|gif|html` — one episode of a
+//!   trained policy (on the run's own scenario file unless `--scenario` names another).
 
 use crate::audit::AuditReport;
 use crate::diagnostic::UserError;
@@ -46,6 +47,10 @@ pub struct Args {
     /// For a run's episode: every other team plays scripted or random instead of as the run trained.
     #[arg(long, value_enum)]
     pub opponents: Option<PolicyKind>,
+    /// For a run's episode: the scenario file to play instead of the run's own (the one its `job.json`
+    /// names), as `mrs eval --scenario`.
+    #[arg(long)]
+    pub scenario: Option<PathBuf>,
     /// Episode seed (for a layout: the placement of random obstacles shown); default 0, as `mrs train`
     /// and `mrs bench` (`mrs eval` plays its rounds from 12345).
     #[arg(long, default_value_t = 0)]
@@ -84,7 +89,7 @@ impl Args {
                 .with_help("render the scenario file instead: mrs render SCENARIO.ron --episode --policy …")
                 .into());
             }
-            let mut run = episode::open_run(&self.input, self.seed)?;
+            let mut run = episode::open_run(&self.input, self.scenario.as_deref(), self.seed)?;
             let team = crate::rl::eval::primary_of(run.slots.roles.iter().map(|r| r.team.as_str()));
             let mut sides = Vec::new();
             for (own, kind) in [(true, self.predators), (false, self.opponents)] {
@@ -113,6 +118,15 @@ impl Args {
                 self.input.display()
             ))
             .with_help("a scenario file's episode takes --policy scripted|random for every role")
+            .into());
+        }
+        if let Some(file) = &self.scenario {
+            return Err(UserError::plain(format!(
+                "--scenario {}: chooses the scenario of a run's episode; {} is a scenario file already",
+                file.display(),
+                self.input.display()
+            ))
+            .with_help("render that scenario file itself: mrs render SCENARIO.ron …")
             .into());
         }
         let scenario = crate::scenario::load(&self.input)?;

@@ -8,8 +8,13 @@ use std::path::PathBuf;
 /// Arguments of `mrs train`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Scenario file (RON). Optional with --resume (the run's own scenario is used).
+    /// Scenario file (RON). Optional with --resume (the run's own is used: the one its `job.json`
+    /// names).
     pub scenario: Option<PathBuf>,
+    /// With --resume: the scenario file to resume on instead of the run's own, as `mrs eval --scenario`
+    /// (the same as giving SCENARIO).
+    #[arg(long = "scenario", value_name = "FILE", requires = "resume", conflicts_with = "scenario")]
+    pub scenario_file: Option<PathBuf>,
     /// Algorithm: MADDPG (centralised critics) or DDPG (own observation and action only).
     #[arg(long, value_enum, default_value_t = Algo::Maddpg)]
     pub algo: Algo,
@@ -78,8 +83,8 @@ impl Args {
         }
         let job = if let Some(dir) = &self.resume {
             let record: crate::rl::JobRecordFile = crate::rl::read_job_record(dir)?;
-            let scenario_path = self.scenario.clone().unwrap_or(record.scenario_path.clone());
-            let scenario = crate::scenario::load(&scenario_path)?;
+            let given = self.scenario_file.as_deref().or(self.scenario.as_deref());
+            let scenario = crate::run::record::load_run_scenario(dir, &record, given)?;
             let mut config = Config::load(&dir.join(crate::run::CONFIG))?;
             self.overrides.apply(&mut config);
             let mut job = TrainJob::new(

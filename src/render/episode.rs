@@ -91,12 +91,13 @@ pub struct Run {
     pub policy: Trained,
 }
 
-/// Opens a run directory (or a checkpoint inside one): its `job.json` names the scenario file, the
-/// checkpoint holds the actors and the agent slots they were trained with.
-pub fn open_run(path: &Path, seed: u64) -> anyhow::Result<Run> {
+/// Opens a run directory (or a checkpoint inside one): its `job.json` names the scenario file (or
+/// `scenario`, `mrs render --scenario FILE`, replaces it; see [`crate::run::record::load_run_scenario`]),
+/// the checkpoint holds the actors and the agent slots they were trained with.
+pub fn open_run(path: &Path, scenario: Option<&Path>, seed: u64) -> anyhow::Result<Run> {
     let dir = crate::run::run_dir_of(path);
     let job = crate::rl::read_job_record(&dir)?;
-    let scenario = crate::scenario::load(&job.scenario_path)?;
+    let scenario = crate::run::record::load_run_scenario(&dir, &job, scenario)?;
     let policy = crate::rl::Policy::load(path, tch::Device::Cpu)?;
     let meta = &policy.meta;
     // The checkpoint's agent slots, role by role (curriculum runs may have more slots than robots).

@@ -85,7 +85,7 @@ pub struct InitFrom {
 pub struct JobRecord {
     pub scenario: String,
     /// Scenario file the run was started from: absolute ([`recorded_scenario_path`]); older files kept it
-    /// as given, often relative.
+    /// as given, often relative. Read through [`JobRecord::scenario_file`].
     pub scenario_path: PathBuf,
     pub algo: Algo,
     pub budget: Budget,
@@ -139,6 +139,59 @@ pub fn read_job_record(dir: &Path) -> anyhow::Result<JobRecord> {
 /// is.
 pub fn recorded_scenario_path(source: &Path) -> PathBuf {
     std::fs::canonicalize(source).unwrap_or_else(|_| source.to_path_buf())
+}
+
+impl JobRecord {
+    /// The scenario file of the run in `dir`, for `mrs eval`, `mrs render` and `mrs train --resume`: the
+    /// path `job.json` kept, absolute in new runs; a relative one (older runs kept it as given) is tried
+    /// as it was, relative to the current directory. A missing file is a [`UserError`] naming the run and
+    /// the path, with `--scenario FILE` as the way out.
+    pub fn scenario_file(&self, dir: &Path) -> Result<PathBuf, UserError> {
+        let path = &self.scenario_path;
+        let trained = dir.join(super::SCENARIO);
+        let help = if trained.is_file() {
+            format!(
+                "pass --scenario FILE to name the scenario file (the scenario the run was trained on is \
+                 kept, resolved, in {})",
+                trained.display()
+            )
+        } else {
+            "pass --scenario FILE to name the scenario file".to_string()
+        };
+        if path.as_os_str().is_empty() {
+            return Err(UserError::plain(format!("{}: its job.json names no scenario file", dir.display()))
+                .with_help(help));
+        }
+        if path.is_file() {
+            return Ok(path.clone());
+        }
+        let relative = if path.is_absolute() {
+            String::new()
+        } else {
+            let cwd = std::env::current_dir().map_or_else(|_| "?".into(), |d| d.display().to_string());
+            format!(" (relative to the current directory, {cwd}: the run kept the path as it was given)")
+        };
+        Err(UserError::plain(format!(
+            "{}: the run's scenario file {} was not found{relative}",
+            dir.display(),
+            path.display()
+        ))
+        .with_help(help))
+    }
+}
+
+/// Loads the scenario of the run in `dir` (whose record is `job`) for `mrs eval`, `mrs render` and
+/// `mrs train --resume`, the one place they compute it: `given` (their `--scenario FILE`) when there is
+/// one, else the run's own file ([`JobRecord::scenario_file`]).
+pub fn load_run_scenario(
+    dir: &Path,
+    job: &JobRecord,
+    given: Option<&Path>,
+) -> anyhow::Result<crate::scenario::ir::Scenario> {
+    if let Some(file) = given {
+        return Ok(crate::scenario::load(file)?);
+    }
+    Ok(crate::scenario::load(&job.scenario_file(dir)?)?)
 }
 
 /// What a checkpoint records besides tensors: its `__metadata__`, one key per field with the field's JSON
