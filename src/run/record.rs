@@ -182,7 +182,9 @@ impl JobRecord {
 
 /// Loads the scenario of the run in `dir` (whose record is `job`) for `mrs eval`, `mrs render` and
 /// `mrs train --resume`, the one place they compute it: `given` (their `--scenario FILE`) when there is
-/// one, else the run's own file ([`JobRecord::scenario_file`]).
+/// one, else the run's own file ([`JobRecord::scenario_file`]). The run's own file may have been edited
+/// since the run was trained, so it is compared with the run's `scenario.json` ([`scenario_change`]) and
+/// a difference is a warning on stderr, not an error; a scenario given on purpose is not compared.
 pub fn load_run_scenario(
     dir: &Path,
     job: &JobRecord,
@@ -191,7 +193,78 @@ pub fn load_run_scenario(
     if let Some(file) = given {
         return Ok(crate::scenario::load(file)?);
     }
-    Ok(crate::scenario::load(&job.scenario_file(dir)?)?)
+    let file = job.scenario_file(dir)?;
+    let scenario = crate::scenario::load(&file)?;
+    if let Some(change) = scenario_change(dir, &scenario)? {
+        eprintln!(
+            "warning: scenario file changed since the run was trained: {} differs from {} ({change}); \
+             using the file as it is now",
+            file.display(),
+            dir.join(super::SCENARIO).display()
+        );
+    }
+    Ok(scenario)
+}
+
+/// How `scenario` differs from the resolved scenario the run in `dir` was trained on (its
+/// `scenario.json`, written when the run started): the first differing field with both values, e.g.
+/// `` `world.horizon`: 100 in the run, 200 now ``, or `None` when they are the same or the run has no
+/// `scenario.json`. Both sides are compared as the same JSON serialization, read back from text (so
+/// that `f32` values match as written); a field only one side holds (written by another `mrs` version:
+/// the serialization writes every field, `None` as `null`) is not compared, and neither is the file's
+/// own path, which the serialization leaves out. An unreadable `scenario.json` is a difference that says
+/// so.
+pub fn scenario_change(
+    dir: &Path,
+    scenario: &crate::scenario::ir::Scenario,
+) -> anyhow::Result<Option<String>> {
+    let path = dir.join(super::SCENARIO);
+    let text = match std::fs::read_to_string(&path) {
+        Ok(text) => text,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+        Err(e) => return Ok(Some(format!("cannot read {}: {e}", path.display()))),
+    };
+    let trained: serde_json::Value = match serde_json::from_str(&text) {
+        Ok(v) => v,
+        Err(e) => return Ok(Some(format!("{} is not readable JSON: {e}", path.display()))),
+    };
+    let now: serde_json::Value = serde_json::from_str(&serde_json::to_string(scenario)?)?;
+    Ok(first_difference(&trained, &now, "").map(|(at, was, is)| {
+        let at = if at.is_empty() { "the whole scenario".to_string() } else { format!("`{at}`") };
+        format!("{at}: {was} in the run, {is} now")
+    }))
+}
+
+/// The first place (a dotted path, `[i]` for array items) where `now` differs from `trained`, with both
+/// values as short JSON text; keys only one side has are skipped (see [`scenario_change`]).
+fn first_difference(
+    trained: &serde_json::Value,
+    now: &serde_json::Value,
+    at: &str,
+) -> Option<(String, String, String)> {
+    use serde_json::Value;
+    let short = |v: &Value| {
+        let text = v.to_string();
+        if text.chars().count() > 60 {
+            format!("{}…", text.chars().take(60).collect::<String>())
+        } else {
+            text
+        }
+    };
+    let field = |key: &str| if at.is_empty() { key.to_string() } else { format!("{at}.{key}") };
+    match (trained, now) {
+        (Value::Object(a), Value::Object(b)) => {
+            a.iter().find_map(|(k, va)| first_difference(va, b.get(k)?, &field(k)))
+        }
+        (Value::Array(a), Value::Array(b)) => {
+            let mut items = a.iter().zip(b).enumerate();
+            items.find_map(|(i, (va, vb))| first_difference(va, vb, &format!("{at}[{i}]"))).or_else(|| {
+                (a.len() != b.len())
+                    .then(|| (at.to_string(), format!("{} items", a.len()), format!("{} items", b.len())))
+            })
+        }
+        _ => (trained != now).then(|| (at.to_string(), short(trained), short(now))),
+    }
 }
 
 /// What a checkpoint records besides tensors: its `__metadata__`, one key per field with the field's JSON
