@@ -12,6 +12,7 @@ mod render_cli;
 mod report_compare;
 mod report_indicators;
 mod rl_cli;
+mod run_scenario;
 mod scenario_cli;
 mod sim_audit;
 mod sweep_cli;
