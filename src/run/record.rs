@@ -84,7 +84,8 @@ pub struct InitFrom {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct JobRecord {
     pub scenario: String,
-    /// Scenario file the run was started from.
+    /// Scenario file the run was started from: absolute ([`recorded_scenario_path`]); older files kept it
+    /// as given, often relative. Read through [`JobRecord::scenario_file`].
     pub scenario_path: PathBuf,
     pub algo: Algo,
     pub budget: Budget,
@@ -130,6 +131,140 @@ pub fn read_job_record(dir: &Path) -> anyhow::Result<JobRecord> {
     })?;
     serde_json::from_str(&text)
         .map_err(|e| crate::diagnostic::json_error(&path, &text, &e, "job record").into())
+}
+
+/// The scenario file a run recorded, as `job.json` keeps it for a new run: absolute (canonicalized when
+/// the run starts), so that `mrs eval`, `mrs render` and `mrs train --resume` find it from any directory.
+/// A path that cannot be canonicalized (a run without a scenario file keeps an empty one) is kept as it
+/// is.
+pub fn recorded_scenario_path(source: &Path) -> PathBuf {
+    std::fs::canonicalize(source).unwrap_or_else(|_| source.to_path_buf())
+}
+
+impl JobRecord {
+    /// The scenario file of the run in `dir`, for `mrs eval`, `mrs render` and `mrs train --resume`: the
+    /// path `job.json` kept, absolute in new runs; a relative one (older runs kept it as given) is tried
+    /// as it was, relative to the current directory. A missing file is a [`UserError`] naming the run and
+    /// the path, with `--scenario FILE` as the way out.
+    pub fn scenario_file(&self, dir: &Path) -> Result<PathBuf, UserError> {
+        let path = &self.scenario_path;
+        let trained = dir.join(super::SCENARIO);
+        let help = if trained.is_file() {
+            format!(
+                "pass --scenario FILE to name the scenario file (the scenario the run was trained on is \
+                 kept, resolved, in {})",
+                trained.display()
+            )
+        } else {
+            "pass --scenario FILE to name the scenario file".to_string()
+        };
+        if path.as_os_str().is_empty() {
+            return Err(UserError::plain(format!("{}: its job.json names no scenario file", dir.display()))
+                .with_help(help));
+        }
+        if path.is_file() {
+            return Ok(path.clone());
+        }
+        let relative = if path.is_absolute() {
+            String::new()
+        } else {
+            let cwd = std::env::current_dir().map_or_else(|_| "?".into(), |d| d.display().to_string());
+            format!(" (relative to the current directory, {cwd}: the run kept the path as it was given)")
+        };
+        Err(UserError::plain(format!(
+            "{}: the run's scenario file {} was not found{relative}",
+            dir.display(),
+            path.display()
+        ))
+        .with_help(help))
+    }
+}
+
+/// Loads the scenario of the run in `dir` (whose record is `job`) for `mrs eval`, `mrs render` and
+/// `mrs train --resume`, the one place they compute it: `given` (their `--scenario FILE`) when there is
+/// one, else the run's own file ([`JobRecord::scenario_file`]). The run's own file may have been edited
+/// since the run was trained, so it is compared with the run's `scenario.json` ([`scenario_change`]) and
+/// a difference is a warning on stderr, not an error; a scenario given on purpose is not compared.
+pub fn load_run_scenario(
+    dir: &Path,
+    job: &JobRecord,
+    given: Option<&Path>,
+) -> anyhow::Result<crate::scenario::ir::Scenario> {
+    if let Some(file) = given {
+        return Ok(crate::scenario::load(file)?);
+    }
+    let file = job.scenario_file(dir)?;
+    let scenario = crate::scenario::load(&file)?;
+    if let Some(change) = scenario_change(dir, &scenario)? {
+        eprintln!(
+            "warning: scenario file changed since the run was trained: {} differs from {} ({change}); \
+             using the file as it is now",
+            file.display(),
+            dir.join(super::SCENARIO).display()
+        );
+    }
+    Ok(scenario)
+}
+
+/// How `scenario` differs from the resolved scenario the run in `dir` was trained on (its
+/// `scenario.json`, written when the run started): the first differing field with both values, e.g.
+/// `` `world.horizon`: 100 in the run, 200 now ``, or `None` when they are the same or the run has no
+/// `scenario.json`. Both sides are compared as the same JSON serialization, read back from text (so
+/// that `f32` values match as written); a field only one side holds (written by another `mrs` version:
+/// the serialization writes every field, `None` as `null`) is not compared, and neither is the file's
+/// own path, which the serialization leaves out. An unreadable `scenario.json` is a difference that says
+/// so.
+pub fn scenario_change(
+    dir: &Path,
+    scenario: &crate::scenario::ir::Scenario,
+) -> anyhow::Result<Option<String>> {
+    let path = dir.join(super::SCENARIO);
+    let text = match std::fs::read_to_string(&path) {
+        Ok(text) => text,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+        Err(e) => return Ok(Some(format!("cannot read {}: {e}", path.display()))),
+    };
+    let trained: serde_json::Value = match serde_json::from_str(&text) {
+        Ok(v) => v,
+        Err(e) => return Ok(Some(format!("{} is not readable JSON: {e}", path.display()))),
+    };
+    let now: serde_json::Value = serde_json::from_str(&serde_json::to_string(scenario)?)?;
+    Ok(first_difference(&trained, &now, "").map(|(at, was, is)| {
+        let at = if at.is_empty() { "the whole scenario".to_string() } else { format!("`{at}`") };
+        format!("{at}: {was} in the run, {is} now")
+    }))
+}
+
+/// The first place (a dotted path, `[i]` for array items) where `now` differs from `trained`, with both
+/// values as short JSON text; keys only one side has are skipped (see [`scenario_change`]).
+fn first_difference(
+    trained: &serde_json::Value,
+    now: &serde_json::Value,
+    at: &str,
+) -> Option<(String, String, String)> {
+    use serde_json::Value;
+    let short = |v: &Value| {
+        let text = v.to_string();
+        if text.chars().count() > 60 {
+            format!("{}…", text.chars().take(60).collect::<String>())
+        } else {
+            text
+        }
+    };
+    let field = |key: &str| if at.is_empty() { key.to_string() } else { format!("{at}.{key}") };
+    match (trained, now) {
+        (Value::Object(a), Value::Object(b)) => {
+            a.iter().find_map(|(k, va)| first_difference(va, b.get(k)?, &field(k)))
+        }
+        (Value::Array(a), Value::Array(b)) => {
+            let mut items = a.iter().zip(b).enumerate();
+            items.find_map(|(i, (va, vb))| first_difference(va, vb, &format!("{at}[{i}]"))).or_else(|| {
+                (a.len() != b.len())
+                    .then(|| (at.to_string(), format!("{} items", a.len()), format!("{} items", b.len())))
+            })
+        }
+        _ => (trained != now).then(|| (at.to_string(), short(trained), short(now))),
+    }
 }
 
 /// What a checkpoint records besides tensors: its `__metadata__`, one key per field with the field's JSON
