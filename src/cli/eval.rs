@@ -60,8 +60,15 @@ impl Args {
         }
         let device = crate::rl::parse_device(&self.device)?;
         let run_dir = crate::run::run_dir_of(&self.run);
-        let job = crate::rl::read_job_record(&run_dir)?;
-        let scenario = crate::run::record::load_run_scenario(&run_dir, &job, self.scenario.as_deref())?;
+        // With `--scenario` no run needs to exist: `mrs eval - --scenario FILE --predators scripted
+        // --opponents scripted` plays the scripted policies alone.
+        let scenario = match &self.scenario {
+            Some(file) => crate::scenario::load(file)?,
+            None => {
+                let job = crate::rl::read_job_record(&run_dir)?;
+                crate::run::record::load_run_scenario(&run_dir, &job, None)?
+            }
+        };
         let own = Source::Run(self.run.clone());
         let parse = |flag: &str, s: &Option<String>| -> Result<Source, UserError> {
             let source =

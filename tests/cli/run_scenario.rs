@@ -217,3 +217,21 @@ fn shipped_scenarios_match_their_own_scenario_json() {
         assert_eq!(mrs::run::record::scenario_change(tmp.path(), &scenario).unwrap(), None);
     }
 }
+
+/// With `--scenario` and every side scripted, `mrs eval` needs no run directory at all (`-` names
+/// none): the Python package's check of its outcomes against `mrs eval` plays it this way.
+#[test]
+fn eval_of_scripted_sides_needs_no_run() {
+    let tmp = tempfile::tempdir().unwrap();
+    let file = s(&crate::support::scenario("scenario1"));
+    let args = ["eval", "-", "--scenario", &file, "--predators", "scripted", "--opponents", "scripted"];
+    let out =
+        mrs_in(tmp.path(), &[&args[..], &["--rounds", "4", "--num-envs", "2", "--format", "json"]].concat());
+    assert!(out.status.success(), "{}", stderr(&out));
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(report["rounds"], 4, "{report:#}");
+    // Without `--scenario` there is no run to take one from: a user error, not a panic.
+    let out = mrs_in(tmp.path(), &["eval", "-", "--predators", "scripted", "--opponents", "scripted"]);
+    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+    assert!(stderr(&out).contains("not a run directory"), "{}", stderr(&out));
+}
