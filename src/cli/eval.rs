@@ -62,13 +62,7 @@ impl Args {
         let run_dir = crate::run::run_dir_of(&self.run);
         // With `--scenario` no run needs to exist: `mrs eval - --scenario FILE --predators scripted
         // --opponents scripted` plays the scripted policies alone.
-        let scenario = match &self.scenario {
-            Some(file) => crate::scenario::load(file)?,
-            None => {
-                let job = crate::rl::read_job_record(&run_dir)?;
-                crate::run::record::load_run_scenario(&run_dir, &job, None)?
-            }
-        };
+        let scenario = crate::run::record::load_run_scenario(&run_dir, self.scenario.as_deref())?;
         let own = Source::Run(self.run.clone());
         let parse = |flag: &str, s: &Option<String>| -> Result<Source, UserError> {
             let source =

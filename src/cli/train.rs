@@ -84,7 +84,7 @@ impl Args {
         let job = if let Some(dir) = &self.resume {
             let record: crate::rl::JobRecordFile = crate::rl::read_job_record(dir)?;
             let given = self.scenario_file.as_deref().or(self.scenario.as_deref());
-            let scenario = crate::run::record::load_run_scenario(dir, &record, given)?;
+            let scenario = crate::run::record::load_run_scenario(dir, given)?;
             let mut config = Config::load(&dir.join(crate::run::CONFIG))?;
             self.overrides.apply(&mut config);
             let mut job = TrainJob::new(

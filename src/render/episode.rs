@@ -97,7 +97,7 @@ pub struct Run {
 pub fn open_run(path: &Path, scenario: Option<&Path>, seed: u64) -> anyhow::Result<Run> {
     let dir = crate::run::run_dir_of(path);
     let job = crate::rl::read_job_record(&dir)?;
-    let scenario = crate::run::record::load_run_scenario(&dir, &job, scenario)?;
+    let scenario = crate::run::record::load_run_scenario(&dir, scenario)?;
     let policy = crate::rl::Policy::load(path, tch::Device::Cpu)?;
     let meta = &policy.meta;
     // The checkpoint's agent slots, role by role (curriculum runs may have more slots than robots).

@@ -180,20 +180,17 @@ impl JobRecord {
     }
 }
 
-/// Loads the scenario of the run in `dir` (whose record is `job`) for `mrs eval`, `mrs render` and
-/// `mrs train --resume`, the one place they compute it: `given` (their `--scenario FILE`) when there is
-/// one, else the run's own file ([`JobRecord::scenario_file`]). The run's own file may have been edited
-/// since the run was trained, so it is compared with the run's `scenario.json` ([`scenario_change`]) and
-/// a difference is a warning on stderr, not an error; a scenario given on purpose is not compared.
-pub fn load_run_scenario(
-    dir: &Path,
-    job: &JobRecord,
-    given: Option<&Path>,
-) -> anyhow::Result<crate::scenario::ir::Scenario> {
+/// Loads the scenario of the run in `dir` for `mrs eval`, `mrs render` and `mrs train --resume`, the one
+/// place they compute it: `given` (their `--scenario FILE`) when there is one, and then no run needs to
+/// exist (`mrs eval - --scenario FILE` plays scripted sides alone); else the run's own file, read from
+/// its `job.json` ([`JobRecord::scenario_file`]). The run's own file may have been edited since the run
+/// was trained, so it is compared with the run's `scenario.json` ([`scenario_change`]) and a difference
+/// is a warning on stderr, not an error; a scenario given on purpose is not compared.
+pub fn load_run_scenario(dir: &Path, given: Option<&Path>) -> anyhow::Result<crate::scenario::ir::Scenario> {
     if let Some(file) = given {
         return Ok(crate::scenario::load(file)?);
     }
-    let file = job.scenario_file(dir)?;
+    let file = read_job_record(dir)?.scenario_file(dir)?;
     let scenario = crate::scenario::load(&file)?;
     if let Some(change) = scenario_change(dir, &scenario)? {
         eprintln!(
