@@ -118,6 +118,10 @@ config! {
     pool_teams: Vec<String> = Vec::new(),
     /// Share of a pooled team's episodes played by one of its snapshots (drawn per episode, uniformly).
     pool_share: f64 = 0.5,
+    /// The pooled teams `pool_share` applies to; empty: every team of `pool_teams`. E.g. `["opponents"]`
+    /// with `pool_teams: ["predators", "opponents"]`: the predators learn against the prey's and jammers'
+    /// history while their own snapshots are only kept (for `select_teams`).
+    pool_share_teams: Vec<String> = Vec::new(),
     /// Share of a pooled team's episodes played by the scenario's scripted policy for that team (drawn per
     /// episode before `pool_share`'s snapshot, with exploration noise on trained agents as for any
     /// actor): e.g. the scripted prey and jammer, which attack head on, keep meeting predators whose
@@ -126,6 +130,12 @@ config! {
     pool_scripted: f64 = 0.0,
     /// The pooled teams `pool_scripted` applies to; empty: every team of `pool_teams`.
     pool_scripted_teams: Vec<String> = Vec::new(),
+    /// Share of `pool_scripted`'s episodes in which the scripted prey holds back: until a step drawn
+    /// uniformly from 1 to the horizon it only evades the nearest capturer (drifting away from it, to the
+    /// far wall), then attacks head on as the scripted prey does. A stand-in for the prey a best response
+    /// learns against a guard line (it waits out of reach), so that predators co-trained against prey
+    /// that attack keep meeting one that waits. 0: never (the trainer's random stream is as without it).
+    pool_scripted_hold: f64 = 0.0,
     /// Env steps between snapshots of the actors (the first at the run's start).
     pool_every: u64 = 2_500,
     /// Snapshots kept (the oldest is replaced).
@@ -250,9 +260,14 @@ impl Config {
     pub fn validate(&self) -> Result<(), String> {
         let pos = |x: f64| x > 0.0 && x.is_finite();
         let non_neg = |x: f64| x >= 0.0 && x.is_finite();
-        let checks: [(bool, &str); 33] = [
+        let checks: [(bool, &str); 35] = [
             ((0.0..=1.0).contains(&self.pool_share), "pool_share must be in 0..=1"),
             ((0.0..=1.0).contains(&self.pool_scripted), "pool_scripted must be in 0..=1"),
+            ((0.0..=1.0).contains(&self.pool_scripted_hold), "pool_scripted_hold must be in 0..=1"),
+            (
+                self.pool_share_teams.iter().all(|t| self.pool_teams.contains(t)),
+                "pool_share_teams must be teams of pool_teams (a snapshot plays a pooled team's episodes)",
+            ),
             (
                 self.pool_scripted_teams.iter().all(|t| self.pool_teams.contains(t)),
                 "pool_scripted_teams must be teams of pool_teams (the scripted policy plays a pooled team's episodes)",

@@ -177,6 +177,12 @@ pub struct TrainSummary {
 pub trait TrainEnv: VecEnv {
     /// Scripted actions `[B][N][act_dim]` for every agent (the trainer uses those of scripted roles).
     fn scripted_actions(&self, out: &mut [f32]) -> anyhow::Result<()>;
+    /// [`TrainEnv::scripted_actions`] with environment `b`'s prey holding back until step `hold[b]` of
+    /// its episode (`pool_scripted_hold`); an environment without a scripted prey ignores it.
+    fn scripted_actions_holding(&self, hold: &[u32], out: &mut [f32]) -> anyhow::Result<()> {
+        let _ = hold;
+        self.scripted_actions(out)
+    }
     /// Every environment's state (positions, step counts, RNGs: whatever the next [`VecEnv::step`]
     /// reads) as bytes for a checkpoint.
     fn save_state(&self) -> anyhow::Result<Vec<u8>>;
@@ -188,6 +194,10 @@ pub trait TrainEnv: VecEnv {
 impl TrainEnv for crate::sim::SimEnv {
     fn scripted_actions(&self, out: &mut [f32]) -> anyhow::Result<()> {
         crate::sim::SimEnv::scripted_actions(self, out);
+        Ok(())
+    }
+    fn scripted_actions_holding(&self, hold: &[u32], out: &mut [f32]) -> anyhow::Result<()> {
+        crate::sim::SimEnv::scripted_actions_holding(self, hold, out);
         Ok(())
     }
     fn save_state(&self) -> anyhow::Result<Vec<u8>> {

@@ -114,19 +114,32 @@ pub struct OpponentPool {
     /// The env step at which the next snapshot is taken.
     next: u64,
     /// `[B][T]`: the snapshot playing team `t` in environment `b`'s open episode, [`CURRENT`] for the
-    /// current actors, [`SCRIPTED`] for the scenario's scripted policy.
+    /// current actors, [`SCRIPTED`] for the scenario's scripted policy, `SCRIPTED − w` for the scripted
+    /// policy with the prey holding back until step `w` (`pool_scripted_hold`, [`held_until`]).
     playing: Vec<i64>,
     every: u64,
     size: usize,
-    share: f64,
+    /// Per pooled team, the share of its episodes a snapshot plays (`pool_share`, `pool_share_teams`).
+    share: Vec<f64>,
     /// Per pooled team, the share of its episodes the scripted policy plays (`pool_scripted`).
     scripted: Vec<f64>,
+    /// Share of the scripted policy's episodes in which the prey holds back (`pool_scripted_hold`).
+    hold: f64,
+    /// The episodes' horizon: a held-back prey waits until a step drawn from `1..=horizon`.
+    horizon: u32,
 }
 
 /// `playing`: the team's current actors play the episode.
 const CURRENT: i64 = -1;
-/// `playing`: the scenario's scripted policy plays the team's episode (`pool_scripted`).
+/// `playing`: the scenario's scripted policy plays the team's episode (`pool_scripted`); below it, the
+/// scripted policy with the prey holding back ([`held_until`]).
 const SCRIPTED: i64 = -2;
+
+/// The step until which the prey of a `playing` entry's scripted policy holds back: `w` for
+/// `SCRIPTED − w`, 0 for [`SCRIPTED`] itself and for the entries that are not the scripted policy.
+fn held_until(playing: i64) -> u32 {
+    if playing < SCRIPTED { (SCRIPTED - playing) as u32 } else { 0 }
+}
 
 impl OpponentPool {
     /// The pool of a run, `None` when `pool_teams` is empty or no pooled team has a trained agent that
@@ -140,8 +153,10 @@ impl OpponentPool {
         let teams = spec.teams();
         super::trainer::known_teams("pool_teams", &cfg.pool_teams, &teams)?;
         super::trainer::known_teams("pool_scripted_teams", &cfg.pool_scripted_teams, &teams)?;
+        super::trainer::known_teams("pool_share_teams", &cfg.pool_share_teams, &teams)?;
         let mut agents = Vec::new();
         let mut scripted = Vec::new();
+        let mut share = Vec::new();
         for team in &cfg.pool_teams {
             let own: Vec<usize> =
                 (0..actors.len()).filter(|&i| &teams[i] == team && actors[i].trained()).collect();
@@ -150,6 +165,8 @@ impl OpponentPool {
                 agents.push(own);
                 let listed = cfg.pool_scripted_teams.is_empty() || cfg.pool_scripted_teams.contains(team);
                 scripted.push(if listed { cfg.pool_scripted } else { 0.0 });
+                let listed = cfg.pool_share_teams.is_empty() || cfg.pool_share_teams.contains(team);
+                share.push(if listed { cfg.pool_share } else { 0.0 });
             }
         }
         if agents.is_empty() {
@@ -164,8 +181,10 @@ impl OpponentPool {
             playing,
             every: cfg.pool_every.max(1),
             size: cfg.pool_size.max(1),
-            share: cfg.pool_share,
+            share,
             scripted,
+            hold: cfg.pool_scripted_hold,
+            horizon: spec.horizon.max(1),
         }))
     }
 
@@ -202,10 +221,13 @@ impl OpponentPool {
         for k in 0..t {
             let scripted = self.scripted[k] > 0.0 && rng.random::<f64>() < self.scripted[k];
             let pooled = !scripted
-                && self.share > 0.0
+                && self.share[k] > 0.0
                 && !self.snapshots.is_empty()
-                && rng.random::<f64>() < self.share;
-            self.playing[b * t + k] = if scripted {
+                && rng.random::<f64>() < self.share[k];
+            let held = scripted && self.hold > 0.0 && rng.random::<f64>() < self.hold;
+            self.playing[b * t + k] = if held {
+                SCRIPTED - i64::from(rng.random_range(1..=self.horizon))
+            } else if scripted {
                 SCRIPTED
             } else if pooled {
                 rng.random_range(0..self.snapshots.len()) as i64
@@ -213,6 +235,20 @@ impl OpponentPool {
                 CURRENT
             };
         }
+    }
+
+    /// Per environment, the step until which the prey of its scripted episode holds back (0: it does
+    /// not), the `hold` of [`super::TrainEnv::scripted_actions_holding`].
+    pub fn hold_steps(&self) -> Vec<u32> {
+        self.playing
+            .chunks(self.teams())
+            .map(|row| row.iter().map(|&p| held_until(p)).max().unwrap_or(0))
+            .collect()
+    }
+
+    /// Whether a scripted prey may hold back (`pool_scripted_hold` > 0 with `pool_scripted` > 0).
+    pub fn holds(&self) -> bool {
+        self.hold > 0.0 && self.plays_scripted()
     }
 
     /// Whether the scripted policy may play a pooled team's episode (`pool_scripted` > 0): the trainer
@@ -247,7 +283,9 @@ impl OpponentPool {
     /// the environments where `who` (a snapshot, or [`SCRIPTED`]) plays that team.
     fn copy_rows(&self, who: i64, src: &[f32], net_out: &mut [f32], n: usize, a: usize) {
         for (b, row) in self.playing.chunks(self.teams()).enumerate() {
-            for (k, _) in row.iter().enumerate().filter(|&(_, &p)| p == who) {
+            // Every scripted entry (held back or not) plays the scripted rows.
+            let plays = |p: i64| p == who || (who == SCRIPTED && p < SCRIPTED);
+            for (k, _) in row.iter().enumerate().filter(|&(_, &p)| plays(p)) {
                 for &i in &self.agents[k] {
                     let j = (b * n + i) * a;
                     net_out[j..j + a].copy_from_slice(&src[j..j + a]);
@@ -417,7 +455,8 @@ impl OpponentPool {
             None => vec![-1; nb * self.teams()],
         };
         anyhow::ensure!(
-            playing.len() == nb * self.teams() && playing.iter().all(|&p| p >= SCRIPTED && p < held as i64),
+            playing.len() == nb * self.teams()
+                && playing.iter().all(|&p| p >= SCRIPTED - i64::from(self.horizon) && p < held as i64),
             "checkpoint `pool.playing` does not fit this run's environments and pool"
         );
         self.playing = playing;

@@ -450,7 +450,12 @@ impl<'a> Trainer<'a> {
         }
         // Scripted actions first: a pooled team's episode may be played by them (`pool_scripted`).
         if self.any_scripted {
-            self.env.scripted_actions(&mut self.scripted)?;
+            match &self.pool {
+                Some(p) if p.holds() => {
+                    self.env.scripted_actions_holding(&p.hold_steps(), &mut self.scripted)?
+                }
+                _ => self.env.scripted_actions(&mut self.scripted)?,
+            }
         }
         if self.any_net {
             let x =

@@ -279,12 +279,19 @@ impl SimEnv {
     /// while evading the nearest predator; jammers move toward the densest predator group; predators
     /// chase the nearest joint-sensed prey, else patrol.
     pub fn scripted_actions(&self, out: &mut [f32]) {
+        self.scripted_actions_holding(&[], out);
+    }
+
+    /// [`SimEnv::scripted_actions`] with the prey of environment `b` holding back until step `hold[b]`
+    /// of its episode (see [`scripted::actions`]; an environment past the end of `hold` does not hold).
+    pub fn scripted_actions_holding(&self, hold: &[u32], out: &mut [f32]) {
         let per_env = self.spec.agents.len() * crate::compile::ACT_DIM;
         for shard in &self.shards {
             for (i, &e) in shard.entities.iter().enumerate() {
                 let b = shard.start + i;
                 let s = shard.world.get::<EnvState>(e).expect("every env entity has a state");
-                scripted::actions(&self.model, s, &mut out[b * per_env..(b + 1) * per_env]);
+                let until = hold.get(b).copied().unwrap_or(0);
+                scripted::actions(&self.model, s, until, &mut out[b * per_env..(b + 1) * per_env]);
             }
         }
     }

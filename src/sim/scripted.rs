@@ -42,8 +42,12 @@ const HUNT_AFTER: f32 = 50.0;
 /// Share of the guards' top speed at which the line advances from [`HUNT_AFTER`] on (see there).
 const HUNT_PACE: f32 = 1.0;
 
-/// The scripted policy of every robot of one environment: actions `[N][act_dim]` in −1..1.
-pub fn actions(m: &Model, s: &EnvState, out: &mut [f32]) {
+/// The scripted policy of every robot of one environment: actions `[N][act_dim]` in −1..1. Until step
+/// `hold_until` of the episode (0: never) the robots that neither capture nor jam (the prey) hold back:
+/// they only evade the nearest capturer, which drifts them away from it, to the far wall, and head for
+/// their goal from then on (the trainer's `pool_scripted_hold`: a stand-in for the waiting prey that a
+/// best response learns against a guard line).
+pub fn actions(m: &Model, s: &EnvState, hold_until: u32, out: &mut [f32]) {
     out.fill(0.0);
     let sc = &m.scenario;
     for r in 0..m.n {
@@ -102,7 +106,7 @@ pub fn actions(m: &Model, s: &EnvState, out: &mut [f32]) {
                 let (lo, hi) = a.bounds();
                 Vec2::new(hi.x.min(m.world.x) * 0.5 + lo.x * 0.5, p.y.clamp(lo.y, hi.y))
             });
-            let mut d = (goal - p).normalize_or_zero();
+            let mut d = if s.step < hold_until { Vec2::ZERO } else { (goal - p).normalize_or_zero() };
             if let Some(k) =
                 nearest(&|k| !m.teammates(r, k) && sc.roles[m.role_of[k]].capture_radius.is_some())
             {

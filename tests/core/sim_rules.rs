@@ -198,6 +198,34 @@ fn steering_robot_slides_round_an_obstacle() {
     assert_eq!(robot(&r, "predator#1").position, [110.0, 150.0]);
 }
 
+/// A scripted prey that holds back (`scripted_actions_holding`, the trainer's `pool_scripted_hold`)
+/// only evades its nearest capturer until the step it holds to. Scenario 3, step 0, the prey at
+/// (190, 100) and its nearest predator, predator#2, at (60, 100): held back it heads away from it, due
+/// east (1, 0); not held (hold 0, or no entry) it heads for the protected band, due west: its goal's
+/// direction (−1, 0) plus the evasion (130, 0)/130 · 30/130 = (0.23, 0), normalised to (−1, 0). The
+/// predators' actions are the same either way.
+#[test]
+fn a_held_back_scripted_prey_evades_instead_of_attacking() {
+    let scenario =
+        mrs::scenario::load(&support::root().join("scenarios/scenario3.ron")).expect("scenario 3 loads");
+    let mut env = SimEnv::new(&scenario, None, 1).expect("sim builds");
+    let pos =
+        positions([(60.0, 20.0), (60.0, 60.0), (60.0, 100.0), (60.0, 180.0), (190.0, 100.0), (70.0, 180.0)]);
+    env.set_state(0, &pos, None, 0);
+    let prey = |hold: &[u32]| {
+        let mut actions = vec![0.0f32; 6 * 2];
+        env.scripted_actions_holding(hold, &mut actions);
+        actions
+    };
+    let (held, attacking, plain) = (prey(&[1]), prey(&[0]), prey(&[]));
+    close(held[8], 1.0);
+    close(held[9], 0.0);
+    close(attacking[8], -1.0);
+    close(attacking[9], 0.0);
+    assert_eq!(attacking, plain);
+    assert_eq!(held[..8], plain[..8], "the predators' actions do not depend on the prey holding back");
+}
+
 /// The scripted guard's posts in scenario 3 at step 0 (the line 15 m in front of the protected band,
 /// x = 55, along y over 0–200; docs/MODEL.md). predator#0..2 stand at (60, 20), (60, 60), (60, 100)
 /// and are linked (80 m apart at most, conventional mode: the jammer at (70, 180) is 80.6 m from

@@ -364,6 +364,74 @@ fn pool_scripted_plays_the_scripted_policy_for_a_share_of_episodes() {
     assert!(err.contains("pool_scripted_teams must be teams of pool_teams"), "{err}");
 }
 
+/// `pool_scripted_hold` marks a share of the scripted policy's episodes as held back, with the step the
+/// prey holds to (1..=horizon) in `pool.playing` as `−2 − w`; with both shares 1 every prey episode is
+/// held back, the predators' never, and a run killed at 3,000 steps and resumed ends bit-identical to
+/// an uninterrupted one (the held entries survive the checkpoint).
+#[test]
+fn pool_scripted_hold_marks_held_back_episodes_and_resumes_exactly() {
+    let job_with = |dir: &Path| {
+        let mut j = job(dir, Algo::Maddpg, 5_000, 5);
+        j.policies.clear();
+        j.config.pool_teams = vec!["predators".into(), "prey".into()];
+        j.config.pool_share = 0.0;
+        j.config.pool_scripted = 1.0;
+        j.config.pool_scripted_teams = vec!["prey".into()];
+        j.config.pool_scripted_hold = 1.0;
+        j.config.guide_scripted = 0.0;
+        j
+    };
+    let whole = tmp("pool-hold-whole");
+    train_env(&job_with(&whole), &mut env(8)).unwrap();
+    let t = tensors(&whole);
+    let playing: Vec<i64> = Vec::try_from(&t.iter().find(|(k, _)| k == "pool.playing").unwrap().1).unwrap();
+    let horizon = i64::from(PursuitConfig::default().horizon);
+    assert!(playing.chunks(2).all(|r| r[0] == -1 && (-2 - horizon..-2).contains(&r[1])), "{playing:?}");
+    let killed = tmp("pool-hold-killed");
+    let mut j = job_with(&killed);
+    j.abort_after_steps = Some(3_000);
+    train_env(&j, &mut env(8)).unwrap();
+    let mut r = job_with(&killed);
+    r.resume = true;
+    train_env(&r, &mut env(8)).unwrap();
+    assert!(same(&tensors(&killed), &tensors(&whole)), "a killed and resumed run must equal an unkilled one");
+}
+
+/// `pool_share_teams` limits snapshot play to the teams it names: with `pool_share` 1 and
+/// `["prey"]`, the prey's episodes are played by its snapshots while the predators always play their
+/// current actors (their snapshots only kept); without it both teams' columns hold snapshots. A team
+/// outside `pool_teams` is refused.
+#[test]
+fn pool_share_teams_limits_snapshot_play_to_the_teams_named() {
+    let job_with = |dir: &Path, teams: Vec<String>| {
+        let mut j = job(dir, Algo::Maddpg, 4_000, 5);
+        j.policies.clear();
+        j.config.pool_teams = vec!["predators".into(), "prey".into()];
+        j.config.pool_share = 1.0;
+        j.config.pool_share_teams = teams;
+        j.config.pool_every = 500;
+        j.config.guide_scripted = 0.0;
+        j
+    };
+    let playing = |dir: &Path| -> Vec<i64> {
+        let t = tensors(dir);
+        Vec::try_from(&t.iter().find(|(k, _)| k == "pool.playing").unwrap().1).unwrap()
+    };
+    let prey_only = tmp("pool-share-prey");
+    train_env(&job_with(&prey_only, vec!["prey".into()]), &mut env(8)).unwrap();
+    // [B][T]: the predators' column, then the prey's.
+    let p = playing(&prey_only);
+    assert!(p.chunks(2).all(|r| r[0] == -1 && r[1] >= 0), "{p:?}");
+    let both = tmp("pool-share-both");
+    train_env(&job_with(&both, Vec::new()), &mut env(8)).unwrap();
+    let p = playing(&both);
+    assert!(p.chunks(2).all(|r| r[0] >= 0 && r[1] >= 0), "{p:?}");
+    let mut bad = job_with(&tmp("pool-share-bad"), vec!["prey".into()]);
+    bad.config.pool_teams = vec!["predators".into()];
+    let err = train_env(&bad, &mut env(8)).unwrap_err().to_string();
+    assert!(err.contains("pool_share_teams must be teams of pool_teams"), "{err}");
+}
+
 /// Opponents that held their weights (`finish_teams`) are the same networks in several candidates: the
 /// final choice plays them once (`same_as`, `rounds_against`) instead of replaying identical rounds, for
 /// `select_rounds` or, with `select_pool_rounds`, those candidates' rounds pooled. Here the prey holds
