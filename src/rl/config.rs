@@ -136,6 +136,11 @@ config! {
     /// learns against a guard line (it waits out of reach), so that predators co-trained against prey
     /// that attack keep meeting one that waits. 0: never (the trainer's random stream is as without it).
     pool_scripted_hold: f64 = 0.0,
+    /// Whether the agents of a team whose episode a held-back scripted prey plays (`pool_scripted_hold`)
+    /// learn from that episode. false: its transitions are masked out of those agents' own losses (critic
+    /// and actor; the other teams learn from them as from any), so co-trained prey do not learn to wait
+    /// from the scripted prey's waiting, while the predators still meet it.
+    pool_scripted_hold_learn: bool = true,
     /// Env steps between snapshots of the actors (the first at the run's start).
     pool_every: u64 = 2_500,
     /// Snapshots kept (the oldest is replaced).
@@ -159,6 +164,14 @@ config! {
     /// the final, held opponents and moved A-SCL's predators from 87.2% to 89.6% against their
     /// co-trained opponents but from 61.5% to 52.0% against a best response.
     select_pool_rounds: bool = false,
+    /// Weight, in `select_teams`' choice, of rounds against the other pooled teams' scripted policy with
+    /// the prey holding back (until a step drawn uniformly from 1 to the horizon it only evades the
+    /// nearest capturer, then attacks head on; see `pool_scripted_hold`): each candidate also plays
+    /// `select_rounds` such rounds, and its mean is that win rate weighted by `select_hold` and the
+    /// score of the other opponents by the rest. It changes which snapshot is kept, not what either side
+    /// learns: predators that wait at their line for a prey that never comes are not kept over ones that
+    /// go and find it. 0: off.
+    select_hold: f64 = 0.0,
     /// Teams that alone keep learning over the last `finish_share` of the run's budget: from there on
     /// every other trained agent holds its weights (it still acts as trained agents do, with exploration
     /// noise and any guided episodes), so these teams' last snapshots and final actors are responses to
@@ -260,10 +273,11 @@ impl Config {
     pub fn validate(&self) -> Result<(), String> {
         let pos = |x: f64| x > 0.0 && x.is_finite();
         let non_neg = |x: f64| x >= 0.0 && x.is_finite();
-        let checks: [(bool, &str); 35] = [
+        let checks: [(bool, &str); 36] = [
             ((0.0..=1.0).contains(&self.pool_share), "pool_share must be in 0..=1"),
             ((0.0..=1.0).contains(&self.pool_scripted), "pool_scripted must be in 0..=1"),
             ((0.0..=1.0).contains(&self.pool_scripted_hold), "pool_scripted_hold must be in 0..=1"),
+            ((0.0..=1.0).contains(&self.select_hold), "select_hold must be in 0..=1"),
             (
                 self.pool_share_teams.iter().all(|t| self.pool_teams.contains(t)),
                 "pool_share_teams must be teams of pool_teams (a snapshot plays a pooled team's episodes)",

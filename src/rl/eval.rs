@@ -268,7 +268,7 @@ pub fn evaluate_team(
     }
 
     let nets = |obs: &[f32]| policies.iter().map(|(_, p)| p.act(obs)).collect::<anyhow::Result<Vec<_>>>();
-    let played = play_rounds(env, &team, &per_agent, nets, rounds, seed, progress)?;
+    let played = play_rounds(env, &team, &per_agent, nets, rounds, seed, false, progress)?;
     Ok(EvalReport {
         team,
         rounds,
@@ -284,6 +284,9 @@ pub fn evaluate_team(
     })
 }
 
+/// Mixed into the seed of [`play_rounds`]' held-back prey's stream (`hold`), so it is not the rounds'.
+const HOLD_STREAM: u64 = 0x686f_6c64_6261_636b;
+
 /// What [`play_rounds`] counted, from its team's point of view.
 pub(crate) struct Played {
     pub wins: u64,
@@ -298,7 +301,11 @@ pub(crate) struct Played {
 /// Plays `rounds` rounds without exploration and counts them for `team`: agent `i` acts by
 /// `per_agent[i]`, actors from `nets(obs)` (one `[B][N][act_dim]` buffer per network source). Environment
 /// `b` plays its own fixed share of the rounds, so short outcomes are not over-counted. The one loop
-/// behind `mrs eval`, curriculum evaluations and the trainer's periodic greedy evaluation.
+/// behind `mrs eval`, curriculum evaluations and the trainer's periodic greedy evaluation. With `hold`,
+/// the scripted prey of every round holds back until a step drawn uniformly from `1..=horizon` per
+/// round (from a stream of its own, so the rounds' other draws are as without it;
+/// [`super::TrainEnv::scripted_actions_holding`]), as in `select_hold`'s rounds.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn play_rounds(
     env: &mut dyn TrainEnv,
     team: &str,
@@ -306,11 +313,17 @@ pub(crate) fn play_rounds(
     mut nets: impl FnMut(&[f32]) -> anyhow::Result<Vec<Vec<f32>>>,
     rounds: u64,
     seed: u64,
+    hold: bool,
     progress: Option<&crate::run::progress::Progress>,
 ) -> anyhow::Result<Played> {
+    use rand::Rng as _;
     let spec = env.spec().clone();
     let (nb, n, a) = (spec.num_envs, spec.agents.len(), spec.act_dim);
     let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(seed);
+    let mut hold_rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(seed ^ HOLD_STREAM);
+    let horizon = spec.horizon.max(1);
+    let mut draw_hold = || if hold { hold_rng.random_range(1..=horizon) } else { 0 };
+    let mut hold_steps: Vec<u32> = (0..nb).map(|_| draw_hold()).collect();
     let quota: Vec<u64> =
         (0..nb as u64).map(|b| rounds / nb as u64 + u64::from(b < rounds % nb as u64)).collect();
     let mut played = vec![0u64; nb];
@@ -326,7 +339,9 @@ pub(crate) fn play_rounds(
     let mut guard = 0u64;
     while played.iter().zip(&quota).any(|(p, q)| p < q) {
         let net_actions = nets(&obs)?;
-        if needs_script {
+        if needs_script && hold {
+            env.scripted_actions_holding(&hold_steps, &mut scripted)?;
+        } else if needs_script {
             env.scripted_actions(&mut scripted)?;
         }
         let nets: Vec<&[f32]> = net_actions.iter().map(Vec::as_slice).collect();
@@ -338,6 +353,7 @@ pub(crate) fn play_rounds(
                 continue;
             }
             let acc = std::mem::replace(&mut accs[b], EpisodeAcc::new(n, spec.max_terms));
+            hold_steps[b] = draw_hold();
             if played[b] < quota[b] {
                 played[b] += 1;
                 let steps = (guard + 1) * nb as u64;
@@ -372,6 +388,41 @@ pub(crate) fn play_rounds(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `hold`: against random predators in scenario 1 the scripted prey heads straight for the protected
+    /// band and breaks in (37 of these 40 rounds, 3 timeouts); held back until a step drawn from 1..=100
+    /// per round it first drifts away from its nearest predator, so the rounds whose draw comes late run
+    /// out the clock (16 of 40). The same seed gives the same rounds, and `hold: false` is the plain loop
+    /// (the held-back prey's draws come from a stream of their own).
+    #[test]
+    fn a_held_back_scripted_prey_runs_out_the_clock_where_the_plain_one_breaks_in() {
+        use crate::env::VecEnv as _;
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/scenario1.ron");
+        let scenario = crate::scenario::load(&path).expect("scenario 1 loads");
+        let mut env = crate::sim::SimEnv::new(&scenario, None, 8).expect("sim builds");
+        let spec = env.spec().clone();
+        let per_agent: Vec<AgentPolicy> = spec
+            .agents
+            .iter()
+            .map(|s| if s.team == "predators" { AgentPolicy::Random } else { AgentPolicy::Scripted })
+            .collect();
+        let mut play = |hold: bool| {
+            let p =
+                play_rounds(&mut env, "predators", &per_agent, |_| Ok(vec![]), 40, 7, hold, None).unwrap();
+            (
+                p.outcomes.get("intrusion").copied().unwrap_or(0),
+                p.outcomes.get("timeout").copied().unwrap_or(0),
+            )
+        };
+        let (plain, held) = (play(false), play(true));
+        assert!(plain.0 >= 35, "the plain scripted prey breaks in: {plain:?}");
+        assert!(
+            held.1 >= plain.1 + 10,
+            "a prey held back until a late step runs out the clock: {held:?} vs {plain:?}"
+        );
+        assert_eq!(play(true), held, "the same seed plays the same held-back rounds");
+        assert_eq!(play(false), plain);
+    }
 
     /// Reference values computed independently (Python, double precision) from the Wilson score formula;
     /// 0/10 → upper 0.2775 is the textbook "rule of three"-style example.

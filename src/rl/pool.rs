@@ -71,8 +71,17 @@ pub struct Selection {
     /// weight of `scripted` in `mean`; 0 when `scripted` is empty.
     #[serde(default)]
     pub scripted_share: f64,
+    /// Per candidate, its win rate over `rounds_per_pair` rounds against the other pooled teams'
+    /// scripted policy with the prey holding back until a step drawn per round (`select_hold`); empty
+    /// when `select_hold` is 0 (or in a `selection.json` written before it was recorded).
+    #[serde(default)]
+    pub held: Vec<f64>,
+    /// The weight of `held` in `mean` (`select_hold`); 0 when `held` is empty.
+    #[serde(default)]
+    pub held_share: f64,
     /// Per candidate, its expected win rate over the other side's training mixture: `scripted` weighted
-    /// by `scripted_share`, and the mean over every opponent candidate (`scores[c]`) by the rest.
+    /// by `scripted_share`, and the mean over every opponent candidate (`scores[c]`) by the rest; with
+    /// `select_hold`, that figure weighted by `1 − held_share` and `held` by `held_share`.
     pub mean: Vec<f64>,
     /// The candidate kept: the best mean win rate, the newest on a tie.
     pub chosen: usize,
@@ -246,6 +255,15 @@ impl OpponentPool {
             .collect()
     }
 
+    /// The agents whose episode in environment `b` the scripted policy plays with the prey holding back
+    /// (every agent of the pooled teams so played).
+    pub fn held_agents(&self, b: usize) -> impl Iterator<Item = usize> + '_ {
+        let t = self.teams();
+        (0..t)
+            .filter(move |&k| self.playing[b * t + k] < SCRIPTED)
+            .flat_map(move |k| self.agents[k].iter().copied())
+    }
+
     /// Whether a scripted prey may hold back (`pool_scripted_hold` > 0 with `pool_scripted` > 0).
     pub fn holds(&self) -> bool {
         self.hold > 0.0 && self.plays_scripted()
@@ -315,8 +333,11 @@ impl OpponentPool {
     /// scripted policy, each candidate also plays `rounds` rounds against that policy, which counts in the
     /// mean with that share ([`Selection::mean`]): the choice is scored against the mixture the other
     /// side trained with, so predators that beat the co-trained prey but let the scripted attack through
-    /// are not kept over ones that stop both. The best mean is kept; the newest on a tie, so the latest
-    /// actors stay unless another does better.
+    /// are not kept over ones that stop both. With `hold` > 0 (`select_hold`) each candidate also plays
+    /// `rounds` rounds against every other pooled team's scripted policy with the prey holding back until
+    /// a step drawn per round, which count in the mean with weight `hold`: predators that only wait at
+    /// their line are not kept over ones that find a prey that waits too. The best mean is kept; the
+    /// newest on a tie, so the latest actors stay unless another does better.
     #[allow(clippy::too_many_arguments)]
     pub fn select(
         &self,
@@ -327,6 +348,7 @@ impl OpponentPool {
         env: &mut dyn TrainEnv,
         rounds: u64,
         pool_rounds: bool,
+        hold: f64,
         seed: u64,
         device: Device,
     ) -> anyhow::Result<Selection> {
@@ -355,19 +377,24 @@ impl OpponentPool {
             same_as.iter().map(|&j| if pool_rounds { rounds * shared(j) } else { rounds }).collect();
         // `team`'s win rate over `r` greedy rounds, its agents acting through `own`, the other teams'
         // actor-driven agents through `other` (the rest as `policies` says).
-        let mut win_rate =
-            |own: &BatchedMlp, other: &BatchedMlp, policies: &[AgentPolicy], r: u64| -> anyhow::Result<f64> {
-                let act = |obs: &[f32]| -> anyhow::Result<Vec<Vec<f32>>> {
-                    let x = Tensor::from_slice(obs).reshape([-1, n, o]).to(device);
-                    Ok(vec![out(own, &x)?, out(other, &x)?])
-                };
-                let played = super::eval::play_rounds(env, team, policies, act, r, seed, None)?;
-                Ok(played.wins as f64 / r as f64)
+        // (`held`: the scripted prey holds back.)
+        let mut win_rate = |own: &BatchedMlp,
+                            other: &BatchedMlp,
+                            policies: &[AgentPolicy],
+                            r: u64,
+                            held: bool|
+         -> anyhow::Result<f64> {
+            let act = |obs: &[f32]| -> anyhow::Result<Vec<Vec<f32>>> {
+                let x = Tensor::from_slice(obs).reshape([-1, n, o]).to(device);
+                Ok(vec![out(own, &x)?, out(other, &x)?])
             };
+            let played = super::eval::play_rounds(env, team, policies, act, r, seed, held, None)?;
+            Ok(played.wins as f64 / r as f64)
+        };
         let mut scores = vec![vec![0.0; nets.len()]; nets.len()];
         for (c, own) in nets.iter().enumerate() {
             for (k, other) in nets.iter().enumerate().filter(|&(k, _)| same_as[k] == k) {
-                scores[c][k] = win_rate(own, other, &per_agent, rounds_against[k])?;
+                scores[c][k] = win_rate(own, other, &per_agent, rounds_against[k], false)?;
             }
             for k in 0..nets.len() {
                 scores[c][k] = scores[c][same_as[k]];
@@ -385,7 +412,20 @@ impl OpponentPool {
                 against_script[i] = AgentPolicy::Scripted;
             }
             for own in &nets {
-                scripted.push(win_rate(own, &learner.actor, &against_script, rounds)?);
+                scripted.push(win_rate(own, &learner.actor, &against_script, rounds, false)?);
+            }
+        }
+        // Every other pooled team played by its scripted policy, the prey holding back (`select_hold`).
+        let mut held = Vec::new();
+        if hold > 0.0 {
+            let mut against_held = per_agent.clone();
+            let others =
+                (0..self.teams()).filter(|&k| self.agents[k].first().is_some_and(|&i| teams[i] != team));
+            for &i in others.flat_map(|k| &self.agents[k]) {
+                against_held[i] = AgentPolicy::Scripted;
+            }
+            for own in &nets {
+                held.push(win_rate(own, &learner.actor, &against_held, rounds, true)?);
             }
         }
         let mean: Vec<f64> = scores
@@ -393,7 +433,10 @@ impl OpponentPool {
             .enumerate()
             .map(|(c, r)| {
                 let history = r.iter().sum::<f64>() / r.len() as f64;
-                scripted.get(c).map_or(history, |&w| scripted_share * w + (1.0 - scripted_share) * history)
+                let mixture = scripted
+                    .get(c)
+                    .map_or(history, |&w| scripted_share * w + (1.0 - scripted_share) * history);
+                held.get(c).map_or(mixture, |&w| hold * w + (1.0 - hold) * mixture)
             })
             .collect();
         let chosen =
@@ -408,6 +451,8 @@ impl OpponentPool {
             rounds_against,
             scripted_share: if scripted.is_empty() { 0.0 } else { scripted_share },
             scripted,
+            held_share: if held.is_empty() { 0.0 } else { hold },
+            held,
             mean,
             chosen,
         })

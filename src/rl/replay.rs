@@ -10,7 +10,7 @@ use tch::{Device, Tensor};
 pub struct Transition<'a> {
     /// `[N][obs_dim]`.
     pub obs: &'a [f32],
-    /// `[N][act_dim]`, zero for masked agents.
+    /// `[N][act_dim]`, zero for agents not live at `S`.
     pub act: &'a [f32],
     /// `[N]`.
     pub rew: &'a [f32],
@@ -18,7 +18,8 @@ pub struct Transition<'a> {
     pub next_obs: &'a [f32],
     /// `[N][act_dim]`: actions taken at `S'` (used for agents that are not trained: scripted, random).
     pub next_act: &'a [f32],
-    /// `[N]` live mask at `S`.
+    /// `[N]` live mask at `S` (0 also where the agent is not to learn from the transition:
+    /// `pool_scripted_hold_learn`; its action is then the one it took).
     pub mask: &'a [f32],
     /// `[N]` live mask at `S'`.
     pub next_mask: &'a [f32],

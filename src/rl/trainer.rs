@@ -531,12 +531,19 @@ impl<'a> Trainer<'a> {
             self.c.accs[b].add(b, &s.rewards, &s.term_rewards, &s.mask);
             let done = s.terminated[b] || s.truncated[b];
             let rows = |v: &[f32], w: usize| v[b * n * w..(b + 1) * n * w].to_vec();
+            let mut mask = rows(&s.mask, 1);
+            // A held-back scripted prey's team does not learn from its waiting (`pool_scripted_hold_learn`).
+            if let Some(p) = self.pool.as_ref().filter(|p| p.holds() && !cfg.pool_scripted_hold_learn) {
+                for i in p.held_agents(b) {
+                    mask[i] = 0.0;
+                }
+            }
             let t = PendingTransition {
                 obs: rows(&self.c.obs, o),
                 act: rows(&self.actions, a),
                 rew: s.rewards[b * n..(b + 1) * n].iter().map(|r| r * cfg.reward_scale as f32).collect(),
                 next_obs: rows(&s.final_obs, o),
-                mask: rows(&s.mask, 1),
+                mask,
                 next_mask: if done { rows(&s.mask, 1) } else { rows(&s.next_mask, 1) },
                 terminated: s.terminated[b],
                 expert: match (self.shape.demos, cfg.guide_label) {
@@ -711,7 +718,8 @@ impl<'a> Trainer<'a> {
         };
         let seed = self.job.seed ^ GREEDY_EVAL_SEED;
         let rounds = self.cfg.eval_rounds.max(1);
-        let played = super::eval::play_rounds(env, &self.team, &self.actors, nets, rounds, seed, None)?;
+        let played =
+            super::eval::play_rounds(env, &self.team, &self.actors, nets, rounds, seed, false, None)?;
         let step = self.meta.env_steps;
         let win = played.wins as f64 / rounds as f64;
         self.logs.scalar(&format!("eval/win_rate/{}", self.team), step, win)?;
@@ -823,6 +831,7 @@ impl<'a> Trainer<'a> {
                 &mut *self.env,
                 self.cfg.select_rounds,
                 self.cfg.select_pool_rounds,
+                self.cfg.select_hold,
                 seed,
                 self.job.device,
             )?;

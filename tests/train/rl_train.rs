@@ -397,6 +397,47 @@ fn pool_scripted_hold_marks_held_back_episodes_and_resumes_exactly() {
     assert!(same(&tensors(&killed), &tensors(&whole)), "a killed and resumed run must equal an unkilled one");
 }
 
+/// `pool_scripted_hold_learn: false`: with every prey episode played by the held-back scripted prey,
+/// the prey's transitions are masked out of its own losses, so its actor and critic end exactly as they
+/// started (a run too short to update gives those weights, from the same seed), while the predators
+/// learn from the same episodes. With it true (the default) the prey learns from them too.
+#[test]
+fn a_held_back_prey_team_does_not_learn_from_its_waiting_when_told_not_to() {
+    let job_with = |dir: &Path, steps: u64, learn: bool| {
+        let mut j = job(dir, Algo::Maddpg, steps, 5);
+        j.policies.clear();
+        j.config.pool_teams = vec!["predators".into(), "prey".into()];
+        j.config.pool_share = 0.0;
+        j.config.pool_scripted = 1.0;
+        j.config.pool_scripted_teams = vec!["prey".into()];
+        j.config.pool_scripted_hold = 1.0;
+        j.config.pool_scripted_hold_learn = learn;
+        j.config.guide_scripted = 0.0;
+        j
+    };
+    let run = |name: &str, steps: u64, learn: bool| {
+        let dir = tmp(name);
+        train_env(&job_with(&dir, steps, learn), &mut env(8)).unwrap();
+        tensors(&dir)
+    };
+    let start = run("hold-learn-start", 8, true);
+    let (kept, learnt) = (run("hold-learn-off", 3_000, false), run("hold-learn-on", 3_000, true));
+    let nets = |t: &[(String, tch::Tensor)]| -> Vec<(String, tch::Tensor)> {
+        t.iter()
+            .filter(|(k, _)| k.starts_with("actor.") || k.starts_with("critic."))
+            .map(|(k, v)| (k.clone(), v.shallow_clone()))
+            .collect()
+    };
+    let (start, kept, learnt) = (nets(&start), nets(&kept), nets(&learnt));
+    assert!(!start.is_empty(), "no actor or critic tensors found");
+    let prey = PursuitConfig::default().predators as i64; // the prey is the agent after the predators
+    for ((name, s), ((_, k), (_, l))) in start.iter().zip(kept.iter().zip(&learnt)) {
+        assert!(k.get(prey).equal(&s.get(prey)), "{name}: the prey must not learn from held-back episodes");
+        assert!(!k.get(0).equal(&s.get(0)), "{name}: the predators learn from them");
+        assert!(!l.get(prey).equal(&s.get(prey)), "{name}: by default the prey learns from them");
+    }
+}
+
 /// `pool_share_teams` limits snapshot play to the teams it names: with `pool_share` 1 and
 /// `["prey"]`, the prey's episodes are played by its snapshots while the predators always play their
 /// current actors (their snapshots only kept); without it both teams' columns hold snapshots. A team
@@ -514,6 +555,43 @@ fn final_choice_scores_the_scripted_opponents_with_their_share() {
     let best = s.mean.iter().cloned().fold(f64::MIN, f64::max);
     assert_eq!(s.mean[s.chosen], best);
     assert!(s.mean[s.chosen + 1..].iter().all(|&m| m < best), "ties go to the newest: {:?}", s.mean);
+}
+
+/// `select_hold`: every candidate also plays `select_rounds` rounds against the prey's scripted policy
+/// holding back, which count in its mean with that weight; the rest of the mean is as without it, and the
+/// training before the choice is untouched (the scores against the pool are the same as a run without
+/// `select_hold`). The toy pursuit's scripted prey has no holding back (`TrainEnv`'s default ignores
+/// it), so there the held rounds are the scripted ones, round for round.
+#[test]
+fn final_choice_weighs_rounds_against_a_held_back_scripted_prey_with_select_hold() {
+    let choice = |name: &str, hold: f64| {
+        let dir = tmp(name);
+        let mut j = select_job(&dir);
+        j.config.pool_scripted = 0.5;
+        j.config.pool_scripted_teams = vec!["prey".into()];
+        j.config.select_hold = hold;
+        train_env(&j, &mut env(8)).unwrap();
+        let text = std::fs::read_to_string(dir.join("selection.json")).unwrap();
+        let mut sel: Vec<mrs::rl::pool::Selection> = serde_json::from_str(&text).unwrap();
+        sel.remove(0)
+    };
+    let (plain, s) = (choice("select-hold-off", 0.0), choice("select-hold-on", 0.25));
+    assert!(plain.held.is_empty() && plain.held_share == 0.0);
+    assert_eq!((s.held.len(), s.held_share), (4, 0.25));
+    assert_eq!(
+        (&s.scores, &s.scripted),
+        (&plain.scores, &plain.scripted),
+        "training before the choice is the same"
+    );
+    assert_eq!(s.held, s.scripted, "the toy's scripted prey does not hold back");
+    for (((row, w), h), m) in s.scores.iter().zip(&s.scripted).zip(&s.held).zip(&s.mean) {
+        let history = row.iter().sum::<f64>() / row.len() as f64;
+        assert!((0.25 * h + 0.75 * (0.5 * w + 0.5 * history) - m).abs() < 1e-12, "{:?}", s.mean);
+    }
+    let best = s.mean.iter().cloned().fold(f64::MIN, f64::max);
+    assert_eq!(s.mean[s.chosen], best);
+    let bad = Config { select_hold: 1.5, ..Config::default() };
+    assert!(bad.validate().unwrap_err().contains("select_hold must be in 0..=1"));
 }
 
 /// The final choice among snapshots (`select_teams`): `selection.json` scores every predator candidate
