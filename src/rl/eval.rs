@@ -339,10 +339,9 @@ pub(crate) fn play_rounds(
     let mut guard = 0u64;
     while played.iter().zip(&quota).any(|(p, q)| p < q) {
         let net_actions = nets(&obs)?;
-        if needs_script && hold {
+        if needs_script {
+            // Without `hold` every step is 0: no prey holds back.
             env.scripted_actions_holding(&hold_steps, &mut scripted)?;
-        } else if needs_script {
-            env.scripted_actions(&mut scripted)?;
         }
         let nets: Vec<&[f32]> = net_actions.iter().map(Vec::as_slice).collect();
         fill_actions(per_agent, &nets, &scripted, &mask, a, None, &mut rng, &mut actions);

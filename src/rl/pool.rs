@@ -260,7 +260,7 @@ impl OpponentPool {
     pub fn held_agents(&self, b: usize) -> impl Iterator<Item = usize> + '_ {
         let t = self.teams();
         (0..t)
-            .filter(move |&k| self.playing[b * t + k] < SCRIPTED)
+            .filter(move |&k| held_until(self.playing[b * t + k]) > 0)
             .flat_map(move |k| self.agents[k].iter().copied())
     }
 
@@ -400,17 +400,23 @@ impl OpponentPool {
                 scores[c][k] = scores[c][same_as[k]];
             }
         }
-        // The other pooled teams whose episodes the scripted policy may play, and the share it plays.
-        let by_script: Vec<usize> = (0..self.teams())
-            .filter(|&k| self.scripted[k] > 0.0 && self.agents[k].first().is_some_and(|&i| teams[i] != team))
+        // The other pooled teams, and the policies with their agents played by the scripted policy.
+        let others: Vec<usize> = (0..self.teams())
+            .filter(|&k| self.agents[k].first().is_some_and(|&i| teams[i] != team))
             .collect();
+        let scripted_as = |ks: &[usize]| {
+            let mut against = per_agent.clone();
+            for &i in ks.iter().flat_map(|&k| &self.agents[k]) {
+                against[i] = AgentPolicy::Scripted;
+            }
+            against
+        };
+        // Those whose episodes the scripted policy may play, and the share it plays.
+        let by_script: Vec<usize> = others.iter().copied().filter(|&k| self.scripted[k] > 0.0).collect();
         let scripted_share = by_script.iter().map(|&k| self.scripted[k]).fold(0.0, f64::max);
         let mut scripted = Vec::new();
         if !by_script.is_empty() {
-            let mut against_script = per_agent.clone();
-            for &i in by_script.iter().flat_map(|&k| &self.agents[k]) {
-                against_script[i] = AgentPolicy::Scripted;
-            }
+            let against_script = scripted_as(&by_script);
             for own in &nets {
                 scripted.push(win_rate(own, &learner.actor, &against_script, rounds, false)?);
             }
@@ -418,12 +424,7 @@ impl OpponentPool {
         // Every other pooled team played by its scripted policy, the prey holding back (`select_hold`).
         let mut held = Vec::new();
         if hold > 0.0 {
-            let mut against_held = per_agent.clone();
-            let others =
-                (0..self.teams()).filter(|&k| self.agents[k].first().is_some_and(|&i| teams[i] != team));
-            for &i in others.flat_map(|k| &self.agents[k]) {
-                against_held[i] = AgentPolicy::Scripted;
-            }
+            let against_held = scripted_as(&others);
             for own in &nets {
                 held.push(win_rate(own, &learner.actor, &against_held, rounds, true)?);
             }

@@ -198,6 +198,18 @@ fn steering_robot_slides_round_an_obstacle() {
     assert_eq!(robot(&r, "predator#1").position, [110.0, 150.0]);
 }
 
+/// Scenario 3 at step 0 with predator#0..3 at (60, 20), (60, 60), (60, 100), (60, 180), the prey at
+/// (190, 100) and the jammer at (70, 180): the state of the two scripted-policy tests below.
+fn scenario3_guard_state() -> SimEnv {
+    let scenario =
+        mrs::scenario::load(&support::root().join("scenarios/scenario3.ron")).expect("scenario 3 loads");
+    let mut env = SimEnv::new(&scenario, None, 1).expect("sim builds");
+    let pos =
+        positions([(60.0, 20.0), (60.0, 60.0), (60.0, 100.0), (60.0, 180.0), (190.0, 100.0), (70.0, 180.0)]);
+    env.set_state(0, &pos, None, 0);
+    env
+}
+
 /// A scripted prey that holds back (`scripted_actions_holding`, the trainer's `pool_scripted_hold`)
 /// only evades its nearest capturer until the step it holds to. Scenario 3, step 0, the prey at
 /// (190, 100) and its nearest predator, predator#2, at (60, 100): held back it heads away from it, due
@@ -206,12 +218,7 @@ fn steering_robot_slides_round_an_obstacle() {
 /// predators' actions are the same either way.
 #[test]
 fn a_held_back_scripted_prey_evades_instead_of_attacking() {
-    let scenario =
-        mrs::scenario::load(&support::root().join("scenarios/scenario3.ron")).expect("scenario 3 loads");
-    let mut env = SimEnv::new(&scenario, None, 1).expect("sim builds");
-    let pos =
-        positions([(60.0, 20.0), (60.0, 60.0), (60.0, 100.0), (60.0, 180.0), (190.0, 100.0), (70.0, 180.0)]);
-    env.set_state(0, &pos, None, 0);
+    let env = scenario3_guard_state();
     let prey = |hold: &[u32]| {
         let mut actions = vec![0.0f32; 6 * 2];
         env.scripted_actions_holding(hold, &mut actions);
@@ -239,12 +246,7 @@ fn a_held_back_scripted_prey_evades_instead_of_attacking() {
 ///   would have run for the middle, (55, 100): heading (−5, −80).
 #[test]
 fn guards_hold_their_groups_share_of_the_line() {
-    let scenario =
-        mrs::scenario::load(&support::root().join("scenarios/scenario3.ron")).expect("scenario 3 loads");
-    let mut env = SimEnv::new(&scenario, None, 1).expect("sim builds");
-    let pos =
-        positions([(60.0, 20.0), (60.0, 60.0), (60.0, 100.0), (60.0, 180.0), (190.0, 100.0), (70.0, 180.0)]);
-    env.set_state(0, &pos, None, 0);
+    let env = scenario3_guard_state();
     let r = env.audit(0);
     assert_eq!(robot(&r, "predator#3").comm_mode, "jammed");
     assert_eq!(robot(&r, "predator#0").group, robot(&r, "predator#2").group);

@@ -311,6 +311,18 @@ fn opponent_pool_plays_past_actors_and_resumes_exactly() {
     assert!(err.contains("no team `wolves`") && err.contains("predators"), "{err}");
 }
 
+/// A MADDPG job of `steps` env steps (seed 5) with both teams pooled and a share `share` of the prey's
+/// episodes played by the toy's scripted policy (`pool_scripted`), no snapshot play.
+fn scripted_prey_job(dir: &Path, steps: u64, share: f64) -> TrainJob {
+    let mut j = job(dir, Algo::Maddpg, steps, 5);
+    j.policies.clear();
+    j.config.pool_teams = vec!["predators".into(), "prey".into()];
+    j.config.pool_share = 0.0;
+    j.config.pool_scripted = share;
+    j.config.pool_scripted_teams = vec!["prey".into()];
+    j
+}
+
 /// `pool_scripted` hands a share of a pooled team's episodes to the scenario's scripted policy. With a
 /// share of 1 and no exploration noise every prey action in the buffer is the toy's scripted one, a unit
 /// vector (the prey's own actor, a tanh layer, gives none: checked on the same run with a share of 0),
@@ -319,12 +331,7 @@ fn opponent_pool_plays_past_actors_and_resumes_exactly() {
 #[test]
 fn pool_scripted_plays_the_scripted_policy_for_a_share_of_episodes() {
     let job_with = |dir: &Path, steps: u64, share: f64| {
-        let mut j = job(dir, Algo::Maddpg, steps, 5);
-        j.policies.clear();
-        j.config.pool_teams = vec!["predators".into(), "prey".into()];
-        j.config.pool_share = 0.0;
-        j.config.pool_scripted = share;
-        j.config.pool_scripted_teams = vec!["prey".into()];
+        let mut j = scripted_prey_job(dir, steps, share);
         j.config.explore_noise = 0.0;
         j.config.explore_noise_final = 0.0;
         j.config.guide_scripted = 0.0;
@@ -371,12 +378,7 @@ fn pool_scripted_plays_the_scripted_policy_for_a_share_of_episodes() {
 #[test]
 fn pool_scripted_hold_marks_held_back_episodes_and_resumes_exactly() {
     let job_with = |dir: &Path| {
-        let mut j = job(dir, Algo::Maddpg, 5_000, 5);
-        j.policies.clear();
-        j.config.pool_teams = vec!["predators".into(), "prey".into()];
-        j.config.pool_share = 0.0;
-        j.config.pool_scripted = 1.0;
-        j.config.pool_scripted_teams = vec!["prey".into()];
+        let mut j = scripted_prey_job(dir, 5_000, 1.0);
         j.config.pool_scripted_hold = 1.0;
         j.config.guide_scripted = 0.0;
         j
@@ -404,12 +406,7 @@ fn pool_scripted_hold_marks_held_back_episodes_and_resumes_exactly() {
 #[test]
 fn a_held_back_prey_team_does_not_learn_from_its_waiting_when_told_not_to() {
     let job_with = |dir: &Path, steps: u64, learn: bool| {
-        let mut j = job(dir, Algo::Maddpg, steps, 5);
-        j.policies.clear();
-        j.config.pool_teams = vec!["predators".into(), "prey".into()];
-        j.config.pool_share = 0.0;
-        j.config.pool_scripted = 1.0;
-        j.config.pool_scripted_teams = vec!["prey".into()];
+        let mut j = scripted_prey_job(dir, steps, 1.0);
         j.config.pool_scripted_hold = 1.0;
         j.config.pool_scripted_hold_learn = learn;
         j.config.guide_scripted = 0.0;
