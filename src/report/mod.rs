@@ -16,6 +16,11 @@
 //! - computation time: wall seconds of all stages against the baseline, and the reduction in %;
 //! - win rate: the team's wins over the evaluation rounds, with a 95% Wilson interval; beside it the
 //!   same final policy's win rate against a best response and against the scripted opponents.
+//!
+//! The arms are ordered twice against each kind of opponent: by the pooled rounds' Wilson intervals
+//! ([`Ordering::of`]) and seed by seed ([`SeedLevel`]: the paired difference of the two arms' win rates
+//! on each seed, with its Student's t interval over seeds), because rounds of one seed share its trained
+//! predators and pooled intervals understate the spread between seeds.
 
 pub mod compare;
 pub mod plots;
@@ -303,23 +308,13 @@ pub fn markdown(
         mean_sd(&col(&|s| s.wall_base), 1),
         mean_sd(&col(&|s| s.time_reduction_pct()), 1)
     );
+    let levels = SeedLevels::of(seeds);
     let _ = writeln!(
         out,
-        "| win rate over evaluation rounds, pooled over seeds [95% Wilson] | {} | {} | {} pp |",
+        "| win rate over evaluation rounds, pooled over seeds [95% Wilson] | {} | {} | {} |",
         win_cell(&seeds.iter().map(|s| s.wins_scl).collect::<Vec<_>>()),
         win_cell(&seeds.iter().map(|s| s.wins_base).collect::<Vec<_>>()),
-        mean_sd(
-            &seeds
-                .iter()
-                .filter(|s| s.wins_scl.1 > 0 && s.wins_base.1 > 0)
-                .map(|s| {
-                    100.0
-                        * (s.wins_scl.0 as f64 / s.wins_scl.1 as f64
-                            - s.wins_base.0 as f64 / s.wins_base.1 as f64)
-                })
-                .collect::<Vec<_>>(),
-            1
-        )
+        levels.co_trained.difference_cell()
     );
     let br_budget = match (m.best_response, m.stages.last()) {
         (Some(b), _) => b.to_string(),
@@ -329,37 +324,53 @@ pub fn markdown(
     let _ = writeln!(
         out,
         "| win rate against a best response (fresh opponents trained against the frozen final policy for \
-         {br_budget}), pooled [95% Wilson] | {} | {} | |",
+         {br_budget}), pooled [95% Wilson] | {} | {} | {} |",
         win_cell(&seeds.iter().map(|s| s.br_scl).collect::<Vec<_>>()),
         win_cell(&seeds.iter().map(|s| s.br_base).collect::<Vec<_>>()),
+        levels.best_response.difference_cell()
     );
     let _ = writeln!(
         out,
         "| win rate against the scripted opponents (the scenario's scripted policies), pooled [95% \
-         Wilson] | {} | {} | |",
+         Wilson] | {} | {} | {} |",
         win_cell(&seeds.iter().map(|s| s.scripted_scl).collect::<Vec<_>>()),
         win_cell(&seeds.iter().map(|s| s.scripted_base).collect::<Vec<_>>()),
+        levels.scripted.difference_cell()
     );
     let won = won_outcomes(runs, &m.team);
     // Per kind of opponent: its name, both arms' wins per seed, and each arm's rounds.
     type Arm = fn(&SeedRuns) -> &[EpisodeRecord];
     type Wins = fn(&SeedIndicators) -> ArmRounds;
-    let kinds: [(&str, Wins, Arm, Arm); 3] = [
-        ("the co-trained opponents", |s| (s.wins_scl, s.wins_base), |r| &r.eval_scl, |r| &r.eval_baseline),
-        ("a best response", |s| (s.br_scl, s.br_base), |r| &r.br_scl, |r| &r.br_baseline),
+    let kinds: [(&str, Wins, Arm, Arm, &SeedLevel); 3] = [
+        (
+            "the co-trained opponents",
+            |s| (s.wins_scl, s.wins_base),
+            |r| &r.eval_scl,
+            |r| &r.eval_baseline,
+            &levels.co_trained,
+        ),
+        (
+            "a best response",
+            |s| (s.br_scl, s.br_base),
+            |r| &r.br_scl,
+            |r| &r.br_baseline,
+            &levels.best_response,
+        ),
         (
             "the scripted opponents",
             |s| (s.scripted_scl, s.scripted_base),
             |r| &r.scripted_scl,
             |r| &r.scripted_baseline,
+            &levels.scripted,
         ),
     ];
-    for (against, wins, scl, straight) in kinds {
+    for (against, wins, scl, straight, level) in kinds {
         let _ = writeln!(
             out,
-            "\nOrdering against {against}: {}.{}",
+            "\nOrdering against {against}: {}.{} {}",
             Ordering::of_seeds(seeds, wins).sentence(),
-            outcome_gap(&pooled_outcomes(runs, scl), &pooled_outcomes(runs, straight), &won)
+            outcome_gap(&pooled_outcomes(runs, scl), &pooled_outcomes(runs, straight), &won),
+            level.sentence()
         );
     }
     if let Some(note) = &m.note {
@@ -368,13 +379,13 @@ pub fn markdown(
     let _ = writeln!(out, "\n### Per seed\n");
     let _ = writeln!(
         out,
-        "| seed | jumpstart SCL / straight | asymptotic SCL / straight | episodes to threshold SCL / straight | wall s SCL / straight | wins SCL / straight | wins vs scripted SCL / straight |\n|---|---|---|---|---|---|---|"
+        "| seed | jumpstart SCL / straight | asymptotic SCL / straight | episodes to threshold SCL / straight | wall s SCL / straight | wins SCL / straight | wins vs best response SCL / straight | wins vs scripted SCL / straight |\n|---|---|---|---|---|---|---|---|"
     );
     let opt = |x: Option<usize>| x.map_or("–".to_string(), |n| n.to_string());
     for s in seeds {
         let _ = writeln!(
             out,
-            "| {} | {:.2} / {:.2} | {:.2} / {:.2} | {} / {} | {:.1} / {:.1} | {}/{} / {}/{} | {} / {} |",
+            "| {} | {:.2} / {:.2} | {:.2} / {:.2} | {} / {} | {:.1} / {:.1} | {}/{} / {}/{} | {} / {} | {} / {} |",
             s.seed,
             s.jumpstart_scl,
             s.jumpstart_base,
@@ -388,6 +399,8 @@ pub fn markdown(
             s.wins_scl.1,
             s.wins_base.0,
             s.wins_base.1,
+            rounds_cell(s.br_scl),
+            rounds_cell(s.br_base),
             rounds_cell(s.scripted_scl),
             rounds_cell(s.scripted_base)
         );
@@ -524,7 +537,9 @@ pub struct PooledJson {
 }
 
 /// Which arm's predators win more evaluation rounds, read from the two arms' pooled 95% Wilson intervals
-/// (the one place the ordering is decided; `report.md` says it in words, `report.json` as a value).
+/// ([`Ordering::of`]) or from the t interval of their paired difference over seeds
+/// ([`Ordering::of_difference`]); the one place the ordering is decided (`report.md` says it in words,
+/// `report.json` as a value).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Ordering {
@@ -536,6 +551,9 @@ pub enum Ordering {
     Overlapping,
     /// An arm played no evaluation rounds (a curriculum without a baseline).
     NoRounds,
+    /// Seed by seed ([`SeedLevel`]): fewer than two seeds played rounds in both arms, so there is no
+    /// spread over seeds to order them by.
+    FewSeeds,
 }
 
 /// One seed's `(wins, rounds)` for the curriculum and for straight training, in that order.
@@ -581,6 +599,136 @@ impl Ordering {
                 "the 95% intervals of the two arms overlap: these rounds do not order the curriculum and straight training"
             }
             Ordering::NoRounds => "an arm played no evaluation rounds: no ordering",
+            Ordering::FewSeeds => "fewer than two seeds played both arms: no seed-level ordering",
+        }
+    }
+
+    /// The seed-level ordering of a paired difference (curriculum − straight training) over seeds: above
+    /// or below where its 95% t interval excludes 0; [`Ordering::FewSeeds`] without one.
+    pub fn of_difference(difference: Option<&stats::SeedSpread>) -> Ordering {
+        match difference {
+            None => Ordering::FewSeeds,
+            Some(d) if d.lo > 0.0 => Ordering::SclAbove,
+            Some(d) if d.hi < 0.0 => Ordering::StraightAbove,
+            Some(_) => Ordering::Overlapping,
+        }
+    }
+}
+
+/// The seed-level comparison of the two arms against one kind of opponent: each seed's win rate counts
+/// once (Sect. 6.2's win rate, one value per seed), and the arms are compared by the paired
+/// difference, curriculum minus straight training on the same seed. Rounds of one seed share its trained
+/// predators, so they are not independent draws: the pooled Wilson intervals beside it count rounds and
+/// understate how far a fresh set of seeds may land (docs/LEARNING.md, session 24).
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct SeedLevel {
+    /// Seeds on which both arms played rounds against this kind of opponent (the others are left out).
+    pub seeds: usize,
+    /// Each arm's per-seed win rates (fractions): mean, sd and 95% t interval of the mean, the interval
+    /// cut to 0..1.
+    pub scl: Option<stats::SeedSpread>,
+    pub straight: Option<stats::SeedSpread>,
+    /// Per seed, the curriculum's win rate minus straight training's, over the same seeds (the interval
+    /// cut to −1..1).
+    pub difference: Option<stats::SeedSpread>,
+    /// Which arm is above by the difference's interval ([`Ordering::of_difference`]).
+    pub ordering: Ordering,
+}
+
+/// The report's three seed-level comparisons, one per kind of opponent.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct SeedLevels {
+    pub co_trained: SeedLevel,
+    pub best_response: SeedLevel,
+    pub scripted: SeedLevel,
+}
+
+/// Confidence level of the seed-level intervals.
+const SEED_LEVEL: f64 = 0.95;
+
+impl SeedLevel {
+    /// The comparison over the seeds whose two arms (`arms`: the curriculum's and straight training's
+    /// `(wins, rounds)` of one seed) both played rounds.
+    fn of(seeds: &[SeedIndicators], arms: fn(&SeedIndicators) -> ArmRounds) -> SeedLevel {
+        let rate = |(w, n): (u64, u64)| w as f64 / n as f64;
+        let paired: Vec<(f64, f64)> = seeds
+            .iter()
+            .map(arms)
+            .filter(|(a, b)| a.1 > 0 && b.1 > 0)
+            .map(|(a, b)| (rate(a), rate(b)))
+            .collect();
+        let column = |f: fn(&(f64, f64)) -> f64| paired.iter().map(f).collect::<Vec<f64>>();
+        // An interval is cut to the values it can take: a rate lies in 0..1, a difference of two in −1..1
+        // (with few seeds the t quantile is large: 12.7 for two).
+        let within = |xs: Vec<f64>, (lo, hi): (f64, f64)| {
+            stats::seed_spread(&xs, SEED_LEVEL).map(|s| stats::SeedSpread {
+                lo: s.lo.max(lo),
+                hi: s.hi.min(hi),
+                ..s
+            })
+        };
+        let difference = within(column(|(a, b)| a - b), (-1.0, 1.0));
+        SeedLevel {
+            seeds: paired.len(),
+            scl: within(column(|p| p.0), (0.0, 1.0)),
+            straight: within(column(|p| p.1), (0.0, 1.0)),
+            ordering: Ordering::of_difference(difference.as_ref()),
+            difference,
+        }
+    }
+
+    /// The indicator table's `SCL − straight` cell: the paired difference in percentage points, mean ±
+    /// sd over seeds and the 95% t interval of its mean.
+    fn difference_cell(&self) -> String {
+        match &self.difference {
+            Some(d) => format!(
+                "{:+.1} ± {:.1} pp over {} seeds, 95% t interval [{:+.1}, {:+.1}]",
+                100.0 * d.mean,
+                100.0 * d.sd,
+                d.seeds,
+                100.0 * d.lo,
+                100.0 * d.hi
+            ),
+            None => format!("– ({} seed(s) with both arms' rounds)", self.seeds),
+        }
+    }
+
+    /// The sentence after an ordering in `report.md`: the same comparison seed by seed.
+    fn sentence(&self) -> String {
+        let verdict = match self.ordering {
+            Ordering::SclAbove => {
+                "the curriculum is above: the 95% t interval of the paired difference lies above 0"
+            }
+            Ordering::StraightAbove => {
+                "straight training is above: the 95% t interval of the paired difference lies below 0"
+            }
+            Ordering::Overlapping => {
+                "the 95% t interval of the paired difference contains 0: these seeds do not order the arms"
+            }
+            Ordering::NoRounds | Ordering::FewSeeds => {
+                return format!("Seed by seed: {}.", Ordering::FewSeeds.sentence());
+            }
+        };
+        let d = self.difference.as_ref().expect("an ordering other than FewSeeds has a difference");
+        format!(
+            "Seed by seed ({} seeds, each seed's win rate once): curriculum − straight {:+.1} ± {:.1} points \
+             (mean ± standard error), 95% t interval [{:+.1}, {:+.1}]; {verdict}.",
+            d.seeds,
+            100.0 * d.mean,
+            100.0 * d.se,
+            100.0 * d.lo,
+            100.0 * d.hi
+        )
+    }
+}
+
+impl SeedLevels {
+    /// The three comparisons of a report's seeds.
+    pub fn of(seeds: &[SeedIndicators]) -> SeedLevels {
+        SeedLevels {
+            co_trained: SeedLevel::of(seeds, |s| (s.wins_scl, s.wins_base)),
+            best_response: SeedLevel::of(seeds, |s| (s.br_scl, s.br_base)),
+            scripted: SeedLevel::of(seeds, |s| (s.scripted_scl, s.scripted_base)),
         }
     }
 }
@@ -594,6 +742,8 @@ pub struct ReportJson {
     pub window: usize,
     pub seeds: Vec<SeedJson>,
     pub pooled: PooledJson,
+    /// The arms compared seed by seed, against each kind of opponent ([`SeedLevel`]).
+    pub seed_level: SeedLevels,
     pub notes: Vec<String>,
     /// The curriculum file's `report.note`.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -727,6 +877,7 @@ impl ReportJson {
             team: manifest.team.clone(),
             window: manifest.window,
             seeds: per_seed,
+            seed_level: SeedLevels::of(seeds),
             pooled: PooledJson {
                 win_rate_scl: scl,
                 win_rate_straight: straight,

@@ -1,5 +1,6 @@
 //! Small statistics for reports: mean and spread over seeds, moving averages, episodes to a threshold,
-//! curves of several seeds on one env-step grid. (Rates with Wilson intervals are [`crate::rl::eval::Rate`].)
+//! curves of several seeds on one env-step grid, Student's t intervals of a mean over seeds. (Rates with
+//! Wilson intervals are [`crate::rl::eval::Rate`].)
 
 /// Arithmetic mean; `None` for no values.
 pub fn mean(xs: &[f64]) -> Option<f64> {
@@ -13,6 +14,35 @@ pub fn sample_sd(xs: &[f64]) -> Option<f64> {
     }
     let m = mean(xs)?;
     Some((xs.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (xs.len() - 1) as f64).sqrt())
+}
+
+/// Values over seeds (one per seed, e.g. a seed's win rate, or the paired difference of two arms' win
+/// rates on one seed): their mean, sample standard deviation, standard error of the mean and the
+/// two-sided Student's t interval of the mean at `level` (n − 1 degrees of freedom). The seed is the
+/// unit that varies here: rounds of one seed share its trained policy, so they are not independent
+/// draws, and an interval over pooled rounds understates how far another set of seeds may land.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct SeedSpread {
+    pub seeds: usize,
+    pub mean: f64,
+    pub sd: f64,
+    pub se: f64,
+    pub lo: f64,
+    pub hi: f64,
+}
+
+/// The [`SeedSpread`] of `xs` at `level` (e.g. 0.95); `None` for fewer than two values or a value that
+/// is not finite.
+pub fn seed_spread(xs: &[f64], level: f64) -> Option<SeedSpread> {
+    use statrs::distribution::{ContinuousCDF, StudentsT};
+    if xs.iter().any(|x| !x.is_finite()) {
+        return None;
+    }
+    let (mean, sd) = (mean(xs)?, sample_sd(xs)?);
+    let n = xs.len();
+    let se = sd / (n as f64).sqrt();
+    let t = StudentsT::new(0.0, 1.0, (n - 1) as f64).ok()?.inverse_cdf((1.0 + level) / 2.0);
+    Some(SeedSpread { seeds: n, mean, sd, se, lo: mean - t * se, hi: mean + t * se })
 }
 
 /// Trailing moving average over `window` values; element `i` averages `xs[i+1-window..=i]`
@@ -163,6 +193,27 @@ mod tests {
         assert_eq!(last_window_mean(&xs, 2), Some(7.0));
         assert_eq!(last_window_mean(&xs, 9), Some(4.0));
         assert_eq!(last_window_mean(&[], 2), None);
+    }
+
+    /// Student's t quantiles t(0.975; df) from the tables: 12.706 (1), 4.303 (2), 2.262 (9).
+    #[test]
+    fn seed_spread_is_the_t_interval_of_the_mean() {
+        // 0.6 and 0.5: mean 0.55, sd √(2 · 0.05²) = 0.0707, se 0.05, ± 12.706 · 0.05 = 0.6353.
+        let s = seed_spread(&[0.6, 0.5], 0.95).unwrap();
+        assert_eq!(s.seeds, 2);
+        assert!((s.mean - 0.55).abs() < 1e-12 && (s.se - 0.05).abs() < 1e-12, "{s:?}");
+        assert!((s.lo - (0.55 - 0.63531)).abs() < 1e-4 && (s.hi - (0.55 + 0.63531)).abs() < 1e-4, "{s:?}");
+        // 1, 2, 3: mean 2, sd 1, se 1/√3 = 0.57735, ± 4.303 · 0.57735 = 2.4842.
+        let s = seed_spread(&[1.0, 2.0, 3.0], 0.95).unwrap();
+        assert!((s.sd - 1.0).abs() < 1e-12 && (s.hi - 4.4842).abs() < 1e-3 && (s.lo + 0.4842).abs() < 1e-3);
+        // Ten values 0..9: mean 4.5, sd 3.0277, se 0.95743, ± 2.262 · 0.95743 = 2.1659.
+        let xs: Vec<f64> = (0..10).map(f64::from).collect();
+        let s = seed_spread(&xs, 0.95).unwrap();
+        assert!((s.hi - 6.6659).abs() < 1e-3, "{s:?}");
+        let level = seed_spread(&[0.3, 0.3], 0.95).unwrap();
+        assert_eq!((level.lo, level.hi, level.sd), (0.3, 0.3, 0.0), "no spread: the interval is the mean");
+        assert_eq!(seed_spread(&[0.3], 0.95), None, "one seed has no spread");
+        assert_eq!(seed_spread(&[0.3, f64::NAN], 0.95), None);
     }
 
     #[test]

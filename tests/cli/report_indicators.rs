@@ -1,5 +1,6 @@
 //! The curriculum report from synthetic metrics files: indicator values against hand computation (the
-//! win rates against the scripted opponents too, and their row missing where `eval_scripted.jsonl` is),
+//! win rates against the scripted opponents too, and their row missing where `eval_scripted.jsonl` is;
+//! the arms compared seed by seed, paired differences with their t intervals),
 //! and `report::write` producing report.md (with where a stage advanced early) and the plots from the
 //! files alone; `mrs report` skipping a truncated last line with a warning and rejecting a corrupt one.
 
@@ -205,7 +206,8 @@ fn indicators_match_hand_computation() {
     assert!(
         md.contains(
             "| win rate against the scripted opponents (the scenario's scripted policies), pooled \
-             [95% Wilson] | 95.0% [76.4, 99.1] (19/20) | 40.0% [21.9, 61.3] (8/20) | |"
+             [95% Wilson] | 95.0% [76.4, 99.1] (19/20) | 40.0% [21.9, 61.3] (8/20) | +55.0 ± 7.1 pp over 2 \
+             seeds, 95% t interval [-8.5, +100.0] |"
         ),
         "{md}"
     );
@@ -214,12 +216,28 @@ fn indicators_match_hand_computation() {
             "\nOrdering against the scripted opponents: the curriculum's predators win more evaluation \
              rounds than straight training's, with separated 95% intervals. Outcomes pooled (curriculum / \
              straight): capture 19 / 8, intrusion 0 / 9, timeout 1 / 3; the widest gap in the rounds not won \
-             is `intrusion`: 9 more of them in straight training's.\n"
+             is `intrusion`: 9 more of them in straight training's. Seed by seed (2 seeds, each seed's win \
+             rate once): curriculum − straight +55.0 ± 5.0 points (mean ± standard error), 95% t interval \
+             [-8.5, +100.0]; the 95% t interval of the paired difference contains 0: these seeds do not order \
+             the arms.\n"
         ),
         "{md}"
     );
-    assert!(md.contains("| 8/10 / 5/10 | 10/10 / 4/10 |\n"), "{md}");
-    assert!(md.contains("| 9/10 / 6/10 | 9/10 / 4/10 |\n"), "{md}");
+    // Seed by seed against the co-trained opponents: 8/10 − 5/10 = 0.3 and 9/10 − 6/10 = 0.3, no spread,
+    // so the interval is [30, 30] points and lies above 0. No best responses were trained: no seed has
+    // both arms' rounds.
+    assert!(md.contains("(17/20) | 55.0% [34.2, 74.2] (11/20) | +30.0 ± 0.0 pp over 2 seeds, 95% t interval [+30.0, +30.0] |"), "{md}");
+    assert!(
+        md.contains("the curriculum is above: the 95% t interval of the paired difference lies above 0."),
+        "{md}"
+    );
+    assert!(md.contains("| – (0 seed(s) with both arms' rounds) |"), "{md}");
+    assert!(
+        md.contains("Seed by seed: fewer than two seeds played both arms: no seed-level ordering.\n"),
+        "{md}"
+    );
+    assert!(md.contains("| 8/10 / 5/10 | – / – | 10/10 / 4/10 |\n"), "{md}");
+    assert!(md.contains("| 9/10 / 6/10 | – / – | 9/10 / 4/10 |\n"), "{md}");
 }
 
 /// report.json keeps the rounds against the scripted opponents per seed and pooled; where a run has no
@@ -256,15 +274,34 @@ fn scripted_rounds_in_report_json_and_missing_where_the_file_is() {
         serde_json::json!({"capture": 8, "intrusion": 9, "timeout": 3})
     );
     assert_eq!(pooled["scripted_ordering"], "scl_above");
+    // Seed by seed (see `indicators_match_hand_computation`): the scripted rounds' paired differences 0.6
+    // and 0.5 do not order the arms although the pooled intervals do; the co-trained ones (0.3, 0.3) do.
+    let level = &json["seed_level"];
+    assert_eq!(level["scripted"]["seeds"], 2);
+    assert_eq!(level["scripted"]["ordering"], "overlapping");
+    let d = &level["scripted"]["difference"];
+    assert!((d["mean"].as_f64().unwrap() - 0.55).abs() < 1e-12, "{d}");
+    assert!((d["se"].as_f64().unwrap() - 0.05).abs() < 1e-12, "{d}");
+    assert!((d["lo"].as_f64().unwrap() + 0.085_31).abs() < 1e-4, "{d}");
+    assert_eq!(d["hi"], 1.0, "cut to the largest difference of two rates");
+    assert!((level["scripted"]["scl"]["mean"].as_f64().unwrap() - 0.95).abs() < 1e-12);
+    assert_eq!(level["scripted"]["straight"]["sd"], 0.0);
+    assert_eq!(level["co_trained"]["ordering"], "scl_above");
+    assert_eq!(level["best_response"]["seeds"], 0);
+    assert!(level["best_response"]["difference"].is_null());
+    assert_eq!(level["best_response"]["ordering"], "few_seeds");
 
     // Seed 2's baseline without the file: its cells are missing, straight pools seed 1 alone (4/10 = 40%,
     // Wilson [16.82, 68.73]), still below SCL's [76.39, 99.11].
     let seed2_base = report::stage_dir(dir.path(), 2, "baseline").join(report::EVAL_SCRIPTED);
     std::fs::remove_file(&seed2_base).unwrap();
     let md = std::fs::read_to_string(report::write(dir.path()).unwrap()).unwrap();
-    assert!(md.contains("| 9/10 / 6/10 | 9/10 / – |\n"), "{md}");
+    assert!(md.contains("| 9/10 / 6/10 | – / – | 9/10 / – |\n"), "{md}");
     assert!(
-        md.contains("pooled [95% Wilson] | 95.0% [76.4, 99.1] (19/20) | 40.0% [16.8, 68.7] (4/10) | |"),
+        md.contains(
+            "pooled [95% Wilson] | 95.0% [76.4, 99.1] (19/20) | 40.0% [16.8, 68.7] (4/10) | – (1 seed(s) with \
+             both arms' rounds) |"
+        ),
         "{md}"
     );
     let json = read_json(&dir.path().join("report.json"));
@@ -286,14 +323,16 @@ fn scripted_rounds_in_report_json_and_missing_where_the_file_is() {
     assert!(
         md.contains(
             "| win rate against the scripted opponents (the scenario's scripted policies), pooled \
-             [95% Wilson] | – (no evaluation rounds) | – (no evaluation rounds) | |"
+             [95% Wilson] | – (no evaluation rounds) | – (no evaluation rounds) | – (0 seed(s) with both \
+             arms' rounds) |"
         ),
         "{md}"
     );
-    assert!(md.contains("| 8/10 / 5/10 | – / – |\n"), "{md}");
+    assert!(md.contains("| 8/10 / 5/10 | – / – | – / – |\n"), "{md}");
     assert!(
         md.contains(
-            "\nOrdering against the scripted opponents: an arm played no evaluation rounds: no ordering.\n"
+            "\nOrdering against the scripted opponents: an arm played no evaluation rounds: no ordering. Seed \
+             by seed: fewer than two seeds played both arms: no seed-level ordering.\n"
         ),
         "{md}"
     );
