@@ -100,6 +100,7 @@ impl Args {
             job.log = if self.log.is_empty() { record.log } else { self.log.clone() };
             // Used only when the run was killed before its first checkpoint (it then starts over).
             job.init = record.init;
+            job.init_roles = record.init_roles;
             job.resume = true;
             job
         } else {

@@ -24,6 +24,12 @@
 //! `best_response_trainer` (optional, a partial trainer config like `trainer`) is the best responses'
 //! trainer in place of the target stage's, so that the exploitability check keeps its strength when the
 //! co-trained arms' recipe changes (e.g. fewer update rounds).
+//!
+//! `harden` (optional, e.g. `Episodes(300)`) adds one step of best-response training (PSRO-style) to
+//! each arm: a best response (the `best_response` budget and trainer) is trained against the arm's final
+//! policy, then the arm trains on for `harden` with its own trainer on the target scenario, its
+//! predators starting from its final run and its opponents from that best response; the arm's final
+//! policy, evaluated and checked against a fresh best response, is the hardened one ([`super::run`]).
 
 use super::{Budget, Criterion, Curriculum, Metric, ReportSettings, Stage};
 use crate::diagnostic::UserError;
@@ -58,6 +64,10 @@ struct CurriculumFile {
     /// The best responses' trainer (a partial trainer config); the target stage's when absent.
     #[serde(default)]
     best_response_trainer: Option<Box<RawValue>>,
+    /// Budget of each arm's hardening run (its opponents start from a best response to it); none when
+    /// absent.
+    #[serde(default)]
+    harden: Option<Budget>,
     /// Trainer overrides for every stage (a partial trainer config).
     #[serde(default)]
     trainer: Option<Box<RawValue>>,
@@ -213,6 +223,9 @@ pub fn parse_str(path: &Path, text: &str) -> Result<Curriculum, UserError> {
     if let Some(b) = &file.best_response {
         ctx.check_budget(b, &[Seg::Field("best_response")])?;
     }
+    if let Some(b) = &file.harden {
+        ctx.check_budget(b, &[Seg::Field("harden")])?;
+    }
 
     let mut report = ReportSettings::default();
     if let Some(r) = &file.report {
@@ -256,6 +269,7 @@ pub fn parse_str(path: &Path, text: &str) -> Result<Curriculum, UserError> {
         eval_rounds: file.eval_rounds,
         paper_budget,
         best_response: file.best_response,
+        harden: file.harden,
         best_response_trainer: file
             .best_response_trainer
             .as_ref()

@@ -46,6 +46,9 @@ pub struct Curriculum {
     /// The best responses' trainer overrides (RON text of a partial trainer config) and where the file
     /// writes them; `None`: the target stage's trainer.
     pub best_response_trainer: Option<(String, Range<usize>)>,
+    /// Budget of each arm's hardening run (one PSRO-style step: the arm trains on against opponents
+    /// that start from a best response to its final policy; [`run`]); `None`: no hardening.
+    pub harden: Option<Budget>,
     pub report: ReportSettings,
 }
 
@@ -150,6 +153,7 @@ impl Curriculum {
                     b.budget = b.budget.scaled(f);
                 }
                 self.best_response = self.best_response.map(|b| b.scaled(f));
+                self.harden = self.harden.map(|b| b.scaled(f));
             }
             BudgetChoice::Paper => {
                 for s in &mut self.stages {
@@ -160,6 +164,7 @@ impl Curriculum {
                     b.budget = total.unwrap_or(self.paper_budget);
                 }
                 self.best_response = self.best_response.map(|_| self.paper_budget);
+                self.harden = self.harden.map(|_| self.paper_budget);
             }
         }
         self
@@ -392,6 +397,13 @@ impl Resolved {
                 out,
                 "baseline ({}, {}, replay {}): straight training, every agent fresh",
                 s.name, b.budget, b.replay
+            );
+        }
+        if let (Some(h), Some(br)) = (c.harden, c.best_response_budget()) {
+            let _ = writeln!(
+                out,
+                "hardening: per arm a best response ({br}) to its final policy, then {h} more of the arm's \
+                 training with the opponents starting from it; the arm is judged as hardened"
             );
         }
         let _ = writeln!(out, "seeds {:?}, {} evaluation rounds", c.seeds, c.eval_rounds);

@@ -22,6 +22,7 @@ use crate::rl::{self, Algo, Config, ConfigFlags, InitFrom, TrainJob};
 use crate::run::curriculum::{self as schema, Manifest, ManifestStage};
 use crate::scenario::ir::Scenario;
 use anyhow::{Context, Result};
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -88,6 +89,7 @@ pub fn manifest(r: &Resolved) -> Manifest {
         window: c.report.window,
         threshold: c.report.threshold,
         best_response: c.best_response,
+        harden: c.harden,
         note: c.report.note.clone(),
     }
 }
@@ -174,13 +176,15 @@ pub fn run(r: &Resolved, opts: &Options) -> Result<PathBuf> {
         chains.push(Chain { seed, arm: Arm::Scl });
     }
     let best_response_budget = c.best_response_budget().map_or(0, |b| b.amount());
+    // Hardening adds a best response and the hardening run itself to every chain.
+    let harden_budget = c.harden.map_or(0, |h| h.amount().saturating_add(best_response_budget));
     let chain_total = |chain: &Chain| match chain.arm {
         Arm::Scl => c.stages.iter().fold(0u64, |t, s| t.saturating_add(s.budget.amount())),
         Arm::Straight => c.baseline.as_ref().map_or(0, |b| b.budget.amount()),
     };
-    let total = chains
-        .iter()
-        .fold(0u64, |t, ch| t.saturating_add(chain_total(ch)).saturating_add(best_response_budget));
+    let total = chains.iter().fold(0u64, |t, ch| {
+        t.saturating_add(chain_total(ch)).saturating_add(best_response_budget).saturating_add(harden_budget)
+    });
     let bar = Progress::new(opts.progress, total, chains.len());
     let ctx = ChainCtx {
         r,
@@ -266,20 +270,9 @@ impl ChainCtx<'_> {
                     let eval = i + 1 == c.stages.len();
                     let at = Progressed { slot, done_before };
                     let cfg = &self.configs[i];
-                    run_stage(
-                        r,
-                        opts,
-                        cfg,
-                        &r.scenarios[i],
-                        stage,
-                        stage_seed(seed, i),
-                        &dir,
-                        init,
-                        eval,
-                        self.bar,
-                        &label,
-                        at,
-                    )?;
+                    let start = Start { init, roles: BTreeMap::new() };
+                    let run = (dir.as_path(), stage_seed(seed, i), eval);
+                    run_stage(r, opts, cfg, &r.scenarios[i], stage, run, start, self.bar, &label, at)?;
                     done_before = done_before.saturating_add(stage.budget.amount());
                     previous = Some(dir);
                 }
@@ -294,24 +287,115 @@ impl ChainCtx<'_> {
                 let dir = schema::stage_dir(&opts.run_dir, seed, &b.name);
                 let label = format!("seed {seed} · baseline (straight training)");
                 let at = Progressed { slot, done_before };
-                run_stage(r, opts, cfg, sc, b, seed, &dir, None, true, self.bar, &label, at)?;
+                run_stage(r, opts, cfg, sc, b, (&dir, seed, true), Start::fresh(), self.bar, &label, at)?;
                 done_before = done_before.saturating_add(b.budget.amount());
                 (b.name.clone(), "straight")
             }
+        };
+        let target = &r.scenarios[r.scenarios.len() - 1];
+        let final_name = match c.harden {
+            Some(budget) => self.harden(slot, chain, &final_name, budget, what, &mut done_before)?,
+            None => final_name,
         };
         // Exploitability: fresh opponents trained against the arm's frozen final policy.
         let (Some(budget), Some(cfg)) = (c.best_response_budget(), self.br_config) else {
             return Ok(());
         };
-        let target = &r.scenarios[r.scenarios.len() - 1];
         let label = format!("seed {seed} · best response to {what}");
         let against = schema::stage_dir(&opts.run_dir, seed, &final_name);
         let dir = schema::stage_dir(&opts.run_dir, seed, &schema::best_response_name(&final_name));
         let br = BestResponse { config: cfg, scenario: target, budget, against: &against };
         best_response(r, opts, &br, seed, &dir, self.bar, &label, Progressed { slot, done_before })
     }
+
+    /// One PSRO-style step for the arm whose final run is `arm` (`harden: Some(budget)`): a best
+    /// response (the best responses' budget and trainer, its own seed) is trained against the arm's
+    /// frozen final policy, then the arm trains on for `budget` with its own trainer on the target
+    /// scenario, every agent of the report team starting from the arm's final run (actor, critic,
+    /// targets, optimiser state) and every other agent from that best response, so the arm's predators
+    /// learn against the opponents that beat them while those go on learning too. Returns the hardening
+    /// run's name, the arm's final policy from then on (evaluated as a stage is).
+    fn harden(
+        &self,
+        slot: usize,
+        chain: &Chain,
+        arm: &str,
+        budget: Budget,
+        what: &str,
+        done_before: &mut u64,
+    ) -> Result<String> {
+        let (r, opts) = (self.r, self.opts);
+        let c = &r.curriculum;
+        let seed = chain.seed;
+        let (Some(br_budget), Some(br_cfg)) = (c.best_response_budget(), self.br_config) else {
+            anyhow::bail!("hardening needs a best response, and this curriculum has no stages");
+        };
+        let (stage, scenario, cfg) = match chain.arm {
+            Arm::Scl => (c.stages.last(), r.scenarios.last(), self.configs.last()),
+            Arm::Straight => (c.baseline.as_ref(), r.baseline_scenario.as_ref(), self.base_config),
+        };
+        let (Some(stage), Some(scenario), Some(cfg)) = (stage, scenario, cfg) else {
+            anyhow::bail!("{what}: no final run to harden");
+        };
+        let arm_dir = schema::stage_dir(&opts.run_dir, seed, arm);
+        let br_dir = schema::stage_dir(&opts.run_dir, seed, &schema::harden_best_response_name(arm));
+        let label = format!("seed {seed} · best response to {what}, for hardening");
+        let br = BestResponse { config: br_cfg, scenario, budget: br_budget, against: &arm_dir };
+        let at = Progressed { slot, done_before: *done_before };
+        best_response(r, opts, &br, seed ^ HARDEN_SEED, &br_dir, self.bar, &label, at)?;
+        *done_before = done_before.saturating_add(br_budget.amount());
+
+        let name = schema::hardened_name(arm);
+        let dir = schema::stage_dir(&opts.run_dir, seed, &name);
+        let run = Stage { name: name.clone(), budget, until: None, until_span: None, ..stage.clone() };
+        let roles = scenario
+            .roles
+            .iter()
+            .filter(|role| role.team != r.team)
+            .map(|role| (role.name.clone(), br_dir.clone()))
+            .collect();
+        let start = Start { init: Some(InitFrom { checkpoint: arm_dir, agent_map: None }), roles };
+        let label = format!("seed {seed} · hardening {what} against its best response");
+        let at = Progressed { slot, done_before: *done_before };
+        run_stage(
+            r,
+            opts,
+            cfg,
+            scenario,
+            &run,
+            (&dir, seed ^ HARDEN_SEED, true),
+            start,
+            self.bar,
+            &label,
+            at,
+        )?;
+        *done_before = done_before.saturating_add(budget.amount());
+        Ok(name)
+    }
 }
 
+/// Mixed into a seed for an arm's hardening runs (its best response and the run that trains on against
+/// it), so that they differ from the exploitability check's best response.
+const HARDEN_SEED: u64 = 0x4a2d_e9ed;
+
+/// Where a run's weights start: `init` (a previous run, by agent map or id), then per role another
+/// run's agents of the same ids ([`rl::TrainJob::init_roles`]).
+#[derive(Debug, Clone)]
+struct Start {
+    init: Option<InitFrom>,
+    roles: BTreeMap<String, PathBuf>,
+}
+
+impl Start {
+    /// Fresh weights.
+    fn fresh() -> Start {
+        Start { init: None, roles: BTreeMap::new() }
+    }
+}
+
+/// Trains (or resumes) one run of a chain, `(dir, seed, evaluate)`: in `dir` with `seed`, starting from
+/// `start`, and with `evaluate` plays its final policy's evaluation rounds against its own opponents
+/// and the scripted ones; marks it finished (`stage.json`).
 #[allow(clippy::too_many_arguments)]
 fn run_stage(
     r: &Resolved,
@@ -319,14 +403,13 @@ fn run_stage(
     config: &Config,
     scenario: &Scenario,
     stage: &Stage,
-    seed: u64,
-    dir: &Path,
-    init: Option<InitFrom>,
-    evaluate: bool,
+    (dir, seed, evaluate): (&Path, u64, bool),
+    start: Start,
     bar: &Progress,
     label: &str,
     at: Progressed,
 ) -> Result<()> {
+    let init = start.init;
     if dir.join(STAGE_DONE).exists() {
         bar.done(at, stage.budget.amount());
         return Ok(());
@@ -336,6 +419,7 @@ fn run_stage(
     job.config = config.clone();
     job.slots = Some(r.layout.clone());
     job.init = if resume { None } else { init.clone() };
+    job.init_roles = if resume { BTreeMap::new() } else { start.roles };
     job.resume = resume;
     job.device = opts.device;
     job.abort_after_steps = opts.abort_after_steps;

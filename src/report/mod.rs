@@ -35,7 +35,7 @@ use std::path::{Path, PathBuf};
 
 pub use crate::run::curriculum::{
     EVAL_ROUNDS, EVAL_SCRIPTED, MANIFEST, METRICS, Manifest, ManifestStage, STAGE_DONE, StageDone,
-    best_response_name, eval_rounds, stage_dir,
+    best_response_name, eval_rounds, harden_best_response_name, hardened_name, stage_dir,
 };
 
 pub use crate::run::read_records;
@@ -60,6 +60,11 @@ pub struct SeedRuns {
     /// run has no `eval_scripted.jsonl`, e.g. one finished by an older binary).
     pub scripted_scl: Vec<EpisodeRecord>,
     pub scripted_baseline: Vec<EpisodeRecord>,
+    /// With hardening (the manifest's `harden`), each arm's two further training runs, the best response
+    /// its opponents start from and the hardening run itself (empty without): their wall time counts in
+    /// the arm's computation time, and the evaluation rounds above are the hardening run's.
+    pub harden_scl: Vec<Vec<EpisodeRecord>>,
+    pub harden_baseline: Vec<Vec<EpisodeRecord>>,
 }
 
 /// Reads every seed's records of a curriculum run.
@@ -72,16 +77,30 @@ pub fn read_runs(run: &Path, manifest: &Manifest) -> Result<Vec<SeedRuns>> {
             s.stages.push(read_records(&dir.join(METRICS))?);
             s.done.push(StageDone::read(&dir)?);
         }
+        // Each arm's final policy is its last run's, or its hardening run's.
+        let hardening = |arm: &str| -> Result<Vec<Vec<EpisodeRecord>>> {
+            if manifest.harden.is_none() {
+                return Ok(Vec::new());
+            }
+            [harden_best_response_name(arm), hardened_name(arm)]
+                .iter()
+                .map(|name| read_records(&stage_dir(run, seed, name).join(METRICS)))
+                .collect()
+        };
         let last = manifest.stages.last().map(|s| s.name.as_str()).unwrap_or("");
-        s.eval_scl = read_records(&eval_rounds(&stage_dir(run, seed, last)))?;
-        s.scripted_scl = read_records(&stage_dir(run, seed, last).join(EVAL_SCRIPTED))?;
-        s.br_scl = read_records(&eval_rounds(&stage_dir(run, seed, &best_response_name(last))))?;
+        let fin = manifest.final_name(last);
+        s.eval_scl = read_records(&eval_rounds(&stage_dir(run, seed, &fin)))?;
+        s.scripted_scl = read_records(&stage_dir(run, seed, &fin).join(EVAL_SCRIPTED))?;
+        s.br_scl = read_records(&eval_rounds(&stage_dir(run, seed, &best_response_name(&fin))))?;
+        s.harden_scl = hardening(last)?;
         if let Some(b) = &manifest.baseline {
-            let base = stage_dir(run, seed, &b.name);
-            s.baseline = read_records(&base.join(METRICS))?;
+            s.baseline = read_records(&stage_dir(run, seed, &b.name).join(METRICS))?;
+            let fin = manifest.final_name(&b.name);
+            let base = stage_dir(run, seed, &fin);
             s.eval_baseline = read_records(&eval_rounds(&base))?;
             s.scripted_baseline = read_records(&base.join(EVAL_SCRIPTED))?;
-            s.br_baseline = read_records(&eval_rounds(&stage_dir(run, seed, &best_response_name(&b.name))))?;
+            s.br_baseline = read_records(&eval_rounds(&stage_dir(run, seed, &best_response_name(&fin))))?;
+            s.harden_baseline = hardening(&b.name)?;
         }
         out.push(s);
     }
@@ -164,8 +183,9 @@ pub fn indicators(
         threshold,
         speed_scl: stats::episodes_to_threshold(&scl, window, threshold),
         speed_base: stats::episodes_to_threshold(&base, window, threshold),
-        wall_scl: runs.stages.iter().map(|s| wall_seconds(s)).sum(),
-        wall_base: wall_seconds(&runs.baseline),
+        wall_scl: runs.stages.iter().chain(&runs.harden_scl).map(|s| wall_seconds(s)).sum(),
+        wall_base: wall_seconds(&runs.baseline)
+            + runs.harden_baseline.iter().map(|s| wall_seconds(s)).sum::<f64>(),
         wins_scl: wins(&runs.eval_scl, team),
         wins_base: wins(&runs.eval_baseline, team),
         br_scl: wins(&runs.br_scl, team),

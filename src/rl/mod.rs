@@ -105,6 +105,11 @@ pub struct TrainJob {
     pub policies: BTreeMap<String, RolePolicy>,
     /// Initial weights (ignored when resuming).
     pub init: Option<InitFrom>,
+    /// Per role, a run (directory or checkpoint) whose agents of the same ids this run's agents of that
+    /// role start from (actor, critic, targets, optimiser state), applied after `init`, so that one run
+    /// can start from several: a curriculum's hardening run takes its predators from the arm's final
+    /// run and its opponents from the best response trained against them. Ignored when resuming.
+    pub init_roles: BTreeMap<String, PathBuf>,
     /// Continue the run in `run_dir` from its checkpoint (counters, networks, optimiser, RNG).
     pub resume: bool,
     pub device: tch::Device,
@@ -137,6 +142,7 @@ impl TrainJob {
             slots: None,
             policies: BTreeMap::new(),
             init: None,
+            init_roles: BTreeMap::new(),
             resume: false,
             device: tch::Device::Cpu,
             progress: false,

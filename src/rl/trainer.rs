@@ -968,6 +968,24 @@ fn start(
         let only_actor = src.algo != job.algo || src.agents.len() != meta.agents.len();
         learner.transfer(&state, &src.group_of, &map, only_actor)?;
     }
+    for (role, path) in &job.init_roles {
+        let (state, src) = load_checkpoint(path)?;
+        let map: Vec<Option<usize>> = meta
+            .agents
+            .iter()
+            .zip(&meta.roles)
+            .map(|(id, r)| if r == role { src.agents.iter().position(|s| s == id) } else { None })
+            .collect();
+        if !map.iter().any(Option::is_some) {
+            return Err(UserError::plain(format!(
+                "{}: has no agent of role `{role}` to start it from",
+                path.display()
+            ))
+            .into());
+        }
+        let only_actor = src.algo != job.algo || src.agents.len() != meta.agents.len();
+        learner.transfer(&state, &src.group_of, &map, only_actor)?;
+    }
     Ok(())
 }
 
@@ -1255,6 +1273,7 @@ fn job_record(job: &TrainJob) -> JobRecord {
         seed: job.seed,
         policies: job.policies.clone(),
         init: job.init.clone(),
+        init_roles: job.init_roles.clone(),
         stop: job.stop.clone(),
         mrs_version: env!("CARGO_PKG_VERSION").into(),
         git_commit: env!("MRS_GIT_COMMIT").into(),

@@ -52,6 +52,10 @@ pub struct Manifest {
     /// The best responses' training budget when the curriculum fixes one (else the target stage's).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub best_response: Option<Budget>,
+    /// The budget of each arm's hardening run, when the curriculum has one: the arm's final policy is
+    /// then its hardening run's ([`hardened_name`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub harden: Option<Budget>,
     /// The curriculum file's `report.note`, when it has one.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub note: Option<String>,
@@ -136,6 +140,25 @@ impl Manifest {
 /// The run name of the best response trained against run `arm` (a stage or the baseline).
 pub fn best_response_name(arm: &str) -> String {
     format!("br-{arm}")
+}
+
+/// The run name of arm `arm`'s hardening run (`harden-4-scenario4`, `harden-baseline`): the arm trained
+/// on against opponents that start from [`harden_best_response_name`]'s best response.
+pub fn hardened_name(arm: &str) -> String {
+    format!("harden-{arm}")
+}
+
+/// The run name of the best response a hardening run's opponents start from (`harden-br-baseline`).
+pub fn harden_best_response_name(arm: &str) -> String {
+    format!("harden-br-{arm}")
+}
+
+impl Manifest {
+    /// The run that holds arm `arm`'s final policy (its last stage or the baseline): the arm itself, or
+    /// its hardening run when the curriculum hardens.
+    pub fn final_name(&self, arm: &str) -> String {
+        if self.harden.is_some() { hardened_name(arm) } else { arm.to_string() }
+    }
 }
 
 #[cfg(test)]

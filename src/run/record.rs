@@ -92,6 +92,10 @@ pub struct JobRecord {
     pub seed: u64,
     pub policies: BTreeMap<String, RolePolicy>,
     pub init: Option<InitFrom>,
+    /// Roles whose agents start from another run's agents of the same ids (actor, critic, targets and
+    /// optimiser state) instead of `init`'s ([`crate::rl::TrainJob::init_roles`]); absent when none.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub init_roles: BTreeMap<String, PathBuf>,
     /// The early-stop rule, if any (absent in older files).
     #[serde(default)]
     pub stop: Option<stop::StopRule>,

@@ -87,6 +87,7 @@ fn manifest() -> Manifest {
         window: 2,
         threshold: None,
         best_response: None,
+        harden: None,
         note: Some("Both arms clone the guard.".into()),
     }
 }

@@ -5,6 +5,7 @@
 mod support;
 
 mod curriculum_early;
+mod curriculum_harden;
 mod curriculum_resume;
 mod curriculum_transfer;
 mod logs;
