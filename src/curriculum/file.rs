@@ -25,6 +25,11 @@
 //! trainer in place of the target stage's, so that the exploitability check keeps its strength when the
 //! co-trained arms' recipe changes (e.g. fewer update rounds).
 //!
+//! `best_responses` (optional, default 1) is how many best responses, each from a seed of its own, are
+//! trained against each arm's final policy: two fresh opponents trained against the same predators can
+//! end far apart (docs/LEARNING.md, session 25), so the report gives the rounds pooled over them and the
+//! worst of them, the strongest exploit found.
+//!
 //! `harden` (optional, e.g. `Episodes(300)`) adds one step of best-response training (PSRO-style) to
 //! each arm: a best response (the `best_response` budget and trainer) is trained against the arm's final
 //! policy, then the arm trains on for `harden` with its own trainer on the target scenario, its
@@ -64,6 +69,9 @@ struct CurriculumFile {
     /// The best responses' trainer (a partial trainer config); the target stage's when absent.
     #[serde(default)]
     best_response_trainer: Option<Box<RawValue>>,
+    /// Best responses per arm, each from its own seed; 1 when absent.
+    #[serde(default)]
+    best_responses: Option<u32>,
     /// Budget of each arm's hardening run (its opponents start from a best response to it); none when
     /// absent.
     #[serde(default)]
@@ -223,6 +231,13 @@ pub fn parse_str(path: &Path, text: &str) -> Result<Curriculum, UserError> {
     if let Some(b) = &file.best_response {
         ctx.check_budget(b, &[Seg::Field("best_response")])?;
     }
+    if file.best_responses == Some(0) {
+        return Err(ctx.err(
+            &[Seg::Field("best_responses")],
+            "the exploitability check needs at least 1 best response per arm",
+            "expected ≥ 1",
+        ));
+    }
     if let Some(b) = &file.harden {
         ctx.check_budget(b, &[Seg::Field("harden")])?;
     }
@@ -269,6 +284,7 @@ pub fn parse_str(path: &Path, text: &str) -> Result<Curriculum, UserError> {
         eval_rounds: file.eval_rounds,
         paper_budget,
         best_response: file.best_response,
+        best_responses: file.best_responses.unwrap_or(1),
         harden: file.harden,
         best_response_trainer: file
             .best_response_trainer

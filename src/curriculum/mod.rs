@@ -46,6 +46,8 @@ pub struct Curriculum {
     /// The best responses' trainer overrides (RON text of a partial trainer config) and where the file
     /// writes them; `None`: the target stage's trainer.
     pub best_response_trainer: Option<(String, Range<usize>)>,
+    /// Best responses trained against each arm's final policy, each from its own seed (≥ 1).
+    pub best_responses: u32,
     /// Budget of each arm's hardening run (one PSRO-style step: the arm trains on against opponents
     /// that start from a best response to its final policy; [`run`]); `None`: no hardening.
     pub harden: Option<Budget>,

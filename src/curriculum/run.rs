@@ -89,6 +89,7 @@ pub fn manifest(r: &Resolved) -> Manifest {
         window: c.report.window,
         threshold: c.report.threshold,
         best_response: c.best_response,
+        best_responses: c.best_responses,
         harden: c.harden,
         note: c.report.note.clone(),
     }
@@ -178,6 +179,7 @@ pub fn run(r: &Resolved, opts: &Options) -> Result<PathBuf> {
     let best_response_budget = c.best_response_budget().map_or(0, |b| b.amount());
     // Hardening adds a best response and the hardening run itself to every chain.
     let harden_budget = c.harden.map_or(0, |h| h.amount().saturating_add(best_response_budget));
+    let best_response_budget = best_response_budget.saturating_mul(u64::from(c.best_responses));
     let chain_total = |chain: &Chain| match chain.arm {
         Arm::Scl => c.stages.iter().fold(0u64, |t, s| t.saturating_add(s.budget.amount())),
         Arm::Straight => c.baseline.as_ref().map_or(0, |b| b.budget.amount()),
@@ -297,15 +299,24 @@ impl ChainCtx<'_> {
             Some(budget) => self.harden(slot, chain, &final_name, budget, what, &mut done_before)?,
             None => final_name,
         };
-        // Exploitability: fresh opponents trained against the arm's frozen final policy.
+        // Exploitability: fresh opponents trained against the arm's frozen final policy, as many as the
+        // file says, each from its own seed (the first from the seed itself).
         let (Some(budget), Some(cfg)) = (c.best_response_budget(), self.br_config) else {
             return Ok(());
         };
-        let label = format!("seed {seed} · best response to {what}");
         let against = schema::stage_dir(&opts.run_dir, seed, &final_name);
-        let dir = schema::stage_dir(&opts.run_dir, seed, &schema::best_response_name(&final_name));
         let br = BestResponse { config: cfg, scenario: target, budget, against: &against };
-        best_response(r, opts, &br, seed, &dir, self.bar, &label, Progressed { slot, done_before })
+        for k in 0..c.best_responses {
+            let label = match c.best_responses {
+                1 => format!("seed {seed} · best response to {what}"),
+                n => format!("seed {seed} · best response {}/{n} to {what}", k + 1),
+            };
+            let dir = schema::stage_dir(&opts.run_dir, seed, &schema::nth_best_response_name(&final_name, k));
+            let br_seed = seed ^ u64::from(k).wrapping_mul(NTH_BEST_RESPONSE_SEED);
+            best_response(r, opts, &br, br_seed, &dir, self.bar, &label, Progressed { slot, done_before })?;
+            done_before = done_before.saturating_add(budget.amount());
+        }
+        Ok(())
     }
 
     /// One PSRO-style step for the arm whose final run is `arm` (`harden: Some(budget)`): a best
@@ -373,6 +384,9 @@ impl ChainCtx<'_> {
         Ok(name)
     }
 }
+
+/// Times `k`, mixed into a seed for the `k`-th best response against an arm (0 for the first).
+const NTH_BEST_RESPONSE_SEED: u64 = 0x9E37_79B9_7F4A_7C15;
 
 /// Mixed into a seed for an arm's hardening runs (its best response and the run that trains on against
 /// it), so that they differ from the exploitability check's best response.

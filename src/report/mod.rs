@@ -35,7 +35,8 @@ use std::path::{Path, PathBuf};
 
 pub use crate::run::curriculum::{
     EVAL_ROUNDS, EVAL_SCRIPTED, MANIFEST, METRICS, Manifest, ManifestStage, STAGE_DONE, StageDone,
-    best_response_name, eval_rounds, harden_best_response_name, hardened_name, stage_dir,
+    best_response_name, eval_rounds, harden_best_response_name, hardened_name, nth_best_response_name,
+    stage_dir,
 };
 
 pub use crate::run::read_records;
@@ -54,8 +55,11 @@ pub struct SeedRuns {
     pub eval_baseline: Vec<EpisodeRecord>,
     /// Evaluation rounds of the same policies against opponents trained as a best response to them
     /// (empty where none was trained).
+    /// Pooled over the curriculum's `best_responses`; each one's rounds are in `br_each_*`.
     pub br_scl: Vec<EpisodeRecord>,
     pub br_baseline: Vec<EpisodeRecord>,
+    pub br_each_scl: Vec<Vec<EpisodeRecord>>,
+    pub br_each_baseline: Vec<Vec<EpisodeRecord>>,
     /// Evaluation rounds of the same policies against the scenario's scripted opponents (empty where the
     /// run has no `eval_scripted.jsonl`, e.g. one finished by an older binary).
     pub scripted_scl: Vec<EpisodeRecord>,
@@ -91,7 +95,14 @@ pub fn read_runs(run: &Path, manifest: &Manifest) -> Result<Vec<SeedRuns>> {
         let fin = manifest.final_name(last);
         s.eval_scl = read_records(&eval_rounds(&stage_dir(run, seed, &fin)))?;
         s.scripted_scl = read_records(&stage_dir(run, seed, &fin).join(EVAL_SCRIPTED))?;
-        s.br_scl = read_records(&eval_rounds(&stage_dir(run, seed, &best_response_name(&fin))))?;
+        // Every best response's rounds against an arm's final run `fin`, in order.
+        let best_responses = |fin: &str| -> Result<Vec<Vec<EpisodeRecord>>> {
+            (0..manifest.best_responses)
+                .map(|k| read_records(&eval_rounds(&stage_dir(run, seed, &nth_best_response_name(fin, k)))))
+                .collect()
+        };
+        s.br_each_scl = best_responses(&fin)?;
+        s.br_scl = s.br_each_scl.concat();
         s.harden_scl = hardening(last)?;
         if let Some(b) = &manifest.baseline {
             s.baseline = read_records(&stage_dir(run, seed, &b.name).join(METRICS))?;
@@ -99,7 +110,8 @@ pub fn read_runs(run: &Path, manifest: &Manifest) -> Result<Vec<SeedRuns>> {
             let base = stage_dir(run, seed, &fin);
             s.eval_baseline = read_records(&eval_rounds(&base))?;
             s.scripted_baseline = read_records(&base.join(EVAL_SCRIPTED))?;
-            s.br_baseline = read_records(&eval_rounds(&stage_dir(run, seed, &best_response_name(&fin))))?;
+            s.br_each_baseline = best_responses(&fin)?;
+            s.br_baseline = s.br_each_baseline.concat();
             s.harden_baseline = hardening(&b.name)?;
         }
         out.push(s);
@@ -115,6 +127,16 @@ pub fn returns(records: &[EpisodeRecord], role: &str) -> Vec<f64> {
 /// Wins of `team` and rounds played.
 pub fn wins(records: &[EpisodeRecord], team: &str) -> (u64, u64) {
     (records.iter().filter(|r| r.winner.as_deref() == Some(team)).count() as u64, records.len() as u64)
+}
+
+/// Among several runs' evaluation rounds (an arm's best responses), the `(wins, rounds)` of `team` in the
+/// one it won fewest of, the first on a tie; runs without rounds are left out, `(0, 0)` when all are.
+pub fn worst(runs: &[Vec<EpisodeRecord>], team: &str) -> (u64, u64) {
+    runs.iter()
+        .filter(|r| !r.is_empty())
+        .map(|r| wins(r, team))
+        .min_by(|a, b| (a.0 * b.1).cmp(&(b.0 * a.1)))
+        .unwrap_or((0, 0))
 }
 
 /// Wall seconds of a run: its last record's accumulated `wall_s`.
@@ -143,8 +165,13 @@ pub struct SeedIndicators {
     pub wins_scl: (u64, u64),
     pub wins_base: (u64, u64),
     /// Wins and rounds against a best response to each arm's final policy.
+    /// Pooled over the arm's best responses.
     pub br_scl: (u64, u64),
     pub br_base: (u64, u64),
+    /// The best response that the arm's predators won fewest rounds against (the strongest exploit
+    /// found; the first on a tie; `(0, 0)` without any).
+    pub br_worst_scl: (u64, u64),
+    pub br_worst_base: (u64, u64),
     /// Wins and rounds against the scenario's scripted opponents (`(0, 0)`: not played).
     pub scripted_scl: (u64, u64),
     pub scripted_base: (u64, u64),
@@ -190,6 +217,8 @@ pub fn indicators(
         wins_base: wins(&runs.eval_baseline, team),
         br_scl: wins(&runs.br_scl, team),
         br_base: wins(&runs.br_baseline, team),
+        br_worst_scl: worst(&runs.br_each_scl, team),
+        br_worst_base: worst(&runs.br_each_baseline, team),
         scripted_scl: wins(&runs.scripted_scl, team),
         scripted_base: wins(&runs.scripted_baseline, team),
     }
@@ -222,6 +251,15 @@ pub(crate) fn win_cell(seeds: &[(u64, u64)]) -> String {
 /// One seed's `wins/rounds`, or `–` when it played no rounds (a file an older binary did not write).
 fn rounds_cell((w, n): (u64, u64)) -> String {
     if n == 0 { "–".to_string() } else { format!("{w}/{n}") }
+}
+
+/// One seed's wins against its best responses: pooled, and with several the strongest one's.
+fn br_cell(pooled: (u64, u64), worst: (u64, u64), n: u32) -> String {
+    if n > 1 && worst.1 > 0 {
+        format!("{} (worst {})", rounds_cell(pooled), rounds_cell(worst))
+    } else {
+        rounds_cell(pooled)
+    }
 }
 
 /// `rate% [lo, hi] (k/n)` with the 95% Wilson interval, or `–` when there were no rounds.
@@ -341,14 +379,30 @@ pub fn markdown(
         (None, Some(last)) => format!("the target stage's {}", last.budget),
         (None, None) => "the target stage's budget".to_string(),
     };
+    let n_br = m.best_responses;
+    let which = if n_br == 1 {
+        "a best response (fresh opponents".to_string()
+    } else {
+        format!("{n_br} best responses per seed (each fresh opponents from its own seed,")
+    };
     let _ = writeln!(
         out,
-        "| win rate against a best response (fresh opponents trained against the frozen final policy for \
-         {br_budget}), pooled [95% Wilson] | {} | {} | {} |",
+        "| win rate against {which} trained against the frozen final policy for {br_budget}), pooled \
+         [95% Wilson] | {} | {} | {} |",
         win_cell(&seeds.iter().map(|s| s.br_scl).collect::<Vec<_>>()),
         win_cell(&seeds.iter().map(|s| s.br_base).collect::<Vec<_>>()),
         levels.best_response.difference_cell()
     );
+    if n_br > 1 {
+        let _ = writeln!(
+            out,
+            "| win rate against the strongest of each seed's {n_br} best responses (the one the predators \
+             won fewest rounds against), pooled [95% Wilson] | {} | {} | {} |",
+            win_cell(&seeds.iter().map(|s| s.br_worst_scl).collect::<Vec<_>>()),
+            win_cell(&seeds.iter().map(|s| s.br_worst_base).collect::<Vec<_>>()),
+            levels.best_response_worst.difference_cell()
+        );
+    }
     let _ = writeln!(
         out,
         "| win rate against the scripted opponents (the scenario's scripted policies), pooled [95% \
@@ -385,12 +439,24 @@ pub fn markdown(
         ),
     ];
     for (against, wins, scl, straight, level) in kinds {
+        let against = match (against, n_br) {
+            ("a best response", n) if n > 1 => format!("{n} best responses per seed (pooled)"),
+            (a, _) => a.to_string(),
+        };
         let _ = writeln!(
             out,
             "\nOrdering against {against}: {}.{} {}",
             Ordering::of_seeds(seeds, wins).sentence(),
             outcome_gap(&pooled_outcomes(runs, scl), &pooled_outcomes(runs, straight), &won),
             level.sentence()
+        );
+    }
+    if n_br > 1 {
+        let _ = writeln!(
+            out,
+            "\nOrdering against each seed's strongest of its {n_br} best responses: {}. {}",
+            Ordering::of_seeds(seeds, |s| (s.br_worst_scl, s.br_worst_base)).sentence(),
+            levels.best_response_worst.sentence()
         );
     }
     if let Some(note) = &m.note {
@@ -419,8 +485,8 @@ pub fn markdown(
             s.wins_scl.1,
             s.wins_base.0,
             s.wins_base.1,
-            rounds_cell(s.br_scl),
-            rounds_cell(s.br_base),
+            br_cell(s.br_scl, s.br_worst_scl, n_br),
+            br_cell(s.br_base, s.br_worst_base, n_br),
             rounds_cell(s.scripted_scl),
             rounds_cell(s.scripted_base)
         );
@@ -509,6 +575,9 @@ pub struct ArmJson {
     pub best_response_win_rate: Option<crate::rl::eval::Rate>,
     /// Rounds against that best response per outcome (empty: none).
     pub best_response_outcomes: BTreeMap<String, u64>,
+    /// With several best responses (`best_responses`), the win rate above pools their rounds; this is
+    /// the one the predators won fewest rounds against (`None`: none played).
+    pub best_response_worst_win_rate: Option<crate::rl::eval::Rate>,
     /// Win rate of the same final policy against the scenario's scripted opponents (`None`: no
     /// `eval_scripted.jsonl`).
     pub scripted_win_rate: Option<crate::rl::eval::Rate>,
@@ -535,6 +604,9 @@ pub struct PooledJson {
     /// Against a best response to each arm's final policy.
     pub best_response_win_rate_scl: crate::rl::eval::Rate,
     pub best_response_win_rate_straight: crate::rl::eval::Rate,
+    /// Against each seed's strongest best response, pooled over seeds (`None`: none played).
+    pub best_response_worst_win_rate_scl: Option<crate::rl::eval::Rate>,
+    pub best_response_worst_win_rate_straight: Option<crate::rl::eval::Rate>,
     pub outcomes_scl: BTreeMap<String, u64>,
     pub outcomes_straight: BTreeMap<String, u64>,
     pub best_response_outcomes_scl: BTreeMap<String, u64>,
@@ -550,6 +622,8 @@ pub struct PooledJson {
     pub ordering: Ordering,
     /// Which arm is above against a best response to each arm's final policy.
     pub best_response_ordering: Ordering,
+    /// The same against each seed's strongest best response.
+    pub best_response_worst_ordering: Ordering,
     /// Which arm is above against the scenario's scripted opponents.
     pub scripted_ordering: Ordering,
     pub computation_s_scl: f64,
@@ -659,7 +733,10 @@ pub struct SeedLevel {
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct SeedLevels {
     pub co_trained: SeedLevel,
+    /// Each seed's rounds pooled over its best responses.
     pub best_response: SeedLevel,
+    /// Each seed's strongest best response (the same as `best_response` with one per seed).
+    pub best_response_worst: SeedLevel,
     pub scripted: SeedLevel,
 }
 
@@ -748,6 +825,7 @@ impl SeedLevels {
         SeedLevels {
             co_trained: SeedLevel::of(seeds, |s| (s.wins_scl, s.wins_base)),
             best_response: SeedLevel::of(seeds, |s| (s.br_scl, s.br_base)),
+            best_response_worst: SeedLevel::of(seeds, |s| (s.br_worst_scl, s.br_worst_base)),
             scripted: SeedLevel::of(seeds, |s| (s.scripted_scl, s.scripted_base)),
         }
     }
@@ -841,6 +919,7 @@ impl ReportJson {
             |wins: (u64, u64), eval: &[EpisodeRecord], j: f64, a: f64, sp: Option<usize>, w: f64| ArmJson {
                 best_response_win_rate: None,
                 best_response_outcomes: BTreeMap::new(),
+                best_response_worst_win_rate: None,
                 scripted_win_rate: None,
                 scripted_outcomes: BTreeMap::new(),
                 win_rate: Rate::of(wins.0, wins.1),
@@ -860,6 +939,7 @@ impl ReportJson {
                 scl: ArmJson {
                     best_response_win_rate: played(s.br_scl),
                     best_response_outcomes: outcome_counts(&r.br_scl),
+                    best_response_worst_win_rate: played(s.br_worst_scl),
                     scripted_win_rate: played(s.scripted_scl),
                     scripted_outcomes: outcome_counts(&r.scripted_scl),
                     ..arm(s.wins_scl, &r.eval_scl, s.jumpstart_scl, s.asymptotic_scl, s.speed_scl, s.wall_scl)
@@ -867,6 +947,7 @@ impl ReportJson {
                 straight: ArmJson {
                     best_response_win_rate: played(s.br_base),
                     best_response_outcomes: outcome_counts(&r.br_baseline),
+                    best_response_worst_win_rate: played(s.br_worst_base),
                     scripted_win_rate: played(s.scripted_base),
                     scripted_outcomes: outcome_counts(&r.scripted_baseline),
                     ..arm(
@@ -903,6 +984,8 @@ impl ReportJson {
                 win_rate_straight: straight,
                 best_response_win_rate_scl: pool(&|s| s.br_scl),
                 best_response_win_rate_straight: pool(&|s| s.br_base),
+                best_response_worst_win_rate_scl: played(sum(&|s| s.br_worst_scl)),
+                best_response_worst_win_rate_straight: played(sum(&|s| s.br_worst_base)),
                 outcomes_scl: pooled_outcomes(runs, |r| &r.eval_scl),
                 outcomes_straight: pooled_outcomes(runs, |r| &r.eval_baseline),
                 best_response_outcomes_scl: pooled_outcomes(runs, |r| &r.br_scl),
@@ -914,6 +997,9 @@ impl ReportJson {
                 intervals_separated: matches!(ordering, Ordering::SclAbove | Ordering::StraightAbove),
                 ordering,
                 best_response_ordering: Ordering::of_seeds(seeds, |s| (s.br_scl, s.br_base)),
+                best_response_worst_ordering: Ordering::of_seeds(seeds, |s| {
+                    (s.br_worst_scl, s.br_worst_base)
+                }),
                 scripted_ordering: Ordering::of_seeds(seeds, |s| (s.scripted_scl, s.scripted_base)),
                 computation_s_scl: seeds.iter().map(|s| s.wall_scl).sum(),
                 computation_s_straight: seeds.iter().map(|s| s.wall_base).sum(),

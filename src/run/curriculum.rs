@@ -52,6 +52,9 @@ pub struct Manifest {
     /// The best responses' training budget when the curriculum fixes one (else the target stage's).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub best_response: Option<Budget>,
+    /// Best responses per arm (each its own run, [`nth_best_response_name`]); 1 in older manifests.
+    #[serde(default = "one", skip_serializing_if = "is_one")]
+    pub best_responses: u32,
     /// The budget of each arm's hardening run, when the curriculum has one: the arm's final policy is
     /// then its hardening run's ([`hardened_name`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -140,6 +143,20 @@ impl Manifest {
 /// The run name of the best response trained against run `arm` (a stage or the baseline).
 pub fn best_response_name(arm: &str) -> String {
     format!("br-{arm}")
+}
+
+/// The run name of the `k`-th (from 0) best response trained against run `arm`: `br-<arm>` for the
+/// first ([`best_response_name`]), then `br2-<arm>`, `br3-<arm>`, ...
+pub fn nth_best_response_name(arm: &str, k: u32) -> String {
+    if k == 0 { best_response_name(arm) } else { format!("br{}-{arm}", k + 1) }
+}
+
+fn one() -> u32 {
+    1
+}
+
+fn is_one(n: &u32) -> bool {
+    *n == 1
 }
 
 /// The run name of arm `arm`'s hardening run (`harden-4-scenario4`, `harden-baseline`): the arm trained

@@ -87,6 +87,7 @@ fn manifest() -> Manifest {
         window: 2,
         threshold: None,
         best_response: None,
+        best_responses: 1,
         harden: None,
         note: Some("Both arms clone the guard.".into()),
     }
@@ -239,6 +240,70 @@ fn indicators_match_hand_computation() {
     );
     assert!(md.contains("| 8/10 / 5/10 | – / – | 10/10 / 4/10 |\n"), "{md}");
     assert!(md.contains("| 9/10 / 6/10 | – / – | 9/10 / 4/10 |\n"), "{md}");
+}
+
+/// With `best_responses: 2` each arm of each seed has two best responses (`br-<arm>`, `br2-<arm>`): the
+/// report pools their rounds and names the strongest. Wins of 10 rounds: seed 1 SCL 9 and 6, straight
+/// 7 and 8; seed 2 SCL 10 and 10, straight 5 and 9. Pooled: SCL 35/40 = 87.5%, straight 29/40 = 72.5%.
+/// Strongest per seed: SCL 6/10 and 10/10 (the first on a tie) = 16/20 = 80%, Wilson [58.40, 91.93];
+/// straight 7/10 and 5/10 = 12/20 = 60%, Wilson [38.66, 78.12]: overlapping. Seed by seed on the
+/// strongest: 0.6 − 0.7 = −0.1 and 1.0 − 0.5 = +0.5, mean +0.2, sd √(2 · 0.3²) = 0.424, se 0.3, t(0.975;
+/// 1) = 12.706: the interval is cut to [−1, 1] and contains 0.
+#[test]
+fn several_best_responses_are_pooled_and_the_strongest_is_named() {
+    let dir = tempfile::tempdir().unwrap();
+    write_run(dir.path());
+    let mut m = manifest();
+    m.best_responses = 2;
+    m.write(dir.path()).unwrap();
+    for (seed, scl, straight) in [(1, (9, 6), (7, 8)), (2, (10, 10), (5, 9))] {
+        for (arm, (first, second)) in [("2-scenario2", scl), ("baseline", straight)] {
+            for (k, wins) in [(0, first), (1, second)] {
+                let name = report::nth_best_response_name(arm, k);
+                write_jsonl(
+                    &report::stage_dir(dir.path(), seed, &name).join(report::EVAL_ROUNDS),
+                    &evaluation(wins, 10),
+                );
+            }
+        }
+    }
+    assert_eq!(report::nth_best_response_name("baseline", 0), "br-baseline");
+    assert_eq!(report::nth_best_response_name("baseline", 1), "br2-baseline");
+    let md = std::fs::read_to_string(report::write(dir.path()).unwrap()).unwrap();
+    assert!(
+        md.contains(
+            "| win rate against 2 best responses per seed (each fresh opponents from its own seed, trained"
+        ),
+        "{md}"
+    );
+    assert!(md.contains("pooled [95% Wilson] | 87.5% ["), "{md}");
+    assert!(md.contains("(35/40) | 72.5% ["), "{md}");
+    assert!(
+        md.contains(
+            "| win rate against the strongest of each seed's 2 best responses (the one the predators won fewest \
+             rounds against), pooled [95% Wilson] | 80.0% [58.4, 91.9] (16/20) | 60.0% [38.7, 78.1] (12/20) | \
+             +20.0 ± 42.4 pp over 2 seeds, 95% t interval [-100.0, +100.0] |"
+        ),
+        "{md}"
+    );
+    assert!(md.contains("| 15/20 (worst 6/10) / 15/20 (worst 7/10) |"), "{md}");
+    assert!(md.contains("| 20/20 (worst 10/10) / 14/20 (worst 5/10) |"), "{md}");
+    assert!(md.contains("\nOrdering against 2 best responses per seed (pooled): "), "{md}");
+    assert!(
+        md.contains("\nOrdering against each seed's strongest of its 2 best responses: the 95% intervals"),
+        "{md}"
+    );
+    let json = read_json(&dir.path().join("report.json"));
+    assert_eq!(json["seeds"][0]["scl"]["best_response_win_rate"]["count"], 15);
+    assert_eq!(json["seeds"][0]["scl"]["best_response_worst_win_rate"]["count"], 6);
+    assert_eq!(json["seeds"][1]["straight"]["best_response_worst_win_rate"]["count"], 5);
+    assert_eq!(json["pooled"]["best_response_win_rate_scl"]["count"], 35);
+    assert_eq!(json["pooled"]["best_response_worst_win_rate_scl"]["count"], 16);
+    assert_eq!(json["pooled"]["best_response_worst_win_rate_straight"]["count"], 12);
+    assert_eq!(json["pooled"]["best_response_worst_ordering"], "overlapping");
+    let worst = &json["seed_level"]["best_response_worst"];
+    assert!((worst["difference"]["mean"].as_f64().unwrap() - 0.2).abs() < 1e-12, "{worst}");
+    assert_eq!(worst["ordering"], "overlapping");
 }
 
 /// report.json keeps the rounds against the scripted opponents per seed and pooled; where a run has no

@@ -5,8 +5,9 @@
 //! so it makes no update and its checkpoint holds its starting networks: the predators' every
 //! per-agent tensor (actor, critic, targets, Adam state) equals the arm's, the prey's equals the best
 //! response's (which did train, so it differs from the arm's prey). The evaluation rounds, the
-//! exploitability check (`br-harden-<arm>`) and the report are the hardening run's, and the arm's
-//! computation time counts both further runs.
+//! exploitability checks (`br-harden-<arm>`, `br2-harden-<arm>`: `best_responses: 2`, each from its
+//! own seed) and the report are the hardening run's, and the arm's computation time counts both
+//! further runs.
 
 use mrs::curriculum::{self, run};
 use mrs::report::{self, stage_dir};
@@ -26,6 +27,8 @@ fn curriculum_text(root: &Path) -> String {
     seeds: [5],
     eval_rounds: 4,
     best_response: Steps(600),
+    // Two exploitability checks per arm, each from its own seed.
+    best_responses: 2,
     // Longer than an episode (100 steps, two environments), shorter than `learning_starts`.
     harden: Steps(240),
 )"#,
@@ -108,11 +111,17 @@ fn each_arm_trains_on_against_a_best_response_to_it_and_is_judged_as_hardened() 
         assert_eq!(wins(&hard_dir, report::EVAL_ROUNDS).1, 4);
         assert_eq!(seed["win_rate"]["count"], wins(&hard_dir, report::EVAL_ROUNDS).0 as u64);
         assert_eq!(seed["scripted_win_rate"]["count"], wins(&hard_dir, report::EVAL_SCRIPTED).0 as u64);
-        assert_eq!(seed["best_response_win_rate"]["count"], wins(&check_dir, report::EVAL_ROUNDS).0 as u64);
-        let check = policy(&check_dir);
-        let c = checkpoint(&check_dir);
-        assert!(c["actor.w0"].get(0).equal(&h["actor.w0"].get(0)), "{arm}: the check plays the hardened");
-        assert!(check.meta.update_rounds > 0);
+        let second = stage_dir(&run_dir, 5, &report::nth_best_response_name(&report::hardened_name(arm), 1));
+        let (w1, w2) = (wins(&check_dir, report::EVAL_ROUNDS).0, wins(&second, report::EVAL_ROUNDS).0);
+        assert_eq!(seed["best_response_win_rate"]["count"], (w1 + w2) as u64, "pooled over both");
+        assert_eq!(seed["best_response_worst_win_rate"]["count"], w1.min(w2) as u64);
+        let (c1, c2) = (checkpoint(&check_dir), checkpoint(&second));
+        for (d, c) in [(&check_dir, &c1), (&second, &c2)] {
+            assert!(c["actor.w0"].get(0).equal(&h["actor.w0"].get(0)), "{arm}: the check plays the hardened");
+            assert!(policy(d).meta.update_rounds > 0);
+        }
+        assert_ne!(policy(&check_dir).meta.seed, policy(&second).meta.seed, "each check from its own seed");
+        assert!(!c1["actor.w0"].get(prey).equal(&c2["actor.w0"].get(prey)), "two different best responses");
         // Computation time: the arm's runs, its best response for hardening and its hardening run.
         let wall = |d: &Path| {
             let records = report::read_records(&d.join(report::METRICS)).unwrap();
