@@ -32,9 +32,11 @@
 //!
 //! `harden` (optional, e.g. `Episodes(300)`) adds one step of best-response training (PSRO-style) to
 //! each arm: a best response (the `best_response` budget and trainer) is trained against the arm's final
-//! policy, then the arm trains on for `harden` with its own trainer on the target scenario, its
+//! policy, then the arm trains on for `harden` with its own trainer on its own scenario, its
 //! predators starting from its final run and its opponents from that best response; the arm's final
-//! policy, evaluated and checked against a fresh best response, is the hardened one ([`super::run`]).
+//! policy, evaluated and checked against fresh best responses, is the hardened one ([`super::run`]).
+//! `--budget F` scales it with the stages; `--budget paper` gives it the paper's budget, as it does each
+//! best response.
 
 use super::{Budget, Criterion, Curriculum, Metric, ReportSettings, Stage};
 use crate::diagnostic::UserError;

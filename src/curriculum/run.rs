@@ -163,7 +163,8 @@ pub fn run(r: &Resolved, opts: &Options) -> Result<PathBuf> {
     let base_config = c.baseline.as_ref().map(|b| stage_config(r, b, &opts.flags)).transpose()?;
     let br_config = c.best_response_stage().map(|s| stage_config(r, &s, &opts.flags)).transpose()?;
 
-    // Chains of runs, each finished by a best response against its final policy: per seed the stages in
+    // Chains of runs, each finished (after its hardening, with `harden`) by the best responses against its
+    // final policy: per seed the stages in
     // order (each initialised from the one before), and the baseline. Chains share nothing but the
     // progress bar, so `jobs` of them train side by side. A seed's baseline is queued before its stages:
     // it trains the whole budget on the target, hardest, scenario, so it is the longer chain, and starting
@@ -234,7 +235,8 @@ enum Arm {
     Straight,
 }
 
-/// One seed's arm: its runs in order, then a best response against its final policy.
+/// One seed's arm: its runs in order, its hardening (`harden`), then the best responses against its final
+/// policy.
 #[derive(Debug, Clone, Copy)]
 struct Chain {
     seed: u64,
@@ -253,7 +255,8 @@ struct ChainCtx<'a> {
 }
 
 impl ChainCtx<'_> {
-    /// Runs (or resumes) chain number `slot`: its stages or its baseline, then the best response.
+    /// Runs (or resumes) chain number `slot`: its stages or its baseline, its hardening, then the best
+    /// responses.
     fn run(&self, slot: usize, chain: &Chain) -> Result<()> {
         let (r, opts) = (self.r, self.opts);
         let c = &r.curriculum;
@@ -321,8 +324,8 @@ impl ChainCtx<'_> {
 
     /// One PSRO-style step for the arm whose final run is `arm` (`harden: Some(budget)`): a best
     /// response (the best responses' budget and trainer, its own seed) is trained against the arm's
-    /// frozen final policy, then the arm trains on for `budget` with its own trainer on the target
-    /// scenario, every agent of the report team starting from the arm's final run (actor, critic,
+    /// frozen final policy, then the arm trains on for `budget` with its own trainer on its own scenario
+    /// (the target's, unless the baseline names another), every agent of the report team starting from the arm's final run (actor, critic,
     /// targets, optimiser state) and every other agent from that best response, so the arm's predators
     /// learn against the opponents that beat them while those go on learning too. Returns the hardening
     /// run's name, the arm's final policy from then on (evaluated as a stage is).

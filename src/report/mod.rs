@@ -58,6 +58,7 @@ pub struct SeedRuns {
     /// Pooled over the curriculum's `best_responses`; each one's rounds are in `br_each_*`.
     pub br_scl: Vec<EpisodeRecord>,
     pub br_baseline: Vec<EpisodeRecord>,
+    /// Each best response's rounds, in order (`br-<arm>`, `br2-<arm>`, ...).
     pub br_each_scl: Vec<Vec<EpisodeRecord>>,
     pub br_each_baseline: Vec<Vec<EpisodeRecord>>,
     /// Evaluation rounds of the same policies against the scenario's scripted opponents (empty where the
@@ -331,6 +332,16 @@ pub fn markdown(
             "\nThis curriculum has no baseline (`baseline: None`): the straight-training column is empty."
         );
     }
+    if let Some(h) = m.harden {
+        let _ = writeln!(
+            out,
+            "\nHardened (`harden: {h}`): after each arm, a best response was trained against its final policy \
+             (`harden-br-<arm>`), then the arm trained on for {h} with its opponents starting from that best \
+             response (`harden-<arm>`). The win rates below are the hardened policy's; jumpstart, asymptotic \
+             performance and learning speed are the arm's before hardening; computation time includes both \
+             further runs."
+        );
+    }
     let col = |f: &dyn Fn(&SeedIndicators) -> f64| seeds.iter().map(f).collect::<Vec<_>>();
     let w = m.window;
     let _ = writeln!(out, "\n## Indicators (mean ± sd over {} seed(s))\n", seeds.len());
@@ -534,13 +545,15 @@ pub fn write(run: &Path) -> Result<PathBuf> {
     let incomplete: Vec<String> = runs
         .iter()
         .filter(|r| {
-            r.stages.iter().any(Vec::is_empty) || (manifest.baseline.is_some() && r.baseline.is_empty())
+            r.stages.iter().any(Vec::is_empty)
+                || (manifest.baseline.is_some() && r.baseline.is_empty())
+                || r.harden_scl.iter().chain(&r.harden_baseline).any(Vec::is_empty)
         })
         .map(|r| r.seed.to_string())
         .collect();
     if !incomplete.is_empty() {
         notes.push(format!(
-            "incomplete: seed(s) {} lack some stage's or the baseline's episodes",
+            "incomplete: seed(s) {} lack some stage's, the baseline's or a hardening run's episodes",
             incomplete.join(", ")
         ));
     }
@@ -699,9 +712,12 @@ impl Ordering {
 
     /// The seed-level ordering of a paired difference (curriculum − straight training) over seeds: above
     /// or below where its 95% t interval excludes 0; [`Ordering::FewSeeds`] without one.
+    /// A difference without spread (every seed gives the same one, which win rates in steps of
+    /// 1/rounds make common) has nothing to be judged against: it orders nothing.
     pub fn of_difference(difference: Option<&stats::SeedSpread>) -> Ordering {
         match difference {
             None => Ordering::FewSeeds,
+            Some(d) if d.sd == 0.0 => Ordering::Overlapping,
             Some(d) if d.lo > 0.0 => Ordering::SclAbove,
             Some(d) if d.hi < 0.0 => Ordering::StraightAbove,
             Some(_) => Ordering::Overlapping,
@@ -729,19 +745,21 @@ pub struct SeedLevel {
     pub ordering: Ordering,
 }
 
-/// The report's three seed-level comparisons, one per kind of opponent.
+/// The report's seed-level comparisons: one per kind of opponent, and the strongest best response.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct SeedLevels {
+    /// Against each arm's own co-trained opponents.
     pub co_trained: SeedLevel,
     /// Each seed's rounds pooled over its best responses.
     pub best_response: SeedLevel,
     /// Each seed's strongest best response (the same as `best_response` with one per seed).
     pub best_response_worst: SeedLevel,
+    /// Against the scenario's scripted opponents.
     pub scripted: SeedLevel,
 }
 
 /// Confidence level of the seed-level intervals.
-const SEED_LEVEL: f64 = 0.95;
+const SEED_CONFIDENCE: f64 = 0.95;
 
 impl SeedLevel {
     /// The comparison over the seeds whose two arms (`arms`: the curriculum's and straight training's
@@ -758,7 +776,7 @@ impl SeedLevel {
         // An interval is cut to the values it can take: a rate lies in 0..1, a difference of two in −1..1
         // (with few seeds the t quantile is large: 12.7 for two).
         let within = |xs: Vec<f64>, (lo, hi): (f64, f64)| {
-            stats::seed_spread(&xs, SEED_LEVEL).map(|s| stats::SeedSpread {
+            stats::seed_spread(&xs, SEED_CONFIDENCE).map(|s| stats::SeedSpread {
                 lo: s.lo.max(lo),
                 hi: s.hi.min(hi),
                 ..s
@@ -799,6 +817,10 @@ impl SeedLevel {
             Ordering::StraightAbove => {
                 "straight training is above: the 95% t interval of the paired difference lies below 0"
             }
+            Ordering::Overlapping if self.difference.is_some_and(|d| d.sd == 0.0) => {
+                "every seed gives the same difference, so there is no spread over seeds to judge it against: \
+                 these seeds do not order the arms"
+            }
             Ordering::Overlapping => {
                 "the 95% t interval of the paired difference contains 0: these seeds do not order the arms"
             }
@@ -820,7 +842,7 @@ impl SeedLevel {
 }
 
 impl SeedLevels {
-    /// The three comparisons of a report's seeds.
+    /// The comparisons of a report's seeds.
     pub fn of(seeds: &[SeedIndicators]) -> SeedLevels {
         SeedLevels {
             co_trained: SeedLevel::of(seeds, |s| (s.wins_scl, s.wins_base)),
@@ -839,6 +861,11 @@ pub struct ReportJson {
     pub team: String,
     pub window: usize,
     pub seeds: Vec<SeedJson>,
+    /// Best responses trained per arm and seed (pooled in the best-response figures).
+    pub best_responses: u32,
+    /// The budget of each arm's hardening run, when the arms were hardened (their win rates are then the
+    /// hardened policies').
+    pub harden: Option<crate::curriculum::Budget>,
     pub pooled: PooledJson,
     /// The arms compared seed by seed, against each kind of opponent ([`SeedLevel`]).
     pub seed_level: SeedLevels,
@@ -978,6 +1005,8 @@ impl ReportJson {
             team: manifest.team.clone(),
             window: manifest.window,
             seeds: per_seed,
+            best_responses: manifest.best_responses,
+            harden: manifest.harden,
             seed_level: SeedLevels::of(seeds),
             pooled: PooledJson {
                 win_rate_scl: scl,
@@ -1012,7 +1041,7 @@ impl ReportJson {
 
 #[cfg(test)]
 mod tests {
-    use super::{Ordering, outcome_gap};
+    use super::{Ordering, outcome_gap, worst};
     use std::collections::{BTreeMap, BTreeSet};
 
     fn counts(pairs: &[(&str, u64)]) -> BTreeMap<String, u64> {
@@ -1047,6 +1076,31 @@ mod tests {
         assert_eq!(outcome_gap(&counts(&[("capture", 4)]), &BTreeMap::new(), &won), "");
         let level = outcome_gap(&counts(&[("capture", 4)]), &counts(&[("capture", 4)]), &won);
         assert!(level.ends_with("the rounds not won do not differ."), "{level}");
+    }
+
+    /// `worst` compares win rates, not counts: 5 of 10 (50%) is below 3 of 4 (75%) though it has more
+    /// wins. Equal rates (1 of 2, 2 of 4) give the first; runs without rounds are left out.
+    #[test]
+    fn worst_is_the_lowest_win_rate_and_the_first_on_a_tie() {
+        let rounds = |w: u64, n: u64| -> Vec<crate::run::EpisodeRecord> {
+            (0..n)
+                .map(|i| crate::run::EpisodeRecord {
+                    episode: i + 1,
+                    env_steps: 0,
+                    wall_s: 0.0,
+                    returns: BTreeMap::new(),
+                    term_returns: BTreeMap::new(),
+                    outcome: "capture".into(),
+                    winner: (i < w).then(|| "predators".to_string()),
+                })
+                .collect()
+        };
+        assert_eq!(worst(&[rounds(3, 4), rounds(5, 10)], "predators"), (5, 10), "50% below 75%");
+        assert_eq!(worst(&[rounds(1, 2), rounds(2, 4)], "predators"), (1, 2), "equal rates: the first");
+        assert_eq!(worst(&[rounds(2, 4), rounds(1, 2)], "predators"), (2, 4));
+        assert_eq!(worst(&[Vec::new(), rounds(4, 4)], "predators"), (4, 4), "a run without rounds left out");
+        assert_eq!(worst(&[Vec::new(), Vec::new()], "predators"), (0, 0));
+        assert_eq!(worst(&[], "predators"), (0, 0));
     }
 
     /// Pooled rounds of shipped runs, intervals worked out with the Wilson formula (z = 1.96):

@@ -23,19 +23,23 @@ pub fn sample_sd(xs: &[f64]) -> Option<f64> {
 /// draws, and an interval over pooled rounds understates how far another set of seeds may land.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct SeedSpread {
+    /// Values (seeds) the spread is over.
     pub seeds: usize,
     pub mean: f64,
+    /// Sample standard deviation (n − 1).
     pub sd: f64,
+    /// Standard error of the mean, `sd / √n`.
     pub se: f64,
+    /// The interval of the mean, `mean ∓ t · se`.
     pub lo: f64,
     pub hi: f64,
 }
 
-/// The [`SeedSpread`] of `xs` at `level` (e.g. 0.95); `None` for fewer than two values or a value that
-/// is not finite.
+/// The [`SeedSpread`] of `xs` at `level` (strictly between 0 and 1, e.g. 0.95); `None` for fewer than
+/// two values, a value that is not finite, or a level outside that range.
 pub fn seed_spread(xs: &[f64], level: f64) -> Option<SeedSpread> {
     use statrs::distribution::{ContinuousCDF, StudentsT};
-    if xs.iter().any(|x| !x.is_finite()) {
+    if xs.iter().any(|x| !x.is_finite()) || !(level > 0.0 && level < 1.0) {
         return None;
     }
     let (mean, sd) = (mean(xs)?, sample_sd(xs)?);
@@ -210,10 +214,12 @@ mod tests {
         let xs: Vec<f64> = (0..10).map(f64::from).collect();
         let s = seed_spread(&xs, 0.95).unwrap();
         assert!((s.hi - 6.6659).abs() < 1e-3, "{s:?}");
-        let level = seed_spread(&[0.3, 0.3], 0.95).unwrap();
-        assert_eq!((level.lo, level.hi, level.sd), (0.3, 0.3, 0.0), "no spread: the interval is the mean");
+        let same = seed_spread(&[0.3, 0.3], 0.95).unwrap();
+        assert_eq!((same.lo, same.hi, same.sd), (0.3, 0.3, 0.0), "no spread: the interval is the mean");
         assert_eq!(seed_spread(&[0.3], 0.95), None, "one seed has no spread");
         assert_eq!(seed_spread(&[0.3, f64::NAN], 0.95), None);
+        assert_eq!(seed_spread(&[0.3, 0.5], 1.0), None, "a level of 1 has no finite interval");
+        assert_eq!(seed_spread(&[0.3, 0.5], 0.0), None);
     }
 
     #[test]

@@ -151,10 +151,12 @@ pub fn nth_best_response_name(arm: &str, k: u32) -> String {
     if k == 0 { best_response_name(arm) } else { format!("br{}-{arm}", k + 1) }
 }
 
+/// `best_responses` of a manifest written before it was recorded.
 fn one() -> u32 {
     1
 }
 
+/// Whether `best_responses` is the default (left out of the manifest, as older files have it).
 fn is_one(n: &u32) -> bool {
     *n == 1
 }

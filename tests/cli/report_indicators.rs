@@ -226,11 +226,14 @@ fn indicators_match_hand_computation() {
         "{md}"
     );
     // Seed by seed against the co-trained opponents: 8/10 − 5/10 = 0.3 and 9/10 − 6/10 = 0.3, no spread,
-    // so the interval is [30, 30] points and lies above 0. No best responses were trained: no seed has
-    // both arms' rounds.
+    // so the interval is [30, 30] points, with nothing to judge it against: no ordering. No best
+    // responses were trained: no seed has both arms' rounds.
     assert!(md.contains("(17/20) | 55.0% [34.2, 74.2] (11/20) | +30.0 ± 0.0 pp over 2 seeds, 95% t interval [+30.0, +30.0] |"), "{md}");
     assert!(
-        md.contains("the curriculum is above: the 95% t interval of the paired difference lies above 0."),
+        md.contains(
+            "every seed gives the same difference, so there is no spread over seeds to judge it against: these \
+             seeds do not order the arms."
+        ),
         "{md}"
     );
     assert!(md.contains("| – (0 seed(s) with both arms' rounds) |"), "{md}");
@@ -306,6 +309,65 @@ fn several_best_responses_are_pooled_and_the_strongest_is_named() {
     assert_eq!(worst["ordering"], "overlapping");
 }
 
+/// With `harden`, each arm is judged as hardened: its rounds are read from `harden-<arm>` (wins of 10
+/// there: seed 1 SCL 3, straight 2; seed 2 SCL 4, straight 1, where the arms' own runs won 8, 5, 9 and 6),
+/// its check from `br-harden-<arm>` (seed 1 SCL 7 / straight 6, seed 2 SCL 5 / straight 9), and its
+/// computation time adds the two further runs' wall seconds (best response 3 s, hardening 2 s:
+/// seed 1 SCL 10 + 5 = 15 s, straight 20 + 5 = 25 s). Pooled: SCL 7/20, straight 3/20.
+#[test]
+fn a_hardened_arm_is_judged_by_its_hardening_run() {
+    let dir = tempfile::tempdir().unwrap();
+    write_run(dir.path());
+    let mut m = manifest();
+    m.harden = Some(Budget::Episodes(5));
+    m.write(dir.path()).unwrap();
+    let hard = [(1, (3, 2), (7, 6)), (2, (4, 1), (5, 9))];
+    for (seed, (scl, straight), (br_scl, br_straight)) in hard {
+        for (arm, wins, br) in [("2-scenario2", scl, br_scl), ("baseline", straight, br_straight)] {
+            let at = |name: &str| report::stage_dir(dir.path(), seed, name);
+            let hardened = report::hardened_name(arm);
+            write_jsonl(&at(&hardened).join(report::EVAL_ROUNDS), &evaluation(wins, 10));
+            write_jsonl(&at(&hardened).join(report::EVAL_SCRIPTED), &against_scripted(wins, 0, 10));
+            write_jsonl(
+                &at(&report::best_response_name(&hardened)).join(report::EVAL_ROUNDS),
+                &evaluation(br, 10),
+            );
+            write_jsonl(
+                &at(&report::harden_best_response_name(arm)).join(report::METRICS),
+                &training(&[0.0; 2], 3.0),
+            );
+            write_jsonl(&at(&hardened).join(report::METRICS), &training(&[0.0; 2], 2.0));
+        }
+    }
+    let md = std::fs::read_to_string(report::write(dir.path()).unwrap()).unwrap();
+    assert!(
+        md.contains("\nHardened (`harden: 5 episodes`): after each arm, a best response was trained"),
+        "{md}"
+    );
+    assert!(md.contains("35.0% ["), "{md}");
+    assert!(md.contains("(7/20) | 15.0% ["), "{md}");
+    assert!(md.contains("| 3/10 / 2/10 | 7/10 / 6/10 | 3/10 / 2/10 |\n"), "{md}");
+    let json = read_json(&dir.path().join("report.json"));
+    assert_eq!(json["harden"], serde_json::json!({"Episodes": 5}));
+    assert_eq!(json["seeds"][0]["scl"]["win_rate"]["count"], 3);
+    assert_eq!(json["seeds"][1]["straight"]["win_rate"]["count"], 1);
+    assert_eq!(json["seeds"][0]["scl"]["best_response_win_rate"]["count"], 7);
+    assert_eq!(json["seeds"][1]["straight"]["best_response_win_rate"]["count"], 9);
+    assert_eq!(json["seeds"][0]["scl"]["scripted_win_rate"]["count"], 3);
+    assert_eq!(json["seeds"][0]["scl"]["computation_s"], 15.0);
+    assert_eq!(json["seeds"][0]["straight"]["computation_s"], 25.0);
+    assert!(json["notes"].as_array().unwrap().is_empty(), "every run there: {}", json["notes"]);
+    // A hardening run without episodes is noted.
+    std::fs::remove_file(report::stage_dir(dir.path(), 2, "harden-baseline").join(report::METRICS)).unwrap();
+    report::write(dir.path()).unwrap();
+    let json = read_json(&dir.path().join("report.json"));
+    let notes = json["notes"].to_string();
+    assert!(
+        notes.contains("incomplete: seed(s) 2 lack some stage's, the baseline's or a hardening run's"),
+        "{notes}"
+    );
+}
+
 /// report.json keeps the rounds against the scripted opponents per seed and pooled; where a run has no
 /// `eval_scripted.jsonl` (finished by a binary that did not write it) its values are missing — `–` in
 /// report.md, `null` in report.json — and the report is still written.
@@ -341,7 +403,8 @@ fn scripted_rounds_in_report_json_and_missing_where_the_file_is() {
     );
     assert_eq!(pooled["scripted_ordering"], "scl_above");
     // Seed by seed (see `indicators_match_hand_computation`): the scripted rounds' paired differences 0.6
-    // and 0.5 do not order the arms although the pooled intervals do; the co-trained ones (0.3, 0.3) do.
+    // and 0.5 do not order the arms although the pooled intervals do; nor do the co-trained ones (0.3 and
+    // 0.3: no spread).
     let level = &json["seed_level"];
     assert_eq!(level["scripted"]["seeds"], 2);
     assert_eq!(level["scripted"]["ordering"], "overlapping");
@@ -352,7 +415,10 @@ fn scripted_rounds_in_report_json_and_missing_where_the_file_is() {
     assert_eq!(d["hi"], 1.0, "cut to the largest difference of two rates");
     assert!((level["scripted"]["scl"]["mean"].as_f64().unwrap() - 0.95).abs() < 1e-12);
     assert_eq!(level["scripted"]["straight"]["sd"], 0.0);
-    assert_eq!(level["co_trained"]["ordering"], "scl_above");
+    assert_eq!(level["co_trained"]["ordering"], "overlapping");
+    assert_eq!(level["co_trained"]["difference"]["sd"], 0.0);
+    assert_eq!(json["best_responses"], 1);
+    assert!(json["harden"].is_null());
     assert_eq!(level["best_response"]["seeds"], 0);
     assert!(level["best_response"]["difference"].is_null());
     assert_eq!(level["best_response"]["ordering"], "few_seeds");
