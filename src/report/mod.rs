@@ -865,7 +865,7 @@ pub struct ReportJson {
     pub best_responses: u32,
     /// The budget of each arm's hardening run, when the arms were hardened (their win rates are then the
     /// hardened policies').
-    pub harden: Option<crate::curriculum::Budget>,
+    pub harden: Option<crate::run::Budget>,
     pub pooled: PooledJson,
     /// The arms compared seed by seed, against each kind of opponent ([`SeedLevel`]).
     pub seed_level: SeedLevels,
