@@ -9,11 +9,10 @@
 //! own seed) and the report are the hardening run's, and the arm's computation time counts both
 //! further runs.
 
+use super::curriculum_transfer::{checkpoint, per_agent};
 use mrs::curriculum::{self, run};
 use mrs::report::{self, stage_dir};
-use std::collections::HashMap;
 use std::path::Path;
-use tch::Tensor;
 
 fn curriculum_text(root: &Path) -> String {
     format!(
@@ -34,21 +33,6 @@ fn curriculum_text(root: &Path) -> String {
 )"#,
         root.join("scenarios/scenario1.ron").display()
     )
-}
-
-fn checkpoint(dir: &Path) -> HashMap<String, Tensor> {
-    mrs::run::read_checkpoint(&dir.join(mrs::run::CHECKPOINT)).unwrap()
-}
-
-/// Names of the per-agent tensors (first dimension the agent slot) of a checkpoint.
-fn per_agent(state: &HashMap<String, Tensor>, agents: i64) -> Vec<String> {
-    let mut names: Vec<String> = state
-        .iter()
-        .filter(|(n, t)| n.as_str() != "meta" && t.dim() >= 1 && t.size()[0] == agents)
-        .map(|(n, _)| n.clone())
-        .collect();
-    names.sort();
-    names
 }
 
 #[test]

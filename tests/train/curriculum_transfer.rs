@@ -31,12 +31,13 @@ fn curriculum_text(root: &Path) -> String {
     )
 }
 
-fn checkpoint(dir: &Path) -> HashMap<String, Tensor> {
+/// A run directory's checkpoint, every tensor by name.
+pub(crate) fn checkpoint(dir: &Path) -> HashMap<String, Tensor> {
     mrs::run::read_checkpoint(&dir.join(mrs::run::CHECKPOINT)).unwrap()
 }
 
 /// Per-agent tensors: every network and optimiser tensor whose first dimension is the agent slot.
-fn per_agent(state: &HashMap<String, Tensor>, agents: i64) -> Vec<String> {
+pub(crate) fn per_agent(state: &HashMap<String, Tensor>, agents: i64) -> Vec<String> {
     let mut names: Vec<String> = state
         .iter()
         .filter(|(n, t)| n.as_str() != "meta" && t.dim() >= 1 && t.size()[0] == agents)
