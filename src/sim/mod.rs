@@ -158,10 +158,15 @@ impl SimEnv {
                 actions: vec![0.0; len * na * crate::compile::ACT_DIM],
             });
             world.insert_resource(Outputs::default());
+            // Every live state first, then the copies kept for finished episodes: an environment's
+            // columns lie together on the heap, next to the following environment's, and apart from
+            // the copies, which a step touches only when its episode ends.
+            let states: Vec<EnvState> = (0..len).map(|_| EnvState::new(&model)).collect();
+            let kept: Vec<EnvState> = states.iter().map(EnvState::clone).collect();
             let entities = (start..start + len)
-                .map(|b| {
-                    let state = EnvState::new(&model);
-                    world.spawn((EnvId(b), Finished { state: state.clone(), fresh: false }, state)).id()
+                .zip(states.into_iter().zip(kept))
+                .map(|(b, (state, kept))| {
+                    world.spawn((EnvId(b), Finished { state: kept, fresh: false }, state)).id()
                 })
                 .collect();
             shards.push(Shard { world, schedule: systems::schedule(&model.plan.systems), start, entities });

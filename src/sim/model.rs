@@ -487,6 +487,83 @@ impl EnvState {
     }
 }
 
+/// Asks the CPU to bring the cache line at `p` in ahead of use (a hint: no effect on results).
+#[inline(always)]
+fn prefetch_line<T>(p: *const T) {
+    // SAFETY: a prefetch never faults, whatever the address, and reads nothing the program sees.
+    #[cfg(target_arch = "x86_64")]
+    unsafe {
+        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(p as *const i8)
+    };
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = p;
+}
+
+/// [`prefetch_line`] of `v`'s first and last lines: all of a column of up to 128 bytes (a per-robot
+/// column of a few robots), wherever its start falls in a line.
+#[inline(always)]
+fn prefetch<T>(v: &[T]) {
+    let p = v.as_ptr() as *const u8;
+    prefetch_line(p);
+    prefetch_line(p.wrapping_add(std::mem::size_of_val(v).saturating_sub(1)));
+}
+
+/// [`prefetch_line`] of every line of `v`.
+#[inline(always)]
+fn prefetch_all<T>(v: &[T]) {
+    let (p, bytes) = (v.as_ptr() as *const u8, std::mem::size_of_val(v));
+    let mut off = 0;
+    while off < bytes {
+        prefetch_line(p.wrapping_add(off));
+        off += 64;
+    }
+}
+
+impl Sets {
+    /// [`prefetch`]es the rows.
+    #[inline(always)]
+    fn prefetch(&self) {
+        prefetch_all(&self.data);
+        prefetch(&self.len);
+        prefetch(&self.written);
+    }
+}
+
+impl EnvState {
+    /// Brings the state's heap columns into cache ahead of a step (the schedule calls it for the next
+    /// environment while it steps the current one, whose columns lie elsewhere on the heap).
+    #[inline]
+    pub fn prefetch(&self) {
+        prefetch(&self.pos);
+        prefetch(&self.vel);
+        prefetch(&self.destroyed);
+        prefetch(&self.live_at_start);
+        prefetch(&self.hit);
+        for sets in
+            [&self.role_live, &self.sensed, &self.joint_sensed, &self.linked, &self.group, &self.jamming]
+        {
+            sets.prefetch();
+        }
+        for masks in [
+            &self.visible,
+            &self.link_mask,
+            &self.sensed_mask,
+            &self.joint_mask,
+            &self.group_mask,
+            &self.jamming_mask,
+        ] {
+            prefetch(masks);
+        }
+        prefetch(&self.group_id);
+        prefetch(&self.comm_mode);
+        prefetch(&self.comm_radius);
+        prefetch(&self.scope_hits);
+        prefetch_all(&self.obstacles);
+        prefetch_all(&self.terms);
+        prefetch(&self.total);
+    }
+}
+
 impl EnvState {
     /// Gives a state read back from a checkpoint (that [`EnvState::fits`] `like`, a fresh state of the same
     /// model) the derived masks its file does not hold; the next step recomputes them before they are read.

@@ -236,6 +236,11 @@ pub fn run_stages(m: &Model, s: &mut EnvState, keep: fn(System) -> bool) {
     }
 }
 
+/// The number of environments from which a shard prefetches each environment's state ahead of its
+/// step: below it the shard's states stay in cache between steps, and prefetching only costs
+/// instructions (about 300 per env-step in scenario 4).
+const PREFETCH_FROM: usize = 64;
+
 /// Builds the schedule of a plan's systems (the model's `plan.systems`), in that order, as one bevy
 /// system: the systems before [`System::Observe`] (Act to Outcome), then Observe.
 ///
@@ -279,14 +284,34 @@ pub fn schedule(systems: &[System]) -> Schedule {
                 });
             }
         } else {
-            for (id, mut s, mut fin) in &mut q {
-                let (b, s) = (id.0 - start, s.bypass_change_detection());
+            // Two environments behind the query: an environment's columns (scattered on the heap,
+            // out of cache at large batches) are prefetched while the two before it step.
+            let (mut held, mut held2) = (None, None);
+            let mut step_env = |id: usize, s: &mut EnvState, fin: &mut Finished| {
+                let b = id - start;
                 for &(_, r) in &stages {
                     run(r, b, s);
                 }
                 if observes {
-                    observe_env(m, out, id.0, b, s, fin.bypass_change_detection());
+                    observe_env(m, out, id, b, s, fin);
                 }
+            };
+            if actions.len() < PREFETCH_FROM * per_env {
+                // A shard that stays in cache from step to step: nothing to prefetch.
+                for (id, mut s, mut fin) in &mut q {
+                    step_env(id.0, s.bypass_change_detection(), fin.bypass_change_detection());
+                }
+                return;
+            }
+            for (id, s, fin) in &mut q {
+                s.prefetch();
+                let older = held.replace((id.0, s, fin));
+                if let Some((id, mut s, mut fin)) = older.and_then(|o| held2.replace(o)) {
+                    step_env(id, s.bypass_change_detection(), fin.bypass_change_detection());
+                }
+            }
+            for (id, mut s, mut fin) in held2.into_iter().chain(held) {
+                step_env(id, s.bypass_change_detection(), fin.bypass_change_detection());
             }
         }
     };
