@@ -742,6 +742,12 @@ pub fn visible(s: &EnvState, r: usize, k: usize) -> bool {
     s.visible[r] & (1 << k) != 0
 }
 
+/// The mask of robots `0..n` (`n` ≤ 64).
+#[inline(always)]
+fn live_below(n: usize) -> u64 {
+    if n >= 64 { u64::MAX } else { (1u64 << n) - 1 }
+}
+
 /// Observe: writes environment `s`'s observation rows `[N][obs_dim]` in the plan's [`ObsLayout`] and
 /// its mask row.
 pub fn observe(m: &Model, s: &EnvState, obs: &mut [f32], mask: &mut [f32]) {
@@ -774,11 +780,11 @@ pub fn observe(m: &Model, s: &EnvState, obs: &mut [f32], mask: &mut [f32]) {
         row[at(SelfField::Time)] = time;
         let linked = s.link_mask[r];
         // The visible robots that fill an agent slot, each written into its slot.
-        let visible = s.visible[r] & m.slotted;
-        for (k, ((&pk, &vk), &at)) in pos.iter().zip(vel).zip(slot_at).enumerate() {
-            if visible >> k & 1 == 0 {
-                continue;
-            }
+        let mut visible = s.visible[r] & m.slotted & live_below(n);
+        while visible != 0 {
+            let k = visible.trailing_zeros() as usize;
+            visible &= visible - 1;
+            let (pk, vk, at) = (pos[k], vel[k], slot_at[k]);
             let rel = (pk - pr) / m.world;
             let vk = vk / vmax;
             let link = (linked >> k & 1) as f32;
