@@ -743,7 +743,14 @@ pub struct SeedLevel {
     pub difference: Option<stats::SeedSpread>,
     /// Which arm is above by the difference's interval ([`Ordering::of_difference`]).
     pub ordering: Ordering,
+    /// Where the seeds do not order the arms (a difference with spread whose interval contains 0): the
+    /// number of seeds at which a difference of this mean and sd would be ordered
+    /// ([`stats::seeds_to_resolve`], up to [`SEEDS_LOOKED_FOR`]); `None` otherwise or beyond that.
+    pub seeds_needed: Option<usize>,
 }
+
+/// The most seeds [`SeedLevel::seeds_needed`] looks for.
+const SEEDS_LOOKED_FOR: usize = 1000;
 
 /// The report's seed-level comparisons: one per kind of opponent, and the strongest best response.
 #[derive(Debug, Clone, serde::Serialize)]
@@ -783,12 +790,17 @@ impl SeedLevel {
             })
         };
         let difference = within(column(|(a, b)| a - b), (-1.0, 1.0));
+        let ordering = Ordering::of_difference(difference.as_ref());
+        let seeds_needed = difference
+            .filter(|d| ordering == Ordering::Overlapping && d.sd > 0.0)
+            .and_then(|d| stats::seeds_to_resolve(d.mean, d.sd, SEED_CONFIDENCE, SEEDS_LOOKED_FOR));
         SeedLevel {
             seeds: paired.len(),
             scl: within(column(|p| p.0), (0.0, 1.0)),
             straight: within(column(|p| p.1), (0.0, 1.0)),
-            ordering: Ordering::of_difference(difference.as_ref()),
+            ordering,
             difference,
+            seeds_needed,
         }
     }
 
@@ -829,9 +841,26 @@ impl SeedLevel {
             }
         };
         let d = self.difference.as_ref().expect("an ordering other than FewSeeds has a difference");
+        // Why the seeds do not order the arms: how many it would take at this difference and spread.
+        let needed = match (self.ordering, self.seeds_needed) {
+            (Ordering::Overlapping, _) if d.sd == 0.0 => String::new(),
+            (Ordering::Overlapping, Some(n)) => format!(
+                " At this mean difference and spread, about {n} seeds would order the arms (a planning \
+                 figure: the mean and spread of {} seeds are themselves uncertain).",
+                d.seeds
+            ),
+            (Ordering::Overlapping, None) if d.mean == 0.0 => {
+                " The mean difference is 0: no number of seeds would order the arms at it.".to_string()
+            }
+            (Ordering::Overlapping, None) => format!(
+                " At this mean difference and spread, more than {SEEDS_LOOKED_FOR} seeds would be needed to \
+                 order the arms: the difference is small beside the seed-to-seed spread."
+            ),
+            _ => String::new(),
+        };
         format!(
             "Seed by seed ({} seeds, each seed's win rate once): curriculum − straight {:+.1} ± {:.1} points \
-             (mean ± standard error), 95% t interval [{:+.1}, {:+.1}]; {verdict}.",
+             (mean ± standard error), 95% t interval [{:+.1}, {:+.1}]; {verdict}.{needed}",
             d.seeds,
             100.0 * d.mean,
             100.0 * d.se,

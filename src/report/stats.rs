@@ -49,6 +49,24 @@ pub fn seed_spread(xs: &[f64], level: f64) -> Option<SeedSpread> {
     Some(SeedSpread { seeds: n, mean, sd, se, lo: mean - t * se, hi: mean + t * se })
 }
 
+/// The number of seeds at which a paired difference of this `mean` and standard deviation `sd` (a
+/// [`SeedSpread`]'s) would have a two-sided t interval at `level` that excludes 0: the smallest `n ≥ 2`
+/// with `t(n − 1) · sd / √n < |mean|`, looked for up to `max`. A planning figure (the mean and sd of a
+/// few seeds are themselves uncertain), not a result. `None` when no `n` up to `max` does it (a zero
+/// mean never does), or for a non-finite input or a level outside (0, 1); `Some(2)` for a difference
+/// without spread and a mean that is not 0.
+pub fn seeds_to_resolve(mean: f64, sd: f64, level: f64, max: usize) -> Option<usize> {
+    use statrs::distribution::{ContinuousCDF, StudentsT};
+    if !(mean.is_finite() && sd.is_finite() && sd >= 0.0 && level > 0.0 && level < 1.0) || mean == 0.0 {
+        return None;
+    }
+    (2..=max).find(|&n| {
+        let t = StudentsT::new(0.0, 1.0, (n - 1) as f64)
+            .map_or(f64::INFINITY, |d| d.inverse_cdf((1.0 + level) / 2.0));
+        t * sd / (n as f64).sqrt() < mean.abs()
+    })
+}
+
 /// Trailing moving average over `window` values; element `i` averages `xs[i+1-window..=i]`
 /// (fewer at the start).
 pub fn moving_average(xs: &[f64], window: usize) -> Vec<f64> {
@@ -220,6 +238,22 @@ mod tests {
         assert_eq!(seed_spread(&[0.3, f64::NAN], 0.95), None);
         assert_eq!(seed_spread(&[0.3, 0.5], 1.0), None, "a level of 1 has no finite interval");
         assert_eq!(seed_spread(&[0.3, 0.5], 0.0), None);
+    }
+
+    #[test]
+    fn seeds_to_resolve_is_the_first_n_whose_interval_excludes_zero() {
+        // Mean 0.05, sd 0.10: n = 18 gives t(17) = 2.1098, 2.1098 · 0.10 / √18 = 0.04973 < 0.05;
+        // n = 17 gives t(16) = 2.1199, 2.1199 · 0.10 / √17 = 0.05142 ≥ 0.05.
+        assert_eq!(seeds_to_resolve(0.05, 0.10, 0.95, 1000), Some(18));
+        assert_eq!(seeds_to_resolve(-0.05, 0.10, 0.95, 1000), Some(18), "the sign does not matter");
+        // Mean 1, sd 0.1: n = 2 gives 12.706 · 0.1 / √2 = 0.898 < 1.
+        assert_eq!(seeds_to_resolve(1.0, 0.1, 0.95, 1000), Some(2));
+        // Mean 0.005, sd 0.1 needs about (1.96 · 0.1 / 0.005)² ≈ 1537 seeds: not within 1000.
+        assert_eq!(seeds_to_resolve(0.005, 0.1, 0.95, 1000), None);
+        assert_eq!(seeds_to_resolve(0.0, 0.1, 0.95, 1000), None, "a zero mean is never resolved");
+        assert_eq!(seeds_to_resolve(0.1, 0.0, 0.95, 1000), Some(2));
+        assert_eq!(seeds_to_resolve(f64::NAN, 0.1, 0.95, 1000), None);
+        assert_eq!(seeds_to_resolve(0.1, 0.1, 1.0, 1000), None);
     }
 
     #[test]

@@ -221,10 +221,17 @@ fn indicators_match_hand_computation() {
              is `intrusion`: 9 more of them in straight training's. Seed by seed (2 seeds, each seed's win \
              rate once): curriculum − straight +55.0 ± 5.0 points (mean ± standard error), 95% t interval \
              [-8.5, +100.0]; the 95% t interval of the paired difference contains 0: these seeds do not order \
-             the arms.\n"
+             the arms. At this mean difference and spread, about 3 seeds would order the arms (a planning \
+             figure: the mean and spread of 2 seeds are themselves uncertain).\n"
         ),
         "{md}"
     );
+    // Seeds that would order the scripted difference (mean 0.55, sd 0.0707): with 2, t(0.975; 1) = 12.706
+    // gives 12.706 · 0.0707 / √2 = 0.635 ≥ 0.55; with 3, t(0.975; 2) = 4.303 gives 4.303 · 0.0707 / √3 =
+    // 0.176 < 0.55: 3 seeds.
+    let levels = report::SeedLevels::of(&got);
+    assert_eq!(levels.scripted.seeds_needed, Some(3));
+    assert_eq!(levels.co_trained.seeds_needed, None, "no spread: no planning figure");
     // Seed by seed against the co-trained opponents: 8/10 − 5/10 = 0.3 and 9/10 − 6/10 = 0.3, no spread,
     // so the interval is [30, 30] points, with nothing to judge it against: no ordering. No best
     // responses were trained: no seed has both arms' rounds.
@@ -307,6 +314,10 @@ fn several_best_responses_are_pooled_and_the_strongest_is_named() {
     let worst = &json["seed_level"]["best_response_worst"];
     assert!((worst["difference"]["mean"].as_f64().unwrap() - 0.2).abs() < 1e-12, "{worst}");
     assert_eq!(worst["ordering"], "overlapping");
+    // Seeds that would order it (mean 0.2, sd 0.42426): 19 give t(0.975; 18) = 2.1009, 2.1009 · 0.42426 /
+    // √19 = 0.2045 ≥ 0.2; 20 give t(0.975; 19) = 2.0930, 2.0930 · 0.42426 / √20 = 0.1986 < 0.2.
+    assert_eq!(worst["seeds_needed"], 20);
+    assert!(md.contains("about 20 seeds would order the arms"), "{md}");
 }
 
 /// With `harden`, each arm is judged as hardened: its rounds are read from `harden-<arm>` (wins of 10
