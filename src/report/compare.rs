@@ -1,14 +1,16 @@
 //! Comparison of plain training runs (`mrs report --compare`): the Fig. 8 equivalent (return per role
 //! over env steps, one curve per algorithm over seeds) and the Fig. 7 table (win rates of self-play and
-//! cross-play, from the evaluations `mrs eval --save` kept in the run directories).
+//! cross-play, from the evaluations `mrs eval --save` kept in the run directories), pooled over rounds
+//! and seed by seed: each seed's win rate once, with Student's t intervals over seeds, and with two
+//! groups the paired seed-by-seed differences of the pairings ([`paired_differences`]).
 //!
 //! Runs are grouped by algorithm (from `job.json`); runs that differ in scenario, role policies or initial
 //! weights go to different groups. A group's runs are its seeds. Everything comes from the run
 //! directories' files alone: `job.json`, `metrics.jsonl` (read by [`crate::run::read_metrics`]),
 //! `scenario.json` (role order and teams) and `evals.json`.
 
-use super::stats::{self, Band};
-use super::{mean_sd, rate_cell, returns, wall_seconds};
+use super::stats::{self, Band, SeedSpread};
+use super::{Ordering, SeedLevel, Sides, mean_sd, rate_cell, returns, wall_seconds};
 use crate::diagnostic::UserError;
 use crate::rl::eval::SavedEval;
 use crate::rl::{Algo, JobRecordFile, RolePolicy};
@@ -77,6 +79,44 @@ pub struct Pairing {
     pub wins: u64,
     pub draws: u64,
     pub losses: u64,
+    /// Per seed, its `(wins, rounds)` over the pairing's evaluations. A seed is the training seed of the
+    /// predators' run, or of the opponents' where the predators are not a compared run (random, scripted,
+    /// a run not given), or else of the run directory keeping the evaluation.
+    pub seeds: BTreeMap<u64, (u64, u64)>,
+}
+
+impl Pairing {
+    /// Each seed's win rate (a fraction), in seed order; seeds without rounds left out.
+    pub fn seed_rates(&self) -> Vec<(u64, f64)> {
+        self.seeds.iter().filter(|(_, (_, n))| *n > 0).map(|(&s, &(w, n))| (s, w as f64 / n as f64)).collect()
+    }
+
+    /// The seeds' win rates' mean, sd and 95% t interval of the mean (cut to 0..1); `None` for fewer
+    /// than two seeds.
+    pub fn seed_spread(&self) -> Option<SeedSpread> {
+        super::rate_spread(&self.seed_rates().iter().map(|&(_, r)| r).collect::<Vec<f64>>())
+    }
+}
+
+/// A seed-level comparison of two pairings of the Fig. 7 table on one scenario and team: the first's win
+/// rate minus the second's, seed by seed on the seeds both played.
+#[derive(Debug, Clone)]
+pub struct PairedDifference {
+    /// What is compared: `self-play`, `cross-play`, or `against DDPG's opponents` (the predators of
+    /// the two groups against the same opponents).
+    pub kind: String,
+    pub scenario: String,
+    pub team: String,
+    /// The `(predators, opponents)` group labels of the first and the second pairing.
+    pub first: (String, String),
+    pub second: (String, String),
+    /// Whether the first and the second pairing were evaluated (at least one was).
+    pub evaluated: [bool; 2],
+    /// The ordering by the two pairings' pooled 95% Wilson intervals ([`Ordering::of`]; `NoRounds`
+    /// where one was not evaluated).
+    pub pooled: Ordering,
+    /// The comparison over the seeds both pairings played (`None`: one of them was not evaluated).
+    pub level: Option<SeedLevel>,
 }
 
 /// The run directories `paths` name: each path is a run directory (it holds `job.json`) or a directory
@@ -274,25 +314,32 @@ fn self_play(run: &CompareRun) -> (u64, u64) {
 /// Every saved evaluation of the compared runs (each once, whichever run directory keeps it), pooled by
 /// scenario and the sides' group labels; in group order.
 pub fn pairings(c: &Comparison) -> Vec<Pairing> {
-    let label_of = |source: &str| {
+    // A side's (group index, label), and its run's training seed where it is a compared run.
+    let side_of = |source: &str| {
         let name = file_name(source);
-        let group = c.groups.iter().position(|g| g.runs.iter().any(|r| r.name == name));
-        match group {
-            Some(g) => (g, c.groups[g].label.clone()),
-            None => (c.groups.len(), name),
+        let run = c
+            .groups
+            .iter()
+            .enumerate()
+            .find_map(|(g, group)| group.runs.iter().find(|r| r.name == name).map(|r| (g, r.job.seed)));
+        match run {
+            Some((g, seed)) => ((g, c.groups[g].label.clone()), Some(seed)),
+            None => ((c.groups.len(), name), None),
         }
     };
     let mut seen = std::collections::BTreeSet::new();
     // Keyed by scenario, each side's (group index, label) and team: sorted in group order.
     type Side = (usize, String);
     let mut pooled: BTreeMap<(String, Side, Side, String), Pairing> = BTreeMap::new();
-    for e in c.groups.iter().flat_map(|g| &g.runs).flat_map(|r| &r.evals) {
+    for (keeper, e) in c.groups.iter().flat_map(|g| &g.runs).flat_map(|r| r.evals.iter().map(move |e| (r, e)))
+    {
         let r = &e.report;
         let id = (e.scenario.clone(), file_name(&r.predators), file_name(&r.opponents), r.seed, r.rounds);
         if !seen.insert(id) {
             continue;
         }
-        let (p, o) = (label_of(&r.predators), label_of(&r.opponents));
+        let ((p, p_seed), (o, o_seed)) = (side_of(&r.predators), side_of(&r.opponents));
+        let seed = p_seed.or(o_seed).unwrap_or(keeper.job.seed);
         let entry =
             pooled.entry((e.scenario.clone(), p.clone(), o.clone(), r.team.clone())).or_insert(Pairing {
                 scenario: e.scenario.clone(),
@@ -303,13 +350,125 @@ pub fn pairings(c: &Comparison) -> Vec<Pairing> {
                 wins: 0,
                 draws: 0,
                 losses: 0,
+                seeds: BTreeMap::new(),
             });
         entry.rounds += r.rounds;
         entry.wins += r.wins.count;
         entry.draws += r.draws.count;
         entry.losses += r.losses.count;
+        let per_seed = entry.seeds.entry(seed).or_default();
+        per_seed.0 += r.wins.count;
+        per_seed.1 += r.rounds;
     }
     pooled.into_values().collect()
+}
+
+/// With exactly two groups A and B (`None` otherwise), per scenario and team of `pairs`: self-play
+/// (A vs A − B vs B), cross-play (A vs B − B vs A), and each group's predators against the same
+/// opponents (A vs A − B vs A, A vs B − B vs B), seed by seed; a comparison neither of whose pairings
+/// was evaluated is left out.
+pub fn paired_differences(c: &Comparison, pairs: &[Pairing]) -> Option<Vec<PairedDifference>> {
+    let [a, b] = c.groups.as_slice() else { return None };
+    let (a, b) = (a.label.as_str(), b.label.as_str());
+    let mut places: Vec<(&str, &str)> = Vec::new();
+    for p in pairs {
+        if !places.contains(&(p.scenario.as_str(), p.team.as_str())) {
+            places.push((p.scenario.as_str(), p.team.as_str()));
+        }
+    }
+    let kinds = [
+        ("self-play".to_string(), (a, a), (b, b)),
+        ("cross-play".to_string(), (a, b), (b, a)),
+        (format!("against {a}'s opponents"), (a, a), (b, a)),
+        (format!("against {b}'s opponents"), (a, b), (b, b)),
+    ];
+    let mut out = Vec::new();
+    for (scenario, team) in places {
+        let find = |(predators, opponents): (&str, &str)| {
+            pairs.iter().find(|p| {
+                (p.scenario.as_str(), p.team.as_str(), p.predators.as_str(), p.opponents.as_str())
+                    == (scenario, team, predators, opponents)
+            })
+        };
+        for (kind, first, second) in &kinds {
+            let (x, y) = (find(*first), find(*second));
+            if x.is_none() && y.is_none() {
+                continue;
+            }
+            let pooled = |p: Option<&Pairing>| p.map_or((0, 0), |p| (p.wins, p.rounds));
+            let level = x.zip(y).map(|(x, y)| {
+                let second: BTreeMap<u64, f64> = y.seed_rates().into_iter().collect();
+                let paired: Vec<(f64, f64)> = x
+                    .seed_rates()
+                    .into_iter()
+                    .filter_map(|(seed, rate)| second.get(&seed).map(|&other| (rate, other)))
+                    .collect();
+                SeedLevel::of_rates(&paired)
+            });
+            out.push(PairedDifference {
+                kind: kind.clone(),
+                scenario: scenario.to_string(),
+                team: team.to_string(),
+                first: (first.0.to_string(), first.1.to_string()),
+                second: (second.0.to_string(), second.1.to_string()),
+                evaluated: [x.is_some(), y.is_some()],
+                pooled: Ordering::of(pooled(x), pooled(y)),
+                level,
+            });
+        }
+    }
+    Some(out)
+}
+
+/// The Fig. 7 table's seed-level cell: the seeds' mean win rate ± sd with the 95% t interval, in %.
+fn seed_cell(p: &Pairing) -> String {
+    let rates = p.seed_rates();
+    match (p.seed_spread(), rates.as_slice()) {
+        (Some(s), _) => format!(
+            "{:.1}% ± {:.1} [{:.1}, {:.1}] over {} seeds",
+            100.0 * s.mean,
+            100.0 * s.sd,
+            100.0 * s.lo,
+            100.0 * s.hi,
+            s.seeds
+        ),
+        (None, [(_, r)]) => format!("{:.1}% (1 seed: no interval)", 100.0 * r),
+        (None, _) => "– (no seed with rounds)".to_string(),
+    }
+}
+
+/// One [`PairedDifference`] as a list item of `compare.md`: the pooled ordering, then the same seed by
+/// seed ([`SeedLevel::sentence_with`]).
+fn difference_item(d: &PairedDifference) -> String {
+    let first = format!("{} vs {}", d.first.0, d.first.1);
+    let second = format!("{} vs {}", d.second.0, d.second.1);
+    let head =
+        format!("- {} on {} ({} team's wins): {first} − {second}", capitalised(&d.kind), d.scenario, d.team);
+    let Some(level) = &d.level else {
+        let missing = if d.evaluated[0] { &second } else { &first };
+        return format!("{head}: no {missing} evaluation saved, no paired comparison.");
+    };
+    let pooled = match d.pooled {
+        Ordering::SclAbove => format!("the pooled rounds' 95% Wilson intervals are separated, {first} above"),
+        Ordering::StraightAbove => {
+            format!("the pooled rounds' 95% Wilson intervals are separated, {second} above")
+        }
+        Ordering::Overlapping => "the pooled rounds' 95% Wilson intervals overlap".to_string(),
+        Ordering::NoRounds | Ordering::FewSeeds => "a pairing played no rounds".to_string(),
+    };
+    let sides = Sides {
+        difference: "the difference",
+        first_above: &format!("{first} is above"),
+        second_above: &format!("{second} is above"),
+        arms: "pairings",
+    };
+    format!("{head}. Pooled: {pooled}. {}", level.sentence_with(sides))
+}
+
+/// `s` with its first letter upper-case.
+fn capitalised(s: &str) -> String {
+    let mut chars = s.chars();
+    chars.next().map_or_else(String::new, |c| c.to_uppercase().chain(chars).collect())
 }
 
 fn budget(b: crate::rl::Budget) -> String {
@@ -402,6 +561,7 @@ pub fn markdown(c: &Comparison, plots: &[String], notes: &[String]) -> String {
                 .collect::<Vec<_>>()
                 .join(", ")
         );
+        seed_level_section(&mut out, c, &pairs);
     }
 
     let _ = writeln!(out, "\n## Runs\n");
@@ -433,6 +593,61 @@ pub fn markdown(c: &Comparison, plots: &[String], notes: &[String]) -> String {
     }
     super::plots_and_notes(&mut out, plots, notes);
     out
+}
+
+/// The Fig. 7 table seed by seed: each pairing's win rate per seed with their mean and t interval, then
+/// the paired differences of the two groups' pairings ([`paired_differences`]) as sentences.
+fn seed_level_section(out: &mut String, c: &Comparison, pairs: &[Pairing]) {
+    let _ = writeln!(out, "\n### Win rates seed by seed\n");
+    let _ = writeln!(
+        out,
+        "Each seed's win rate counts once: a seed is the training seed of the predators' run (of the \
+         opponents' where the predators are not a compared run), its rounds pooled over its evaluations. \
+         Rounds of one seed share its trained policies, so the pooled Wilson intervals above understate how \
+         far another set of seeds may land; the interval here is the 95% Student's t interval of the mean \
+         over seeds (n − 1 degrees of freedom, cut to 0–100%).\n"
+    );
+    let _ = writeln!(
+        out,
+        "| scenario | predators | opponents | wins per seed | seed by seed: mean ± sd [95% t] |\n|---|---|---|---|---|"
+    );
+    for p in pairs {
+        let per_seed: Vec<String> = p.seeds.iter().map(|(s, (w, n))| format!("{s}: {w}/{n}")).collect();
+        let _ = writeln!(
+            out,
+            "| {} | {} | {} | {} | {} |",
+            p.scenario,
+            p.predators,
+            p.opponents,
+            per_seed.join(", "),
+            seed_cell(p)
+        );
+    }
+    match paired_differences(c, pairs) {
+        None => {
+            let _ = writeln!(
+                out,
+                "\nNo paired comparison: the runs form {} group(s), and a paired difference compares exactly two.",
+                c.groups.len()
+            );
+        }
+        Some(diffs) if diffs.is_empty() => {
+            let _ = writeln!(
+                out,
+                "\nNo paired comparison: no evaluation between the two groups' runs was saved."
+            );
+        }
+        Some(diffs) => {
+            let _ = writeln!(
+                out,
+                "\nPaired differences, first − second on the seeds both pairings played (each seed's win rate \
+                 minus the other pairing's on the same seed):\n"
+            );
+            for d in &diffs {
+                let _ = writeln!(out, "{}", difference_item(d));
+            }
+        }
+    }
 }
 
 /// The deepest directory holding every run's parent (where the report goes by default).
@@ -477,7 +692,11 @@ pub fn write(paths: &[PathBuf], out: Option<&Path>, window: usize) -> Result<Pat
         let mut seeds: Vec<u64> = g.runs.iter().map(|r| r.job.seed).collect();
         seeds.dedup();
         if seeds.len() < g.runs.len() {
-            notes.push(format!("{}: some seed has more than one run; each run counts as one seed", g.label));
+            notes.push(format!(
+                "{}: some seed has more than one run; each run counts as one seed in the summary, and their \
+                 rounds pool into that seed in the win rates seed by seed",
+                g.label
+            ));
         }
         let empty: Vec<&str> =
             g.runs.iter().filter(|r| r.records.is_empty()).map(|r| r.name.as_str()).collect();

@@ -646,7 +646,9 @@ pub struct PooledJson {
 /// Which arm's predators win more evaluation rounds, read from the two arms' pooled 95% Wilson intervals
 /// ([`Ordering::of`]) or from the t interval of their paired difference over seeds
 /// ([`Ordering::of_difference`]); the one place the ordering is decided (`report.md` says it in words,
-/// `report.json` as a value).
+/// `report.json` as a value). `mrs report --compare` ([`compare`]) orders two pairings of its Fig. 7
+/// table the same way: there `SclAbove` is the first pairing of the difference, `StraightAbove` the
+/// second.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Ordering {
@@ -729,7 +731,9 @@ impl Ordering {
 /// once (Sect. 6.2's win rate, one value per seed), and the arms are compared by the paired
 /// difference, curriculum minus straight training on the same seed. Rounds of one seed share its trained
 /// predators, so they are not independent draws: the pooled Wilson intervals beside it count rounds and
-/// understate how far a fresh set of seeds may land (docs/LEARNING.md, session 24).
+/// understate how far a fresh set of seeds may land (docs/LEARNING.md, session 24). `mrs report
+/// --compare` compares two pairings of its Fig. 7 table the same way ([`SeedLevel::of_rates`]): there
+/// `scl` is the first pairing's, `straight` the second's.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct SeedLevel {
     /// Seeds on which both arms played rounds against this kind of opponent (the others are left out).
@@ -761,6 +765,43 @@ pub struct SeedLevels {
 /// Confidence level of the seed-level intervals.
 const SEED_CONFIDENCE: f64 = 0.95;
 
+/// The [`stats::SeedSpread`] of `xs` at [`SEED_CONFIDENCE`], its interval cut to the values they can
+/// take, `lo..hi` (a rate lies in 0..1, a difference of two in −1..1; with few seeds the t quantile is
+/// large: 12.7 for two); `None` as [`stats::seed_spread`].
+fn spread_within(xs: &[f64], (lo, hi): (f64, f64)) -> Option<stats::SeedSpread> {
+    stats::seed_spread(xs, SEED_CONFIDENCE).map(|s| stats::SeedSpread {
+        lo: s.lo.max(lo),
+        hi: s.hi.min(hi),
+        ..s
+    })
+}
+
+/// The spread over seeds of win rates (fractions, one per seed), its 95% t interval cut to 0..1; `None`
+/// for fewer than two seeds.
+pub(crate) fn rate_spread(rates: &[f64]) -> Option<stats::SeedSpread> {
+    spread_within(rates, (0.0, 1.0))
+}
+
+/// How a seed-level sentence ([`SeedLevel::sentence_with`]) names the two sides it compares.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Sides<'a> {
+    /// The difference, first minus second (`curriculum − straight`).
+    pub difference: &'a str,
+    /// The verdict where the first side is above (`the curriculum is above`), and where the second is.
+    pub first_above: &'a str,
+    pub second_above: &'a str,
+    /// What the two sides are, in the plural (`arms`: "both arms", "the arms").
+    pub arms: &'a str,
+}
+
+/// The curriculum report's sides: the curriculum and straight training.
+const ARMS: Sides<'static> = Sides {
+    difference: "curriculum − straight",
+    first_above: "the curriculum is above",
+    second_above: "straight training is above",
+    arms: "arms",
+};
+
 impl SeedLevel {
     /// The comparison over the seeds whose two arms (`arms`: the curriculum's and straight training's
     /// `(wins, rounds)` of one seed) both played rounds.
@@ -772,21 +813,19 @@ impl SeedLevel {
             .filter(|(a, b)| a.1 > 0 && b.1 > 0)
             .map(|(a, b)| (rate(a), rate(b)))
             .collect();
+        SeedLevel::of_rates(&paired)
+    }
+
+    /// The comparison of paired win rates (fractions), one `(first, second)` per seed on which both sides
+    /// played rounds: each side's spread over those seeds, the spread of the per-seed difference first −
+    /// second, and the ordering that difference gives ([`Ordering::of_difference`]).
+    pub(crate) fn of_rates(paired: &[(f64, f64)]) -> SeedLevel {
         let column = |f: fn(&(f64, f64)) -> f64| paired.iter().map(f).collect::<Vec<f64>>();
-        // An interval is cut to the values it can take: a rate lies in 0..1, a difference of two in −1..1
-        // (with few seeds the t quantile is large: 12.7 for two).
-        let within = |xs: Vec<f64>, (lo, hi): (f64, f64)| {
-            stats::seed_spread(&xs, SEED_CONFIDENCE).map(|s| stats::SeedSpread {
-                lo: s.lo.max(lo),
-                hi: s.hi.min(hi),
-                ..s
-            })
-        };
-        let difference = within(column(|(a, b)| a - b), (-1.0, 1.0));
+        let difference = spread_within(&column(|(a, b)| a - b), (-1.0, 1.0));
         SeedLevel {
             seeds: paired.len(),
-            scl: within(column(|p| p.0), (0.0, 1.0)),
-            straight: within(column(|p| p.1), (0.0, 1.0)),
+            scl: rate_spread(&column(|p| p.0)),
+            straight: rate_spread(&column(|p| p.1)),
             ordering: Ordering::of_difference(difference.as_ref()),
             difference,
         }
@@ -810,27 +849,36 @@ impl SeedLevel {
 
     /// The sentence after an ordering in `report.md`: the same comparison seed by seed.
     fn sentence(&self) -> String {
+        self.sentence_with(ARMS)
+    }
+
+    /// The comparison as a sentence, the sides named by `sides`: the seeds, the paired difference's mean
+    /// ± standard error and 95% t interval in percentage points, and the ordering in words.
+    pub(crate) fn sentence_with(&self, sides: Sides) -> String {
+        let Sides { difference, first_above, second_above, arms } = sides;
         let verdict = match self.ordering {
             Ordering::SclAbove => {
-                "the curriculum is above: the 95% t interval of the paired difference lies above 0"
+                format!("{first_above}: the 95% t interval of the paired difference lies above 0")
             }
             Ordering::StraightAbove => {
-                "straight training is above: the 95% t interval of the paired difference lies below 0"
+                format!("{second_above}: the 95% t interval of the paired difference lies below 0")
             }
-            Ordering::Overlapping if self.difference.is_some_and(|d| d.sd == 0.0) => {
+            Ordering::Overlapping if self.difference.is_some_and(|d| d.sd == 0.0) => format!(
                 "every seed gives the same difference, so there is no spread over seeds to judge it against: \
-                 these seeds do not order the arms"
-            }
-            Ordering::Overlapping => {
-                "the 95% t interval of the paired difference contains 0: these seeds do not order the arms"
-            }
+                 these seeds do not order the {arms}"
+            ),
+            Ordering::Overlapping => format!(
+                "the 95% t interval of the paired difference contains 0: these seeds do not order the {arms}"
+            ),
             Ordering::NoRounds | Ordering::FewSeeds => {
-                return format!("Seed by seed: {}.", Ordering::FewSeeds.sentence());
+                return format!(
+                    "Seed by seed: fewer than two seeds played both {arms}: no seed-level ordering."
+                );
             }
         };
         let d = self.difference.as_ref().expect("an ordering other than FewSeeds has a difference");
         format!(
-            "Seed by seed ({} seeds, each seed's win rate once): curriculum − straight {:+.1} ± {:.1} points \
+            "Seed by seed ({} seeds, each seed's win rate once): {difference} {:+.1} ± {:.1} points \
              (mean ± standard error), 95% t interval [{:+.1}, {:+.1}]; {verdict}.",
             d.seeds,
             100.0 * d.mean,
