@@ -188,7 +188,7 @@ fn math(f: Math1, a: NumE) -> NumE {
 impl<'e> Checker<'e> {
     pub fn new(env: &'e DslEnv, scope: Scope) -> Self {
         let n = env.roles.len().min(64);
-        let all_roles = if n == 64 { u64::MAX } else { (1u64 << n) - 1 };
+        let all_roles = super::low_bits(n);
         Checker { env, scope, vars: Vec::new(), uses_self: false, all_roles }
     }
 

@@ -145,7 +145,7 @@ fn robots_of(c: &Columns<'_>, roles: RoleMask) -> u64 {
 
 impl SetL {
     fn new(set: &SetE, t: &Tables) -> SetL {
-        let all = if t.roles >= 64 { u64::MAX } else { (1u64 << t.roles) - 1 };
+        let all = super::low_bits(t.roles);
         match *set {
             SetE::Roles(mask) if (mask & all).count_ones() == 1 => {
                 SetL::Role((mask & all).trailing_zeros() as usize)
@@ -228,7 +228,7 @@ impl MaskFn for TeamM {
     fn mask(&self, c: &Columns<'_>, v: &Vars) -> u64 {
         let of = robot(self.of, v);
         let team = self.t.team_mask.get(c.role_of[of as usize]).copied().unwrap_or(0);
-        let all = if self.t.roles >= 64 { u64::MAX } else { (1u64 << self.t.roles) - 1 };
+        let all = super::low_bits(self.t.roles);
         let mask = if self.same { team } else { !team } & self.roles & all;
         c.live & robots_of(c, mask) & !(1u64 << of)
     }

@@ -32,6 +32,13 @@ pub type AreaId = usize;
 /// so robot `k` of role `r` has index `sum(count of roles before r) + k`.
 pub type RobotIx = u32;
 
+/// The bit mask of indices `0..n` (robots of an environment, roles of a scenario; `n` ≤ 64, and all 64
+/// bits from 64 on): the one place that builds it.
+#[inline(always)]
+pub fn low_bits(n: usize) -> u64 {
+    if n >= 64 { u64::MAX } else { (1u64 << n) - 1 }
+}
+
 /// The static type of an expression.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]

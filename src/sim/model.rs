@@ -467,7 +467,7 @@ impl EnvState {
             joint_mask: vec![0; n],
             group_mask: vec![0; n],
             jamming_mask: vec![0; n],
-            live_mask: if n >= 64 { u64::MAX } else { (1u64 << n) - 1 },
+            live_mask: crate::dsl::low_bits(n),
             hit_mask: 0,
             scope_mask: 0,
             group_id: vec![0; n],

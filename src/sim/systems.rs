@@ -594,7 +594,7 @@ pub fn links(m: &Model, s: &mut EnvState) {
         push_bits(linked, r, mask);
     }
     // Groups: DFS over links (on bit masks) from each not-yet-grouped robot, in index order (Eq. 4).
-    let all = if n == 64 { u64::MAX } else { (1u64 << n) - 1 };
+    let all = crate::dsl::low_bits(n);
     let mut unassigned = all;
     let mut scopes = 0u64;
     let mut next_group = 0u32;
@@ -742,12 +742,6 @@ pub fn visible(s: &EnvState, r: usize, k: usize) -> bool {
     s.visible[r] & (1 << k) != 0
 }
 
-/// The mask of robots `0..n` (`n` ≤ 64).
-#[inline(always)]
-fn live_below(n: usize) -> u64 {
-    if n >= 64 { u64::MAX } else { (1u64 << n) - 1 }
-}
-
 /// Observe: writes environment `s`'s observation rows `[N][obs_dim]` in the plan's [`ObsLayout`] and
 /// its mask row.
 pub fn observe(m: &Model, s: &EnvState, obs: &mut [f32], mask: &mut [f32]) {
@@ -780,7 +774,7 @@ pub fn observe(m: &Model, s: &EnvState, obs: &mut [f32], mask: &mut [f32]) {
         row[at(SelfField::Time)] = time;
         let linked = s.link_mask[r];
         // The visible robots that fill an agent slot, each written into its slot.
-        let mut visible = s.visible[r] & m.slotted & live_below(n);
+        let mut visible = s.visible[r] & m.slotted & crate::dsl::low_bits(n);
         while visible != 0 {
             let k = visible.trailing_zeros() as usize;
             visible &= visible - 1;
