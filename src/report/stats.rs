@@ -38,14 +38,13 @@ pub struct SeedSpread {
 /// The [`SeedSpread`] of `xs` at `level` (strictly between 0 and 1, e.g. 0.95); `None` for fewer than
 /// two values, a value that is not finite, or a level outside that range.
 pub fn seed_spread(xs: &[f64], level: f64) -> Option<SeedSpread> {
-    use statrs::distribution::{ContinuousCDF, StudentsT};
     if xs.iter().any(|x| !x.is_finite()) || !(level > 0.0 && level < 1.0) {
         return None;
     }
     let (mean, sd) = (mean(xs)?, sample_sd(xs)?);
     let n = xs.len();
     let se = sd / (n as f64).sqrt();
-    let t = StudentsT::new(0.0, 1.0, (n - 1) as f64).ok()?.inverse_cdf((1.0 + level) / 2.0);
+    let t = t_quantile(n, level)?;
     Some(SeedSpread { seeds: n, mean, sd, se, lo: mean - t * se, hi: mean + t * se })
 }
 
@@ -56,15 +55,18 @@ pub fn seed_spread(xs: &[f64], level: f64) -> Option<SeedSpread> {
 /// mean never does), or for a non-finite input or a level outside (0, 1); `Some(2)` for a difference
 /// without spread and a mean that is not 0.
 pub fn seeds_to_resolve(mean: f64, sd: f64, level: f64, max: usize) -> Option<usize> {
-    use statrs::distribution::{ContinuousCDF, StudentsT};
     if !(mean.is_finite() && sd.is_finite() && sd >= 0.0 && level > 0.0 && level < 1.0) || mean == 0.0 {
         return None;
     }
-    (2..=max).find(|&n| {
-        let t = StudentsT::new(0.0, 1.0, (n - 1) as f64)
-            .map_or(f64::INFINITY, |d| d.inverse_cdf((1.0 + level) / 2.0));
-        t * sd / (n as f64).sqrt() < mean.abs()
-    })
+    (2..=max).find(|&n| t_quantile(n, level).unwrap_or(f64::INFINITY) * sd / (n as f64).sqrt() < mean.abs())
+}
+
+/// The two-sided Student's t quantile of a mean over `n` values at `level` (n − 1 degrees of freedom):
+/// `t` with P(|T| ≤ t) = level; `None` for fewer than two values.
+fn t_quantile(n: usize, level: f64) -> Option<f64> {
+    use statrs::distribution::{ContinuousCDF, StudentsT};
+    let df = n.checked_sub(1).filter(|&df| df > 0)? as f64;
+    Some(StudentsT::new(0.0, 1.0, df).ok()?.inverse_cdf((1.0 + level) / 2.0))
 }
 
 /// Trailing moving average over `window` values; element `i` averages `xs[i+1-window..=i]`
