@@ -7,9 +7,10 @@ use std::path::PathBuf;
 /// Arguments of `mrs report`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// A curriculum run directory (holding `curriculum.json`).
+    /// A curriculum run directory (holding `curriculum.json`); several runs of one curriculum on
+    /// different seeds make one report of all their seeds, written to `--out`.
     #[arg(required_unless_present_any = ["compare", "sweep"], conflicts_with_all = ["compare", "sweep"])]
-    pub run_dir: Option<PathBuf>,
+    pub run_dir: Vec<PathBuf>,
     /// Compare training runs instead: run directories, or directories with run directories below them;
     /// grouped by algorithm, a group's runs being its seeds.
     #[arg(long, num_args = 1.., value_name = "RUN_DIR")]
@@ -17,8 +18,9 @@ pub struct Args {
     /// Report a sweep directory instead (`mrs sweep`): `sweep.md`, `sweep.json` and a plot in it.
     #[arg(long, value_name = "SWEEP_DIR", conflicts_with = "compare")]
     pub sweep: Option<PathBuf>,
-    /// The directory `compare.md` and `plots/` go to (default: the deepest directory holding every run).
-    #[arg(short = 'o', long, requires = "compare")]
+    /// The directory `compare.md` and `plots/` go to (default: the deepest directory holding every run);
+    /// with several curriculum run directories, where their one report goes (required there).
+    #[arg(short = 'o', long, conflicts_with = "sweep")]
     pub out: Option<PathBuf>,
     /// Smoothing window of the compared return curves, in episodes.
     #[arg(long, default_value_t = 50, requires = "compare")]
@@ -27,9 +29,21 @@ pub struct Args {
 
 impl Args {
     pub fn run(self) -> anyhow::Result<()> {
-        let path = match (&self.run_dir, &self.sweep) {
-            (Some(dir), _) => crate::report::write(dir)?,
-            (None, Some(dir)) => {
+        let path = match (self.run_dir.as_slice(), &self.sweep) {
+            ([dir], _) => match &self.out {
+                Some(out) => crate::report::write_merged(std::slice::from_ref(dir), out)?,
+                None => crate::report::write(dir)?,
+            },
+            ([_, _, ..], _) => {
+                let Some(out) = &self.out else {
+                    return Err(crate::diagnostic::UserError::plain(
+                        "several curriculum run directories make one report: say where it goes with --out DIR",
+                    )
+                    .into());
+                };
+                crate::report::write_merged(&self.run_dir, out)?
+            }
+            ([], Some(dir)) => {
                 let (report, path) = crate::report::sweep::write(dir)?;
                 if !report.complete {
                     eprintln!(
@@ -41,7 +55,7 @@ impl Args {
                 }
                 path
             }
-            (None, None) => crate::report::compare::write(&self.compare, self.out.as_deref(), self.window)?,
+            ([], None) => crate::report::compare::write(&self.compare, self.out.as_deref(), self.window)?,
         };
         println!("{}", path.display());
         Ok(())

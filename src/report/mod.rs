@@ -343,6 +343,7 @@ pub fn markdown(
         );
     }
     let col = |f: &dyn Fn(&SeedIndicators) -> f64| seeds.iter().map(f).collect::<Vec<_>>();
+    let training = TrainingLevels::of(seeds);
     let w = m.window;
     let _ = writeln!(out, "\n## Indicators (mean ± sd over {} seed(s))\n", seeds.len());
     let _ = writeln!(out, "| indicator | SCL | straight | SCL − straight |\n|---|---|---|---|");
@@ -351,31 +352,29 @@ pub fn markdown(
         "| jumpstart: mean return, first {w} target-scenario episodes | {} | {} | {} |",
         mean_sd(&col(&|s| s.jumpstart_scl), 2),
         mean_sd(&col(&|s| s.jumpstart_base), 2),
-        mean_sd(&col(&|s| s.jumpstart_scl - s.jumpstart_base), 2)
+        training.jumpstart.cell(2, "")
     );
     let _ = writeln!(
         out,
         "| asymptotic performance: mean return, last {w} episodes | {} | {} | {} |",
         mean_sd(&col(&|s| s.asymptotic_scl), 2),
         mean_sd(&col(&|s| s.asymptotic_base), 2),
-        mean_sd(&col(&|s| s.asymptotic_scl - s.asymptotic_base), 2)
+        training.asymptotic.cell(2, "")
     );
-    let speed_diff: Vec<f64> =
-        seeds.iter().filter_map(|s| Some(s.speed_scl? as f64 - s.speed_base? as f64)).collect();
     let _ = writeln!(
         out,
         "| learning speed: target-scenario episodes until the {w}-episode mean return ≥ threshold ({}) | {} | {} | {} |",
         mean_sd(&col(&|s| s.threshold), 2),
         speed_cell(&seeds.iter().map(|s| s.speed_scl).collect::<Vec<_>>()),
         speed_cell(&seeds.iter().map(|s| s.speed_base).collect::<Vec<_>>()),
-        mean_sd(&speed_diff, 1)
+        training.learning_speed.cell(1, "")
     );
     let _ = writeln!(
         out,
-        "| computation time: wall seconds (all stages vs straight) | {} | {} | reduction {} % |",
+        "| computation time: wall seconds (all stages vs straight) | {} | {} | reduction {} |",
         mean_sd(&col(&|s| s.wall_scl), 1),
         mean_sd(&col(&|s| s.wall_base), 1),
-        mean_sd(&col(&|s| s.time_reduction_pct()), 1)
+        training.time_reduction_pct.cell(1, " %")
     );
     let levels = SeedLevels::of(seeds);
     let _ = writeln!(
@@ -470,6 +469,7 @@ pub fn markdown(
             levels.best_response_worst.sentence()
         );
     }
+    let _ = writeln!(out, "\n{}", training.sentence());
     if let Some(note) = &m.note {
         let _ = writeln!(out, "\nThe curriculum file's note (`report.note`): {note}");
     }
@@ -528,13 +528,83 @@ pub(crate) fn plots_and_notes(out: &mut String, plots: &[String], notes: &[Strin
 /// Regenerates `report.md` and the plots of a curriculum run directory from its records alone;
 /// returns the report's path.
 pub fn write(run: &Path) -> Result<PathBuf> {
-    let manifest = Manifest::read(run)?;
-    let runs = read_runs(run, &manifest)?;
+    write_merged(&[run.to_path_buf()], run)
+}
+
+/// The manifest of several curriculum run directories of one curriculum, run on different seeds (e.g.
+/// `--seeds 11,...,15` and `--seeds 16,...,20`): the first one's with every directory's seeds, in the
+/// order given. Every manifest must equal the first apart from its seeds, and no seed may repeat.
+fn merged_manifest(dirs: &[PathBuf]) -> Result<Manifest> {
+    let mut merged: Option<Manifest> = None;
+    for dir in dirs {
+        let m = Manifest::read(dir)?;
+        let Some(first) = merged.as_mut() else {
+            merged = Some(m);
+            continue;
+        };
+        let plain = |m: &Manifest| -> Result<serde_json::Map<String, serde_json::Value>> {
+            let serde_json::Value::Object(mut o) =
+                serde_json::to_value(Manifest { seeds: Vec::new(), ..m.clone() })?
+            else {
+                unreachable!("a manifest serializes to an object")
+            };
+            o.remove("seeds");
+            Ok(o)
+        };
+        let (a, b) = (plain(first)?, plain(&m)?);
+        if let Some((key, value)) = a
+            .iter()
+            .find(|(k, v)| b.get(k.as_str()) != Some(v))
+            .or_else(|| b.iter().find(|(k, _)| !a.contains_key(k.as_str())))
+        {
+            let other = b.get(key.as_str()).map_or("absent".to_string(), |v| v.to_string());
+            return Err(crate::diagnostic::UserError::plain(format!(
+                "{} and {} are not runs of one curriculum: their curriculum.json differ in `{key}` ({} against {other})",
+                dirs[0].display(),
+                dir.display(),
+                value
+            ))
+            .with_help("several directories are reported together only when they differ in their seeds alone")
+            .into());
+        }
+        if let Some(seed) = m.seeds.iter().find(|s| first.seeds.contains(s)) {
+            return Err(crate::diagnostic::UserError::plain(format!(
+                "seed {seed} is in {} and in an earlier directory: each seed may be reported once",
+                dir.display()
+            ))
+            .into());
+        }
+        first.seeds.extend(&m.seeds);
+    }
+    merged.ok_or_else(|| anyhow::anyhow!("no curriculum run directory given"))
+}
+
+/// Writes one report (`report.md`, `report.json`, plots) into `out` from the seeds of every curriculum
+/// run directory in `dirs` ([`merged_manifest`]); with one directory that is `out`, as [`write`] does.
+/// Returns the report's path.
+pub fn write_merged(dirs: &[PathBuf], out: &Path) -> Result<PathBuf> {
+    let manifest = merged_manifest(dirs)?;
+    let mut runs = Vec::new();
+    let mut from = Vec::new();
+    for dir in dirs {
+        let m = Manifest { seeds: Manifest::read(dir)?.seeds, ..manifest.clone() };
+        from.push(format!(
+            "{} (seed(s) {})",
+            dir.display(),
+            m.seeds.iter().map(|s| s.to_string()).collect::<Vec<_>>().join(", ")
+        ));
+        runs.extend(read_runs(dir, &m)?);
+    }
+    std::fs::create_dir_all(out)?;
+    let run = out;
     let seeds: Vec<SeedIndicators> = runs
         .iter()
         .map(|r| indicators(r, &manifest.role, &manifest.team, manifest.window, manifest.threshold))
         .collect();
     let mut notes = Vec::new();
+    if dirs.len() > 1 {
+        notes.push(format!("one report of several curriculum run directories: {}", from.join("; ")));
+    }
     let plots = match plots::write_all(run, &manifest, &runs) {
         Ok(p) => p,
         Err(e) => {
@@ -930,6 +1000,145 @@ impl SeedLevels {
     }
 }
 
+/// One training indicator compared seed by seed: its per-seed difference, curriculum − straight
+/// training on the same seed (for computation time the curriculum's reduction in %, Sect. 6.2), over the
+/// seeds where both arms have a value, with the 95% Student's t interval of its mean (not cut: returns,
+/// episodes and percentages have no fixed range). The paper's training-time claims (a higher start,
+/// fewer episodes to the threshold, less computation) are orderings of these.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct PairedIndicator {
+    /// Seeds with a value in both arms.
+    pub seeds: usize,
+    /// Seeds left out because an arm has no value (learning speed: it never reached the threshold).
+    pub left_out: usize,
+    /// The mean difference over those seeds (also for one seed; `None` for none).
+    pub mean: Option<f64>,
+    /// The per-seed difference's spread (`None` for fewer than two seeds).
+    pub difference: Option<stats::SeedSpread>,
+    /// `scl_above`: the interval lies above 0 (the curriculum's value is larger), `straight_above`:
+    /// below ([`Ordering::of_difference`]).
+    pub ordering: Ordering,
+}
+
+impl PairedIndicator {
+    /// The comparison of per-seed differences (`None`: that seed lacks one arm's value).
+    pub fn of(differences: &[Option<f64>]) -> PairedIndicator {
+        let xs: Vec<f64> = differences.iter().flatten().copied().filter(|x| x.is_finite()).collect();
+        let difference = stats::seed_spread(&xs, SEED_CONFIDENCE);
+        PairedIndicator {
+            seeds: xs.len(),
+            left_out: differences.len() - xs.len(),
+            mean: stats::mean(&xs),
+            ordering: Ordering::of_difference(difference.as_ref()),
+            difference,
+        }
+    }
+
+    /// The indicator table's `SCL − straight` cell: mean ± sd over seeds and, with two or more, the 95%
+    /// t interval of the mean.
+    fn cell(&self, digits: usize, unit: &str) -> String {
+        let left = match self.left_out {
+            0 => String::new(),
+            n => format!(" ({n} seed(s) left out)"),
+        };
+        match (&self.difference, self.mean) {
+            (Some(d), _) => format!(
+                "{:.digits$} ± {:.digits$}{unit}, 95% t interval [{:+.digits$}, {:+.digits$}]{left}",
+                d.mean, d.sd, d.lo, d.hi
+            ),
+            (None, Some(m)) => format!("{m:.digits$}{unit}{left}"),
+            (None, None) => format!("–{left}"),
+        }
+    }
+
+    /// `what` seed by seed: mean ± standard error, the interval and `verdict` (`above`, `below`, or the
+    /// interval containing 0), e.g. `jumpstart +6.83 ± 10.33 [−37.6, +51.3], not ordered`.
+    fn phrase(&self, what: &str, unit: &str, digits: usize, (above, below): (&str, &str)) -> String {
+        let Some(d) = &self.difference else {
+            return format!("{what}: fewer than two seeds with both arms' values");
+        };
+        let verdict = match self.ordering {
+            Ordering::SclAbove => above.to_string(),
+            Ordering::StraightAbove => below.to_string(),
+            _ if d.sd == 0.0 => "no spread over seeds to judge it against, not ordered".to_string(),
+            _ => "the interval contains 0, not ordered".to_string(),
+        };
+        let left = match self.left_out {
+            0 => String::new(),
+            n => format!(", {n} seed(s) left out where an arm never reached the threshold"),
+        };
+        format!(
+            "{what} {:+.digits$} ± {:.digits$}{unit} [{:+.digits$}, {:+.digits$}] over {} seeds{left}: {verdict}",
+            d.mean, d.se, d.lo, d.hi, d.seeds
+        )
+    }
+}
+
+/// The training indicators compared seed by seed ([`PairedIndicator`]).
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct TrainingLevels {
+    /// Jumpstart, curriculum − straight (mean return of the first window of target-scenario episodes).
+    pub jumpstart: PairedIndicator,
+    /// Asymptotic performance, curriculum − straight (mean return of the last window).
+    pub asymptotic: PairedIndicator,
+    /// Learning speed, curriculum − straight, in target-scenario episodes to the threshold, over the
+    /// seeds where both arms reached it (negative: the curriculum reaches it sooner).
+    pub learning_speed: PairedIndicator,
+    /// Computation time: the curriculum's reduction against straight training, % of straight training's
+    /// wall time (positive: the curriculum takes less).
+    pub time_reduction_pct: PairedIndicator,
+}
+
+impl TrainingLevels {
+    /// The comparisons of a report's seeds.
+    pub fn of(seeds: &[SeedIndicators]) -> TrainingLevels {
+        let each = |f: &dyn Fn(&SeedIndicators) -> Option<f64>| {
+            PairedIndicator::of(&seeds.iter().map(f).collect::<Vec<_>>())
+        };
+        TrainingLevels {
+            jumpstart: each(&|s| Some(s.jumpstart_scl - s.jumpstart_base)),
+            asymptotic: each(&|s| Some(s.asymptotic_scl - s.asymptotic_base)),
+            learning_speed: each(&|s| Some(s.speed_scl? as f64 - s.speed_base? as f64)),
+            time_reduction_pct: each(&|s| Some(s.time_reduction_pct())),
+        }
+    }
+
+    /// The report's sentence: each training indicator seed by seed, in words.
+    fn sentence(&self) -> String {
+        format!(
+            "Training, seed by seed (curriculum − straight on the same seed, mean ± standard error, 95% t \
+             interval): {}; {}; {}; {}.",
+            self.jumpstart.phrase(
+                "jumpstart",
+                "",
+                2,
+                ("the curriculum starts the target scenario higher", "straight training starts it higher")
+            ),
+            self.asymptotic.phrase(
+                "asymptotic performance",
+                "",
+                2,
+                ("the curriculum ends higher", "straight training ends higher")
+            ),
+            self.learning_speed.phrase(
+                "learning speed",
+                " episodes",
+                1,
+                (
+                    "straight training reaches the threshold in fewer target-scenario episodes",
+                    "the curriculum reaches the threshold in fewer target-scenario episodes"
+                )
+            ),
+            self.time_reduction_pct.phrase(
+                "computation-time reduction",
+                "%",
+                1,
+                ("the curriculum takes less wall time", "the curriculum takes more wall time")
+            ),
+        )
+    }
+}
+
 /// `report.json`: every indicator per seed and pooled, for comparing runs without parsing markdown.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct ReportJson {
@@ -946,6 +1155,8 @@ pub struct ReportJson {
     pub pooled: PooledJson,
     /// The arms compared seed by seed, against each kind of opponent ([`SeedLevel`]).
     pub seed_level: SeedLevels,
+    /// The training indicators compared seed by seed ([`TrainingLevels`]).
+    pub training_seed_level: TrainingLevels,
     pub notes: Vec<String>,
     /// The curriculum file's `report.note`.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -1085,6 +1296,7 @@ impl ReportJson {
             best_responses: manifest.best_responses,
             harden: manifest.harden,
             seed_level: SeedLevels::of(seeds),
+            training_seed_level: TrainingLevels::of(seeds),
             pooled: PooledJson {
                 win_rate_scl: scl,
                 win_rate_straight: straight,
@@ -1118,8 +1330,37 @@ impl ReportJson {
 
 #[cfg(test)]
 mod tests {
-    use super::{Ordering, outcome_gap, worst};
+    use super::{Ordering, PairedIndicator, outcome_gap, worst};
     use std::collections::{BTreeMap, BTreeSet};
+
+    /// Differences 2, 4, 6 and a seed without a value: mean 4, sd 2, se 2/√3 = 1.1547, t(0.975; 2) =
+    /// 4.3027, half-width 4.968: [−0.968, 8.968] contains 0. Differences 3, 4, 5: sd 1, se 0.57735,
+    /// half-width 2.484: [1.516, 6.484], above 0. One value: its mean, no interval.
+    #[test]
+    fn paired_indicator_is_a_t_interval_over_the_seeds_with_both_values() {
+        let a = PairedIndicator::of(&[Some(2.0), None, Some(4.0), Some(6.0)]);
+        assert_eq!((a.seeds, a.left_out, a.mean), (3, 1, Some(4.0)));
+        let d = a.difference.unwrap();
+        assert!(
+            (d.sd - 2.0).abs() < 1e-12 && (d.lo + 0.968).abs() < 1e-3 && (d.hi - 8.968).abs() < 1e-3,
+            "{d:?}"
+        );
+        assert_eq!(a.ordering, Ordering::Overlapping);
+        assert_eq!(a.cell(1, ""), "4.0 ± 2.0, 95% t interval [-1.0, +9.0] (1 seed(s) left out)");
+        let b = PairedIndicator::of(&[Some(3.0), Some(4.0), Some(5.0)]);
+        let d = b.difference.unwrap();
+        assert!((d.lo - 1.516).abs() < 1e-3 && (d.hi - 6.484).abs() < 1e-3, "{d:?}");
+        assert_eq!(b.ordering, Ordering::SclAbove);
+        assert_eq!(
+            b.phrase("learning speed", " episodes", 1, ("more", "fewer")),
+            "learning speed +4.0 ± 0.6 episodes [+1.5, +6.5] over 3 seeds: more"
+        );
+        let c = PairedIndicator::of(&[Some(-7.5), None]);
+        assert_eq!(
+            (c.difference, c.ordering, c.cell(2, " %")),
+            (None, Ordering::FewSeeds, "-7.50 % (1 seed(s) left out)".into())
+        );
+    }
 
     fn counts(pairs: &[(&str, u64)]) -> BTreeMap<String, u64> {
         pairs.iter().map(|&(k, n)| (k.to_string(), n)).collect()

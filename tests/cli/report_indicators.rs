@@ -195,9 +195,27 @@ fn indicators_match_hand_computation() {
 
     // Over seeds: jumpstart SCL 5 ± √2; reduction 45 ± √50 = 7.07; pooled wins 17/20 = 85%,
     // Wilson [63.96, 94.76]; straight 11/20 = 55%.
+    // Seed by seed: jumpstart differences 4 and 2, mean 3, sd √2, se 1, t(0.975; 1) = 12.706: [−9.71,
+    // +15.71]. Reductions 50 and 40: mean 45, sd 7.07, se 5, [45 − 63.53, 45 + 63.53] = [−18.5, +108.5].
+    // Asymptotic differences 0 and 0, learning speed 4 − 7 = −3 on both seeds: no spread.
     let md = report::markdown(&m, &runs, &got, &[], &[]);
-    assert!(md.contains("| 5.00 ± 1.41 | 2.00 ± 0.00 | 3.00 ± 1.41 |"), "{md}");
-    assert!(md.contains("reduction 45.0 ± 7.1 %"), "{md}");
+    assert!(
+        md.contains("| 5.00 ± 1.41 | 2.00 ± 0.00 | 3.00 ± 1.41, 95% t interval [-9.71, +15.71] |"),
+        "{md}"
+    );
+    assert!(md.contains("| reduction 45.0 ± 7.1 %, 95% t interval [-18.5, +108.5] |"), "{md}");
+    assert!(md.contains("(2/2 seeds reached) | -3.0 ± 0.0, 95% t interval [-3.0, -3.0] |"), "{md}");
+    assert!(
+        md.contains(
+            "\nTraining, seed by seed (curriculum − straight on the same seed, mean ± standard error, 95% t \
+             interval): jumpstart +3.00 ± 1.00 [-9.71, +15.71] over 2 seeds: the interval contains 0, not \
+             ordered; asymptotic performance +0.00 ± 0.00 [+0.00, +0.00] over 2 seeds: no spread over seeds \
+             to judge it against, not ordered; learning speed -3.0 ± 0.0 episodes [-3.0, -3.0] over 2 seeds: \
+             no spread over seeds to judge it against, not ordered; computation-time reduction +45.0 ± 5.0% \
+             [-18.5, +108.5] over 2 seeds: the interval contains 0, not ordered.\n"
+        ),
+        "{md}"
+    );
     assert!(md.contains("85.0% [64.0, 94.8] (17/20)"), "{md}");
     assert!(md.contains("55.0% ["), "{md}");
     assert!(md.contains("4.0 ± 0.0 (2/2 seeds reached)"), "{md}");
@@ -570,4 +588,63 @@ fn mrs_report_skips_a_torn_last_line_and_rejects_corrupt_lines() {
     write(format!("{good}{{\"episode\": 9, \"env_st\n"));
     let err = report::read_records(&path).unwrap_err().to_string();
     assert!(err.contains(&format!("{}:9:", path.display())), "{err}");
+}
+
+/// Copies seed `seed`'s directory of curriculum run `from` into a new run directory `to` whose manifest
+/// lists that seed alone (as `mrs curriculum --seeds SEED` would have written it).
+fn one_seed_run(from: &Path, to: &Path, seed: u64) {
+    let m = Manifest { seeds: vec![seed], ..Manifest::read(from).unwrap() };
+    m.write(to).unwrap();
+    let status = std::process::Command::new("cp")
+        .arg("-r")
+        .arg(from.join(format!("seed-{seed}")))
+        .arg(to)
+        .status()
+        .unwrap();
+    assert!(status.success());
+}
+
+/// `mrs report DIR DIR -o OUT`: two runs of one curriculum on different seeds make the report of both
+/// seeds, the same as one run of both would (every indicator, ordering and plot), with a note naming
+/// where each seed came from. Runs that differ in more than their seeds, or repeat a seed, are refused
+/// with exit code 2, naming the field or the seed; several directories without `--out` too.
+#[test]
+fn runs_on_different_seeds_report_together() {
+    let tmp = tempfile::tempdir().unwrap();
+    let both = tmp.path().join("both");
+    write_run(&both);
+    one_seed_run(&both, &tmp.path().join("one"), 1);
+    one_seed_run(&both, &tmp.path().join("two"), 2);
+    let mrs_report = |args: &[&str]| {
+        let out = crate::support::mrs().arg("report").args(args).current_dir(tmp.path()).output().unwrap();
+        let words = String::from_utf8_lossy(&out.stderr).replace('│', " ");
+        (out.status, words.split_whitespace().collect::<Vec<_>>().join(" "))
+    };
+    let (status, stderr) = mrs_report(&["one", "two", "-o", "merged"]);
+    assert!(status.success(), "{stderr}");
+    let whole = std::fs::read_to_string(report::write(&both).unwrap()).unwrap();
+    let merged = std::fs::read_to_string(tmp.path().join("merged/report.md")).unwrap();
+    let note = "> one report of several curriculum run directories: one (seed(s) 1); two (seed(s) 2)\n\n";
+    assert!(merged.ends_with(note), "{merged}");
+    assert_eq!(merged.replace(note, ""), whole, "{merged}");
+    let (a, b) = (read_json(&both.join("report.json")), read_json(&tmp.path().join("merged/report.json")));
+    for key in ["seeds", "pooled", "seed_level", "training_seed_level"] {
+        assert_eq!(a[key], b[key], "{key}");
+    }
+    assert!(tmp.path().join("merged/plots/win-rate.svg").exists());
+
+    let (status, stderr) = mrs_report(&["one", "one", "-o", "merged"]);
+    assert_eq!(status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("seed 1 is in one and in an earlier directory"), "{stderr}");
+    let (status, stderr) = mrs_report(&["one", "two"]);
+    assert_eq!(status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("say where it goes with --out DIR"), "{stderr}");
+    let m = Manifest { window: 3, ..Manifest::read(&tmp.path().join("two")).unwrap() };
+    m.write(&tmp.path().join("two")).unwrap();
+    let (status, stderr) = mrs_report(&["one", "two", "-o", "merged"]);
+    assert_eq!(status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("one and two are not runs of one curriculum: their curriculum.json differ in `window` (2 against 3)"),
+        "{stderr}"
+    );
 }
