@@ -531,9 +531,15 @@ pub fn write(run: &Path) -> Result<PathBuf> {
     write_merged(&[run.to_path_buf()], run)
 }
 
+/// The files of a stage's run directory that say how it was trained: the trainer's settings and the
+/// scenario (neither holds the seed, so every seed of one curriculum writes the same text).
+const TRAINED_AS: [&str; 2] = ["config.ron", "scenario.json"];
+
 /// The manifest of several curriculum run directories of one curriculum, run on different seeds (e.g.
 /// `--seeds 11,...,15` and `--seeds 16,...,20`): the first one's with every directory's seeds, in the
-/// order given. Every manifest must equal the first apart from its seeds, and no seed may repeat.
+/// order given. Every manifest must equal the first apart from its seeds, the curriculum file's path
+/// and its `report.note` (the first directory's are kept), every stage of each directory's first seed
+/// must have been trained as the first directory's ([`TRAINED_AS`]), and no seed may repeat.
 fn merged_manifest(dirs: &[PathBuf]) -> Result<Manifest> {
     let mut merged: Option<Manifest> = None;
     for dir in dirs {
@@ -548,7 +554,9 @@ fn merged_manifest(dirs: &[PathBuf]) -> Result<Manifest> {
             else {
                 unreachable!("a manifest serializes to an object")
             };
-            o.remove("seeds");
+            for key in ["seeds", "source", "note"] {
+                o.remove(key);
+            }
             Ok(o)
         };
         let (a, b) = (plain(first)?, plain(&m)?);
@@ -566,6 +574,22 @@ fn merged_manifest(dirs: &[PathBuf]) -> Result<Manifest> {
             ))
             .with_help("several directories are reported together only when they differ in their seeds alone")
             .into());
+        }
+        let stages = first.stages.iter().chain(&first.baseline).map(|st| st.name.as_str());
+        for (stage, file) in stages.flat_map(|st| TRAINED_AS.map(|f| (st, f))) {
+            let text = |dir: &Path, seed: Option<&u64>| {
+                seed.and_then(|&seed| std::fs::read_to_string(stage_dir(dir, seed, stage).join(file)).ok())
+            };
+            let (a, b) = (text(&dirs[0], first.seeds.first()), text(dir, m.seeds.first()));
+            if a.is_some() && b.is_some() && a != b {
+                return Err(crate::diagnostic::UserError::plain(format!(
+                    "{} and {} are not runs of one curriculum: stage `{stage}` was trained with another {file}",
+                    dirs[0].display(),
+                    dir.display()
+                ))
+                .with_help("several directories are reported together only when they differ in their seeds alone")
+                .into());
+            }
         }
         if let Some(seed) = m.seeds.iter().find(|s| first.seeds.contains(s)) {
             return Err(crate::diagnostic::UserError::plain(format!(

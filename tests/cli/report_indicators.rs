@@ -606,8 +606,9 @@ fn one_seed_run(from: &Path, to: &Path, seed: u64) {
 
 /// `mrs report DIR DIR -o OUT`: two runs of one curriculum on different seeds make the report of both
 /// seeds, the same as one run of both would (every indicator, ordering and plot), with a note naming
-/// where each seed came from. Runs that differ in more than their seeds, or repeat a seed, are refused
-/// with exit code 2, naming the field or the seed; several directories without `--out` too.
+/// where each seed came from. Runs trained otherwise (a stage's config.ron), runs whose manifests differ
+/// in more than their seeds, path and note, or runs that repeat a seed are refused with exit code 2,
+/// naming the stage, the field or the seed; several directories without `--out` too.
 #[test]
 fn runs_on_different_seeds_report_together() {
     let tmp = tempfile::tempdir().unwrap();
@@ -639,7 +640,31 @@ fn runs_on_different_seeds_report_together() {
     let (status, stderr) = mrs_report(&["one", "two"]);
     assert_eq!(status.code(), Some(2), "{stderr}");
     assert!(stderr.contains("say where it goes with --out DIR"), "{stderr}");
-    let m = Manifest { window: 3, ..Manifest::read(&tmp.path().join("two")).unwrap() };
+    // Another trainer setting in one stage (the config.ron each stage's run directory keeps).
+    let config = |dir: &str| {
+        report::stage_dir(&tmp.path().join(dir), 1 + (dir == "two") as u64, "baseline").join("config.ron")
+    };
+    std::fs::write(config("one"), "(gamma: 0.95)").unwrap();
+    std::fs::write(config("two"), "(gamma: 0.99)").unwrap();
+    let (status, stderr) = mrs_report(&["one", "two", "-o", "merged"]);
+    assert_eq!(status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains(
+            "one and two are not runs of one curriculum: stage `baseline` was trained with another config.ron"
+        ),
+        "{stderr}"
+    );
+    std::fs::write(config("two"), "(gamma: 0.95)").unwrap();
+    // The curriculum file's path and note may differ (the first directory's are kept); other fields not.
+    let m = Manifest {
+        source: "elsewhere/a-scl.ron".into(),
+        note: None,
+        ..Manifest::read(&tmp.path().join("two")).unwrap()
+    };
+    m.write(&tmp.path().join("two")).unwrap();
+    let (status, stderr) = mrs_report(&["one", "two", "-o", "merged"]);
+    assert!(status.success(), "{stderr}");
+    let m = Manifest { window: 3, ..m };
     m.write(&tmp.path().join("two")).unwrap();
     let (status, stderr) = mrs_report(&["one", "two", "-o", "merged"]);
     assert_eq!(status.code(), Some(2), "{stderr}");
