@@ -559,6 +559,16 @@ fn merged_manifest(dirs: &[PathBuf]) -> Result<Manifest> {
             }
             Ok(o)
         };
+        // Why `dir` is not a run of the first directory's curriculum, as the error the user sees.
+        let not_one = |why: String| -> anyhow::Error {
+            crate::diagnostic::UserError::plain(format!(
+                "{} and {} are not runs of one curriculum: {why}",
+                dirs[0].display(),
+                dir.display()
+            ))
+            .with_help("several directories are reported together only when they differ in their seeds alone")
+            .into()
+        };
         let (a, b) = (plain(first)?, plain(&m)?);
         if let Some((key, value)) = a
             .iter()
@@ -566,14 +576,9 @@ fn merged_manifest(dirs: &[PathBuf]) -> Result<Manifest> {
             .or_else(|| b.iter().find(|(k, _)| !a.contains_key(k.as_str())))
         {
             let other = b.get(key.as_str()).map_or("absent".to_string(), |v| v.to_string());
-            return Err(crate::diagnostic::UserError::plain(format!(
-                "{} and {} are not runs of one curriculum: their curriculum.json differ in `{key}` ({} against {other})",
-                dirs[0].display(),
-                dir.display(),
-                value
-            ))
-            .with_help("several directories are reported together only when they differ in their seeds alone")
-            .into());
+            return Err(not_one(format!(
+                "their curriculum.json differ in `{key}` ({value} against {other})"
+            )));
         }
         let stages = first.stages.iter().chain(&first.baseline).map(|st| st.name.as_str());
         for (stage, file) in stages.flat_map(|st| TRAINED_AS.map(|f| (st, f))) {
@@ -582,13 +587,7 @@ fn merged_manifest(dirs: &[PathBuf]) -> Result<Manifest> {
             };
             let (a, b) = (text(&dirs[0], first.seeds.first()), text(dir, m.seeds.first()));
             if a.is_some() && b.is_some() && a != b {
-                return Err(crate::diagnostic::UserError::plain(format!(
-                    "{} and {} are not runs of one curriculum: stage `{stage}` was trained with another {file}",
-                    dirs[0].display(),
-                    dir.display()
-                ))
-                .with_help("several directories are reported together only when they differ in their seeds alone")
-                .into());
+                return Err(not_one(format!("stage `{stage}` was trained with another {file}")));
             }
         }
         if let Some(seed) = m.seeds.iter().find(|s| first.seeds.contains(s)) {
@@ -1089,7 +1088,7 @@ impl PairedIndicator {
         };
         let left = match self.left_out {
             0 => String::new(),
-            n => format!(", {n} seed(s) left out where an arm never reached the threshold"),
+            n => format!(", {n} seed(s) without both arms' values left out"),
         };
         format!(
             "{what} {:+.digits$} ± {:.digits$}{unit} [{:+.digits$}, {:+.digits$}] over {} seeds{left}: {verdict}",
