@@ -30,18 +30,19 @@ pub struct Args {
 impl Args {
     pub fn run(self) -> anyhow::Result<()> {
         let path = match (self.run_dir.as_slice(), &self.sweep) {
-            ([dir], _) => match &self.out {
-                Some(out) => crate::report::write_merged(std::slice::from_ref(dir), out)?,
-                None => crate::report::write(dir)?,
-            },
-            ([_, _, ..], _) => {
-                let Some(out) = &self.out else {
-                    return Err(crate::diagnostic::UserError::plain(
-                        "several curriculum run directories make one report: say where it goes with --out DIR",
-                    )
-                    .into());
+            (dirs @ [first, ..], _) => {
+                // One directory's report goes into it unless `--out` says otherwise; several need `--out`.
+                let out = match (&self.out, dirs.len()) {
+                    (Some(out), _) => out,
+                    (None, 1) => first,
+                    (None, _) => {
+                        return Err(crate::diagnostic::UserError::plain(
+                            "several curriculum run directories make one report: say where it goes with --out DIR",
+                        )
+                        .into());
+                    }
                 };
-                crate::report::write_merged(&self.run_dir, out)?
+                crate::report::write_merged(dirs, out)?
             }
             ([], Some(dir)) => {
                 let (report, path) = crate::report::sweep::write(dir)?;

@@ -88,7 +88,11 @@ pub struct Pairing {
 impl Pairing {
     /// Each seed's win rate (a fraction), in seed order; seeds without rounds left out.
     pub fn seed_rates(&self) -> Vec<(u64, f64)> {
-        self.seeds.iter().filter(|(_, (_, n))| *n > 0).map(|(&s, &(w, n))| (s, w as f64 / n as f64)).collect()
+        self.seeds
+            .iter()
+            .filter(|(_, (_, n))| *n > 0)
+            .map(|(&s, &(w, n))| (s, crate::rl::eval::Rate::of(w, n).rate))
+            .collect()
     }
 
     /// The seeds' win rates' mean, sd and 95% t interval of the mean (cut to 0..1); `None` for fewer

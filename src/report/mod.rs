@@ -539,19 +539,20 @@ const TRAINED_AS: [&str; 2] = ["config.ron", "scenario.json"];
 /// `--seeds 11,...,15` and `--seeds 16,...,20`): the first one's with every directory's seeds, in the
 /// order given. Every manifest must equal the first apart from its seeds, the curriculum file's path
 /// and its `report.note` (the first directory's are kept), every stage of each directory's first seed
-/// must have been trained as the first directory's ([`TRAINED_AS`]), and no seed may repeat.
-fn merged_manifest(dirs: &[PathBuf]) -> Result<Manifest> {
+/// must have been trained as the first directory's ([`TRAINED_AS`]), and no seed may repeat. Also
+/// returns each directory's own seeds, in `dirs` order.
+fn merged_manifest(dirs: &[PathBuf]) -> Result<(Manifest, Vec<Vec<u64>>)> {
     let mut merged: Option<Manifest> = None;
+    let mut own_seeds = Vec::new();
     for dir in dirs {
         let m = Manifest::read(dir)?;
+        own_seeds.push(m.seeds.clone());
         let Some(first) = merged.as_mut() else {
             merged = Some(m);
             continue;
         };
         let plain = |m: &Manifest| -> Result<serde_json::Map<String, serde_json::Value>> {
-            let serde_json::Value::Object(mut o) =
-                serde_json::to_value(Manifest { seeds: Vec::new(), ..m.clone() })?
-            else {
+            let serde_json::Value::Object(mut o) = serde_json::to_value(m)? else {
                 unreachable!("a manifest serializes to an object")
             };
             for key in ["seeds", "source", "note"] {
@@ -599,18 +600,19 @@ fn merged_manifest(dirs: &[PathBuf]) -> Result<Manifest> {
         }
         first.seeds.extend(&m.seeds);
     }
-    merged.ok_or_else(|| anyhow::anyhow!("no curriculum run directory given"))
+    let merged = merged.ok_or_else(|| anyhow::anyhow!("no curriculum run directory given"))?;
+    Ok((merged, own_seeds))
 }
 
 /// Writes one report (`report.md`, `report.json`, plots) into `out` from the seeds of every curriculum
 /// run directory in `dirs` ([`merged_manifest`]); with one directory that is `out`, as [`write`] does.
 /// Returns the report's path.
 pub fn write_merged(dirs: &[PathBuf], out: &Path) -> Result<PathBuf> {
-    let manifest = merged_manifest(dirs)?;
+    let (manifest, own_seeds) = merged_manifest(dirs)?;
     let mut runs = Vec::new();
     let mut from = Vec::new();
-    for dir in dirs {
-        let m = Manifest { seeds: Manifest::read(dir)?.seeds, ..manifest.clone() };
+    for (dir, seeds) in dirs.iter().zip(own_seeds) {
+        let m = Manifest { seeds, ..manifest.clone() };
         from.push(format!(
             "{} (seed(s) {})",
             dir.display(),
@@ -906,7 +908,7 @@ impl SeedLevel {
     /// The comparison over the seeds whose two arms (`arms`: the curriculum's and straight training's
     /// `(wins, rounds)` of one seed) both played rounds.
     fn of(seeds: &[SeedIndicators], arms: fn(&SeedIndicators) -> ArmRounds) -> SeedLevel {
-        let rate = |(w, n): (u64, u64)| w as f64 / n as f64;
+        let rate = |(w, n): (u64, u64)| crate::rl::eval::Rate::of(w, n).rate;
         let paired: Vec<(f64, f64)> = seeds
             .iter()
             .map(arms)
