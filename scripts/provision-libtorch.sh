@@ -7,7 +7,7 @@ venv="$cache/torch-2.13.0"
 if [ ! -f "$venv/.ready" ]; then
   mkdir -p "$cache"
   python3 -m venv "$venv" >&2
-  "$venv/bin/pip" install --quiet torch==2.13.0 >&2
+  "$venv/bin/pip" install --quiet --no-cache-dir torch==2.13.0 >&2
   touch "$venv/.ready"
 fi
 "$venv/bin/python" -c 'import os, torch; print(os.path.dirname(torch.__file__))' 2>/dev/null

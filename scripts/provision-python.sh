@@ -15,7 +15,7 @@ if [ ! -f "$venv/.ready" ]; then
   python3 -m venv "$venv" >&2
   site="$("$venv/bin/python" -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')"
   dirname "$libtorch" > "$site/mrs-libtorch-venv.pth"
-  "$venv/bin/pip" install --quiet --disable-pip-version-check -r "$reqs" >&2
+  "$venv/bin/pip" install --quiet --no-cache-dir --disable-pip-version-check -r "$reqs" >&2
   touch "$venv/.ready"
 fi
 echo "$venv"

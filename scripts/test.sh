@@ -4,6 +4,9 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 source scripts/env.sh
+# No incremental state: a one-off build of the whole suite gains nothing from it, and it held 1.4 GB of
+# target/ (set CARGO_INCREMENTAL=1 to keep it when iterating with this script).
+export CARGO_INCREMENTAL="${CARGO_INCREMENTAL:-0}"
 scripts/provision-browser.sh
 cargo fmt --check
 cargo clippy --all-targets --locked -- -D warnings
