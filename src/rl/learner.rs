@@ -370,8 +370,10 @@ impl Slice {
             }
             Algo::Maddpg => {
                 // One `[n·H, K] × [K, B]` product for all the part's critics: a batched product over the
-                // joint input expanded `n` times packs it `n` times (the same bits, ~18% less time at
-                // batch 1024). The weights' transposed view is copied into that shape (`n·H·K` floats).
+                // joint input expanded `n` times packs it `n` times. The same bits; the product alone
+                // takes 1,140 against 1,384 µs at batch 1024 on two threads (the whole round's gain is
+                // within the noise, README). The weights' transposed view is copied into that shape
+                // (`n·H·K` floats).
                 let (n, width) = (self.n as i64, wt.size()[1]);
                 let pre = bt.reshape([n * width, 1]).addmm(&wt.reshape([n * width, -1]), joint);
                 (joint.shallow_clone(), pre.reshape([n, width, -1]))
